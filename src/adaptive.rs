@@ -1,0 +1,396 @@
+//! The robust adaptive RBFNN control law (paper eq. 8–21, SPEC §2), as a sampled-data controller.
+
+use crate::params::{check, ParameterError, Rule};
+use crate::rbf::{NodeVector, RbfLattice};
+use crate::reference::{Reference, ReferenceSample};
+use serde::{Deserialize, Serialize};
+
+/// Measured plant outputs the controllers feed back.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Measurement {
+    pub position: f64,
+    pub velocity: f64,
+}
+
+/// Design parameters of the adaptive law.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveParams {
+    /// `λ` of the filtered error (8).
+    pub lambda: f64,
+    /// Feedback gain `k` of (15).
+    pub k: f64,
+    pub k_sigma: f64,
+    pub k_m: f64,
+    pub k_phi: f64,
+    /// σ-modification leakages of (18)–(20).
+    pub sigma_sigma: f64,
+    pub sigma_m: f64,
+    pub sigma_phi: f64,
+    /// `Γ = γ·I` of (21).
+    pub gamma: f64,
+    /// Weight leakage `σ_w` of (21).
+    pub sigma_w: f64,
+    pub lattice: RbfLattice,
+    /// Boundary-layer width `ε`: `sgn(r)` becomes `tanh(r/ε)`; 0 keeps `sgn`.
+    pub boundary_layer: f64,
+    /// Actuator limit `|u| ≤ u_max`; 0 means unlimited.
+    pub u_max: f64,
+}
+
+impl Default for AdaptiveParams {
+    fn default() -> Self {
+        Self {
+            lambda: 1.0,
+            k: 10.0,
+            k_sigma: 1.0,
+            k_m: 1.0,
+            k_phi: 1.0,
+            sigma_sigma: 0.1,
+            sigma_m: 0.1,
+            sigma_phi: 0.1,
+            gamma: 1.0,
+            sigma_w: 1.0,
+            lattice: RbfLattice::default(),
+            boundary_layer: 0.0,
+            u_max: 0.0,
+        }
+    }
+}
+
+impl AdaptiveParams {
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check("lambda", self.lambda, Rule::Positive)?;
+        check("k", self.k, Rule::Positive)?;
+        check("k_sigma", self.k_sigma, Rule::NonNegative)?;
+        check("k_m", self.k_m, Rule::NonNegative)?;
+        check("k_phi", self.k_phi, Rule::NonNegative)?;
+        check("sigma_sigma", self.sigma_sigma, Rule::NonNegative)?;
+        check("sigma_m", self.sigma_m, Rule::NonNegative)?;
+        check("sigma_phi", self.sigma_phi, Rule::NonNegative)?;
+        check("gamma", self.gamma, Rule::NonNegative)?;
+        check("sigma_w", self.sigma_w, Rule::NonNegative)?;
+        self.lattice.validate()?;
+        check("boundary_layer", self.boundary_layer, Rule::NonNegative)?;
+        check("u_max", self.u_max, Rule::NonNegative)
+    }
+
+    /// `sgn(r)`, or `tanh(r/ε)` inside a boundary layer.
+    fn switch(&self, r: f64) -> f64 {
+        if self.boundary_layer > 0.0 {
+            (r / self.boundary_layer).tanh()
+        } else if r == 0.0 {
+            0.0
+        } else {
+            r.signum()
+        }
+    }
+}
+
+/// Clamps `u` to `±u_max` when a limit is set.
+pub(crate) fn saturate(u: f64, u_max: f64) -> f64 {
+    if u_max > 0.0 {
+        u.clamp(-u_max, u_max)
+    } else {
+        u
+    }
+}
+
+/// The adapted quantities `σ̂, m̂, φ̂, Ŵ`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Estimates {
+    pub sigma_hat: f64,
+    pub m_hat: f64,
+    pub phi_hat: f64,
+    pub weights: NodeVector,
+}
+
+impl Estimates {
+    /// All estimates start at the given values; every active weight at `weight`.
+    pub fn uniform(
+        sigma_hat: f64,
+        m_hat: f64,
+        phi_hat: f64,
+        weight: f64,
+        lattice: &RbfLattice,
+    ) -> Self {
+        let mut weights = NodeVector::zeros();
+        weights.rows_mut(0, lattice.node_count()).fill(weight);
+        Self {
+            sigma_hat,
+            m_hat,
+            phi_hat,
+            weights,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check("sigma_hat0", self.sigma_hat, Rule::Finite)?;
+        check("m_hat0", self.m_hat, Rule::Finite)?;
+        check("phi_hat0", self.phi_hat, Rule::Finite)?;
+        for w in self.weights.iter() {
+            check("W0", *w, Rule::Finite)?;
+        }
+        Ok(())
+    }
+}
+
+/// Everything the law computes from one sample: its output and the signals the adaptation holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    pub reference: ReferenceSample,
+    /// Tracking error `e = x − x_d` (8).
+    pub error: f64,
+    /// `ė = ẋ − ẋ_d`.
+    pub error_rate: f64,
+    /// Filtered error `r = ė + λ·e` (8).
+    pub filtered_error: f64,
+    /// `ẍ_r = ẍ_d − λ·ė` (10).
+    pub reference_acceleration: f64,
+    /// `S(x, ẋ)` (6).
+    pub basis: NodeVector,
+    /// Control force `u` (15), after the actuator limit.
+    pub control: f64,
+}
+
+/// The adaptive controller: design parameters, reference and current estimates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveController {
+    params: AdaptiveParams,
+    pub reference: Reference,
+    estimates: Estimates,
+}
+
+/// Exact solution over `h` of `p' = −a·p + c` with `a ≥ 0`, `c` held: the zero-order-hold
+/// discretisation of each adaptation law.
+fn relax(p: f64, a: f64, c: f64, h: f64) -> f64 {
+    let ah = a * h;
+    if ah == 0.0 {
+        p + c * h
+    } else {
+        // expm1 keeps full precision when a·h is tiny (h = 1e-6 s).
+        let decay = -(-ah).exp_m1();
+        p + (c / a - p) * decay
+    }
+}
+
+impl AdaptiveController {
+    pub fn new(
+        params: AdaptiveParams,
+        reference: Reference,
+        estimates: Estimates,
+    ) -> Result<Self, ParameterError> {
+        params.validate()?;
+        reference.validate()?;
+        estimates.validate()?;
+        Ok(Self {
+            params,
+            reference,
+            estimates,
+        })
+    }
+
+    /// The paper's initial conditions: every estimate zero.
+    pub fn with_zero_estimates(
+        params: AdaptiveParams,
+        reference: Reference,
+    ) -> Result<Self, ParameterError> {
+        let estimates = Estimates::uniform(0.0, 0.0, 0.0, 0.0, &params.lattice);
+        Self::new(params, reference, estimates)
+    }
+
+    pub fn params(&self) -> &AdaptiveParams {
+        &self.params
+    }
+
+    pub fn estimates(&self) -> &Estimates {
+        &self.estimates
+    }
+
+    /// `‖Ŵ‖`.
+    pub fn weight_norm(&self) -> f64 {
+        self.estimates.weights.norm()
+    }
+
+    /// Evaluates the law (15) at time `t` for measurement `y`, with the current estimates.
+    pub fn evaluate(&self, t: f64, y: Measurement) -> Evaluation {
+        let p = &self.params;
+        let est = &self.estimates;
+        let reference = self.reference.sample(t);
+        let error = y.position - reference.position;
+        let error_rate = y.velocity - reference.velocity;
+        let filtered_error = error_rate + p.lambda * error;
+        let reference_acceleration = reference.acceleration - p.lambda * error_rate;
+        let basis = p.lattice.basis(y.position, y.velocity);
+        let switch = p.switch(filtered_error);
+        let u =
+            -p.k * filtered_error + est.sigma_hat * y.velocity + est.m_hat * reference_acceleration
+                - est.weights.dot(&basis) * switch
+                - est.phi_hat * switch;
+        Evaluation {
+            reference,
+            error,
+            error_rate,
+            filtered_error,
+            reference_acceleration,
+            basis,
+            control: saturate(u, p.u_max),
+        }
+    }
+
+    /// Advances the estimates over `[t, t + h]` by (18)–(21), holding the signals of `eval`
+    /// and the measured velocity (sampled-data semantics of SPEC §4).
+    pub fn adapt(&mut self, eval: &Evaluation, velocity: f64, h: f64) {
+        let p = self.params;
+        let r = eval.filtered_error;
+        // |r| = r·sgn(r); with a boundary layer the same substitution keeps the Lyapunov
+        // cancellation of the switching terms.
+        let abs_r = r * p.switch(r);
+        let est = &mut self.estimates;
+        est.sigma_hat = relax(
+            est.sigma_hat,
+            p.k_sigma * p.sigma_sigma,
+            -p.k_sigma * velocity * r,
+            h,
+        );
+        est.m_hat = relax(
+            est.m_hat,
+            p.k_m * p.sigma_m,
+            -p.k_m * eval.reference_acceleration * r,
+            h,
+        );
+        est.phi_hat = relax(est.phi_hat, p.k_phi * p.sigma_phi, p.k_phi * abs_r, h);
+        let a = p.gamma * p.sigma_w;
+        for i in 0..p.lattice.node_count() {
+            est.weights[i] = relax(est.weights[i], a, p.gamma * eval.basis[i] * abs_r, h);
+        }
+    }
+
+    /// One sampled-data period: evaluate at `t`, hold, adapt to `t + h`. Returns the evaluation at `t`.
+    pub fn step(&mut self, t: f64, y: Measurement, h: f64) -> Evaluation {
+        let eval = self.evaluate(t, y);
+        self.adapt(&eval, y.velocity, h);
+        eval
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn controller() -> AdaptiveController {
+        AdaptiveController::with_zero_estimates(AdaptiveParams::default(), Reference::default())
+            .unwrap()
+    }
+
+    #[test]
+    fn initial_output_is_minus_k_r() {
+        // At t = 0 with x = ẋ = 0: e = 0, ė = −5, r = −5, all estimates zero ⇒ u = 50.
+        let eval = controller().evaluate(0.0, Measurement::default());
+        assert_eq!(eval.filtered_error, -5.0);
+        assert_eq!(eval.control, 50.0);
+    }
+
+    #[test]
+    fn relax_is_the_exact_solution_of_the_linear_law() {
+        let (p0, a, c, h): (f64, f64, f64, f64) = (0.3, 2.0, -1.5, 0.25);
+        let exact = c / a + (p0 - c / a) * (-a * h).exp();
+        assert!((relax(p0, a, c, h) - exact).abs() < 1e-15);
+        assert_eq!(relax(p0, 0.0, c, h), p0 + c * h);
+    }
+
+    #[test]
+    fn adaptation_signs_follow_eq_18_to_21() {
+        let mut c = controller();
+        let y = Measurement {
+            position: 0.2,
+            velocity: 1.0,
+        };
+        let eval = c.step(0.0, y, 1e-3);
+        let r = eval.filtered_error;
+        let est = c.estimates();
+        // (18): σ̂ moves against ẋ·r; (19): m̂ against ẍr·r; (20)-(21): φ̂ and Ŵ grow with |r|.
+        assert_eq!(est.sigma_hat.signum(), -(y.velocity * r).signum());
+        assert_eq!(
+            est.m_hat.signum(),
+            -(eval.reference_acceleration * r).signum()
+        );
+        assert!(est.phi_hat > 0.0);
+        assert!(est.weights.iter().take(25).all(|&w| w > 0.0));
+        assert!(est.weights.iter().skip(25).all(|&w| w == 0.0));
+    }
+
+    #[test]
+    fn leakage_bounds_the_estimates_under_persistent_error() {
+        // With r held the estimates converge to c/a, the σ-modification equilibrium.
+        let mut c = controller();
+        let y = Measurement {
+            position: 0.5,
+            velocity: 0.0,
+        };
+        let mut eval = c.evaluate(0.0, y);
+        for _ in 0..2000 {
+            c.reference = Reference::External(ReferenceSample::default());
+            eval = c.evaluate(0.0, y);
+            c.adapt(&eval, y.velocity, 0.1);
+        }
+        let abs_r = eval.filtered_error.abs();
+        assert!((c.estimates().phi_hat - abs_r / 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn boundary_layer_and_actuator_limit() {
+        let params = AdaptiveParams {
+            boundary_layer: 0.5,
+            u_max: 20.0,
+            ..Default::default()
+        };
+        let mut c = AdaptiveController::with_zero_estimates(params, Reference::default()).unwrap();
+        assert_eq!(c.evaluate(0.0, Measurement::default()).control, 20.0);
+        c.estimates.phi_hat = 1.0;
+        let y = Measurement {
+            position: 0.0,
+            velocity: 5.0 + 0.1,
+        }; // r = 0.1 inside the layer
+        let eval = c.evaluate(0.0, y);
+        let expected = -10.0 * 0.1 - (0.1f64 / 0.5).tanh();
+        assert!((eval.control - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn invalid_design_parameters_are_rejected() {
+        for (params, name) in [
+            (
+                AdaptiveParams {
+                    lambda: 0.0,
+                    ..Default::default()
+                },
+                "lambda",
+            ),
+            (
+                AdaptiveParams {
+                    k: f64::NAN,
+                    ..Default::default()
+                },
+                "k",
+            ),
+            (
+                AdaptiveParams {
+                    gamma: -1.0,
+                    ..Default::default()
+                },
+                "gamma",
+            ),
+            (
+                AdaptiveParams {
+                    u_max: -1.0,
+                    ..Default::default()
+                },
+                "u_max",
+            ),
+        ] {
+            let err =
+                AdaptiveController::with_zero_estimates(params, Reference::default()).unwrap_err();
+            assert_eq!(err.name, name);
+        }
+    }
+}

@@ -1,0 +1,522 @@
+//! The VCM actuator with LuGre pivot friction (paper eq. 1–4, SPEC §1).
+
+use crate::integrator::{IntegrationError, Rosenbrock23, StiffSystem, Tolerances};
+use crate::params::{check, ParameterError, Rule};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Physical parameters of the actuator and its pivot bearing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlantParams {
+    /// Inertial mass `m` [kg].
+    pub mass: f64,
+    /// Bristle stiffness `σ0` [N/m].
+    pub sigma0: f64,
+    /// Bristle damping `σ1` [N·s/m].
+    pub sigma1: f64,
+    /// Viscous coefficient `σ2` [N·s/m].
+    pub sigma2: f64,
+    /// Coulomb friction level `fc` [N].
+    pub coulomb: f64,
+    /// Stiction level `fs` [N].
+    pub stiction: f64,
+    /// Stribeck velocity `vs` [m/s].
+    pub stribeck_velocity: f64,
+    /// Position dependence `κ` of α (Remark 1); 0 is plain LuGre.
+    pub kappa: f64,
+    /// Amplitude of the built-in sinusoidal disturbance [N].
+    pub disturbance_amplitude: f64,
+    /// Angular frequency of the built-in disturbance [rad/s].
+    pub disturbance_omega: f64,
+}
+
+impl Default for PlantParams {
+    fn default() -> Self {
+        Self {
+            mass: 1.0,
+            sigma0: 1e5,
+            sigma1: 1e5_f64.sqrt(),
+            sigma2: 0.4,
+            coulomb: 1.0,
+            stiction: 1.5,
+            stribeck_velocity: 0.001,
+            kappa: 0.0,
+            disturbance_amplitude: 0.1,
+            disturbance_omega: 20.0,
+        }
+    }
+}
+
+impl PlantParams {
+    /// Checks every rule of SPEC §1; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check("m", self.mass, Rule::Positive)?;
+        check("sigma0", self.sigma0, Rule::Positive)?;
+        check("sigma1", self.sigma1, Rule::NonNegative)?;
+        check("sigma2", self.sigma2, Rule::NonNegative)?;
+        check("fc", self.coulomb, Rule::Positive)?;
+        check("fs", self.stiction, Rule::Positive)?;
+        if self.coulomb > self.stiction {
+            return Err(ParameterError {
+                name: "fc",
+                value: self.coulomb,
+                rule: Rule::AtMost("fs"),
+            });
+        }
+        check("vs", self.stribeck_velocity, Rule::Positive)?;
+        check("kappa", self.kappa, Rule::NonNegative)?;
+        check("d_amp", self.disturbance_amplitude, Rule::Finite)?;
+        check("d_omega", self.disturbance_omega, Rule::Finite)?;
+        Ok(())
+    }
+
+    /// Stribeck curve `g(ẋ) = fc + (fs − fc)·exp(−(ẋ/vs)²)`.
+    pub fn stribeck(&self, velocity: f64) -> f64 {
+        let ratio = velocity / self.stribeck_velocity;
+        self.coulomb + (self.stiction - self.coulomb) * (-ratio * ratio).exp()
+    }
+
+    /// Position factor `1 + κ·x²/(1 + x²)` of α (Remark 1).
+    fn position_factor(&self, position: f64) -> f64 {
+        let x2 = position * position;
+        1.0 + self.kappa * x2 / (1.0 + x2)
+    }
+
+    /// `α(x, ẋ) = σ0/g(ẋ)·(1 + κ·x²/(1 + x²))` (eq. 2, generalised).
+    pub fn alpha(&self, position: f64, velocity: f64) -> f64 {
+        self.sigma0 / self.stribeck(velocity) * self.position_factor(position)
+    }
+
+    /// `α_min = σ0/fs`: the lower bound of Assumption 1 (κ ≥ 0 only raises α).
+    pub fn alpha_min(&self) -> f64 {
+        self.sigma0 / self.stiction
+    }
+
+    /// Steady bristle deflection while sliding at constant `velocity` ≠ 0.
+    pub fn steady_state_deflection(&self, position: f64, velocity: f64) -> f64 {
+        velocity.signum() / self.alpha(position, velocity)
+    }
+
+    /// Built-in disturbance `d_amp·sin(d_omega·t)`.
+    pub fn disturbance(&self, t: f64) -> f64 {
+        self.disturbance_amplitude * (self.disturbance_omega * t).sin()
+    }
+}
+
+/// State `(x, ẋ, z)` of the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlantState {
+    pub position: f64,
+    pub velocity: f64,
+    /// Average bristle deflection `z`.
+    pub bristle_deflection: f64,
+}
+
+impl PlantState {
+    fn to_vector(self) -> Vector3<f64> {
+        Vector3::new(self.position, self.velocity, self.bristle_deflection)
+    }
+
+    fn from_vector(y: &Vector3<f64>) -> Self {
+        Self {
+            position: y[0],
+            velocity: y[1],
+            bristle_deflection: y[2],
+        }
+    }
+}
+
+/// Bristle rate `ż = ẋ − α(x, ẋ)·|ẋ|·z` (eq. 4).
+pub fn bristle_rate(params: &PlantParams, state: &PlantState) -> f64 {
+    let PlantState {
+        position: x,
+        velocity: v,
+        bristle_deflection: z,
+    } = *state;
+    v - params.alpha(x, v) * v.abs() * z
+}
+
+/// Friction force `h = σ0·z + σ1·ż + σ2·ẋ` (eq. 3).
+pub fn friction_force(params: &PlantParams, state: &PlantState) -> f64 {
+    params.sigma0 * state.bristle_deflection
+        + params.sigma1 * bristle_rate(params, state)
+        + params.sigma2 * state.velocity
+}
+
+/// The plant ODE with its inputs held: what the integrator sees over one step.
+struct HeldInputs<'a> {
+    params: &'a PlantParams,
+    /// Control force `u` plus the negated external disturbance: `u − d_ext`.
+    net_input: f64,
+}
+
+impl StiffSystem<3> for HeldInputs<'_> {
+    fn rhs(&self, t: f64, y: &Vector3<f64>) -> Vector3<f64> {
+        let p = self.params;
+        let state = PlantState::from_vector(y);
+        let z_dot = bristle_rate(p, &state);
+        let h = p.sigma0 * y[2] + p.sigma1 * z_dot + p.sigma2 * y[1];
+        let accel = (self.net_input - h - p.disturbance(t)) / p.mass;
+        Vector3::new(y[1], accel, z_dot)
+    }
+
+    fn jacobian(&self, _t: f64, y: &Vector3<f64>) -> Matrix3<f64> {
+        let p = self.params;
+        let (x, v, z) = (y[0], y[1], y[2]);
+        let g = p.stribeck(v);
+        let pos = p.position_factor(x);
+        let alpha = p.sigma0 / g * pos;
+        let ratio = v / p.stribeck_velocity;
+        let dg_dv = (p.stiction - p.coulomb)
+            * (-ratio * ratio).exp()
+            * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
+        let dalpha_dv = -alpha / g * dg_dv;
+        let dalpha_dx = p.sigma0 / g * p.kappa * 2.0 * x / (1.0 + x * x).powi(2);
+        // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
+        let abs_v = v.abs();
+        let dzdot_dx = -dalpha_dx * abs_v * z;
+        let dzdot_dv = 1.0 - z * (dalpha_dv * abs_v + alpha * v.signum() * (v != 0.0) as u8 as f64);
+        let dzdot_dz = -alpha * abs_v;
+        let dh_dx = p.sigma1 * dzdot_dx;
+        let dh_dv = p.sigma1 * dzdot_dv + p.sigma2;
+        let dh_dz = p.sigma0 + p.sigma1 * dzdot_dz;
+        let m = p.mass;
+        Matrix3::new(
+            0.0,
+            1.0,
+            0.0,
+            -dh_dx / m,
+            -dh_dv / m,
+            -dh_dz / m,
+            dzdot_dx,
+            dzdot_dv,
+            dzdot_dz,
+        )
+    }
+
+    fn time_derivative(&self, t: f64, _y: &Vector3<f64>) -> Vector3<f64> {
+        let p = self.params;
+        let d_dot = p.disturbance_amplitude * p.disturbance_omega * (p.disturbance_omega * t).cos();
+        Vector3::new(0.0, -d_dot / p.mass, 0.0)
+    }
+}
+
+/// Default integration tolerances: relative 1e-6; absolute scaled to each state's size
+/// (positions ~1 m, velocities ~5 m/s, bristle deflections ~1e-5 m).
+pub fn default_tolerances() -> Tolerances<3> {
+    Tolerances {
+        relative: 1e-6,
+        absolute: Vector3::new(1e-9, 1e-8, 1e-13),
+    }
+}
+
+/// The plant: parameters, state and the integrator that advances it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Plant {
+    params: PlantParams,
+    state: PlantState,
+    integrator: Rosenbrock23<3>,
+}
+
+impl Plant {
+    /// A plant at `initial`, after validating `params`.
+    pub fn new(params: PlantParams, initial: PlantState) -> Result<Self, ParameterError> {
+        Self::with_tolerances(params, initial, default_tolerances())
+    }
+
+    pub fn with_tolerances(
+        params: PlantParams,
+        initial: PlantState,
+        tolerances: Tolerances<3>,
+    ) -> Result<Self, ParameterError> {
+        params.validate()?;
+        check("x0", initial.position, Rule::Finite)?;
+        check("v0", initial.velocity, Rule::Finite)?;
+        check("z0", initial.bristle_deflection, Rule::Finite)?;
+        Ok(Self {
+            params,
+            state: initial,
+            integrator: Rosenbrock23::new(tolerances),
+        })
+    }
+
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+
+    pub fn integrator(&self) -> &Rosenbrock23<3> {
+        &self.integrator
+    }
+
+    /// Friction force `h` at the current state.
+    pub fn friction(&self) -> f64 {
+        friction_force(&self.params, &self.state)
+    }
+
+    /// Advances from `t` to `t + h` with `u` and `d_ext` held (zero-order hold).
+    pub fn advance(
+        &mut self,
+        t: f64,
+        h: f64,
+        control: f64,
+        external_disturbance: f64,
+    ) -> Result<(), IntegrationError> {
+        let system = HeldInputs {
+            params: &self.params,
+            net_input: control - external_disturbance,
+        };
+        let y = self
+            .integrator
+            .advance(&system, t, self.state.to_vector(), t + h)?;
+        self.state = PlantState::from_vector(&y);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params_without_disturbance() -> PlantParams {
+        PlantParams {
+            disturbance_amplitude: 0.0,
+            ..PlantParams::default()
+        }
+    }
+
+    #[test]
+    fn defaults_are_valid_and_each_rule_is_enforced() {
+        assert!(PlantParams::default().validate().is_ok());
+        let bad = [
+            (
+                PlantParams {
+                    mass: 0.0,
+                    ..Default::default()
+                },
+                "m",
+            ),
+            (
+                PlantParams {
+                    sigma0: -1.0,
+                    ..Default::default()
+                },
+                "sigma0",
+            ),
+            (
+                PlantParams {
+                    sigma1: f64::NAN,
+                    ..Default::default()
+                },
+                "sigma1",
+            ),
+            (
+                PlantParams {
+                    sigma2: -0.1,
+                    ..Default::default()
+                },
+                "sigma2",
+            ),
+            (
+                PlantParams {
+                    coulomb: 2.0,
+                    ..Default::default()
+                },
+                "fc",
+            ),
+            (
+                PlantParams {
+                    stribeck_velocity: 0.0,
+                    ..Default::default()
+                },
+                "vs",
+            ),
+            (
+                PlantParams {
+                    kappa: -1.0,
+                    ..Default::default()
+                },
+                "kappa",
+            ),
+            (
+                PlantParams {
+                    disturbance_omega: f64::INFINITY,
+                    ..Default::default()
+                },
+                "d_omega",
+            ),
+        ];
+        for (params, name) in bad {
+            let err = params.validate().unwrap_err();
+            assert_eq!(err.name, name, "{err}");
+            assert!(Plant::new(params, PlantState::default()).is_err());
+        }
+    }
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let params = PlantParams {
+            kappa: 0.7,
+            ..PlantParams::default()
+        };
+        let sys = HeldInputs {
+            params: &params,
+            net_input: 1.3,
+        };
+        for y in [
+            Vector3::new(0.3, 0.0007, 4e-6),
+            Vector3::new(-0.8, -2.0, -1.1e-5),
+            Vector3::new(0.1, 0.002, 1.2e-5),
+        ] {
+            let jac = sys.jacobian(0.2, &y);
+            for j in 0..3 {
+                let step = 1e-7 * y[j].abs().max(1e-9);
+                let mut yp = y;
+                let mut ym = y;
+                yp[j] += step;
+                ym[j] -= step;
+                let fd = (sys.rhs(0.2, &yp) - sys.rhs(0.2, &ym)) / (2.0 * step);
+                for i in 0..3 {
+                    let scale = jac[(i, j)].abs().max(1.0);
+                    assert!(
+                        (fd[i] - jac[(i, j)]).abs() < 1e-5 * scale,
+                        "J[{i},{j}] = {} vs fd {}",
+                        jac[(i, j)],
+                        fd[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bristles_settle_to_steady_deflection_at_constant_velocity() {
+        // With ẋ held, (4) is linear in z with rate α|ẋ|: z → sgn(ẋ)·g(ẋ)/(σ0·(1+κx²/(1+x²))).
+        for (v, kappa, x) in [(2e-3, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.01, 2.0, 0.5)] {
+            let params = PlantParams {
+                kappa,
+                ..params_without_disturbance()
+            };
+            let state = PlantState {
+                position: x,
+                velocity: v,
+                bristle_deflection: 0.0,
+            };
+            // Integrate ż only (x and ẋ frozen) by the exact solution's fixed point check:
+            let z_ss = params.steady_state_deflection(x, v);
+            let expected = v.signum() * params.stribeck(v)
+                / (params.sigma0 * (1.0 + kappa * x * x / (1.0 + x * x)));
+            assert!((z_ss - expected).abs() <= 1e-12 * expected.abs());
+            let settled = PlantState {
+                bristle_deflection: z_ss,
+                ..state
+            };
+            assert!(bristle_rate(&params, &settled).abs() < 1e-12 * v.abs());
+        }
+    }
+
+    #[test]
+    fn sliding_plant_reaches_the_stribeck_friction_level() {
+        // Push hard enough to slide at a roughly steady speed, where h ≈ g(ẋ) + σ2·ẋ.
+        let params = params_without_disturbance();
+        let mut plant = Plant::new(params, PlantState::default()).unwrap();
+        let mut t = 0.0;
+        // A velocity servo by force balance: u = g(v) + σ2 v + small push, held per step.
+        for _ in 0..2000 {
+            plant.advance(t, 1e-3, 1.2, 0.0).unwrap();
+            t += 1e-3;
+        }
+        let s = *plant.state();
+        let z_ss = params.steady_state_deflection(s.position, s.velocity);
+        assert!(s.velocity > 0.1, "plant should slide, v = {}", s.velocity);
+        assert!(
+            (s.bristle_deflection - z_ss).abs() < 1e-4 * z_ss.abs(),
+            "z = {:e}, steady {:e}",
+            s.bristle_deflection,
+            z_ss
+        );
+    }
+
+    #[test]
+    fn lemma1_bound_holds_under_reversing_motion() {
+        let params = PlantParams::default();
+        let bound = 1.0 / params.alpha_min();
+        let mut plant = Plant::new(params, PlantState::default()).unwrap();
+        let mut t: f64 = 0.0;
+        let h = 1e-4;
+        let mut max_z: f64 = 0.0;
+        while t < 3.0 {
+            let u = 20.0 * (5.0 * t).sin();
+            plant.advance(t, h, u, 0.0).unwrap();
+            t += h;
+            max_z = max_z.max(plant.state().bristle_deflection.abs());
+        }
+        assert!(
+            max_z <= bound * (1.0 + 1e-9),
+            "max |z| {max_z:e} > 1/α_min {bound:e}"
+        );
+        // The bound is approached while sliding near the Stribeck velocity, so it is not vacuous.
+        assert!(max_z > 0.5 * bound);
+    }
+
+    #[test]
+    fn presliding_push_below_stiction_is_held_by_the_bristles() {
+        // A constant push well below fs: the bristles deflect like a spring σ0 and the mass
+        // comes to rest with σ0·z = u exactly; x exceeds z only by the small drift
+        // α|ẋ|z accumulates while the bristles load (pre-sliding hysteresis).
+        let params = params_without_disturbance();
+        let mut plant = Plant::new(params, PlantState::default()).unwrap();
+        let u = 0.2;
+        let mut t = 0.0;
+        for _ in 0..1000 {
+            plant.advance(t, 1e-4, u, 0.0).unwrap();
+            t += 1e-4;
+        }
+        let s = *plant.state();
+        let spring = u / params.sigma0;
+        assert!(
+            (s.bristle_deflection - spring).abs() < 1e-6 * spring,
+            "z = {:e}",
+            s.bristle_deflection
+        );
+        assert!(s.velocity.abs() < 1e-9, "v = {:e}", s.velocity);
+        assert!(
+            s.position >= spring && s.position < 1.2 * spring,
+            "x = {:e}",
+            s.position
+        );
+    }
+
+    /// Runs the plant under u = 2 sin(5t) with communication step `h` to t_end.
+    fn forced_run(h: f64, t_end: f64, tolerances: Tolerances<3>) -> PlantState {
+        let mut plant =
+            Plant::with_tolerances(PlantParams::default(), PlantState::default(), tolerances)
+                .unwrap();
+        let n = (t_end / h).round() as usize;
+        for k in 0..n {
+            let t = k as f64 * h;
+            // The input is held over the step, so the reference run must see the same
+            // held values: it uses the same h, only the tolerance differs.
+            plant.advance(t, h, 2.0 * (5.0 * t).sin(), 0.0).unwrap();
+        }
+        *plant.state()
+    }
+
+    #[test]
+    fn final_state_agrees_with_a_1000x_tighter_run_for_every_step_size() {
+        for h in [1e-6, 1e-4, 1e-2, 1e-1] {
+            let t_end = if h < 1e-5 { 0.05 } else { 2.0 };
+            let normal = forced_run(h, t_end, default_tolerances());
+            let tight = forced_run(h, t_end, default_tolerances().scaled(1e-3));
+            let dx = (normal.position - tight.position).abs();
+            let dv = (normal.velocity - tight.velocity).abs();
+            let dz = (normal.bristle_deflection - tight.bristle_deflection).abs();
+            assert!(dx < 1e-5, "h = {h}: |Δx| = {dx:e}");
+            assert!(dv < 1e-4, "h = {h}: |Δv| = {dv:e}");
+            assert!(dz < 1e-9, "h = {h}: |Δz| = {dz:e}");
+        }
+    }
+}
