@@ -12,3 +12,6 @@ pub mod pid;
 pub mod plant;
 pub mod rbf;
 pub mod reference;
+
+pub mod fmi;
+pub mod models;

@@ -1,0 +1,156 @@
+//! What a model must provide to be exported as an FMU: a variable table and a [`Model`] impl.
+//!
+//! The table is the single source of truth: the FFI layer reads and writes values through it
+//! and `modelDescription.xml` is generated from it (start values are read from `Model::new()`).
+
+use crate::integrator::IntegrationError;
+use crate::params::ParameterError;
+use serde::{de::DeserializeOwned, Serialize};
+use sha2::{Digest, Sha256};
+use std::fmt;
+
+pub type ValueReference = u32;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    Input,
+    Output,
+    Local,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variability {
+    /// Set before initialization ends, then frozen (design parameters).
+    Fixed,
+    /// May also change between steps.
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+/// How the FFI layer reads and writes one variable. `set: None` means read-only.
+pub enum Access<M> {
+    Real {
+        get: fn(&M) -> f64,
+        set: Option<fn(&mut M, f64) -> Result<(), ModelError>>,
+    },
+    Integer {
+        get: fn(&M) -> i32,
+        set: Option<fn(&mut M, i32) -> Result<(), ModelError>>,
+    },
+    Boolean {
+        get: fn(&M) -> bool,
+        set: Option<fn(&mut M, bool) -> Result<(), ModelError>>,
+    },
+}
+
+/// One row of a model's variable table.
+pub struct Variable<M> {
+    pub name: &'static str,
+    pub value_reference: ValueReference,
+    pub description: &'static str,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// Unit name, as listed in [`crate::fmi::units`]; `None` for dimensionless or non-Real.
+    pub unit: Option<&'static str>,
+    pub access: Access<M>,
+    /// For outputs: value references of the inputs it depends on directly (feedthrough).
+    pub depends_on: &'static [ValueReference],
+}
+
+impl<M> Variable<M> {
+    pub fn type_name(&self) -> &'static str {
+        match self.access {
+            Access::Real { .. } => "Real",
+            Access::Integer { .. } => "Integer",
+            Access::Boolean { .. } => "Boolean",
+        }
+    }
+}
+
+/// Why a model refused a value or a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ModelError {
+    Parameter(ParameterError),
+    Integration(IntegrationError),
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Parameter(e) => e.fmt(f),
+            Self::Integration(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+impl From<ParameterError> for ModelError {
+    fn from(e: ParameterError) -> Self {
+        Self::Parameter(e)
+    }
+}
+
+impl From<IntegrationError> for ModelError {
+    fn from(e: IntegrationError) -> Self {
+        Self::Integration(e)
+    }
+}
+
+/// A co-simulation model as the generic FMI layer drives it.
+///
+/// The whole model value (parameters, inputs, states) is the FMU state: `Clone` gives
+/// `fmi2GetFMUstate`, serde gives serialisation. It must hold no pointers.
+pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
+    const MODEL_IDENTIFIER: &'static str;
+    /// One-sentence description for `modelDescription.xml`.
+    const DESCRIPTION: &'static str;
+
+    /// The variable table, sorted by value reference.
+    fn variables() -> &'static [Variable<Self>];
+
+    /// A model with every variable at its start value.
+    fn new() -> Self;
+
+    /// Called by `fmi2ExitInitializationMode`: validate all parameters together and set up
+    /// the states from them. `tolerance` is the importer's relative tolerance, if defined.
+    fn initialize(&mut self, start_time: f64, tolerance: Option<f64>) -> Result<(), ModelError>;
+
+    /// Advances from `t` to `t + h` with the inputs held.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError>;
+
+    /// Body of `documentation/index.html`: what the model is, its equations.
+    fn documentation() -> &'static str;
+}
+
+/// The FMU's GUID: a hash of its interface (identifier and every variable's name, value
+/// reference, type, causality, variability and unit), so it changes exactly when they do.
+pub fn guid<M: Model>() -> String {
+    let mut hasher = Sha256::new();
+    hasher.update(M::MODEL_IDENTIFIER.as_bytes());
+    for v in M::variables() {
+        let row = format!(
+            "\n{}|{}|{}|{:?}|{:?}|{}|{:?}",
+            v.name,
+            v.value_reference,
+            v.type_name(),
+            v.causality,
+            v.variability,
+            v.unit.unwrap_or(""),
+            v.depends_on
+        );
+        hasher.update(row.as_bytes());
+    }
+    let digest = hasher.finalize();
+    let hex: String = digest.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &hex[0..8],
+        &hex[8..12],
+        &hex[12..16],
+        &hex[16..20],
+        &hex[20..32]
+    )
+}

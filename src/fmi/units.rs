@@ -1,0 +1,40 @@
+//! The units the models' variables may use, with their SI base-unit exponents
+//! (for `<UnitDefinitions>`).
+
+/// A unit: its name and exponents of kg, m, s, rad.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unit {
+    pub name: &'static str,
+    pub kg: i8,
+    pub m: i8,
+    pub s: i8,
+    pub rad: i8,
+}
+
+const fn unit(name: &'static str, kg: i8, m: i8, s: i8, rad: i8) -> Unit {
+    Unit {
+        name,
+        kg,
+        m,
+        s,
+        rad,
+    }
+}
+
+pub const UNITS: &[Unit] = &[
+    unit("kg", 1, 0, 0, 0),
+    unit("m", 0, 1, 0, 0),
+    unit("m/s", 0, 1, -1, 0),
+    unit("m/s2", 0, 1, -2, 0),
+    unit("s", 0, 0, 1, 0),
+    unit("1/s", 0, 0, -1, 0),
+    unit("rad/s", 0, 0, -1, 1),
+    unit("N", 1, 1, -2, 0),
+    unit("N/m", 1, 0, -2, 0),
+    unit("N.s/m", 1, 0, -1, 0),
+];
+
+/// Looks a unit up by name.
+pub fn find(name: &str) -> Option<&'static Unit> {
+    UNITS.iter().find(|u| u.name == name)
+}
