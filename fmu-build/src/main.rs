@@ -1,1 +1,26 @@
-fn main() {}
+//! `cargo xtask`: the project's build automation (an ordinary crate behind a cargo alias).
+//!
+//! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`.
+
+use std::process::ExitCode;
+
+mod reproduce;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some((command, rest)) = args.split_first() else {
+        eprintln!("usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]>");
+        return ExitCode::FAILURE;
+    };
+    let result = match command.as_str() {
+        "reproduce" => reproduce::run(rest),
+        other => Err(format!("unknown xtask command `{other}`").into()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
