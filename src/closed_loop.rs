@@ -35,10 +35,10 @@ pub struct LoopConfig {
     pub initial_state: PlantState,
     pub controller: ControllerConfig,
     pub reference: Reference,
-    /// Communication (sampling) step [s].
+    /// Communication (sampling) step (s).
     pub step: f64,
     pub t_end: f64,
-    /// Spacing of the recorded trace [s]; every step is still used for the metrics.
+    /// Spacing of the recorded trace (s); every step is still used for the metrics.
     pub record_interval: f64,
 }
 
@@ -233,7 +233,8 @@ pub struct LoopResult {
     pub trace: Vec<Sample>,
 }
 
-/// The controller of a running loop.
+/// The controller of a running loop (one per run, so its size does not matter).
+#[allow(clippy::large_enum_variant)]
 enum Controller {
     Adaptive(AdaptiveController),
     Pid(PidController),

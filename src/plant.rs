@@ -8,25 +8,25 @@ use serde::{Deserialize, Serialize};
 /// Physical parameters of the actuator and its pivot bearing.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlantParams {
-    /// Inertial mass `m` [kg].
+    /// Inertial mass `m` (kg).
     pub mass: f64,
-    /// Bristle stiffness `σ0` [N/m].
+    /// Bristle stiffness `σ0` (N/m).
     pub sigma0: f64,
-    /// Bristle damping `σ1` [N·s/m].
+    /// Bristle damping `σ1` (N·s/m).
     pub sigma1: f64,
-    /// Viscous coefficient `σ2` [N·s/m].
+    /// Viscous coefficient `σ2` (N·s/m).
     pub sigma2: f64,
-    /// Coulomb friction level `fc` [N].
+    /// Coulomb friction level `fc` (N).
     pub coulomb: f64,
-    /// Stiction level `fs` [N].
+    /// Stiction level `fs` (N).
     pub stiction: f64,
-    /// Stribeck velocity `vs` [m/s].
+    /// Stribeck velocity `vs` (m/s).
     pub stribeck_velocity: f64,
     /// Position dependence `κ` of α (Remark 1); 0 is plain LuGre.
     pub kappa: f64,
-    /// Amplitude of the built-in sinusoidal disturbance [N].
+    /// Amplitude of the built-in sinusoidal disturbance (N).
     pub disturbance_amplitude: f64,
-    /// Angular frequency of the built-in disturbance [rad/s].
+    /// Angular frequency of the built-in disturbance (rad/s).
     pub disturbance_omega: f64,
 }
 
@@ -175,7 +175,8 @@ impl StiffSystem<3> for HeldInputs<'_> {
         // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
         let abs_v = v.abs();
         let dzdot_dx = -dalpha_dx * abs_v * z;
-        let dzdot_dv = 1.0 - z * (dalpha_dv * abs_v + alpha * v.signum() * (v != 0.0) as u8 as f64);
+        let sgn_v = if v == 0.0 { 0.0 } else { v.signum() };
+        let dzdot_dv = 1.0 - z * (dalpha_dv * abs_v + alpha * sgn_v);
         let dzdot_dz = -alpha * abs_v;
         let dh_dx = p.sigma1 * dzdot_dx;
         let dh_dv = p.sigma1 * dzdot_dv + p.sigma2;

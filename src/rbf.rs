@@ -17,9 +17,9 @@ pub type NodeVector = SVector<f64, MAX_NODES>;
 pub struct RbfLattice {
     /// Nodes per input dimension `n` (the network has n² nodes).
     pub nodes_per_axis: usize,
-    /// Half-range of the centres along `x` [m].
+    /// Half-range of the centres along `x` (m).
     pub x_span: f64,
-    /// Half-range of the centres along `ẋ` [m/s].
+    /// Half-range of the centres along `ẋ` (m/s).
     pub v_span: f64,
     /// Gaussian width `η` of eq. (6).
     pub width: f64,

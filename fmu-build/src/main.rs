@@ -4,6 +4,21 @@
 
 use std::process::ExitCode;
 
+mod codegen;
+mod ctests;
+mod error;
+#[cfg(test)]
+mod fmi2;
+mod models;
+mod native;
+mod package;
+mod testcmd;
+mod venv;
+mod workspace;
+
+mod overrides;
+mod plots;
+mod report;
 mod reproduce;
 
 fn main() -> ExitCode {
@@ -13,6 +28,9 @@ fn main() -> ExitCode {
         return ExitCode::FAILURE;
     };
     let result = match command.as_str() {
+        "test" => testcmd::run_command(rest).map_err(Into::into),
+        "codegen" => codegen::run(rest).map_err(Into::into),
+        "package-fmu" => package::run_command(rest).map_err(Into::into),
         "reproduce" => reproduce::run(rest),
         other => Err(format!("unknown xtask command `{other}`").into()),
     };

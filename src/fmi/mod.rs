@@ -1,6 +1,32 @@
 //! The generic FMI 2.0 co-simulation layer. It knows nothing of physics: models plug in
 //! through [`model::Model`] and a variable table.
+//!
+//! # The call flow of one `fmi2DoStep`
+//!
+//! | layer | what happens |
+//! |---|---|
+//! | C importer | `fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint)` |
+//! | [`exports::fmi2DoStep`] | `c` (NULL → `fmi2Error`) becomes a [`handle::Handle`]; the arguments go into a closure |
+//! | [`handle::Handle::call`] | refuses the call after a panic or outside `StepComplete` ([`state::Call::allowed_in`]), traces it under `logCalls`, runs the closure inside `catch_unwind` |
+//! | [`instance::Component::do_step`] on [`instance::Instance<M>`] | checks `h > 0` and finite, `t` against the instance's time, `t + h` against the stop time |
+//! | [`model::Model::do_step`] | the model adapter (`crate::models`) holds its inputs and advances |
+//! | physics | e.g. `Plant::advance`: the Rosenbrock integrator to `t + h` |
+//!
+//! On the way back, `Ok` sets the instance's time to `t + h` and returns `fmi2OK`; an
+//! error becomes an [`error::FmiError`], is logged once through [`logging::Logger::report`]
+//! as `"fmi2DoStep: <reason>"` and mapped to its `fmi2Status` by [`error::FmiError::status`];
+//! a model error also puts the instance in the `Error` state, a panic poisons it (`fmi2Fatal`).
+//! Nothing on this path allocates unless a message is logged into a fixed stack buffer.
 
+pub mod description;
+pub mod error;
+pub mod exports;
+pub mod handle;
+pub mod instance;
+pub mod logging;
 pub mod model;
+pub mod registry;
+pub mod snapshot;
+pub mod state;
 pub mod types;
 pub mod units;

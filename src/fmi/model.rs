@@ -29,19 +29,22 @@ pub enum Variability {
     Continuous,
 }
 
+/// Writes one value into a model, refusing what the model cannot take.
+pub type Setter<M, T> = fn(&mut M, T) -> Result<(), ModelError>;
+
 /// How the FFI layer reads and writes one variable. `set: None` means read-only.
 pub enum Access<M> {
     Real {
         get: fn(&M) -> f64,
-        set: Option<fn(&mut M, f64) -> Result<(), ModelError>>,
+        set: Option<Setter<M, f64>>,
     },
     Integer {
         get: fn(&M) -> i32,
-        set: Option<fn(&mut M, i32) -> Result<(), ModelError>>,
+        set: Option<Setter<M, i32>>,
     },
     Boolean {
         get: fn(&M) -> bool,
-        set: Option<fn(&mut M, bool) -> Result<(), ModelError>>,
+        set: Option<Setter<M, bool>>,
     },
 }
 
@@ -107,6 +110,8 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
     const MODEL_IDENTIFIER: &'static str;
     /// One-sentence description for `modelDescription.xml`.
     const DESCRIPTION: &'static str;
+    /// Relative tolerance suggested in the `DefaultExperiment`, for models that integrate.
+    const DEFAULT_TOLERANCE: Option<f64> = None;
 
     /// The variable table, sorted by value reference.
     fn variables() -> &'static [Variable<Self>];

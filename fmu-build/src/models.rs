@@ -1,0 +1,32 @@
+//! The FMUs this workspace builds, as plain data the subcommands can loop over.
+
+use hdd_servo_fmu::fmi::description::{documentation_html, model_description_xml};
+use hdd_servo_fmu::fmi::model::{guid, Model};
+use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
+
+/// One FMU: its identifier and the generators of what goes into its archive.
+#[derive(Clone, Copy)]
+pub struct FmuModel {
+    pub identifier: &'static str,
+    pub guid: fn() -> String,
+    pub model_description: fn() -> String,
+    pub documentation: fn() -> String,
+}
+
+fn describe<M: Model>() -> FmuModel {
+    FmuModel {
+        identifier: M::MODEL_IDENTIFIER,
+        guid: guid::<M>,
+        model_description: model_description_xml::<M>,
+        documentation: documentation_html::<M>,
+    }
+}
+
+/// Every FMU, in the order they are built and reported.
+pub fn all() -> [FmuModel; 3] {
+    [
+        describe::<PlantFmu>(),
+        describe::<AdaptiveFmu>(),
+        describe::<PidFmu>(),
+    ]
+}

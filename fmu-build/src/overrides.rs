@@ -1,0 +1,303 @@
+//! `--param NAME=VALUE`: plant and controller parameters by their FMU variable names (SPEC §4).
+
+use hdd_servo_fmu::closed_loop::{ControllerConfig, LoopConfig};
+use hdd_servo_fmu::reference::Reference;
+use std::fmt;
+
+/// One settable parameter of a closed-loop experiment.
+struct Knob {
+    name: &'static str,
+    /// Writes the value into the config; only touches the parts the config has (e.g. `kp` skips
+    /// adaptive runs).
+    set: fn(&mut LoopConfig, f64),
+    /// Whether the value must be a whole number (`rbf_nodes`).
+    integer: bool,
+}
+
+macro_rules! plant {
+    ($name:literal, $field:ident) => {
+        Knob {
+            name: $name,
+            set: |c, v| c.plant.$field = v,
+            integer: false,
+        }
+    };
+}
+
+macro_rules! initial {
+    ($name:literal, $field:ident) => {
+        Knob {
+            name: $name,
+            set: |c, v| c.initial_state.$field = v,
+            integer: false,
+        }
+    };
+}
+
+macro_rules! adaptive {
+    ($name:literal, $($field:ident).+) => {
+        Knob {
+            name: $name,
+            set: |c, v| {
+                if let ControllerConfig::Adaptive(p) = &mut c.controller {
+                    p.$($field).+ = v;
+                }
+            },
+            integer: false,
+        }
+    };
+}
+
+macro_rules! pid {
+    ($name:literal, $field:ident) => {
+        Knob {
+            name: $name,
+            set: |c, v| {
+                if let ControllerConfig::Pid(p) = &mut c.controller {
+                    p.$field = v;
+                }
+            },
+            integer: false,
+        }
+    };
+}
+
+/// Every name `--param` accepts, in the order of SPEC §4's table.
+const KNOBS: &[Knob] = &[
+    plant!("m", mass),
+    plant!("sigma0", sigma0),
+    plant!("sigma1", sigma1),
+    plant!("sigma2", sigma2),
+    plant!("fc", coulomb),
+    plant!("fs", stiction),
+    plant!("vs", stribeck_velocity),
+    plant!("kappa", kappa),
+    plant!("d_amp", disturbance_amplitude),
+    plant!("d_omega", disturbance_omega),
+    initial!("x0", position),
+    initial!("v0", velocity),
+    initial!("z0", bristle_deflection),
+    adaptive!("k", k),
+    adaptive!("k_sigma", k_sigma),
+    adaptive!("k_m", k_m),
+    adaptive!("k_phi", k_phi),
+    adaptive!("sigma_sigma", sigma_sigma),
+    adaptive!("sigma_m", sigma_m),
+    adaptive!("sigma_phi", sigma_phi),
+    adaptive!("gamma", gamma),
+    adaptive!("sigma_w", sigma_w),
+    Knob {
+        name: "rbf_nodes",
+        set: |c, v| {
+            if let ControllerConfig::Adaptive(p) = &mut c.controller {
+                // Whole and non-negative by the `integer` check; the range is the lattice's own rule.
+                p.lattice.nodes_per_axis = v as usize;
+            }
+        },
+        integer: true,
+    },
+    adaptive!("rbf_x_span", lattice.x_span),
+    adaptive!("rbf_v_span", lattice.v_span),
+    adaptive!("rbf_width", lattice.width),
+    adaptive!("boundary_layer", boundary_layer),
+    pid!("kp", kp),
+    pid!("ki", ki),
+    pid!("kd", kd),
+    Knob {
+        name: "u_max",
+        set: |c, v| match &mut c.controller {
+            ControllerConfig::Adaptive(p) => p.u_max = v,
+            ControllerConfig::Pid(p) => p.u_max = v,
+        },
+        integer: false,
+    },
+    Knob {
+        name: "ref_amplitude",
+        set: |c, v| {
+            if let Reference::Sine { amplitude, .. } = &mut c.reference {
+                *amplitude = v;
+            }
+        },
+        integer: false,
+    },
+    Knob {
+        name: "ref_omega",
+        set: |c, v| {
+            if let Reference::Sine { omega, .. } = &mut c.reference {
+                *omega = v;
+            }
+        },
+        integer: false,
+    },
+];
+
+/// Names that exist on the FMUs but are set another way here.
+const ELSEWHERE: &[(&str, &str)] = &[("lambda", "--lambda")];
+
+/// Why a `--param` argument was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OverrideError {
+    /// Not of the form `NAME=VALUE`.
+    Syntax(String),
+    UnknownName(String),
+    /// A name that has its own option.
+    UseOption {
+        name: String,
+        option: &'static str,
+    },
+    NotANumber {
+        name: String,
+        text: String,
+    },
+    NotWhole {
+        name: String,
+        value: f64,
+    },
+}
+
+impl fmt::Display for OverrideError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Syntax(arg) => write!(f, "`--param {arg}`: expected NAME=VALUE"),
+            Self::UnknownName(name) => {
+                write!(f, "unknown parameter `{name}`; known: {}", known_names())
+            }
+            Self::UseOption { name, option } => {
+                write!(
+                    f,
+                    "parameter `{name}` is set with `{option}`, not `--param`"
+                )
+            }
+            Self::NotANumber { name, text } => {
+                write!(f, "parameter `{name}`: `{text}` is not a number")
+            }
+            Self::NotWhole { name, value } => {
+                write!(f, "parameter `{name}` = {value} must be a whole number")
+            }
+        }
+    }
+}
+
+impl std::error::Error for OverrideError {}
+
+/// The accepted names, comma-separated.
+pub fn known_names() -> String {
+    KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ")
+}
+
+/// A parsed `NAME=VALUE`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Override {
+    knob: usize,
+    pub value: f64,
+}
+
+impl Override {
+    /// Parses one `--param` argument.
+    pub fn parse(arg: &str) -> Result<Self, OverrideError> {
+        let (name, text) = arg
+            .split_once('=')
+            .ok_or_else(|| OverrideError::Syntax(arg.to_owned()))?;
+        let (name, text) = (name.trim(), text.trim());
+        if let Some((_, option)) = ELSEWHERE.iter().find(|(n, _)| *n == name) {
+            return Err(OverrideError::UseOption {
+                name: name.to_owned(),
+                option,
+            });
+        }
+        let knob = KNOBS
+            .iter()
+            .position(|k| k.name == name)
+            .ok_or_else(|| OverrideError::UnknownName(name.to_owned()))?;
+        let value: f64 = text.parse().map_err(|_| OverrideError::NotANumber {
+            name: name.to_owned(),
+            text: text.to_owned(),
+        })?;
+        if KNOBS[knob].integer && !(value >= 0.0 && value.fract() == 0.0) {
+            return Err(OverrideError::NotWhole {
+                name: name.to_owned(),
+                value,
+            });
+        }
+        Ok(Self { knob, value })
+    }
+
+    pub fn name(&self) -> &'static str {
+        KNOBS[self.knob].name
+    }
+
+    /// Writes the value into `config` (range rules are checked when the loop starts).
+    pub fn apply(&self, config: &mut LoopConfig) {
+        (KNOBS[self.knob].set)(config, self.value);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hdd_servo_fmu::adaptive::AdaptiveParams;
+    use hdd_servo_fmu::pid::PidParams;
+
+    fn adaptive() -> LoopConfig {
+        LoopConfig::paper(ControllerConfig::Adaptive(AdaptiveParams::default()))
+    }
+
+    #[test]
+    fn names_are_unique() {
+        let mut names: Vec<_> = KNOBS.iter().map(|k| k.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), KNOBS.len());
+    }
+
+    #[test]
+    fn a_pid_gain_reaches_the_pid_and_leaves_an_adaptive_run_alone() {
+        let kp = Override::parse("kp=50").unwrap();
+        let mut pid = LoopConfig::paper(ControllerConfig::Pid(PidParams::default()));
+        kp.apply(&mut pid);
+        assert!(matches!(pid.controller, ControllerConfig::Pid(p) if p.kp == 50.0));
+        let mut config = adaptive();
+        kp.apply(&mut config);
+        assert_eq!(config, adaptive());
+    }
+
+    #[test]
+    fn plant_and_lattice_parameters_are_written_where_they_belong() {
+        let mut config = adaptive();
+        Override::parse("sigma2=0.5").unwrap().apply(&mut config);
+        Override::parse(" rbf_nodes = 7 ")
+            .unwrap()
+            .apply(&mut config);
+        Override::parse("ref_omega=2").unwrap().apply(&mut config);
+        assert_eq!(config.plant.sigma2, 0.5);
+        let ControllerConfig::Adaptive(p) = config.controller else {
+            panic!("controller changed kind");
+        };
+        assert_eq!(p.lattice.nodes_per_axis, 7);
+        assert!(matches!(config.reference, Reference::Sine { omega, .. } if omega == 2.0));
+    }
+
+    #[test]
+    fn bad_arguments_are_refused_with_the_reason() {
+        let unknown = Override::parse("kq=1").unwrap_err();
+        assert_eq!(unknown, OverrideError::UnknownName("kq".into()));
+        let text = unknown.to_string();
+        assert!(text.contains("`kq`") && text.contains("kp") && text.contains("sigma0"));
+        assert!(matches!(
+            Override::parse("kp"),
+            Err(OverrideError::Syntax(_))
+        ));
+        assert!(matches!(
+            Override::parse("kp=fast"),
+            Err(OverrideError::NotANumber { .. })
+        ));
+        assert!(matches!(
+            Override::parse("rbf_nodes=2.5"),
+            Err(OverrideError::NotWhole { .. })
+        ));
+        assert!(matches!(
+            Override::parse("lambda=3"),
+            Err(OverrideError::UseOption { .. })
+        ));
+    }
+}

@@ -1,0 +1,171 @@
+//! `cargo xtask package-fmu`: builds the cdylib and zips one `target/fmu/<id>.fmu` per model.
+
+use crate::codegen::model_description;
+use crate::error::{io, Error};
+use crate::models::{self, FmuModel};
+use crate::workspace::{cargo, relative, run, target_dir};
+use std::fs::{self, File};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use zip::write::SimpleFileOptions;
+use zip::{CompressionMethod, DateTime, ZipArchive, ZipWriter};
+
+/// The FMI platform folder for 64-bit Linux.
+pub const PLATFORM: &str = "linux64";
+
+/// One written archive.
+pub struct PackagedFmu {
+    pub identifier: &'static str,
+    pub path: PathBuf,
+    pub size: u64,
+}
+
+pub fn run_command(args: &[String]) -> Result<(), Error> {
+    if let Some(arg) = args.first() {
+        return Err(Error::UnknownArgument(arg.clone()));
+    }
+    package_fmus()?;
+    Ok(())
+}
+
+/// Builds the release cdylib and writes every FMU into `target/fmu/`, printing each one.
+pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
+    run(cargo().args(["build", "--release", "--package", "hdd-servo-fmu", "--lib"]))?;
+    let library = target_dir().join("release/libhdd_servo_fmu.so");
+    if !library.is_file() {
+        return Err(Error::MissingArtifact { path: library });
+    }
+    let binary = fs::read(&library).map_err(io(&library))?;
+    let out_dir = fmu_dir();
+    fs::create_dir_all(&out_dir).map_err(io(&out_dir))?;
+    let mut written = Vec::new();
+    for model in models::all() {
+        let path = out_dir.join(format!("{}.fmu", model.identifier));
+        write_fmu(&path, &model, &binary)?;
+        let size = fs::metadata(&path).map_err(io(&path))?.len();
+        let fmu = PackagedFmu {
+            identifier: model.identifier,
+            path,
+            size,
+        };
+        println!(
+            "{}: wrote {} ({} bytes, guid {})",
+            fmu.identifier,
+            relative(&fmu.path).display(),
+            fmu.size,
+            (model.guid)()
+        );
+        written.push(fmu);
+    }
+    Ok(written)
+}
+
+/// Where the archives go.
+pub fn fmu_dir() -> PathBuf {
+    target_dir().join("fmu")
+}
+
+/// The archive's entries (forward slashes, as zip and FMI require) and their contents.
+fn entries(model: &FmuModel, binary: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
+    vec![
+        (
+            "modelDescription.xml".into(),
+            model_description(model).into_bytes(),
+            0o644,
+        ),
+        (
+            format!("binaries/{PLATFORM}/{}.so", model.identifier),
+            binary.to_vec(),
+            0o755,
+        ),
+        (
+            "documentation/index.html".into(),
+            (model.documentation)().into_bytes(),
+            0o644,
+        ),
+    ]
+}
+
+/// Writes the archive next to `path` first, so a failure never leaves a truncated FMU.
+fn write_fmu(path: &Path, model: &FmuModel, binary: &[u8]) -> Result<(), Error> {
+    let partial = path.with_extension("fmu.partial");
+    let zip_error = |source| Error::Zip {
+        path: partial.clone(),
+        source,
+    };
+    let file = File::create(&partial).map_err(io(&partial))?;
+    let mut zip = ZipWriter::new(file);
+    for (name, contents, mode) in entries(model, binary) {
+        // A fixed timestamp keeps the archive a function of its contents.
+        let options = SimpleFileOptions::default()
+            .compression_method(CompressionMethod::Deflated)
+            .last_modified_time(DateTime::default())
+            .unix_permissions(mode);
+        zip.start_file(name, options).map_err(zip_error)?;
+        zip.write_all(&contents).map_err(io(&partial))?;
+    }
+    zip.finish().map_err(zip_error)?;
+    fs::rename(&partial, path).map_err(io(path))
+}
+
+/// Extracts `fmu` into a fresh `dest` directory.
+pub fn unpack(fmu: &Path, dest: &Path) -> Result<(), Error> {
+    if dest.exists() {
+        fs::remove_dir_all(dest).map_err(io(dest))?;
+    }
+    let zip_error = |source| Error::Zip {
+        path: fmu.to_path_buf(),
+        source,
+    };
+    let file = File::open(fmu).map_err(io(fmu))?;
+    let mut archive = ZipArchive::new(file).map_err(zip_error)?;
+    archive.extract(dest).map_err(zip_error)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Read;
+
+    #[test]
+    fn archive_holds_the_description_binary_and_documentation() {
+        let dir = std::env::temp_dir().join(format!("package-test-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let model = models::all()[1];
+        let path = dir.join("test.fmu");
+        let binary = b"\x7fELF not really".to_vec();
+        write_fmu(&path, &model, &binary).unwrap();
+
+        let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
+        let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
+        names.sort();
+        let so = format!("binaries/linux64/{}.so", model.identifier);
+        assert_eq!(
+            names,
+            [
+                "binaries/linux64/HddAdaptiveController.so",
+                "documentation/index.html",
+                "modelDescription.xml"
+            ]
+        );
+        let mut read = |name: &str| {
+            let mut entry = archive.by_name(name).unwrap();
+            assert_eq!(entry.compression(), CompressionMethod::Deflated);
+            let mut bytes = Vec::new();
+            entry.read_to_end(&mut bytes).unwrap();
+            bytes
+        };
+        assert_eq!(read(&so), binary);
+        let committed = fs::read(
+            crate::workspace::root().join(format!("modelDescription/{}.xml", model.identifier)),
+        )
+        .unwrap();
+        assert_eq!(read("modelDescription.xml"), committed);
+
+        let unpacked = dir.join("unpacked");
+        unpack(&path, &unpacked).unwrap();
+        assert_eq!(fs::read(unpacked.join(&so)).unwrap(), binary);
+        assert!(unpacked.join("documentation/index.html").is_file());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,239 @@
+//! `cargo xtask test [--only STAGE,...]`: the project's one test command.
+//!
+//! Runs every check in order, from the cheapest to the one needing the most, stops at the
+//! first failure and prints each stage's duration. Installs what it needs (the venv) itself,
+//! so it works on a fresh clone.
+
+use crate::ctests;
+use crate::error::Error;
+use crate::native;
+use crate::package::{fmu_dir, package_fmus};
+use crate::venv::{self, Venv};
+use crate::workspace::{cargo, root, run, target_dir};
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// What later stages reuse from earlier ones; each is made on first use, so `--only` works.
+#[derive(Default)]
+struct Context {
+    packaged: bool,
+    venv: Option<Venv>,
+    native_traces: Option<[PathBuf; 2]>,
+}
+
+impl Context {
+    fn package(&mut self) -> Result<(), Error> {
+        if !self.packaged {
+            package_fmus()?;
+            self.packaged = true;
+        }
+        Ok(())
+    }
+
+    fn venv(&mut self) -> Result<&Venv, Error> {
+        if self.venv.is_none() {
+            self.venv = Some(venv::ensure()?);
+        }
+        Ok(self.venv.as_ref().expect("just set"))
+    }
+
+    fn native_traces(&mut self) -> Result<&[PathBuf; 2], Error> {
+        if self.native_traces.is_none() {
+            self.native_traces = Some(native::write_traces(&native_trace_dir())?);
+        }
+        Ok(self.native_traces.as_ref().expect("just set"))
+    }
+}
+
+struct Stage {
+    name: &'static str,
+    what: &'static str,
+    run: fn(&mut Context) -> Result<(), Error>,
+}
+
+const STAGES: [Stage; 8] = [
+    Stage {
+        name: "fmt",
+        what: "cargo fmt --all -- --check",
+        run: |_| run(cargo().args(["fmt", "--all", "--", "--check"])),
+    },
+    Stage {
+        name: "clippy",
+        what: "cargo clippy --workspace --all-targets -- -D warnings",
+        run: |_| {
+            run(cargo().args([
+                "clippy",
+                "--workspace",
+                "--all-targets",
+                "--",
+                "-D",
+                "warnings",
+            ]))
+        },
+    },
+    Stage {
+        name: "test",
+        what: "cargo test --workspace",
+        // The dev profile, not --release: the workspace optimises the numerics even there, and
+        // the xtask's own build has already compiled every dependency in it.
+        run: |_| run(cargo().args(["test", "--workspace"])),
+    },
+    Stage {
+        name: "doc",
+        what: "cargo doc --workspace --no-deps (warnings denied)",
+        run: |_| {
+            run(cargo()
+                .args(["doc", "--workspace", "--no-deps"])
+                .env("RUSTDOCFLAGS", "-D warnings"))
+        },
+    },
+    Stage {
+        name: "package",
+        what: "the three FMUs into target/fmu/",
+        run: |ctx| ctx.package(),
+    },
+    Stage {
+        name: "venv",
+        what: ".venv/ with tests/requirements.txt",
+        run: |ctx| ctx.venv().map(|_| ()),
+    },
+    Stage {
+        name: "c",
+        what: "tests/c/: prototypes against the standard, closed loop through the FMUs",
+        run: |ctx| {
+            ctx.package()?;
+            let headers = ctx.venv()?.fmi_headers.clone();
+            let adaptive = ctx.native_traces()?[0].clone();
+            ctests::run_all(&headers, &adaptive)
+        },
+    },
+    Stage {
+        name: "pytest",
+        what: ".venv/bin/python -m pytest tests/ -q",
+        run: |ctx| {
+            ctx.package()?;
+            ctx.native_traces()?;
+            let python = ctx.venv()?.python.clone();
+            pytest(&python)
+        },
+    },
+];
+
+/// Where the native reference traces for the C and Python suites go.
+fn native_trace_dir() -> PathBuf {
+    target_dir().join("native-traces")
+}
+
+fn pytest(python: &std::path::Path) -> Result<(), Error> {
+    /// pytest's exit code when it collected nothing: a suite that vanished must not pass.
+    const NO_TESTS_COLLECTED: i32 = 5;
+    let result = run(Command::new(python)
+        .args(["-m", "pytest", "tests/", "-q"])
+        .current_dir(root())
+        .env("HDD_NATIVE_TRACE_DIR", native_trace_dir())
+        .env("HDD_FMU_DIR", fmu_dir()));
+    match result {
+        Err(Error::CommandFailed { status, .. }) if status.code() == Some(NO_TESTS_COLLECTED) => {
+            Err(Error::NoTestsCollected { runner: "pytest" })
+        }
+        other => other,
+    }
+}
+
+pub fn run_command(args: &[String]) -> Result<(), Error> {
+    let selected = select(args)?;
+    let mut ctx = Context::default();
+    let mut timings: Vec<(&'static str, Duration)> = Vec::new();
+    let total = Instant::now();
+    let mut failure = None;
+    for (i, stage) in selected.iter().enumerate() {
+        println!(
+            "\n==> [{}/{}] {}: {}",
+            i + 1,
+            selected.len(),
+            stage.name,
+            stage.what
+        );
+        let start = Instant::now();
+        let result = (stage.run)(&mut ctx);
+        let elapsed = start.elapsed();
+        timings.push((stage.name, elapsed));
+        match result {
+            Ok(()) => println!(
+                "<== {} passed in {:.1} s",
+                stage.name,
+                elapsed.as_secs_f64()
+            ),
+            Err(e) => {
+                println!(
+                    "<== {} FAILED in {:.1} s",
+                    stage.name,
+                    elapsed.as_secs_f64()
+                );
+                failure = Some(Error::StageFailed {
+                    stage: stage.name,
+                    source: Box::new(e),
+                });
+                break;
+            }
+        }
+    }
+    println!("\nstage durations:");
+    for (name, elapsed) in &timings {
+        println!("  {name:<8} {:>7.1} s", elapsed.as_secs_f64());
+    }
+    println!("  {:<8} {:>7.1} s", "total", total.elapsed().as_secs_f64());
+    let failed = usize::from(failure.is_some());
+    println!("stages: {} passed, {failed} failed", timings.len() - failed);
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// The stages to run: all, or those named by `--only a,b` (kept in the standard order).
+fn select(args: &[String]) -> Result<Vec<&'static Stage>, Error> {
+    match args {
+        [] => Ok(STAGES.iter().collect()),
+        [flag, names] if flag == "--only" => {
+            let wanted: Vec<&str> = names.split(',').map(str::trim).collect();
+            if let Some(unknown) = wanted
+                .iter()
+                .find(|name| !STAGES.iter().any(|s| s.name == **name))
+            {
+                return Err(Error::UnknownStage((*unknown).to_owned()));
+            }
+            Ok(STAGES
+                .iter()
+                .filter(|stage| wanted.contains(&stage.name))
+                .collect())
+        }
+        [other, ..] => Err(Error::UnknownArgument(other.clone())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(stages: &[&Stage]) -> Vec<&'static str> {
+        stages.iter().map(|s| s.name).collect()
+    }
+
+    #[test]
+    fn runs_every_stage_in_order_by_default() {
+        assert_eq!(
+            names(&select(&[]).unwrap()),
+            ["fmt", "clippy", "test", "doc", "package", "venv", "c", "pytest"]
+        );
+    }
+
+    #[test]
+    fn only_keeps_the_standard_order_and_rejects_unknown_names() {
+        let args = ["--only".to_owned(), "pytest,fmt".to_owned()];
+        assert_eq!(names(&select(&args).unwrap()), ["fmt", "pytest"]);
+        let args = ["--only".to_owned(), "fmt,lint".to_owned()];
+        assert!(matches!(select(&args), Err(Error::UnknownStage(s)) if s == "lint"));
+    }
+}

@@ -1,0 +1,223 @@
+//! The FMI layer's one error type and the `fmi2Status` each error maps to.
+
+use crate::fmi::model::{Causality, ModelError, ValueReference};
+use crate::fmi::snapshot::SnapshotError;
+use crate::fmi::state::State;
+use crate::fmi::types::{fmi2Discard, fmi2Error, fmi2Fatal, fmi2Status, fmi2StatusKind, fmi2Type};
+use std::fmt;
+
+/// Why an FMI call failed. Logged once, prefixed with the function's name.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FmiError {
+    /// The call is not allowed in the instance's current state.
+    IllegalCallSequence {
+        state: State,
+    },
+    /// A pointer argument the call needs was NULL.
+    NullPointer {
+        argument: &'static str,
+    },
+    /// A pointer argument is not aligned for its type.
+    Misaligned {
+        argument: &'static str,
+    },
+    /// An array length that no memory can hold.
+    LengthOverflow {
+        argument: &'static str,
+        len: usize,
+    },
+    /// A string argument is not UTF-8.
+    NotUtf8 {
+        argument: &'static str,
+    },
+    /// A number argument outside its domain.
+    InvalidArgument {
+        argument: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+    /// No variable has this value reference.
+    UnknownValueReference {
+        vr: ValueReference,
+    },
+    /// The variable exists but has another type.
+    WrongType {
+        vr: ValueReference,
+        name: &'static str,
+        expected: &'static str,
+        actual: &'static str,
+    },
+    /// The variable may not be set now, or not at all.
+    NotSettable {
+        name: &'static str,
+        why: NotSettable,
+    },
+    /// The model refused a value, its initialisation or a step.
+    Model(ModelError),
+    /// A communication step size that is not a positive finite number.
+    InvalidStep {
+        h: f64,
+    },
+    /// `currentCommunicationPoint` is not the instance's time.
+    TimeMismatch {
+        expected: f64,
+        got: f64,
+    },
+    /// The step would end after the stop time given to `fmi2SetupExperiment`.
+    PastStopTime {
+        end: f64,
+        stop: f64,
+    },
+    /// The status kind has no value for this FMU (it never runs asynchronously).
+    StatusUnavailable {
+        kind: fmi2StatusKind,
+    },
+    /// A capability this FMU declares it does not have.
+    Unsupported {
+        why: &'static str,
+    },
+    Snapshot(SnapshotError),
+    UnknownCategory {
+        name: String,
+    },
+    /// No model of this library has the GUID given to `fmi2Instantiate`.
+    UnknownModel {
+        guid: String,
+        known: String,
+    },
+    UnsupportedFmuType {
+        fmu_type: fmi2Type,
+    },
+    /// Two rows of a model's variable table share a value reference.
+    DuplicateValueReference {
+        vr: ValueReference,
+    },
+    /// The call panicked; the instance can only be freed.
+    Panic {
+        message: String,
+    },
+}
+
+/// Why a variable may not be set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NotSettable {
+    /// Outputs and locals are computed by the model.
+    Causality(Causality),
+    /// A fixed parameter after `fmi2ExitInitializationMode`.
+    FixedAfterInitialization,
+    /// The model offers no setter.
+    ReadOnly,
+}
+
+impl FmiError {
+    /// The status the C function returns for this error.
+    pub fn status(&self) -> fmi2Status {
+        match self {
+            Self::StatusUnavailable { .. } => fmi2Discard,
+            Self::Panic { .. } => fmi2Fatal,
+            _ => fmi2Error,
+        }
+    }
+}
+
+impl fmt::Display for FmiError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::IllegalCallSequence { state } => {
+                write!(f, "illegal call sequence (state {state})")
+            }
+            Self::NullPointer { argument } => write!(f, "argument `{argument}` is NULL"),
+            Self::Misaligned { argument } => write!(f, "argument `{argument}` is misaligned"),
+            Self::LengthOverflow { argument, len } => {
+                write!(f, "array `{argument}` of {len} elements cannot exist")
+            }
+            Self::NotUtf8 { argument } => write!(f, "argument `{argument}` is not UTF-8"),
+            Self::InvalidArgument {
+                argument,
+                value,
+                rule,
+            } => write!(f, "`{argument}` = {value} must be {rule}"),
+            Self::UnknownValueReference { vr } => write!(f, "unknown value reference {vr}"),
+            Self::WrongType {
+                vr,
+                name,
+                expected,
+                actual,
+            } => write!(
+                f,
+                "value reference {vr} (`{name}`) is a {actual} variable, not {expected}"
+            ),
+            Self::NotSettable { name, why } => match why {
+                NotSettable::Causality(c) => {
+                    write!(f, "`{name}` is {} and cannot be set", causality_name(*c))
+                }
+                NotSettable::FixedAfterInitialization => write!(
+                    f,
+                    "`{name}` is a fixed parameter and cannot be set after initialization"
+                ),
+                NotSettable::ReadOnly => write!(f, "`{name}` is read-only"),
+            },
+            Self::Model(e) => e.fmt(f),
+            Self::InvalidStep { h } => {
+                write!(
+                    f,
+                    "communicationStepSize = {h} must be a positive finite number"
+                )
+            }
+            Self::TimeMismatch { expected, got } => write!(
+                f,
+                "currentCommunicationPoint = {got} is not the instance's time {expected}"
+            ),
+            Self::PastStopTime { end, stop } => {
+                write!(f, "the step would end at {end}, after stopTime = {stop}")
+            }
+            Self::StatusUnavailable { kind } => write!(
+                f,
+                "status kind {kind} is not available (this FMU never runs asynchronously)"
+            ),
+            Self::Unsupported { why } => write!(f, "not supported: {why}"),
+            Self::Snapshot(e) => e.fmt(f),
+            Self::UnknownCategory { name } => write!(f, "unknown log category \"{name}\""),
+            Self::UnknownModel { guid, known } => {
+                write!(
+                    f,
+                    "no model with GUID {guid} in this binary (it has {known})"
+                )
+            }
+            Self::UnsupportedFmuType { fmu_type } => write!(
+                f,
+                "fmuType = {fmu_type}: this FMU supports co-simulation (fmi2CoSimulation) only"
+            ),
+            Self::DuplicateValueReference { vr } => {
+                write!(f, "the model's variable table repeats value reference {vr}")
+            }
+            Self::Panic { message } => write!(
+                f,
+                "internal error (panic: {message}); the instance is unusable and must be freed"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for FmiError {}
+
+impl From<ModelError> for FmiError {
+    fn from(e: ModelError) -> Self {
+        Self::Model(e)
+    }
+}
+
+impl From<SnapshotError> for FmiError {
+    fn from(e: SnapshotError) -> Self {
+        Self::Snapshot(e)
+    }
+}
+
+fn causality_name(c: Causality) -> &'static str {
+    match c {
+        Causality::Parameter => "a parameter",
+        Causality::Input => "an input",
+        Causality::Output => "an output",
+        Causality::Local => "a local variable",
+    }
+}

@@ -1,0 +1,885 @@
+//! The 34 functions of the FMI 2.0 co-simulation API, exported under the standard's names.
+//!
+//! Each is written out (cbindgen must see it) and does four things: guard (find the
+//! [`Handle`], which checks the state, catches panics and reports errors), decode (NULL,
+//! alignment and length checks of every pointer), call the
+//! [`Component`](crate::fmi::instance::Component), encode.
+
+#![allow(non_snake_case)]
+
+use crate::fmi::error::FmiError;
+use crate::fmi::handle::{panic_message, Handle};
+use crate::fmi::logging::{Categories, Category, Logger};
+use crate::fmi::registry::{self, ModelEntry};
+use crate::fmi::snapshot::{Snapshot, SnapshotError};
+use crate::fmi::state::Call;
+use crate::fmi::types::*;
+use std::ffi::{c_char, CStr};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::ptr;
+
+/// `fmi2GetTypesPlatform`: the standard's default type definitions. Cannot panic.
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// `fmi2GetVersion`. Cannot panic.
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// `fmi2SetDebugLogging`: no categories means all of them.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `categories` holds `nCategories` C strings.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetDebugLogging, |_, logger| {
+        // SAFETY: the standard has `categories` point to `nCategories` strings.
+        let names = unsafe { array(categories, nCategories, "categories") }?;
+        let mut selected = if names.is_empty() {
+            Categories::EVERY
+        } else {
+            Categories::NONE
+        };
+        for &name in names {
+            // SAFETY: each entry is a NUL-terminated string, as the standard requires.
+            let name = unsafe { c_str(name, "categories") }?;
+            let category = Category::parse(name).ok_or_else(|| FmiError::UnknownCategory {
+                name: name.to_string_lossy().into_owned(),
+            })?;
+            selected = selected.with(category);
+        }
+        logger.set_debug_logging(loggingOn != fmi2False, selected);
+        Ok(())
+    })
+}
+
+/// `fmi2Instantiate`: the model is chosen by `fmuGUID` among [`crate::models::REGISTRY`].
+///
+/// # Safety
+/// The pointers are NULL or valid for this call, as the standard defines them.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    // SAFETY: forwarded unchanged under the same contract.
+    unsafe {
+        instantiate_from(
+            crate::models::REGISTRY,
+            instanceName,
+            fmuType,
+            fmuGUID,
+            fmuResourceLocation,
+            functions,
+            visible,
+            loggingOn,
+        )
+    }
+}
+
+/// `fmi2Instantiate` over any registry, so that other crates (and tests) can export their
+/// own models through this layer. NULL on any error, logged if there is a logger.
+///
+/// # Safety
+/// As for [`fmi2Instantiate`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn instantiate_from(
+    registry: &[ModelEntry],
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    _fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    // SAFETY: the standard has `functions` point to a struct valid during this call; it is
+    // copied, since the importer may release it afterwards.
+    let Some(&functions) = (unsafe { functions.as_ref() }) else {
+        return ptr::null_mut();
+    };
+    // SAFETY: a non-NULL instance name is a NUL-terminated string valid during this call.
+    let name = unsafe { c_str(instanceName, "instanceName") }.map(CStr::to_owned);
+    let logger = Logger::new(
+        &functions,
+        name.clone().unwrap_or_default(),
+        loggingOn != fmi2False,
+    );
+    logger.trace(Call::Instantiate.name());
+    let built = catch_unwind(AssertUnwindSafe(|| -> Result<_, FmiError> {
+        name?;
+        if fmuType != fmi2CoSimulation {
+            return Err(FmiError::UnsupportedFmuType { fmu_type: fmuType });
+        }
+        // SAFETY: a non-NULL GUID is a NUL-terminated string valid during this call.
+        let guid = unsafe { c_str(fmuGUID, "fmuGUID") }?;
+        let guid = guid.to_str().map_err(|_| FmiError::NotUtf8 {
+            argument: "fmuGUID",
+        })?;
+        (registry::find(registry, guid)?.instantiate)()
+    }));
+    let error = match built {
+        Ok(Ok(component)) => return Handle::new(logger, component).into_raw(),
+        Ok(Err(error)) => error,
+        Err(payload) => FmiError::Panic {
+            message: panic_message(payload.as_ref()),
+        },
+    };
+    logger.report(Call::Instantiate.name(), &error);
+    ptr::null_mut()
+}
+
+/// `fmi2FreeInstance`: NULL is a no-op.
+///
+/// # Safety
+/// `c` is NULL or a live instance, not used afterwards.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    // SAFETY: the importer hands over NULL or a live instance for the last time.
+    unsafe { Handle::free(c) }
+}
+
+/// `fmi2SetupExperiment`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetupExperiment, |component, _| {
+        let tolerance = (toleranceDefined != fmi2False).then_some(tolerance);
+        let stop_time = (stopTimeDefined != fmi2False).then_some(stopTime);
+        component.setup_experiment(tolerance, startTime, stop_time)
+    })
+}
+
+/// `fmi2EnterInitializationMode`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::EnterInitializationMode, |component, _| {
+        component.enter_initialization_mode()
+    })
+}
+
+/// `fmi2ExitInitializationMode`: the model validates its parameters and sets up its states.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::ExitInitializationMode, |component, _| {
+        component.exit_initialization_mode()
+    })
+}
+
+/// `fmi2Terminate`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::Terminate, |component, _| component.terminate())
+}
+
+/// `fmi2Reset`: back to the state right after `fmi2Instantiate`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::Reset, |component, _| component.reset())
+}
+
+/// `fmi2GetReal`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetReal, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array_mut(value, nvr, "value")?) };
+        component.get_real(vr, value)
+    })
+}
+
+/// `fmi2GetInteger`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetInteger, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array_mut(value, nvr, "value")?) };
+        component.get_integer(vr, value)
+    })
+}
+
+/// `fmi2GetBoolean`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetBoolean, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array_mut(value, nvr, "value")?) };
+        component.get_boolean(vr, value)
+    })
+}
+
+/// `fmi2GetString`: there are no String variables, so only `nvr = 0` succeeds.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetString, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, _) = unsafe { (array(vr, nvr, "vr")?, array_mut(value, nvr, "value")?) };
+        component.string_access(vr)
+    })
+}
+
+/// `fmi2SetReal`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetReal, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array(value, nvr, "value")?) };
+        component.set_real(vr, value)
+    })
+}
+
+/// `fmi2SetInteger`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetInteger, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array(value, nvr, "value")?) };
+        component.set_integer(vr, value)
+    })
+}
+
+/// `fmi2SetBoolean`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetBoolean, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array(value, nvr, "value")?) };
+        component.set_boolean(vr, value)
+    })
+}
+
+/// `fmi2SetString`: there are no String variables, so only `nvr = 0` succeeds.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetString, |component, _| {
+        // SAFETY: the standard has both arrays hold `nvr` elements.
+        let (vr, _) = unsafe { (array(vr, nvr, "vr")?, array(value, nvr, "value")?) };
+        component.string_access(vr)
+    })
+}
+
+/// `fmi2GetFMUstate`: a deep copy; a non-NULL `*FMUstate` is overwritten in place.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetFmuState, |component, _| {
+        // SAFETY: a non-NULL `FMUstate` is the importer's writable slot.
+        let slot = unsafe { target(FMUstate, "FMUstate") }?;
+        // SAFETY: a non-NULL `*slot` is, by the standard, a state this FMU returned.
+        unsafe { store(slot, component.snapshot()) };
+        Ok(())
+    })
+}
+
+/// `fmi2SetFMUstate`: the instance continues exactly as from where the state was taken.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `FMUstate` is NULL or a live state.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetFmuState, |component, _| {
+        // SAFETY: a non-NULL `FMUstate` is, by the standard, a state this FMU returned.
+        let snapshot = unsafe { state(FMUstate) }?;
+        component.restore(snapshot)
+    })
+}
+
+/// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; NULL is a no-op.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::FreeFmuState, |_, _| {
+        // SAFETY: a non-NULL `FMUstate` is the importer's writable slot.
+        let slot = unsafe { target(FMUstate, "FMUstate") }?;
+        // SAFETY: `*slot` is NULL or a live state this FMU returned; it is cleared right
+        // after, so the importer cannot free it twice through this slot.
+        unsafe { Snapshot::free(*slot) };
+        *slot = ptr::null_mut();
+        Ok(())
+    })
+}
+
+/// `fmi2SerializedFMUstateSize`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `FMUstate` is NULL or a live state; `size` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SerializedFmuStateSize, |component, _| {
+        // SAFETY: a non-NULL `FMUstate` is a state this FMU returned; `size` is writable.
+        let (snapshot, size) = unsafe { (state(FMUstate)?, target(size, "size")?) };
+        *size = component.serialize(snapshot)?.len();
+        Ok(())
+    })
+}
+
+/// `fmi2SerializeFMUstate`: `size` must be the value of `fmi2SerializedFMUstateSize`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `FMUstate` is NULL or a live state; `serializedState`
+/// holds `size` writable bytes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SerializeFmuState, |component, _| {
+        // SAFETY: a non-NULL `FMUstate` is a state this FMU returned; the buffer holds
+        // `size` bytes, as the standard requires.
+        let (snapshot, buffer) = unsafe {
+            let buffer = array_mut(serializedState.cast::<u8>(), size, "serializedState")?;
+            (state(FMUstate)?, buffer)
+        };
+        let bytes = component.serialize(snapshot)?;
+        if bytes.len() != buffer.len() {
+            return Err(SnapshotError::BufferSize {
+                given: buffer.len(),
+                needed: bytes.len(),
+            }
+            .into());
+        }
+        buffer.copy_from_slice(&bytes);
+        Ok(())
+    })
+}
+
+/// `fmi2DeSerializeFMUstate`: every field is checked; on failure nothing changes.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `serializedState` holds `size` bytes; `FMUstate` is NULL
+/// or points to NULL or to a live state.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::DeserializeFmuState, |component, _| {
+        // SAFETY: the buffer holds `size` bytes; a non-NULL `FMUstate` is a writable slot.
+        let (bytes, slot) = unsafe {
+            (
+                array(serializedState.cast::<u8>(), size, "serializedState")?,
+                target(FMUstate, "FMUstate")?,
+            )
+        };
+        let snapshot = component.deserialize(bytes)?;
+        // SAFETY: a non-NULL `*slot` is, by the standard, a state this FMU returned.
+        unsafe { store(slot, snapshot) };
+        Ok(())
+    })
+}
+
+/// `fmi2GetDirectionalDerivative`: not provided (`providesDirectionalDerivative="false"`).
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _vUnknown_ref: *const fmi2ValueReference,
+    _nUnknown: usize,
+    _vKnown_ref: *const fmi2ValueReference,
+    _nKnown: usize,
+    _dvKnown: *const fmi2Real,
+    _dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetDirectionalDerivative, |_, _| {
+        Err(FmiError::Unsupported {
+            why: "the FMU provides no directional derivatives",
+        })
+    })
+}
+
+/// `fmi2SetRealInputDerivatives`: not provided (`canInterpolateInputs="false"`).
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *const fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetRealInputDerivatives, |_, _| {
+        Err(FmiError::Unsupported {
+            why: "inputs are held over a step, not interpolated",
+        })
+    })
+}
+
+/// `fmi2GetRealOutputDerivatives`: not provided (`maxOutputDerivativeOrder="0"`).
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetRealOutputDerivatives, |_, _| {
+        Err(FmiError::Unsupported {
+            why: "the FMU provides no output derivatives",
+        })
+    })
+}
+
+/// `fmi2DoStep`: from `currentCommunicationPoint` (the instance's time) to that plus
+/// `communicationStepSize`, always synchronously.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::DoStep, |component, _| {
+        component.do_step(currentCommunicationPoint, communicationStepSize)
+    })
+}
+
+/// `fmi2CancelStep`: steps never run asynchronously, so there is none to cancel.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::CancelStep, |_, _| {
+        Err(FmiError::Unsupported {
+            why: "fmi2DoStep always completes before returning",
+        })
+    })
+}
+
+/// `fmi2GetStatus`: no kind applies to a synchronous FMU, so always `fmi2Discard`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `value` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetStatus, |_, _| {
+        // SAFETY: a non-NULL `value` is the importer's writable slot.
+        unsafe { target(value, "value") }?;
+        Err(FmiError::StatusUnavailable { kind: s })
+    })
+}
+
+/// `fmi2GetRealStatus`: answers `fmi2LastSuccessfulTime`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `value` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetRealStatus, |component, _| {
+        // SAFETY: a non-NULL `value` is the importer's writable slot.
+        let value = unsafe { target(value, "value") }?;
+        if s != fmi2LastSuccessfulTime {
+            return Err(FmiError::StatusUnavailable { kind: s });
+        }
+        *value = component.time();
+        Ok(())
+    })
+}
+
+/// `fmi2GetIntegerStatus`: the standard defines no Integer status, so `fmi2Discard`.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `value` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetIntegerStatus, |_, _| {
+        // SAFETY: a non-NULL `value` is the importer's writable slot.
+        unsafe { target(value, "value") }?;
+        Err(FmiError::StatusUnavailable { kind: s })
+    })
+}
+
+/// `fmi2GetBooleanStatus`: answers `fmi2Terminated` (the FMU never asks to stop).
+///
+/// # Safety
+/// `c` is NULL or a live instance; `value` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetBooleanStatus, |_, _| {
+        // SAFETY: a non-NULL `value` is the importer's writable slot.
+        let value = unsafe { target(value, "value") }?;
+        if s != fmi2Terminated {
+            return Err(FmiError::StatusUnavailable { kind: s });
+        }
+        *value = fmi2False;
+        Ok(())
+    })
+}
+
+/// `fmi2GetStringStatus`: only `fmi2PendingStatus` is defined, and nothing is pending.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `value` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetStringStatus, |_, _| {
+        // SAFETY: a non-NULL `value` is the importer's writable slot.
+        unsafe { target(value, "value") }?;
+        Err(FmiError::StatusUnavailable { kind: s })
+    })
+}
+
+/// The `len` elements at `ptr`; NULL is accepted only for an empty array.
+///
+/// # Safety
+/// A non-NULL `ptr` points to `len` initialised elements that nothing writes during `'a`.
+unsafe fn array<'a, T>(
+    ptr: *const T,
+    len: usize,
+    argument: &'static str,
+) -> Result<&'a [T], FmiError> {
+    if len == 0 {
+        return Ok(&[]);
+    }
+    check_pointer(ptr, len, argument)?;
+    // SAFETY: non-NULL, aligned, not too long (checked), and valid for `len` elements
+    // during `'a` by the contract above.
+    Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
+}
+
+/// The `len` writable elements at `ptr`; NULL is accepted only for an empty array.
+///
+/// # Safety
+/// A non-NULL `ptr` points to `len` elements that only this borrow uses during `'a`.
+unsafe fn array_mut<'a, T>(
+    ptr: *mut T,
+    len: usize,
+    argument: &'static str,
+) -> Result<&'a mut [T], FmiError> {
+    if len == 0 {
+        return Ok(&mut []);
+    }
+    check_pointer(ptr, len, argument)?;
+    // SAFETY: non-NULL, aligned, not too long (checked), and exclusively ours for `len`
+    // elements during `'a` by the contract above.
+    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
+}
+
+fn check_pointer<T>(ptr: *const T, len: usize, argument: &'static str) -> Result<(), FmiError> {
+    if ptr.is_null() {
+        return Err(FmiError::NullPointer { argument });
+    }
+    if !ptr.is_aligned() {
+        return Err(FmiError::Misaligned { argument });
+    }
+    if len > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return Err(FmiError::LengthOverflow { argument, len });
+    }
+    Ok(())
+}
+
+/// An out-parameter.
+///
+/// # Safety
+/// A non-NULL `ptr` points to a `T` that only this borrow uses during `'a`.
+unsafe fn target<'a, T>(ptr: *mut T, argument: &'static str) -> Result<&'a mut T, FmiError> {
+    check_pointer(ptr, 1, argument)?;
+    // SAFETY: non-NULL and aligned (checked), exclusively ours by the contract above.
+    Ok(unsafe { &mut *ptr })
+}
+
+/// A C string argument.
+///
+/// # Safety
+/// A non-NULL `ptr` is NUL-terminated and unchanged during `'a`.
+unsafe fn c_str<'a>(ptr: *const c_char, argument: &'static str) -> Result<&'a CStr, FmiError> {
+    if ptr.is_null() {
+        return Err(FmiError::NullPointer { argument });
+    }
+    // SAFETY: non-NULL, and NUL-terminated by the contract above.
+    Ok(unsafe { CStr::from_ptr(ptr) })
+}
+
+/// The snapshot behind an `fmi2FMUstate` argument.
+///
+/// # Safety
+/// A non-NULL `FMUstate` came from this library's `fmi2GetFMUstate` or
+/// `fmi2DeSerializeFMUstate` and has not been freed.
+unsafe fn state<'a>(FMUstate: fmi2FMUstate) -> Result<&'a Snapshot, FmiError> {
+    // SAFETY: forwarded under the same contract.
+    unsafe { Snapshot::from_raw(FMUstate) }
+        .map(|s| &*s)
+        .ok_or(FmiError::NullPointer {
+            argument: "FMUstate",
+        })
+}
+
+/// Puts `snapshot` into the importer's slot, reusing the state already there, if any.
+///
+/// # Safety
+/// `*slot` is NULL or a live state this library returned.
+unsafe fn store(slot: &mut fmi2FMUstate, snapshot: Snapshot) {
+    // SAFETY: by the contract above.
+    match unsafe { Snapshot::from_raw(*slot) } {
+        Some(existing) => *existing = snapshot,
+        None => *slot = Box::new(snapshot).into_raw(),
+    }
+}

@@ -1,0 +1,100 @@
+//! What an `fmi2Component` points to, and the guard every call on it runs through.
+
+use crate::fmi::error::FmiError;
+use crate::fmi::instance::Component;
+use crate::fmi::logging::Logger;
+use crate::fmi::state::{Call, State};
+use crate::fmi::types::{fmi2Component, fmi2OK, fmi2Status};
+use std::any::Any;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// One instance as the importer holds it: the model behind [`Component`], its logger,
+/// and whether a panic has made it unusable.
+pub struct Handle {
+    logger: Logger,
+    component: Box<dyn Component>,
+    poisoned: bool,
+}
+
+impl Handle {
+    pub fn new(logger: Logger, component: Box<dyn Component>) -> Box<Self> {
+        Box::new(Self {
+            logger,
+            component,
+            poisoned: false,
+        })
+    }
+
+    pub fn into_raw(self: Box<Self>) -> fmi2Component {
+        Box::into_raw(self).cast()
+    }
+
+    /// # Safety
+    /// `c` is NULL or came from [`Handle::into_raw`] and has not been freed, and no other
+    /// call uses it for `'a` (the standard forbids concurrent calls on one instance).
+    pub unsafe fn from_raw<'a>(c: fmi2Component) -> Option<&'a mut Handle> {
+        // SAFETY: by the contract above, a non-NULL `c` is a live, exclusive `Handle`.
+        unsafe { c.cast::<Handle>().as_mut() }
+    }
+
+    /// # Safety
+    /// As for [`Handle::from_raw`]; `c` is not used again afterwards.
+    pub unsafe fn free(c: fmi2Component) {
+        if c.is_null() {
+            return;
+        }
+        // SAFETY: by the contract above, `c` is the pointer of a leaked `Box<Handle>`.
+        let handle = unsafe { Box::from_raw(c.cast::<Handle>()) };
+        handle.logger.trace(Call::FreeInstance.name());
+        // A panicking drop must not unwind into C; the memory is lost then, nothing else.
+        let _ = catch_unwind(AssertUnwindSafe(move || drop(handle)));
+    }
+
+    pub fn logger(&self) -> &Logger {
+        &self.logger
+    }
+
+    /// Runs `body` as `call`: refused after a panic or in a state the call is not allowed
+    /// in, traced under `logCalls`, panics caught (and the instance poisoned), and the
+    /// outcome logged once and mapped to its status.
+    pub fn call(
+        &mut self,
+        call: Call,
+        body: impl FnOnce(&mut dyn Component, &mut Logger) -> Result<(), FmiError>,
+    ) -> fmi2Status {
+        self.logger.trace(call.name());
+        let state = if self.poisoned {
+            State::Fatal
+        } else {
+            self.component.state()
+        };
+        if !call.allowed_in(state) {
+            return self
+                .logger
+                .report(call.name(), &FmiError::IllegalCallSequence { state });
+        }
+        let component = &mut *self.component;
+        let logger = &mut self.logger;
+        match catch_unwind(AssertUnwindSafe(|| body(component, logger))) {
+            Ok(Ok(())) => fmi2OK,
+            Ok(Err(error)) => self.logger.report(call.name(), &error),
+            Err(payload) => {
+                self.poisoned = true;
+                let message = panic_message(payload.as_ref());
+                self.logger
+                    .report(call.name(), &FmiError::Panic { message })
+            }
+        }
+    }
+}
+
+/// The text of a panic payload (`panic!` makes a `&str` or a `String`).
+pub fn panic_message(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_owned()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown payload".to_owned()
+    }
+}

@@ -1,0 +1,397 @@
+//! One FMU instance: the state machine's data, the model, and get/set driven by the
+//! model's variable table. [`Component`] is its object-safe face for the C exports.
+
+use crate::fmi::error::{FmiError, NotSettable};
+use crate::fmi::model::{
+    guid, Access, Causality, Model, ModelError, ValueReference, Variability, Variable,
+};
+use crate::fmi::snapshot::{self, Snapshot};
+use crate::fmi::state::State;
+use crate::fmi::types::{fmi2Boolean, fmi2False, fmi2True};
+use serde::{Deserialize, Serialize};
+
+/// Relative tolerance for matching a communication point to the instance's time.
+const TIME_TOLERANCE: f64 = 1e-9;
+
+/// What the exported functions call, for any model.
+pub trait Component {
+    fn state(&self) -> State;
+    /// The end of the last successful step (the start time before the first).
+    fn time(&self) -> f64;
+    fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Result<(), FmiError>;
+    fn enter_initialization_mode(&mut self) -> Result<(), FmiError>;
+    fn exit_initialization_mode(&mut self) -> Result<(), FmiError>;
+    fn terminate(&mut self) -> Result<(), FmiError>;
+    /// Back to the state right after instantiation.
+    fn reset(&mut self) -> Result<(), FmiError>;
+    fn get_real(&self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError>;
+    fn get_integer(&self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError>;
+    fn get_boolean(&self, vr: &[ValueReference], value: &mut [fmi2Boolean])
+        -> Result<(), FmiError>;
+    fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> Result<(), FmiError>;
+    fn set_integer(&mut self, vr: &[ValueReference], value: &[i32]) -> Result<(), FmiError>;
+    fn set_boolean(&mut self, vr: &[ValueReference], value: &[fmi2Boolean])
+        -> Result<(), FmiError>;
+    /// Refuses the first of `vr` (there are no String variables); empty is fine.
+    fn string_access(&self, vr: &[ValueReference]) -> Result<(), FmiError>;
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError>;
+    fn snapshot(&self) -> Snapshot;
+    fn restore(&mut self, snapshot: &Snapshot) -> Result<(), FmiError>;
+    fn serialize(&self, snapshot: &Snapshot) -> Result<Vec<u8>, FmiError>;
+    /// A snapshot from bytes; the instance itself is not touched.
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, FmiError>;
+}
+
+/// Everything an FMU state saves: the life-cycle data and the whole model.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct InstanceData<M> {
+    state: State,
+    time: f64,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    model: M,
+}
+
+/// An instance of model `M`.
+pub struct Instance<M: Model> {
+    guid: String,
+    /// `(value reference, row of M::variables())`, sorted for binary search.
+    index: Box<[(ValueReference, usize)]>,
+    /// The data right after instantiation, for `fmi2Reset`.
+    pristine: InstanceData<M>,
+    current: InstanceData<M>,
+}
+
+impl<M: Model> Instance<M> {
+    pub fn new() -> Result<Self, FmiError> {
+        let mut index: Vec<(ValueReference, usize)> = M::variables()
+            .iter()
+            .enumerate()
+            .map(|(row, v)| (v.value_reference, row))
+            .collect();
+        index.sort_unstable();
+        if let Some(pair) = index.windows(2).find(|pair| pair[0].0 == pair[1].0) {
+            return Err(FmiError::DuplicateValueReference { vr: pair[0].0 });
+        }
+        let pristine = InstanceData {
+            state: State::Instantiated,
+            time: 0.0,
+            start_time: 0.0,
+            stop_time: None,
+            tolerance: None,
+            model: M::new(),
+        };
+        Ok(Self {
+            guid: guid::<M>(),
+            index: index.into_boxed_slice(),
+            current: pristine.clone(),
+            pristine,
+        })
+    }
+
+    fn variable(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
+        let at = self
+            .index
+            .binary_search_by_key(&vr, |&(v, _)| v)
+            .map_err(|_| FmiError::UnknownValueReference { vr })?;
+        Ok(&M::variables()[self.index[at].1])
+    }
+
+    fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
+        let variable = self.variable(vr)?;
+        let get = T::getter(&variable.access).ok_or_else(|| wrong_type::<M, T>(variable))?;
+        Ok(get(&self.current.model))
+    }
+
+    /// The setter of `vr`, if it may be set now.
+    fn writer<T: Value<M>>(&self, vr: ValueReference) -> Result<Setter<M, T>, FmiError> {
+        let variable = self.variable(vr)?;
+        let setter = T::setter(&variable.access).ok_or_else(|| wrong_type::<M, T>(variable))?;
+        let not_settable = |why| FmiError::NotSettable {
+            name: variable.name,
+            why,
+        };
+        match variable.causality {
+            Causality::Output | Causality::Local => {
+                return Err(not_settable(NotSettable::Causality(variable.causality)))
+            }
+            Causality::Parameter
+                if variable.variability == Variability::Fixed
+                    && !matches!(
+                        self.current.state,
+                        State::Instantiated | State::InitializationMode
+                    ) =>
+            {
+                return Err(not_settable(NotSettable::FixedAfterInitialization))
+            }
+            _ => {}
+        }
+        setter.ok_or_else(|| not_settable(NotSettable::ReadOnly))
+    }
+
+    /// Checks every value reference before the first value is written, so a bad reference
+    /// changes nothing; a value the model refuses stops the call there.
+    fn write<T: Value<M>>(
+        &mut self,
+        vr: &[ValueReference],
+        value: impl Iterator<Item = T>,
+    ) -> Result<(), FmiError> {
+        for &r in vr {
+            self.writer::<T>(r)?;
+        }
+        for (&r, v) in vr.iter().zip(value) {
+            let set = self.writer::<T>(r)?;
+            set(&mut self.current.model, v)?;
+        }
+        Ok(())
+    }
+
+    fn fail(&mut self, error: ModelError) -> FmiError {
+        self.current.state = State::Error;
+        FmiError::Model(error)
+    }
+}
+
+impl<M: Model> Component for Instance<M> {
+    fn state(&self) -> State {
+        self.current.state
+    }
+
+    fn time(&self) -> f64 {
+        self.current.time
+    }
+
+    fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Result<(), FmiError> {
+        let invalid = |argument, value, rule| FmiError::InvalidArgument {
+            argument,
+            value,
+            rule,
+        };
+        if let Some(tol) = tolerance.filter(|tol| !(tol.is_finite() && *tol > 0.0)) {
+            return Err(invalid("tolerance", tol, "a positive finite number"));
+        }
+        if !start_time.is_finite() {
+            return Err(invalid("startTime", start_time, "finite"));
+        }
+        if let Some(stop) = stop_time.filter(|stop| !(stop.is_finite() && *stop >= start_time)) {
+            return Err(invalid("stopTime", stop, "finite and >= startTime"));
+        }
+        let data = &mut self.current;
+        data.tolerance = tolerance;
+        data.start_time = start_time;
+        data.stop_time = stop_time;
+        data.time = start_time;
+        Ok(())
+    }
+
+    fn enter_initialization_mode(&mut self) -> Result<(), FmiError> {
+        self.current.state = State::InitializationMode;
+        Ok(())
+    }
+
+    fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
+        let data = &mut self.current;
+        match data.model.initialize(data.start_time, data.tolerance) {
+            Ok(()) => {
+                data.state = State::StepComplete;
+                Ok(())
+            }
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    fn terminate(&mut self) -> Result<(), FmiError> {
+        if self.current.state == State::StepComplete {
+            self.current.state = State::Terminated;
+        }
+        Ok(())
+    }
+
+    fn reset(&mut self) -> Result<(), FmiError> {
+        self.current.clone_from(&self.pristine);
+        Ok(())
+    }
+
+    fn get_real(&self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
+        for (&r, out) in vr.iter().zip(value) {
+            *out = self.read(r)?;
+        }
+        Ok(())
+    }
+
+    fn get_integer(&self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError> {
+        for (&r, out) in vr.iter().zip(value) {
+            *out = self.read(r)?;
+        }
+        Ok(())
+    }
+
+    fn get_boolean(
+        &self,
+        vr: &[ValueReference],
+        value: &mut [fmi2Boolean],
+    ) -> Result<(), FmiError> {
+        for (&r, out) in vr.iter().zip(value) {
+            *out = if self.read(r)? { fmi2True } else { fmi2False };
+        }
+        Ok(())
+    }
+
+    fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> Result<(), FmiError> {
+        self.write(vr, value.iter().copied())
+    }
+
+    fn set_integer(&mut self, vr: &[ValueReference], value: &[i32]) -> Result<(), FmiError> {
+        self.write(vr, value.iter().copied())
+    }
+
+    fn set_boolean(
+        &mut self,
+        vr: &[ValueReference],
+        value: &[fmi2Boolean],
+    ) -> Result<(), FmiError> {
+        // C code commonly passes any non-zero int as true.
+        self.write(vr, value.iter().map(|&b| b != fmi2False))
+    }
+
+    fn string_access(&self, vr: &[ValueReference]) -> Result<(), FmiError> {
+        match vr.first() {
+            None => Ok(()),
+            Some(&r) => {
+                let variable = self.variable(r)?;
+                Err(FmiError::WrongType {
+                    vr: r,
+                    name: variable.name,
+                    expected: "String",
+                    actual: variable.type_name(),
+                })
+            }
+        }
+    }
+
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(FmiError::InvalidStep { h });
+        }
+        let data = &mut self.current;
+        let slack = TIME_TOLERANCE * data.time.abs().max(1.0);
+        if !t.is_finite() || (t - data.time).abs() > slack {
+            return Err(FmiError::TimeMismatch {
+                expected: data.time,
+                got: t,
+            });
+        }
+        // The master's time plus h, so that the two clocks never drift apart.
+        let end = t + h;
+        if let Some(stop) = data.stop_time {
+            if end > stop + TIME_TOLERANCE * stop.abs().max(1.0) {
+                return Err(FmiError::PastStopTime { end, stop });
+            }
+        }
+        match data.model.do_step(t, h) {
+            Ok(()) => {
+                data.time = end;
+                Ok(())
+            }
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot::new(&self.guid, self.current.clone())
+    }
+
+    fn restore(&mut self, snapshot: &Snapshot) -> Result<(), FmiError> {
+        let data = snapshot.data::<InstanceData<M>>(&self.guid)?;
+        self.current.clone_from(data);
+        Ok(())
+    }
+
+    fn serialize(&self, snapshot: &Snapshot) -> Result<Vec<u8>, FmiError> {
+        let data = snapshot.data::<InstanceData<M>>(&self.guid)?;
+        Ok(snapshot::encode(&self.guid, data)?)
+    }
+
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, FmiError> {
+        let data: InstanceData<M> = snapshot::decode(&self.guid, bytes)?;
+        Ok(Snapshot::new(&self.guid, data))
+    }
+}
+
+type Setter<M, T> = fn(&mut M, T) -> Result<(), ModelError>;
+
+/// A Rust value type of one [`Access`] variant.
+trait Value<M>: Copy {
+    const TYPE_NAME: &'static str;
+    fn getter(access: &Access<M>) -> Option<fn(&M) -> Self>;
+    /// `None`: another type; `Some(None)`: this type, read-only.
+    fn setter(access: &Access<M>) -> Option<Option<Setter<M, Self>>>;
+}
+
+impl<M> Value<M> for f64 {
+    const TYPE_NAME: &'static str = "Real";
+    fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
+        match access {
+            Access::Real { get, .. } => Some(*get),
+            _ => None,
+        }
+    }
+    fn setter(access: &Access<M>) -> Option<Option<Setter<M, Self>>> {
+        match access {
+            Access::Real { set, .. } => Some(*set),
+            _ => None,
+        }
+    }
+}
+
+impl<M> Value<M> for i32 {
+    const TYPE_NAME: &'static str = "Integer";
+    fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
+        match access {
+            Access::Integer { get, .. } => Some(*get),
+            _ => None,
+        }
+    }
+    fn setter(access: &Access<M>) -> Option<Option<Setter<M, Self>>> {
+        match access {
+            Access::Integer { set, .. } => Some(*set),
+            _ => None,
+        }
+    }
+}
+
+impl<M> Value<M> for bool {
+    const TYPE_NAME: &'static str = "Boolean";
+    fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
+        match access {
+            Access::Boolean { get, .. } => Some(*get),
+            _ => None,
+        }
+    }
+    fn setter(access: &Access<M>) -> Option<Option<Setter<M, Self>>> {
+        match access {
+            Access::Boolean { set, .. } => Some(*set),
+            _ => None,
+        }
+    }
+}
+
+fn wrong_type<M, T: Value<M>>(variable: &Variable<M>) -> FmiError {
+    FmiError::WrongType {
+        vr: variable.value_reference,
+        name: variable.name,
+        expected: T::TYPE_NAME,
+        actual: variable.type_name(),
+    }
+}

@@ -1,0 +1,326 @@
+//! Messages to the importer's logger: the declared log categories, their filter, and a
+//! message buffer that never allocates.
+
+use crate::fmi::error::FmiError;
+use crate::fmi::types::{
+    fmi2CallbackFunctions, fmi2CallbackLogger, fmi2ComponentEnvironment, fmi2Discard, fmi2Error,
+    fmi2Fatal, fmi2OK, fmi2Status, fmi2Warning,
+};
+use std::ffi::{c_char, CStr, CString};
+use std::fmt::{self, Write as _};
+
+/// A log category, as declared in `modelDescription.xml` (the standard's suggested names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Category {
+    StatusWarning,
+    StatusDiscard,
+    StatusError,
+    StatusFatal,
+    Calls,
+    All,
+}
+
+impl Category {
+    /// Every category, in declaration order.
+    pub const ALL: [Category; 6] = [
+        Self::StatusWarning,
+        Self::StatusDiscard,
+        Self::StatusError,
+        Self::StatusFatal,
+        Self::Calls,
+        Self::All,
+    ];
+
+    const fn c_name(self) -> &'static CStr {
+        match self {
+            Self::StatusWarning => c"logStatusWarning",
+            Self::StatusDiscard => c"logStatusDiscard",
+            Self::StatusError => c"logStatusError",
+            Self::StatusFatal => c"logStatusFatal",
+            Self::Calls => c"logCalls",
+            Self::All => c"logAll",
+        }
+    }
+
+    /// The name the importer passes to `fmi2SetDebugLogging`.
+    pub const fn name(self) -> &'static str {
+        match self.c_name().to_str() {
+            Ok(name) => name,
+            Err(_) => panic!("category names are ASCII"),
+        }
+    }
+
+    pub const fn description(self) -> &'static str {
+        match self {
+            Self::StatusWarning => "Calls that return fmi2Warning",
+            Self::StatusDiscard => "Calls that return fmi2Discard",
+            Self::StatusError => "Calls that return fmi2Error (always logged)",
+            Self::StatusFatal => "Calls that return fmi2Fatal (always logged)",
+            Self::Calls => "Every FMI function call on an instance",
+            Self::All => "Everything",
+        }
+    }
+
+    /// The category a call's result is reported under.
+    pub const fn for_status(status: fmi2Status) -> Self {
+        if status == fmi2Warning {
+            Self::StatusWarning
+        } else if status == fmi2Discard {
+            Self::StatusDiscard
+        } else if status == fmi2Fatal {
+            Self::StatusFatal
+        } else {
+            Self::StatusError
+        }
+    }
+
+    /// The category named `name`, if this FMU declares it.
+    pub fn parse(name: &CStr) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.c_name() == name)
+    }
+
+    const fn bit(self) -> u8 {
+        1 << self as u8
+    }
+}
+
+/// `(name, description)` of every log category, for `modelDescription.xml`.
+pub const LOG_CATEGORIES: &[(&str, &str)] = &{
+    let mut table = [("", ""); Category::ALL.len()];
+    let mut i = 0;
+    while i < table.len() {
+        table[i] = (Category::ALL[i].name(), Category::ALL[i].description());
+        i += 1;
+    }
+    table
+};
+
+/// A set of enabled categories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Categories(u8);
+
+impl Categories {
+    pub const NONE: Self = Self(0);
+    pub const EVERY: Self = Self((1 << Category::ALL.len()) - 1);
+
+    pub fn with(self, category: Category) -> Self {
+        Self(self.0 | category.bit())
+    }
+
+    fn contains(self, category: Category) -> bool {
+        self.0 & (category.bit() | Category::All.bit()) != 0
+    }
+}
+
+/// The importer's logger, copied at instantiation together with the instance name.
+pub struct Logger {
+    callback: fmi2CallbackLogger,
+    environment: fmi2ComponentEnvironment,
+    instance_name: CString,
+    enabled: Categories,
+}
+
+impl Logger {
+    /// `logging_on` enables every category, as `fmi2Instantiate`'s `loggingOn` does.
+    pub fn new(
+        functions: &fmi2CallbackFunctions,
+        instance_name: CString,
+        logging_on: bool,
+    ) -> Self {
+        Self {
+            callback: functions.logger,
+            environment: functions.componentEnvironment,
+            instance_name,
+            enabled: if logging_on {
+                Categories::EVERY
+            } else {
+                Categories::NONE
+            },
+        }
+    }
+
+    /// `fmi2SetDebugLogging`: switch the given categories on or off.
+    pub fn set_debug_logging(&mut self, on: bool, categories: Categories) {
+        self.enabled = if on {
+            Categories(self.enabled.0 | categories.0)
+        } else {
+            Categories(self.enabled.0 & !categories.0)
+        };
+    }
+
+    pub fn enabled(&self, category: Category) -> bool {
+        self.callback.is_some() && self.enabled.contains(category)
+    }
+
+    /// Logs a failed call once and returns its status; errors pass every filter.
+    pub fn report(&self, function: &str, error: &FmiError) -> fmi2Status {
+        let status = error.status();
+        self.log(
+            status,
+            Category::for_status(status),
+            format_args!("{function}: {error}"),
+        );
+        status
+    }
+
+    /// Logs a call trace under `logCalls`.
+    pub fn trace(&self, function: &str) {
+        if self.enabled(Category::Calls) {
+            self.log(fmi2OK, Category::Calls, format_args!("{function}"));
+        }
+    }
+
+    /// Passes one message to the importer; `fmi2Error` and `fmi2Fatal` ignore the filter.
+    pub fn log(&self, status: fmi2Status, category: Category, message: fmt::Arguments<'_>) {
+        let Some(callback) = self.callback else {
+            return;
+        };
+        if status < fmi2Error && !self.enabled.contains(category) {
+            return;
+        }
+        let mut text = Message::new();
+        // A message that does not fit is truncated by `Message` itself, so this cannot fail.
+        let _ = text.write_fmt(message);
+        // SAFETY: `callback` is the importer's `fmi2CallbackLogger`, called with the
+        // arguments the standard defines. The format "%s" consumes exactly one variadic
+        // argument, a NUL-terminated string, which `text.as_ptr()` is. Every pointer passed
+        // (environment as given by the importer, our CStrings, our stack buffer) is valid
+        // for the duration of the call, and the importer must not keep them.
+        unsafe {
+            callback(
+                self.environment,
+                self.instance_name.as_ptr(),
+                status,
+                category.c_name().as_ptr(),
+                c"%s".as_ptr(),
+                text.as_ptr(),
+            );
+        }
+    }
+}
+
+/// A NUL-terminated message on the stack: interior NULs are written as `\0`, and an
+/// over-long message ends in `...` at a character boundary.
+struct Message {
+    bytes: [u8; Self::CAPACITY],
+    len: usize,
+    truncated: bool,
+}
+
+impl Message {
+    const CAPACITY: usize = 1024;
+    const ELLIPSIS: &'static [u8] = b"...";
+
+    fn new() -> Self {
+        Self {
+            bytes: [0; Self::CAPACITY],
+            len: 0,
+            truncated: false,
+        }
+    }
+
+    fn push(&mut self, piece: &[u8]) -> bool {
+        // Room is always kept for the ellipsis and the terminating NUL.
+        if self.len + piece.len() > Self::CAPACITY - Self::ELLIPSIS.len() - 1 {
+            self.truncated = true;
+            return false;
+        }
+        self.bytes[self.len..self.len + piece.len()].copy_from_slice(piece);
+        self.len += piece.len();
+        true
+    }
+
+    fn as_ptr(&mut self) -> *const c_char {
+        if self.truncated {
+            let end = self.len + Self::ELLIPSIS.len();
+            self.bytes[self.len..end].copy_from_slice(Self::ELLIPSIS);
+            self.len = end;
+            self.truncated = false;
+        }
+        self.bytes[self.len] = 0;
+        self.bytes.as_ptr().cast()
+    }
+
+    #[cfg(test)]
+    fn text(&mut self) -> String {
+        let ptr = self.as_ptr();
+        // SAFETY: `as_ptr` has just NUL-terminated the buffer, which outlives this borrow.
+        unsafe { CStr::from_ptr(ptr) }
+            .to_string_lossy()
+            .into_owned()
+    }
+}
+
+impl fmt::Write for Message {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        for c in s.chars() {
+            if self.truncated {
+                break;
+            }
+            let mut utf8 = [0; 4];
+            let piece = if c == '\0' {
+                b"\\0".as_slice()
+            } else {
+                c.encode_utf8(&mut utf8).as_bytes()
+            };
+            self.push(piece);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn category_table_lists_every_category_once_under_the_standard_names() {
+        let names: Vec<&str> = LOG_CATEGORIES.iter().map(|&(name, _)| name).collect();
+        assert_eq!(
+            names,
+            [
+                "logStatusWarning",
+                "logStatusDiscard",
+                "logStatusError",
+                "logStatusFatal",
+                "logCalls",
+                "logAll"
+            ]
+        );
+        for &(name, description) in LOG_CATEGORIES {
+            let c_name = CString::new(name).unwrap();
+            assert_eq!(Category::parse(&c_name).map(Category::name), Some(name));
+            assert!(!description.is_empty());
+        }
+        assert_eq!(Category::parse(c"logEvents"), None);
+    }
+
+    #[test]
+    fn log_all_enables_every_category_and_switching_off_is_per_category() {
+        let all = Categories::NONE.with(Category::All);
+        assert!(Category::ALL.iter().all(|&c| all.contains(c)));
+        let calls = Categories::NONE.with(Category::Calls);
+        assert!(calls.contains(Category::Calls));
+        assert!(!calls.contains(Category::StatusWarning));
+        assert!(!Categories::NONE.contains(Category::StatusError));
+    }
+
+    #[test]
+    fn message_escapes_interior_nul_and_keeps_percent_signs() {
+        let mut m = Message::new();
+        write!(m, "a\0b 100% %s %n").unwrap();
+        assert_eq!(m.text(), "a\\0b 100% %s %n");
+    }
+
+    #[test]
+    fn long_message_is_truncated_at_a_character_boundary_with_an_ellipsis() {
+        let mut m = Message::new();
+        let long = "é".repeat(Message::CAPACITY);
+        write!(m, "{long}").unwrap();
+        let text = m.text();
+        assert!(text.ends_with("..."), "{text}");
+        assert!(text.len() < Message::CAPACITY);
+        assert!(text.len() >= Message::CAPACITY - 8);
+        assert!(text.trim_end_matches("...").chars().all(|c| c == 'é'));
+    }
+}

@@ -1,0 +1,152 @@
+//! The FMI 2.0 co-simulation state machine: the states and which call each one allows.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Where an instance is in the FMI 2.0 co-simulation life cycle (standard §4.2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum State {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
+    Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+    InitializationMode,
+    /// Initialised and ready for the next `fmi2DoStep` (the standard's `stepComplete`).
+    StepComplete,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// A call failed in the model; only inspection, restoring a state or a reset may follow.
+    Error,
+    /// A call panicked; only `fmi2FreeInstance` (and freeing FMU states) may follow.
+    Fatal,
+}
+
+impl fmt::Display for State {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self, f)
+    }
+}
+
+/// An FMI function that runs on an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Call {
+    Instantiate,
+    FreeInstance,
+    SetDebugLogging,
+    SetupExperiment,
+    EnterInitializationMode,
+    ExitInitializationMode,
+    Terminate,
+    Reset,
+    GetReal,
+    GetInteger,
+    GetBoolean,
+    GetString,
+    SetReal,
+    SetInteger,
+    SetBoolean,
+    SetString,
+    GetFmuState,
+    SetFmuState,
+    FreeFmuState,
+    SerializedFmuStateSize,
+    SerializeFmuState,
+    DeserializeFmuState,
+    GetDirectionalDerivative,
+    SetRealInputDerivatives,
+    GetRealOutputDerivatives,
+    DoStep,
+    CancelStep,
+    GetStatus,
+    GetRealStatus,
+    GetIntegerStatus,
+    GetBooleanStatus,
+    GetStringStatus,
+}
+
+impl Call {
+    /// The C name, as it appears in log messages.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Instantiate => "fmi2Instantiate",
+            Self::FreeInstance => "fmi2FreeInstance",
+            Self::SetDebugLogging => "fmi2SetDebugLogging",
+            Self::SetupExperiment => "fmi2SetupExperiment",
+            Self::EnterInitializationMode => "fmi2EnterInitializationMode",
+            Self::ExitInitializationMode => "fmi2ExitInitializationMode",
+            Self::Terminate => "fmi2Terminate",
+            Self::Reset => "fmi2Reset",
+            Self::GetReal => "fmi2GetReal",
+            Self::GetInteger => "fmi2GetInteger",
+            Self::GetBoolean => "fmi2GetBoolean",
+            Self::GetString => "fmi2GetString",
+            Self::SetReal => "fmi2SetReal",
+            Self::SetInteger => "fmi2SetInteger",
+            Self::SetBoolean => "fmi2SetBoolean",
+            Self::SetString => "fmi2SetString",
+            Self::GetFmuState => "fmi2GetFMUstate",
+            Self::SetFmuState => "fmi2SetFMUstate",
+            Self::FreeFmuState => "fmi2FreeFMUstate",
+            Self::SerializedFmuStateSize => "fmi2SerializedFMUstateSize",
+            Self::SerializeFmuState => "fmi2SerializeFMUstate",
+            Self::DeserializeFmuState => "fmi2DeSerializeFMUstate",
+            Self::GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
+            Self::SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
+            Self::GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
+            Self::DoStep => "fmi2DoStep",
+            Self::CancelStep => "fmi2CancelStep",
+            Self::GetStatus => "fmi2GetStatus",
+            Self::GetRealStatus => "fmi2GetRealStatus",
+            Self::GetIntegerStatus => "fmi2GetIntegerStatus",
+            Self::GetBooleanStatus => "fmi2GetBooleanStatus",
+            Self::GetStringStatus => "fmi2GetStringStatus",
+        }
+    }
+
+    /// Whether the call is allowed in `state`: the standard's table, made lenient where
+    /// importers commonly deviate (getters before initialisation, `fmi2Reset` and
+    /// `fmi2Terminate` after an error).
+    pub const fn allowed_in(self, state: State) -> bool {
+        use State::*;
+        match self {
+            Self::Instantiate | Self::FreeInstance | Self::FreeFmuState => true,
+            Self::SetupExperiment | Self::EnterInitializationMode => matches!(state, Instantiated),
+            Self::ExitInitializationMode => matches!(state, InitializationMode),
+            Self::SetReal | Self::SetInteger | Self::SetBoolean | Self::SetString => {
+                matches!(state, Instantiated | InitializationMode | StepComplete)
+            }
+            Self::GetFmuState => {
+                matches!(
+                    state,
+                    Instantiated | InitializationMode | StepComplete | Terminated
+                )
+            }
+            Self::DoStep => matches!(state, StepComplete),
+            Self::Terminate => matches!(state, StepComplete | Error),
+            Self::GetStatus
+            | Self::GetRealStatus
+            | Self::GetIntegerStatus
+            | Self::GetBooleanStatus
+            | Self::GetStringStatus => matches!(state, StepComplete | Terminated | Error),
+            Self::SetDebugLogging
+            | Self::Reset
+            | Self::GetReal
+            | Self::GetInteger
+            | Self::GetBoolean
+            | Self::GetString
+            | Self::SetFmuState
+            | Self::SerializedFmuStateSize
+            | Self::SerializeFmuState
+            | Self::DeserializeFmuState
+            | Self::GetDirectionalDerivative
+            | Self::SetRealInputDerivatives
+            | Self::GetRealOutputDerivatives
+            | Self::CancelStep => !matches!(state, Fatal),
+        }
+    }
+}
+
+impl fmt::Display for Call {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}

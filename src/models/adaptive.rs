@@ -1,0 +1,480 @@
+//! `HddAdaptiveController`: the robust adaptive RBFNN law (SPEC §2, §4) as a co-simulation FMU.
+
+use super::table::{
+    boolean_parameter, input, integer_parameter, output, paper_sine, parameter, set_checked,
+};
+use crate::adaptive::{AdaptiveController, AdaptiveParams, Estimates, Evaluation, Measurement};
+use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
+use crate::params::{check, ParameterError, Rule};
+use crate::rbf::MAX_NODES_PER_AXIS;
+use crate::reference::{Reference, ReferenceSample};
+use serde::{Deserialize, Serialize};
+
+/// The initial estimates `σ̂(0), m̂(0), φ̂(0)` and the common initial weight `Ŵ(0)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+struct InitialEstimates {
+    sigma_hat: f64,
+    m_hat: f64,
+    phi_hat: f64,
+    weight: f64,
+}
+
+/// The adaptive controller FMU: parameters and inputs as set, the controller and its time.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AdaptiveFmu {
+    params: AdaptiveParams,
+    ref_amplitude: f64,
+    ref_omega: f64,
+    external_reference: bool,
+    initial: InitialEstimates,
+    /// Inputs `x`, `v`.
+    measurement: Measurement,
+    /// Inputs `xd`, `vd`, `ad`.
+    external: ReferenceSample,
+    /// Time of the current communication point, where the outputs evaluate the law.
+    time: f64,
+    /// Rebuilt from the parameters whenever one is set, so outputs before initialization
+    /// already show the law as configured.
+    controller: AdaptiveController,
+}
+
+impl AdaptiveFmu {
+    fn reference(&self) -> Reference {
+        if self.external_reference {
+            Reference::External(self.external)
+        } else {
+            Reference::Sine {
+                amplitude: self.ref_amplitude,
+                omega: self.ref_omega,
+            }
+        }
+    }
+
+    /// A controller at the initial estimates; validates every parameter.
+    fn build(&self) -> Result<AdaptiveController, ParameterError> {
+        // The lattice must be checked before `Estimates::uniform` sizes the weights by it.
+        self.params.validate()?;
+        let i = self.initial;
+        let estimates = Estimates::uniform(
+            i.sigma_hat,
+            i.m_hat,
+            i.phi_hat,
+            i.weight,
+            &self.params.lattice,
+        );
+        AdaptiveController::new(self.params, self.reference(), estimates)
+    }
+
+    /// Applies a parameter change only if the controller it gives is valid.
+    fn set_parameter(&mut self, change: impl FnOnce(&mut Self)) -> Result<(), ModelError> {
+        let mut next = self.clone();
+        change(&mut next);
+        next.controller = next.build()?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Stores an external-reference input and hands it to the controller.
+    fn set_external(
+        &mut self,
+        slot: fn(&mut ReferenceSample) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        set_checked(slot(&mut self.external), name, value, Rule::Finite)?;
+        self.controller.reference = self.reference();
+        Ok(())
+    }
+
+    /// The law at the current time with the current inputs and estimates.
+    fn evaluation(&self) -> Evaluation {
+        self.controller.evaluate(self.time, self.measurement)
+    }
+
+    fn set_rbf_nodes(&mut self, nodes: i32) -> Result<(), ModelError> {
+        let nodes = usize::try_from(nodes).map_err(|_| ParameterError {
+            name: "rbf_nodes",
+            value: f64::from(nodes),
+            rule: Rule::Within(1.0, MAX_NODES_PER_AXIS as f64),
+        })?;
+        self.set_parameter(|s| s.params.lattice.nodes_per_axis = nodes)
+    }
+}
+
+const X: ValueReference = 0;
+const V: ValueReference = 1;
+const XD: ValueReference = 2;
+const VD: ValueReference = 3;
+const AD: ValueReference = 4;
+
+// Direct feedthrough is declared for both reference modes (external_reference is a parameter,
+// the XML is static): with the internal sine the xd, vd, ad entries are merely never exercised.
+static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
+    input(
+        "x",
+        X,
+        Some("m"),
+        "Measured actuator position x (eq. 8)",
+        |s| s.measurement.position,
+        |s, v| set_checked(&mut s.measurement.position, "x", v, Rule::Finite),
+    ),
+    input(
+        "v",
+        V,
+        Some("m/s"),
+        "Measured actuator velocity dx/dt (eq. 8, 15)",
+        |s| s.measurement.velocity,
+        |s, v| set_checked(&mut s.measurement.velocity, "v", v, Rule::Finite),
+    ),
+    input(
+        "xd",
+        XD,
+        Some("m"),
+        "Desired position xd, used when external_reference = true (eq. 8)",
+        |s| s.external.position,
+        |s, v| s.set_external(|r| &mut r.position, "xd", v),
+    ),
+    input(
+        "vd",
+        VD,
+        Some("m/s"),
+        "Desired velocity dxd/dt, used when external_reference = true (eq. 8, 9)",
+        |s| s.external.velocity,
+        |s, v| s.set_external(|r| &mut r.velocity, "vd", v),
+    ),
+    input(
+        "ad",
+        AD,
+        Some("m/s2"),
+        "Desired acceleration d2xd/dt2, used when external_reference = true (eq. 10)",
+        |s| s.external.acceleration,
+        |s, v| s.set_external(|r| &mut r.acceleration, "ad", v),
+    ),
+    output(
+        "u",
+        5,
+        Some("N"),
+        "Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max",
+        |s| s.evaluation().control,
+        &[X, V, XD, VD, AD],
+    ),
+    output(
+        "e",
+        6,
+        Some("m"),
+        "Tracking error e = x - xd (eq. 8)",
+        |s| s.evaluation().error,
+        &[X, XD],
+    ),
+    output(
+        "r",
+        7,
+        Some("m/s"),
+        "Filtered tracking error r = de/dt + lambda*e (eq. 8)",
+        |s| s.evaluation().filtered_error,
+        &[X, V, XD, VD],
+    ),
+    output(
+        "x_ref",
+        8,
+        Some("m"),
+        "Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd",
+        |s| s.evaluation().reference.position,
+        &[XD],
+    ),
+    output(
+        "W_norm",
+        9,
+        Some("N"),
+        "Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3)",
+        |s| s.controller.weight_norm(),
+        &[],
+    ),
+    output(
+        "sigma_hat",
+        10,
+        Some("N.s/m"),
+        "Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4)",
+        |s| s.controller.estimates().sigma_hat,
+        &[],
+    ),
+    output(
+        "m_hat",
+        11,
+        Some("kg"),
+        "Estimate m_hat of the mass (eq. 19, paper Fig. 4)",
+        |s| s.controller.estimates().m_hat,
+        &[],
+    ),
+    output(
+        "phi_hat",
+        12,
+        Some("N"),
+        "Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4)",
+        |s| s.controller.estimates().phi_hat,
+        &[],
+    ),
+    parameter(
+        "lambda",
+        13,
+        Some("1/s"),
+        "Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be > 0",
+        |s| s.params.lambda,
+        |s, v| s.set_parameter(|s| s.params.lambda = v),
+    ),
+    parameter(
+        "k",
+        14,
+        Some("N.s/m"),
+        "Feedback gain k of the -k*r term (eq. 15); must be > 0",
+        |s| s.params.k,
+        |s, v| s.set_parameter(|s| s.params.k = v),
+    ),
+    parameter(
+        "k_sigma",
+        15,
+        None,
+        "Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be >= 0",
+        |s| s.params.k_sigma,
+        |s, v| s.set_parameter(|s| s.params.k_sigma = v),
+    ),
+    parameter(
+        "k_m",
+        16,
+        None,
+        "Adaptation gain k_m of m_hat (eq. 19); must be >= 0",
+        |s| s.params.k_m,
+        |s, v| s.set_parameter(|s| s.params.k_m = v),
+    ),
+    parameter(
+        "k_phi",
+        17,
+        None,
+        "Adaptation gain k_phi of phi_hat (eq. 20); must be >= 0",
+        |s| s.params.k_phi,
+        |s, v| s.set_parameter(|s| s.params.k_phi = v),
+    ),
+    parameter(
+        "sigma_sigma",
+        18,
+        None,
+        "Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be >= 0",
+        |s| s.params.sigma_sigma,
+        |s, v| s.set_parameter(|s| s.params.sigma_sigma = v),
+    ),
+    parameter(
+        "sigma_m",
+        19,
+        None,
+        "Sigma-modification leakage sigma_m of m_hat (eq. 19); must be >= 0",
+        |s| s.params.sigma_m,
+        |s, v| s.set_parameter(|s| s.params.sigma_m = v),
+    ),
+    parameter(
+        "sigma_phi",
+        20,
+        None,
+        "Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be >= 0",
+        |s| s.params.sigma_phi,
+        |s, v| s.set_parameter(|s| s.params.sigma_phi = v),
+    ),
+    parameter(
+        "gamma",
+        21,
+        None,
+        "Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be >= 0",
+        |s| s.params.gamma,
+        |s, v| s.set_parameter(|s| s.params.gamma = v),
+    ),
+    parameter(
+        "sigma_w",
+        22,
+        None,
+        "Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be >= 0",
+        |s| s.params.sigma_w,
+        |s, v| s.set_parameter(|s| s.params.sigma_w = v),
+    ),
+    integer_parameter(
+        "rbf_nodes",
+        23,
+        "Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 10",
+        |s| s.params.lattice.nodes_per_axis as i32,
+        |s, n| s.set_rbf_nodes(n),
+    ),
+    parameter(
+        "rbf_x_span",
+        24,
+        Some("m"),
+        "Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be >= 0",
+        |s| s.params.lattice.x_span,
+        |s, v| s.set_parameter(|s| s.params.lattice.x_span = v),
+    ),
+    parameter(
+        "rbf_v_span",
+        25,
+        Some("m/s"),
+        "Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be >= 0",
+        |s| s.params.lattice.v_span,
+        |s, v| s.set_parameter(|s| s.params.lattice.v_span = v),
+    ),
+    parameter(
+        "rbf_width",
+        26,
+        None,
+        "Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be > 0",
+        |s| s.params.lattice.width,
+        |s, v| s.set_parameter(|s| s.params.lattice.width = v),
+    ),
+    parameter(
+        "boundary_layer",
+        27,
+        Some("m/s"),
+        "Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law)",
+        |s| s.params.boundary_layer,
+        |s, v| s.set_parameter(|s| s.params.boundary_layer = v),
+    ),
+    parameter(
+        "u_max",
+        28,
+        Some("N"),
+        "Actuator limit |u| <= u_max; 0 means no limit (the paper's law)",
+        |s| s.params.u_max,
+        |s, v| s.set_parameter(|s| s.params.u_max = v),
+    ),
+    parameter(
+        "ref_amplitude",
+        29,
+        Some("m"),
+        "Amplitude A of the internal reference xd = A*sin(omega*t)",
+        |s| s.ref_amplitude,
+        |s, v| s.set_parameter(|s| s.ref_amplitude = v),
+    ),
+    parameter(
+        "ref_omega",
+        30,
+        Some("rad/s"),
+        "Angular frequency omega of the internal reference xd = A*sin(omega*t)",
+        |s| s.ref_omega,
+        |s, v| s.set_parameter(|s| s.ref_omega = v),
+    ),
+    boolean_parameter(
+        "external_reference",
+        31,
+        "false: track the internal A*sin(omega*t); true: track the inputs xd, vd, ad",
+        |s| s.external_reference,
+        |s, b| s.set_parameter(|s| s.external_reference = b),
+    ),
+    parameter(
+        "sigma_hat0",
+        32,
+        Some("N.s/m"),
+        "Initial estimate sigma_hat(0) (eq. 18)",
+        |s| s.initial.sigma_hat,
+        |s, v| s.set_parameter(|s| s.initial.sigma_hat = v),
+    ),
+    parameter(
+        "m_hat0",
+        33,
+        Some("kg"),
+        "Initial estimate m_hat(0) (eq. 19)",
+        |s| s.initial.m_hat,
+        |s, v| s.set_parameter(|s| s.initial.m_hat = v),
+    ),
+    parameter(
+        "phi_hat0",
+        34,
+        Some("N"),
+        "Initial estimate phi_hat(0) (eq. 20)",
+        |s| s.initial.phi_hat,
+        |s, v| s.set_parameter(|s| s.initial.phi_hat = v),
+    ),
+    parameter(
+        "W0",
+        35,
+        Some("N"),
+        "Initial value of every RBF network weight W_hat_i(0) (eq. 21)",
+        |s| s.initial.weight,
+        |s, v| s.set_parameter(|s| s.initial.weight = v),
+    ),
+];
+
+impl Model for AdaptiveFmu {
+    const MODEL_IDENTIFIER: &'static str = "HddAdaptiveController";
+    const DESCRIPTION: &'static str =
+        "Robust adaptive RBF neural-network position controller for a hard-disk-drive actuator with hysteresis friction";
+
+    fn variables() -> &'static [Variable<Self>] {
+        &VARIABLES
+    }
+
+    fn new() -> Self {
+        let params = AdaptiveParams::default();
+        let (ref_amplitude, ref_omega) = paper_sine();
+        let reference = Reference::Sine {
+            amplitude: ref_amplitude,
+            omega: ref_omega,
+        };
+        Self {
+            params,
+            ref_amplitude,
+            ref_omega,
+            external_reference: false,
+            initial: InitialEstimates::default(),
+            measurement: Measurement::default(),
+            external: ReferenceSample::default(),
+            time: 0.0,
+            // The paper's defaults are valid (the controller's own tests check it), so this
+            // cannot fail for any input an importer gives.
+            controller: AdaptiveController::with_zero_estimates(params, reference)
+                .expect("the paper's parameters are valid"),
+        }
+    }
+
+    fn initialize(&mut self, start_time: f64, _tolerance: Option<f64>) -> Result<(), ModelError> {
+        check("startTime", start_time, Rule::Finite)?;
+        self.controller = self.build()?;
+        self.time = start_time;
+        Ok(())
+    }
+
+    /// Evaluates at `t` with the inputs as set, holds, and adapts the estimates to `t + h`.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
+        check("communicationStepSize", h, Rule::Positive)?;
+        self.controller.step(t, self.measurement, h);
+        self.time = t + h;
+        Ok(())
+    }
+
+    fn documentation() -> &'static str {
+        DOCUMENTATION
+    }
+}
+
+const DOCUMENTATION: &str = r#"<h1>HddAdaptiveController</h1>
+<p>The robust adaptive RBF neural-network position controller of "Robust Adaptive Control of
+Hard Disk Drives with Hysteresis Friction Nonlinearity in Mobile Applications" (eq. 8&ndash;21),
+run as a sampled-data controller.</p>
+<h2>Equations</h2>
+<pre>
+e = x &minus; xd,   r = e' + &lambda;&middot;e                                 (8)
+xr' = xd' &minus; &lambda;&middot;e,   xr'' = xd'' &minus; &lambda;&middot;e'                     (9, 10)
+u = &minus;k&middot;r + &sigma;&#770;&middot;x' + m&#770;&middot;xr'' &minus; W&#770;&#7488;S(x, x')&middot;sgn(r) &minus; &phi;&#770;&middot;sgn(r)   (15)
+&sigma;&#770;' = &minus;k_&sigma;&middot;(x'&middot;r + &sigma;_&sigma;&middot;&sigma;&#770;)                          (18)
+m&#770;' = &minus;k_m&middot;(xr''&middot;r + &sigma;_m&middot;m&#770;)                           (19)
+&phi;&#770;' = k_&phi;&middot;(|r| &minus; &sigma;_&phi;&middot;&phi;&#770;)                              (20)
+W&#770;' = &gamma;&middot;(S(x, x')&middot;|r| &minus; &sigma;_w&middot;W&#770;)                         (21)
+s_i(x, x') = exp(&minus;&#8214;(x, x') &minus; &mu;_i&#8214;&sup2; / &eta;&sup2;)                     (6)
+</pre>
+<p>The n&times;n RBF centres &mu;_i lie on a regular lattice over
+[&minus;rbf_x_span, rbf_x_span] &times; [&minus;rbf_v_span, rbf_v_span], &eta; = rbf_width.
+The reference is xd = A&middot;sin(&omega;&middot;t) (<code>ref_amplitude</code>,
+<code>ref_omega</code>), or the inputs <code>xd</code>, <code>vd</code>, <code>ad</code> when
+<code>external_reference</code> is true. Off by default: a boundary layer replacing sgn(r) by
+tanh(r/&epsilon;) and an actuator limit |u| &le; u_max.</p>
+<h2>Co-simulation</h2>
+<p><code>u</code>, <code>e</code>, <code>r</code> and <code>x_ref</code> depend directly on the
+inputs: after <code>fmi2SetReal</code> of <code>x</code>, <code>v</code> at a communication point,
+<code>fmi2GetReal</code> returns the law evaluated there with the current estimates.
+<code>fmi2DoStep(t, h)</code> holds the sampled inputs over [t, t+h] and advances the estimates
+(18)&ndash;(21) over the step exactly for the held signals.</p>
+"#;

@@ -1,0 +1,256 @@
+//! `HddPidController`: the PID baseline (SPEC §3, §4) as a co-simulation FMU.
+
+use super::table::{boolean_parameter, input, output, paper_sine, parameter, set_checked};
+use crate::adaptive::Measurement;
+use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
+use crate::params::{check, Rule};
+use crate::pid::{PidController, PidEvaluation, PidParams};
+use crate::reference::{Reference, ReferenceSample};
+use serde::{Deserialize, Serialize};
+
+/// The PID controller FMU: parameters and inputs as set, the controller and its time.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PidFmu {
+    params: PidParams,
+    ref_amplitude: f64,
+    ref_omega: f64,
+    external_reference: bool,
+    /// Inputs `x`, `v`.
+    measurement: Measurement,
+    /// Inputs `xd`, `vd` (the PID has no use for `ad`).
+    external: ReferenceSample,
+    /// Time of the current communication point, where the outputs evaluate the law.
+    time: f64,
+    /// Rebuilt from the parameters whenever one is set, so outputs before initialization
+    /// already show the law as configured.
+    controller: PidController,
+}
+
+impl PidFmu {
+    fn reference(&self) -> Reference {
+        if self.external_reference {
+            Reference::External(self.external)
+        } else {
+            Reference::Sine {
+                amplitude: self.ref_amplitude,
+                omega: self.ref_omega,
+            }
+        }
+    }
+
+    /// Applies a parameter change only if the controller it gives is valid.
+    fn set_parameter(&mut self, change: impl FnOnce(&mut Self)) -> Result<(), ModelError> {
+        let mut next = self.clone();
+        change(&mut next);
+        next.controller = PidController::new(next.params, next.reference())?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Stores an external-reference input and hands it to the controller.
+    fn set_external(
+        &mut self,
+        slot: fn(&mut ReferenceSample) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        set_checked(slot(&mut self.external), name, value, Rule::Finite)?;
+        self.controller.reference = self.reference();
+        Ok(())
+    }
+
+    /// The law at the current time with the current inputs and integral.
+    fn evaluation(&self) -> PidEvaluation {
+        self.controller.evaluate(self.time, self.measurement)
+    }
+}
+
+const X: ValueReference = 0;
+const V: ValueReference = 1;
+const XD: ValueReference = 2;
+const VD: ValueReference = 3;
+
+// Feedthrough is declared for both reference modes, as in the adaptive controller.
+static VARIABLES: [Variable<PidFmu>; 14] = [
+    input(
+        "x",
+        X,
+        Some("m"),
+        "Measured actuator position x",
+        |s| s.measurement.position,
+        |s, v| set_checked(&mut s.measurement.position, "x", v, Rule::Finite),
+    ),
+    input(
+        "v",
+        V,
+        Some("m/s"),
+        "Measured actuator velocity dx/dt",
+        |s| s.measurement.velocity,
+        |s, v| set_checked(&mut s.measurement.velocity, "v", v, Rule::Finite),
+    ),
+    input(
+        "xd",
+        XD,
+        Some("m"),
+        "Desired position xd, used when external_reference = true",
+        |s| s.external.position,
+        |s, v| s.set_external(|r| &mut r.position, "xd", v),
+    ),
+    input(
+        "vd",
+        VD,
+        Some("m/s"),
+        "Desired velocity dxd/dt, used when external_reference = true",
+        |s| s.external.velocity,
+        |s, v| s.set_external(|r| &mut r.velocity, "vd", v),
+    ),
+    output(
+        "u",
+        4,
+        Some("N"),
+        "Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max",
+        |s| s.evaluation().control,
+        &[X, V, XD, VD],
+    ),
+    output(
+        "e",
+        5,
+        Some("m"),
+        "Tracking error e = x - xd",
+        |s| s.evaluation().error,
+        &[X, XD],
+    ),
+    output(
+        "x_ref",
+        6,
+        Some("m"),
+        "Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd",
+        |s| s.evaluation().reference.position,
+        &[XD],
+    ),
+    parameter(
+        "kp",
+        7,
+        Some("N/m"),
+        "Proportional gain Kp",
+        |s| s.params.kp,
+        |s, v| s.set_parameter(|s| s.params.kp = v),
+    ),
+    parameter(
+        "ki",
+        8,
+        None,
+        "Integral gain Ki, in N/(m.s)",
+        |s| s.params.ki,
+        |s, v| s.set_parameter(|s| s.params.ki = v),
+    ),
+    parameter(
+        "kd",
+        9,
+        Some("N.s/m"),
+        "Derivative gain Kd",
+        |s| s.params.kd,
+        |s, v| s.set_parameter(|s| s.params.kd = v),
+    ),
+    parameter(
+        "u_max",
+        10,
+        Some("N"),
+        "Actuator limit |u| <= u_max, with conditional integration against windup; 0 means no limit",
+        |s| s.params.u_max,
+        |s, v| s.set_parameter(|s| s.params.u_max = v),
+    ),
+    parameter(
+        "ref_amplitude",
+        11,
+        Some("m"),
+        "Amplitude A of the internal reference xd = A*sin(omega*t)",
+        |s| s.ref_amplitude,
+        |s, v| s.set_parameter(|s| s.ref_amplitude = v),
+    ),
+    parameter(
+        "ref_omega",
+        12,
+        Some("rad/s"),
+        "Angular frequency omega of the internal reference xd = A*sin(omega*t)",
+        |s| s.ref_omega,
+        |s, v| s.set_parameter(|s| s.ref_omega = v),
+    ),
+    boolean_parameter(
+        "external_reference",
+        13,
+        "false: track the internal A*sin(omega*t); true: track the inputs xd, vd",
+        |s| s.external_reference,
+        |s, b| s.set_parameter(|s| s.external_reference = b),
+    ),
+];
+
+impl Model for PidFmu {
+    const MODEL_IDENTIFIER: &'static str = "HddPidController";
+    const DESCRIPTION: &'static str =
+        "PID position controller for a hard-disk-drive actuator, the baseline of the adaptive controller";
+
+    fn variables() -> &'static [Variable<Self>] {
+        &VARIABLES
+    }
+
+    fn new() -> Self {
+        let params = PidParams::default();
+        let (ref_amplitude, ref_omega) = paper_sine();
+        let reference = Reference::Sine {
+            amplitude: ref_amplitude,
+            omega: ref_omega,
+        };
+        Self {
+            params,
+            ref_amplitude,
+            ref_omega,
+            external_reference: false,
+            measurement: Measurement::default(),
+            external: ReferenceSample::default(),
+            time: 0.0,
+            // The defaults of SPEC §6 are valid (the controller's own tests check it), so this
+            // cannot fail for any input an importer gives.
+            controller: PidController::new(params, reference).expect("the default gains are valid"),
+        }
+    }
+
+    fn initialize(&mut self, start_time: f64, _tolerance: Option<f64>) -> Result<(), ModelError> {
+        check("startTime", start_time, Rule::Finite)?;
+        self.controller = PidController::new(self.params, self.reference())?;
+        self.time = start_time;
+        Ok(())
+    }
+
+    /// Evaluates at `t` with the inputs as set, holds, and integrates `e` to `t + h`.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
+        check("communicationStepSize", h, Rule::Positive)?;
+        self.controller.step(t, self.measurement, h);
+        self.time = t + h;
+        Ok(())
+    }
+
+    fn documentation() -> &'static str {
+        DOCUMENTATION
+    }
+}
+
+const DOCUMENTATION: &str = r#"<h1>HddPidController</h1>
+<p>The "conventional PID" the paper compares its adaptive controller with, on the same
+reference. The defaults Kp = Ki = Kd = 10 give the same proportional and derivative gains as the
+adaptive law's &minus;k&middot;r term at k = 10, &lambda; = 1.</p>
+<h2>Equations</h2>
+<pre>
+e = x &minus; xd,   e' = x' &minus; xd'
+u = &minus;(Kp&middot;e + Ki&middot;&int;e dt + Kd&middot;e'),   |u| &le; u_max when u_max &gt; 0
+</pre>
+<p>The reference is xd = A&middot;sin(&omega;&middot;t) (<code>ref_amplitude</code>,
+<code>ref_omega</code>), or the inputs <code>xd</code>, <code>vd</code> when
+<code>external_reference</code> is true. While the limit is active the integral is held in the
+direction that would wind it up further.</p>
+<h2>Co-simulation</h2>
+<p><code>u</code>, <code>e</code> and <code>x_ref</code> depend directly on the inputs: after
+<code>fmi2SetReal</code> of <code>x</code>, <code>v</code> at a communication point,
+<code>fmi2GetReal</code> returns the law evaluated there. <code>fmi2DoStep(t, h)</code> holds the
+error over [t, t+h] and integrates it exactly.</p>
+"#;

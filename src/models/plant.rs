@@ -1,0 +1,268 @@
+//! `HddPlant`: the VCM actuator with LuGre pivot friction (SPEC §1, §4) as a co-simulation FMU.
+
+use super::table::{input, output, parameter, set_checked};
+use crate::fmi::model::{ModelError, ValueReference, Variable};
+use crate::params::{check, Rule};
+use crate::plant::{default_tolerances, friction_force, Plant, PlantParams, PlantState};
+use serde::{Deserialize, Serialize};
+
+/// The plant FMU: parameters and inputs as set, and the plant once initialized.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PlantFmu {
+    params: PlantParams,
+    /// `x0`, `v0`, `z0`.
+    initial: PlantState,
+    /// Control force `u`, held over a step.
+    control: f64,
+    /// External disturbance `d_ext`, held over a step.
+    external_disturbance: f64,
+    /// `None` until `initialize`; the outputs read `initial` until then.
+    plant: Option<Plant>,
+}
+
+impl PlantFmu {
+    /// The state the outputs report: the integrated one, or `(x0, v0, z0)` before initialization.
+    fn state(&self) -> PlantState {
+        self.plant.map_or(self.initial, |p| *p.state())
+    }
+}
+
+/// `depends_on` of an output that sees the inputs only through the integration.
+const NO_INPUTS: &[ValueReference] = &[];
+
+static VARIABLES: [Variable<PlantFmu>; 19] = [
+    input(
+        "u",
+        0,
+        Some("N"),
+        "Control force u applied by the voice-coil motor (eq. 1), held over each step",
+        |s| s.control,
+        |s, v| set_checked(&mut s.control, "u", v, Rule::Finite),
+    ),
+    input(
+        "d_ext",
+        1,
+        Some("N"),
+        "External disturbance force added to d(t) (eq. 1), held over each step",
+        |s| s.external_disturbance,
+        |s, v| set_checked(&mut s.external_disturbance, "d_ext", v, Rule::Finite),
+    ),
+    output(
+        "x",
+        2,
+        Some("m"),
+        "Actuator position x (eq. 1)",
+        |s| s.state().position,
+        NO_INPUTS,
+    ),
+    output(
+        "v",
+        3,
+        Some("m/s"),
+        "Actuator velocity dx/dt (eq. 1)",
+        |s| s.state().velocity,
+        NO_INPUTS,
+    ),
+    output(
+        "friction",
+        4,
+        Some("N"),
+        "LuGre friction force h = sigma0*z + sigma1*dz/dt + sigma2*dx/dt (eq. 3)",
+        |s| friction_force(&s.params, &s.state()),
+        NO_INPUTS,
+    ),
+    output(
+        "z",
+        5,
+        Some("m"),
+        "Average bristle deflection z of the LuGre model (eq. 4)",
+        |s| s.state().bristle_deflection,
+        NO_INPUTS,
+    ),
+    parameter(
+        "m",
+        6,
+        Some("kg"),
+        "Inertial mass m of the actuator (eq. 1); must be > 0",
+        |s| s.params.mass,
+        |s, v| set_checked(&mut s.params.mass, "m", v, Rule::Positive),
+    ),
+    parameter(
+        "sigma0",
+        7,
+        Some("N/m"),
+        "Bristle stiffness sigma0 (eq. 2, 3); must be > 0",
+        |s| s.params.sigma0,
+        |s, v| set_checked(&mut s.params.sigma0, "sigma0", v, Rule::Positive),
+    ),
+    parameter(
+        "sigma1",
+        8,
+        Some("N.s/m"),
+        "Bristle damping sigma1 (eq. 3); must be >= 0",
+        |s| s.params.sigma1,
+        |s, v| set_checked(&mut s.params.sigma1, "sigma1", v, Rule::NonNegative),
+    ),
+    parameter(
+        "sigma2",
+        9,
+        Some("N.s/m"),
+        "Viscous friction coefficient sigma2 (eq. 3); must be >= 0",
+        |s| s.params.sigma2,
+        |s, v| set_checked(&mut s.params.sigma2, "sigma2", v, Rule::NonNegative),
+    ),
+    parameter(
+        "fc",
+        10,
+        Some("N"),
+        "Coulomb friction level fc of the Stribeck curve g (eq. 2); must be > 0 and <= fs",
+        |s| s.params.coulomb,
+        |s, v| set_checked(&mut s.params.coulomb, "fc", v, Rule::Positive),
+    ),
+    parameter(
+        "fs",
+        11,
+        Some("N"),
+        "Stiction level fs of the Stribeck curve g (eq. 2); must be > 0 and >= fc",
+        |s| s.params.stiction,
+        |s, v| set_checked(&mut s.params.stiction, "fs", v, Rule::Positive),
+    ),
+    parameter(
+        "vs",
+        12,
+        Some("m/s"),
+        "Stribeck velocity vs of the Stribeck curve g (eq. 2); must be > 0",
+        |s| s.params.stribeck_velocity,
+        |s, v| set_checked(&mut s.params.stribeck_velocity, "vs", v, Rule::Positive),
+    ),
+    parameter(
+        "kappa",
+        13,
+        None,
+        "Position dependence kappa of alpha = sigma0/g*(1 + kappa*x^2/(1 + x^2)) (eq. 2, Remark 1); 0 is plain LuGre; must be >= 0",
+        |s| s.params.kappa,
+        |s, v| set_checked(&mut s.params.kappa, "kappa", v, Rule::NonNegative),
+    ),
+    parameter(
+        "d_amp",
+        14,
+        Some("N"),
+        "Amplitude of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1)",
+        |s| s.params.disturbance_amplitude,
+        |s, v| set_checked(&mut s.params.disturbance_amplitude, "d_amp", v, Rule::Finite),
+    ),
+    parameter(
+        "d_omega",
+        15,
+        Some("rad/s"),
+        "Angular frequency of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1)",
+        |s| s.params.disturbance_omega,
+        |s, v| set_checked(&mut s.params.disturbance_omega, "d_omega", v, Rule::Finite),
+    ),
+    parameter(
+        "x0",
+        16,
+        Some("m"),
+        "Initial position x(0)",
+        |s| s.initial.position,
+        |s, v| set_checked(&mut s.initial.position, "x0", v, Rule::Finite),
+    ),
+    parameter(
+        "v0",
+        17,
+        Some("m/s"),
+        "Initial velocity dx/dt(0)",
+        |s| s.initial.velocity,
+        |s, v| set_checked(&mut s.initial.velocity, "v0", v, Rule::Finite),
+    ),
+    parameter(
+        "z0",
+        18,
+        Some("m"),
+        "Initial bristle deflection z(0) (eq. 4); |z0| <= fs/sigma0 keeps Lemma 1's bound",
+        |s| s.initial.bristle_deflection,
+        |s, v| set_checked(&mut s.initial.bristle_deflection, "z0", v, Rule::Finite),
+    ),
+];
+
+impl crate::fmi::model::Model for PlantFmu {
+    const MODEL_IDENTIFIER: &'static str = "HddPlant";
+    const DESCRIPTION: &'static str =
+        "Hard-disk-drive voice-coil actuator with LuGre pivot friction and a sinusoidal disturbance";
+    /// The integrator's own default relative tolerance, so importers that honour it change nothing.
+    const DEFAULT_TOLERANCE: Option<f64> = Some(1e-6);
+
+    fn variables() -> &'static [Variable<Self>] {
+        &VARIABLES
+    }
+
+    fn new() -> Self {
+        Self {
+            params: PlantParams::default(),
+            initial: PlantState::default(),
+            control: 0.0,
+            external_disturbance: 0.0,
+            plant: None,
+        }
+    }
+
+    /// The importer's relative tolerance `tol` scales all of [`default_tolerances`] by
+    /// `tol / 1e-6`, so the absolute tolerances keep their ratio to each state's size.
+    fn initialize(&mut self, _start_time: f64, tolerance: Option<f64>) -> Result<(), ModelError> {
+        let defaults = default_tolerances();
+        let tolerances = match tolerance {
+            Some(tol) => {
+                check("tolerance", tol, Rule::Positive)?;
+                defaults.scaled(tol / defaults.relative)
+            }
+            None => defaults,
+        };
+        self.plant = Some(Plant::with_tolerances(
+            self.params,
+            self.initial,
+            tolerances,
+        )?);
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
+        check("communicationStepSize", h, Rule::Positive)?;
+        let (control, external_disturbance) = (self.control, self.external_disturbance);
+        // The FMI layer initializes first; a model stepped without that starts from defaults.
+        if self.plant.is_none() {
+            self.plant = Some(Plant::new(self.params, self.initial)?);
+        }
+        if let Some(plant) = &mut self.plant {
+            plant.advance(t, h, control, external_disturbance)?;
+        }
+        Ok(())
+    }
+
+    fn documentation() -> &'static str {
+        DOCUMENTATION
+    }
+}
+
+const DOCUMENTATION: &str = r#"<h1>HddPlant</h1>
+<p>The voice-coil-motor (VCM) actuator of a hard-disk drive with LuGre friction in its pivot
+bearing, as in "Robust Adaptive Control of Hard Disk Drives with Hysteresis Friction
+Nonlinearity in Mobile Applications" (eq. 1&ndash;4). The values are the paper's normalised ones
+(m = 1 kg), so positions are in m and forces in N.</p>
+<h2>Equations</h2>
+<pre>
+m&middot;x'' + h(x, x', z) + d(t) = u                      (1)
+&alpha;(x, x') = &sigma;0/g(x') &middot; (1 + &kappa;&middot;x&sup2;/(1 + x&sup2;))      (2, Remark 1)
+g(x') = fc + (fs &minus; fc)&middot;exp(&minus;(x'/vs)&sup2;)
+h = &sigma;0&middot;z + &sigma;1&middot;z' + &sigma;2&middot;x'                      (3)
+z' = x' &minus; &alpha;(x, x')&middot;|x'|&middot;z                         (4)
+d(t) = d_amp&middot;sin(d_omega&middot;t) + d_ext(t)
+</pre>
+<h2>Co-simulation</h2>
+<p>Each <code>fmi2DoStep</code> holds <code>u</code> and <code>d_ext</code> over the step and
+integrates the stiff ODE in (x, x', z) to the step's end with an L-stable Rosenbrock method
+under error control, so any communication step from 1e-6 s to 0.1 s is accurate. The
+importer's relative tolerance, when given, scales the integrator's tolerances (default 1e-6).
+No output depends directly on an input: <code>u</code> acts on the outputs only through the
+integration. Before initialization the outputs show the initial state
+(<code>x0</code>, <code>v0</code>, <code>z0</code>).</p>
+"#;

@@ -1,0 +1,460 @@
+/* The paper's closed loop (SPEC section 5) through the packaged FMUs, loaded the way an
+ * importer loads them, compared point by point with the native Rust loop's trace.
+ *
+ * usage: closed_loop PLANT_DIR CONTROLLER_DIR NATIVE_CSV [OUT_CSV]
+ * where *_DIR are unpacked FMUs and NATIVE_CSV is the native trace (t,x,xd,e,u,W_norm,...)
+ * of the same experiment, recorded every 10 steps. Exits non-zero on any mismatch. */
+#define _POSIX_C_SOURCE 200809L
+
+#include "hdd_servo.h"
+
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define STEP 1e-4
+#define STEPS 10000
+#define RECORD_EVERY 10
+#define TOLERANCE 1e-9
+
+/* The functions this importer uses, resolved with dlsym. */
+typedef struct {
+    char id[64];
+    char guid[64];
+    char *xml;
+    void *library;
+    fmi2GetVersionTYPE *getVersion;
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *freeInstance;
+    fmi2SetupExperimentTYPE *setupExperiment;
+    fmi2EnterInitializationModeTYPE *enterInitializationMode;
+    fmi2ExitInitializationModeTYPE *exitInitializationMode;
+    fmi2TerminateTYPE *terminate;
+    fmi2GetRealTYPE *getReal;
+    fmi2SetRealTYPE *setReal;
+    fmi2DoStepTYPE *doStep;
+} Fmu;
+
+/* What the logger saw, per instance (passed as the component environment). */
+typedef struct {
+    const char *label;
+    int messages;
+    int errors;
+} LogCount;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    LogCount *count = env;
+    va_list args;
+    count->messages++;
+    if (status >= fmi2Error) {
+        count->errors++;
+    }
+    printf("  [%s log] %s status=%d category=%s: ", count->label, instance ? instance : "?",
+           (int)status, category ? category : "");
+    va_start(args, message);
+    vprintf(message, args);
+    va_end(args);
+    printf("\n");
+}
+
+static char *read_text(const char *path) {
+    FILE *f = fopen(path, "rb");
+    char *text;
+    long size;
+    if (!f) {
+        return NULL;
+    }
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    text = malloc((size_t)size + 1);
+    if (text && fread(text, 1, (size_t)size, f) != (size_t)size) {
+        free(text);
+        text = NULL;
+    }
+    if (text) {
+        text[size] = '\0';
+    }
+    fclose(f);
+    return text;
+}
+
+/* End of the tag starting at `tag` (its '>'), skipping quoted attribute values. */
+static const char *tag_end(const char *tag) {
+    int quoted = 0;
+    for (; *tag; tag++) {
+        if (*tag == '"') {
+            quoted = !quoted;
+        } else if (*tag == '>' && !quoted) {
+            return tag;
+        }
+    }
+    return NULL;
+}
+
+/* Copies attribute `name` of the tag [tag, end) into out; 0 when absent or too long. */
+static int attribute(const char *tag, const char *end, const char *name, char *out, size_t size) {
+    size_t len = strlen(name);
+    const char *p;
+    for (p = tag; p + len + 2 < end; p++) {
+        if ((p[-1] == ' ' || p[-1] == '\n' || p[-1] == '\t' || p[-1] == '\r') &&
+            strncmp(p, name, len) == 0 && p[len] == '=' && p[len + 1] == '"') {
+            const char *value = p + len + 2;
+            const char *close = memchr(value, '"', (size_t)(end - value));
+            if (!close || (size_t)(close - value) >= size) {
+                return 0;
+            }
+            memcpy(out, value, (size_t)(close - value));
+            out[close - value] = '\0';
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Attribute of the first `element` tag in xml. */
+static int element_attribute(const char *xml, const char *element, const char *name, char *out,
+                             size_t size) {
+    const char *tag = strstr(xml, element);
+    const char *end = tag ? tag_end(tag) : NULL;
+    return end && attribute(tag + 1, end, name, out, size);
+}
+
+/* Value reference of the ScalarVariable called `name`; exits when there is none. */
+static fmi2ValueReference value_reference(const Fmu *fmu, const char *name) {
+    const char *tag = fmu->xml;
+    char found[128], vr[32];
+    while ((tag = strstr(tag, "<ScalarVariable")) != NULL) {
+        const char *end = tag_end(tag);
+        if (!end) {
+            break;
+        }
+        if (attribute(tag + 1, end, "name", found, sizeof found) && strcmp(found, name) == 0 &&
+            attribute(tag + 1, end, "valueReference", vr, sizeof vr)) {
+            return (fmi2ValueReference)strtoul(vr, NULL, 10);
+        }
+        tag = end;
+    }
+    fprintf(stderr, "%s: no variable `%s` in modelDescription.xml\n", fmu->id, name);
+    exit(1);
+}
+
+/* dlsym into a function pointer; memcpy because ISO C has no object-to-function cast. */
+static void resolve(const Fmu *fmu, const char *name, void *function, size_t size) {
+    void *symbol = dlsym(fmu->library, name);
+    if (!symbol || size != sizeof symbol) {
+        fprintf(stderr, "%s: cannot resolve %s: %s\n", fmu->id, name, dlerror());
+        exit(1);
+    }
+    memcpy(function, &symbol, size);
+}
+#define RESOLVE(fmu, field, name) resolve((fmu), (name), &(fmu)->field, sizeof (fmu)->field)
+
+static void load(Fmu *fmu, const char *dir) {
+    char path[4096];
+    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
+    fmu->xml = read_text(path);
+    if (!fmu->xml || !element_attribute(fmu->xml, "<fmiModelDescription", "guid", fmu->guid,
+                                        sizeof fmu->guid) ||
+        !element_attribute(fmu->xml, "<CoSimulation", "modelIdentifier", fmu->id,
+                           sizeof fmu->id)) {
+        fprintf(stderr, "%s: no readable guid and CoSimulation modelIdentifier\n", path);
+        exit(1);
+    }
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, fmu->id);
+    /* RTLD_LOCAL: both FMUs export the same names, each must keep its own. */
+    fmu->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!fmu->library) {
+        fprintf(stderr, "dlopen %s: %s\n", path, dlerror());
+        exit(1);
+    }
+    RESOLVE(fmu, getVersion, "fmi2GetVersion");
+    RESOLVE(fmu, instantiate, "fmi2Instantiate");
+    RESOLVE(fmu, freeInstance, "fmi2FreeInstance");
+    RESOLVE(fmu, setupExperiment, "fmi2SetupExperiment");
+    RESOLVE(fmu, enterInitializationMode, "fmi2EnterInitializationMode");
+    RESOLVE(fmu, exitInitializationMode, "fmi2ExitInitializationMode");
+    RESOLVE(fmu, terminate, "fmi2Terminate");
+    RESOLVE(fmu, getReal, "fmi2GetReal");
+    RESOLVE(fmu, setReal, "fmi2SetReal");
+    RESOLVE(fmu, doStep, "fmi2DoStep");
+    printf("%s: FMI %s, guid %s\n", fmu->id, fmu->getVersion(), fmu->guid);
+}
+
+static int failures = 0;
+
+static void expect(int ok, const char *what) {
+    printf("%s: %s\n", ok ? "ok" : "FAILED", what);
+    if (!ok) {
+        failures++;
+    }
+}
+
+static fmi2Component instantiate(const Fmu *fmu, const char *name, const char *guid,
+                                 fmi2Type type, fmi2CallbackFunctions *callbacks,
+                                 fmi2Boolean logging_on) {
+    return fmu->instantiate(name, type, guid, "file:///nonexistent/resources", callbacks,
+                            fmi2False, logging_on);
+}
+
+static fmi2CallbackFunctions callbacks_for(LogCount *count) {
+    fmi2CallbackFunctions callbacks;
+    callbacks.logger = logger;
+    callbacks.allocateMemory = calloc;
+    callbacks.freeMemory = free;
+    callbacks.stepFinished = NULL;
+    callbacks.componentEnvironment = count;
+    return callbacks;
+}
+
+/* The calls an importer gets wrong must fail cleanly and say why through the logger. */
+static void misuse(const Fmu *fmu) {
+    LogCount count = {"misuse", 0, 0};
+    fmi2CallbackFunctions callbacks = callbacks_for(&count);
+    fmi2Component c;
+    fmi2ValueReference unknown = 999999;
+    fmi2Real value = 0.0;
+    char what[256];
+
+    c = instantiate(fmu, "wrong-guid", "{00000000-0000-0000-0000-000000000000}",
+                    fmi2CoSimulation, &callbacks, fmi2True);
+    snprintf(what, sizeof what, "%s: fmi2Instantiate with a wrong GUID gives NULL and logs an error", fmu->id);
+    expect(c == NULL && count.errors > 0, what);
+    if (c) {
+        fmu->freeInstance(c);
+    }
+
+    count.errors = 0;
+    c = instantiate(fmu, "model-exchange", fmu->guid, fmi2ModelExchange, &callbacks, fmi2True);
+    snprintf(what, sizeof what, "%s: fmi2Instantiate for model exchange gives NULL and logs an error", fmu->id);
+    expect(c == NULL && count.errors > 0, what);
+    if (c) {
+        fmu->freeInstance(c);
+    }
+
+    c = instantiate(fmu, "early-step", fmu->guid, fmi2CoSimulation, &callbacks, fmi2True);
+    snprintf(what, sizeof what, "%s: fmi2Instantiate with the right GUID gives an instance", fmu->id);
+    expect(c != NULL, what);
+    if (!c) {
+        return;
+    }
+    count.errors = 0;
+    snprintf(what, sizeof what, "%s: fmi2DoStep before initialization gives fmi2Error and logs it", fmu->id);
+    expect(fmu->doStep(c, 0.0, STEP, fmi2True) == fmi2Error && count.errors > 0, what);
+    count.errors = 0;
+    snprintf(what, sizeof what, "%s: fmi2GetReal of an unknown value reference gives fmi2Error and logs it", fmu->id);
+    expect(fmu->getReal(c, &unknown, 1, &value) == fmi2Error && count.errors > 0, what);
+    fmu->freeInstance(c);
+}
+
+/* A column of the native trace, by header name. */
+typedef struct {
+    const char *name;
+    int column;
+    double max_deviation;
+} Signal;
+
+enum { T, X, XD, E, U, W_NORM, SIGMA_HAT, M_HAT, PHI_HAT, Z, SIGNALS };
+
+static int parse_header(char *line, Signal *signals) {
+    int column = 0, i;
+    char *field;
+    for (i = 0; i < SIGNALS; i++) {
+        signals[i].column = -1;
+    }
+    for (field = strtok(line, ",\r\n"); field; field = strtok(NULL, ",\r\n"), column++) {
+        for (i = 0; i < SIGNALS; i++) {
+            if (strcmp(field, signals[i].name) == 0) {
+                signals[i].column = column;
+            }
+        }
+    }
+    for (i = 0; i < SIGNALS; i++) {
+        if (signals[i].column < 0) {
+            fprintf(stderr, "native trace has no column `%s`\n", signals[i].name);
+            return 0;
+        }
+    }
+    return column;
+}
+
+/* Reads the next data row into native[SIGNALS]; 0 at the end. */
+static int read_row(FILE *csv, const Signal *signals, int columns, double *native) {
+    char line[4096];
+    double values[64];
+    int column = 0, i;
+    char *field;
+    if (!fgets(line, sizeof line, csv) || columns > 64) {
+        return 0;
+    }
+    for (field = strtok(line, ",\r\n"); field && column < columns;
+         field = strtok(NULL, ",\r\n")) {
+        values[column++] = strtod(field, NULL);
+    }
+    if (column != columns) {
+        return 0;
+    }
+    for (i = 0; i < SIGNALS; i++) {
+        native[i] = values[signals[i].column];
+    }
+    return 1;
+}
+
+static int check(fmi2Status status, const char *what, double t) {
+    if (status != fmi2OK) {
+        fprintf(stderr, "%s returned %d at t = %.17g\n", what, (int)status, t);
+        failures++;
+        return 0;
+    }
+    return 1;
+}
+
+static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const char *native_path,
+                        const char *out_path) {
+    LogCount plant_log = {"plant", 0, 0}, controller_log = {"controller", 0, 0};
+    fmi2CallbackFunctions plant_callbacks = callbacks_for(&plant_log);
+    fmi2CallbackFunctions controller_callbacks = callbacks_for(&controller_log);
+    Signal signals[SIGNALS] = {{"t", 0, 0},      {"x", 0, 0},         {"xd", 0, 0},
+                               {"e", 0, 0},      {"u", 0, 0},         {"W_norm", 0, 0},
+                               {"sigma_hat", 0, 0}, {"m_hat", 0, 0},  {"phi_hat", 0, 0},
+                               {"z", 0, 0}};
+    fmi2ValueReference plant_out[3], plant_in[1], controller_in[2], controller_out[7];
+    fmi2Component plant, controller;
+    FILE *native_csv, *out = NULL;
+    char line[4096];
+    int columns, k, rows = 0, i;
+
+    plant_out[0] = value_reference(plant_fmu, "x");
+    plant_out[1] = value_reference(plant_fmu, "v");
+    plant_out[2] = value_reference(plant_fmu, "z");
+    plant_in[0] = value_reference(plant_fmu, "u");
+    controller_in[0] = value_reference(controller_fmu, "x");
+    controller_in[1] = value_reference(controller_fmu, "v");
+    controller_out[0] = value_reference(controller_fmu, "u");
+    controller_out[1] = value_reference(controller_fmu, "x_ref");
+    controller_out[2] = value_reference(controller_fmu, "e");
+    controller_out[3] = value_reference(controller_fmu, "W_norm");
+    controller_out[4] = value_reference(controller_fmu, "sigma_hat");
+    controller_out[5] = value_reference(controller_fmu, "m_hat");
+    controller_out[6] = value_reference(controller_fmu, "phi_hat");
+
+    native_csv = fopen(native_path, "r");
+    if (!native_csv || !fgets(line, sizeof line, native_csv) ||
+        !(columns = parse_header(line, signals))) {
+        fprintf(stderr, "cannot read the native trace %s\n", native_path);
+        exit(1);
+    }
+    if (out_path && (out = fopen(out_path, "w")) != NULL) {
+        fprintf(out, "t,x,xd,e,u,W_norm,sigma_hat,m_hat,phi_hat,z\n");
+    }
+
+    /* Logging off: 10^4 steps of call logs would drown the report; errors are still logged. */
+    plant = instantiate(plant_fmu, "plant", plant_fmu->guid, fmi2CoSimulation, &plant_callbacks,
+                        fmi2False);
+    controller = instantiate(controller_fmu, "controller", controller_fmu->guid,
+                             fmi2CoSimulation, &controller_callbacks, fmi2False);
+    if (!plant || !controller) {
+        fprintf(stderr, "fmi2Instantiate failed\n");
+        exit(1);
+    }
+    if (!check(plant_fmu->setupExperiment(plant, fmi2False, 0.0, 0.0, fmi2True, STEPS * STEP), "plant fmi2SetupExperiment", 0) ||
+        !check(controller_fmu->setupExperiment(controller, fmi2False, 0.0, 0.0, fmi2True, STEPS * STEP), "controller fmi2SetupExperiment", 0) ||
+        !check(plant_fmu->enterInitializationMode(plant), "plant fmi2EnterInitializationMode", 0) ||
+        !check(controller_fmu->enterInitializationMode(controller), "controller fmi2EnterInitializationMode", 0) ||
+        !check(plant_fmu->exitInitializationMode(plant), "plant fmi2ExitInitializationMode", 0) ||
+        !check(controller_fmu->exitInitializationMode(controller), "controller fmi2ExitInitializationMode", 0)) {
+        exit(1);
+    }
+
+    for (k = 0; k <= STEPS; k++) {
+        double t = k * STEP;
+        double y[3], u[7], fmu[SIGNALS], native[SIGNALS];
+        if (!check(plant_fmu->getReal(plant, plant_out, 3, y), "plant fmi2GetReal", t) ||
+            !check(controller_fmu->setReal(controller, controller_in, 2, y), "controller fmi2SetReal", t) ||
+            !check(controller_fmu->getReal(controller, controller_out, 7, u), "controller fmi2GetReal", t)) {
+            break;
+        }
+        if (k % RECORD_EVERY == 0) {
+            fmu[T] = t;
+            fmu[X] = y[0];
+            fmu[Z] = y[2];
+            fmu[U] = u[0];
+            fmu[XD] = u[1];
+            fmu[E] = u[2];
+            fmu[W_NORM] = u[3];
+            fmu[SIGMA_HAT] = u[4];
+            fmu[M_HAT] = u[5];
+            fmu[PHI_HAT] = u[6];
+            if (out) {
+                for (i = 0; i < SIGNALS; i++) {
+                    fprintf(out, i ? ",%.17g" : "%.17g", fmu[i]);
+                }
+                fprintf(out, "\n");
+            }
+            if (!read_row(native_csv, signals, columns, native)) {
+                fprintf(stderr, "native trace ends before t = %g\n", t);
+                failures++;
+                break;
+            }
+            rows++;
+            for (i = 0; i < SIGNALS; i++) {
+                double deviation = fabs(fmu[i] - native[i]);
+                if (!(deviation <= signals[i].max_deviation)) {
+                    signals[i].max_deviation = deviation; /* NaN sticks and fails below */
+                }
+            }
+        }
+        if (k == STEPS) {
+            break;
+        }
+        if (!check(plant_fmu->setReal(plant, plant_in, 1, u), "plant fmi2SetReal", t) ||
+            !check(controller_fmu->doStep(controller, t, STEP, fmi2True), "controller fmi2DoStep", t) ||
+            !check(plant_fmu->doStep(plant, t, STEP, fmi2True), "plant fmi2DoStep", t)) {
+            break;
+        }
+    }
+    check(controller_fmu->terminate(controller), "controller fmi2Terminate", STEPS * STEP);
+    check(plant_fmu->terminate(plant), "plant fmi2Terminate", STEPS * STEP);
+    controller_fmu->freeInstance(controller);
+    plant_fmu->freeInstance(plant);
+    fclose(native_csv);
+    if (out) {
+        fclose(out);
+    }
+
+    printf("closed loop: %d steps of %g s, %d points compared with the native trace\n", STEPS,
+           STEP, rows);
+    expect(rows == STEPS / RECORD_EVERY + 1, "every recorded point of the native trace was compared");
+    for (i = 0; i < SIGNALS; i++) {
+        char what[128];
+        snprintf(what, sizeof what, "max |FMU - native| of %-9s = %.3e (<= %g)", signals[i].name,
+                 signals[i].max_deviation, TOLERANCE);
+        expect(signals[i].max_deviation <= TOLERANCE, what);
+    }
+    expect(plant_log.errors == 0 && controller_log.errors == 0, "no errors logged in the closed loop");
+}
+
+int main(int argc, char **argv) {
+    Fmu plant, controller;
+    if (argc < 4) {
+        fprintf(stderr, "usage: %s PLANT_DIR CONTROLLER_DIR NATIVE_CSV [OUT_CSV]\n", argv[0]);
+        return 2;
+    }
+    memset(&plant, 0, sizeof plant);
+    memset(&controller, 0, sizeof controller);
+    load(&plant, argv[1]);
+    load(&controller, argv[2]);
+    misuse(&plant);
+    misuse(&controller);
+    closed_loop(&plant, &controller, argv[3], argc > 4 ? argv[4] : NULL);
+    dlclose(controller.library);
+    dlclose(plant.library);
+    free(controller.xml);
+    free(plant.xml);
+    printf("closed_loop: %s\n", failures ? "FAILED" : "passed");
+    return failures ? 1 : 0;
+}

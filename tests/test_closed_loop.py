@@ -1,0 +1,67 @@
+"""Plant and controller FMUs coupled by a Python master reproduce the native closed loop (SPEC §5)."""
+
+import numpy as np
+import pytest
+
+STEP = 1e-4
+STEPS = 10000  # 1 s, the span of the native reference runs
+STRIDE = 10  # the native traces hold every 1 ms
+
+# Trace column ↔ FMU signal; xd is the controller's x_ref output.
+COMMON = {"x": "x", "z": "z", "xd": "x_ref", "e": "e", "u": "u"}
+ADAPTIVE = {**COMMON, "W_norm": "W_norm", "sigma_hat": "sigma_hat", "m_hat": "m_hat",
+            "phi_hat": "phi_hat"}  # fmt: skip
+
+
+def assert_matches_native(fmu_trace, native, columns):
+    assert len(native["t"]) == STEPS // STRIDE + 1, "native trace must span 1 s at 1 ms"
+    np.testing.assert_allclose(fmu_trace["t"], native["t"], rtol=0, atol=1e-12)
+    for column, signal in columns.items():
+        diff = np.abs(fmu_trace[signal] - native[column])
+        worst = int(np.argmax(diff))
+        assert diff[worst] <= 1e-9, (
+            f"{column}: |FMU − native| = {diff[worst]:.3e} at t = {native['t'][worst]}"
+        )
+
+
+def test_adaptive_loop_through_fmus_equals_native(closed_loop, native_traces, log):
+    trace = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE)
+    assert_matches_native(trace, native_traces[1.0], ADAPTIVE)
+    assert trace["u"][0] == 50.0  # SPEC §6
+    assert log.at_least(1) == [], log.dump()
+
+
+def test_pid_loop_through_fmus_equals_native(closed_loop, native_traces, log):
+    trace = closed_loop("HddPidController", log, STEP, STEPS, STRIDE)
+    assert_matches_native(trace, native_traces["pid"], COMMON)
+    assert trace["u"][0] == 50.0  # SPEC §6: −Kd·ė(0) = 50 as well
+    assert log.at_least(1) == [], log.dump()
+
+
+def rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def test_lambda_set_by_start_value_reproduces_native_and_shrinks_the_error(
+    closed_loop, native_traces, log
+):
+    native_rms = {lam: rms(native_traces[lam]["e"]) for lam in (1.0, 5.0)}
+    # SPEC §5 claim 3, checked on the native numbers first: a larger λ tracks better.
+    assert native_rms[5.0] < native_rms[1.0]
+    fast = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE, **{"lambda": 5.0})
+    assert_matches_native(fast, native_traces[5.0], ADAPTIVE)
+    slow = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE, name="_1")
+    assert rms(fast["e_all"]) < rms(slow["e_all"])
+    # The recorded 1 ms grid gives the same ordering as every step.
+    assert rms(fast["e"]) == pytest.approx(native_rms[5.0], rel=1e-9)
+    assert log.at_least(1) == [], log.dump()
+
+
+def test_adaptive_beats_pid_and_stays_bounded(native_traces, closed_loop, log):
+    # SPEC §5 claims 1–2 over the first second, through the FMUs.
+    adaptive = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE)
+    pid = closed_loop("HddPidController", log, STEP, STEPS, STRIDE, name="_pid")
+    assert rms(adaptive["e_all"]) < rms(pid["e_all"])
+    assert np.max(np.abs(adaptive["u"])) == pytest.approx(50.0, rel=1e-12)
+    for name in ("W_norm", "sigma_hat", "m_hat", "phi_hat"):
+        assert np.all(np.isfinite(adaptive[name])), name

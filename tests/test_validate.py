@@ -1,0 +1,257 @@
+"""The packaged FMUs against the FMI 2.0 schema and rules (fmpy.validate_fmu) and SPEC §4."""
+
+import ctypes
+import math
+import zipfile
+
+import fmpy
+import pytest
+
+# SPEC §4, typed in from the table: name → unit (None: dimensionless or not checked).
+INPUTS = {
+    "HddPlant": {"u": "N", "d_ext": "N"},
+    "HddAdaptiveController": {"x": "m", "v": "m/s", "xd": "m", "vd": "m/s", "ad": "m/s2"},
+    "HddPidController": {"x": "m", "v": "m/s", "xd": "m", "vd": "m/s"},
+}
+OUTPUTS = {
+    "HddPlant": {"x": "m", "v": "m/s", "friction": "N", "z": "m"},
+    "HddAdaptiveController": {
+        "u": "N",
+        "e": "m",
+        "r": "m/s",
+        "x_ref": "m",
+        "W_norm": None,
+        "sigma_hat": "N.s/m",
+        "m_hat": "kg",
+        "phi_hat": "N",
+    },
+    "HddPidController": {"u": "N", "e": "m", "x_ref": "m"},
+}
+# Parameters with their SPEC §1–§3/§6 defaults and units; `None` unit: not checked.
+PARAMETERS = {
+    "HddPlant": {
+        "m": (1.0, "kg"),
+        "sigma0": (1e5, "N/m"),
+        "sigma1": (math.sqrt(1e5), "N.s/m"),
+        "sigma2": (0.4, "N.s/m"),
+        "fc": (1.0, "N"),
+        "fs": (1.5, "N"),
+        "vs": (0.001, "m/s"),
+        "kappa": (0.0, None),
+        "d_amp": (0.1, "N"),
+        "d_omega": (20.0, "rad/s"),
+        "x0": (0.0, "m"),
+        "v0": (0.0, "m/s"),
+        "z0": (0.0, "m"),
+    },
+    "HddAdaptiveController": {
+        "lambda": (1.0, "1/s"),
+        "k": (10.0, None),
+        "k_sigma": (1.0, None),
+        "k_m": (1.0, None),
+        "k_phi": (1.0, None),
+        "sigma_sigma": (0.1, None),
+        "sigma_m": (0.1, None),
+        "sigma_phi": (0.1, None),
+        "gamma": (1.0, None),
+        "sigma_w": (1.0, None),
+        "rbf_nodes": (5, None),
+        "rbf_x_span": (1.5, "m"),
+        "rbf_v_span": (7.5, "m/s"),
+        "rbf_width": (3.75, None),
+        "boundary_layer": (0.0, None),
+        "u_max": (0.0, "N"),
+        "ref_amplitude": (1.0, "m"),
+        "ref_omega": (5.0, "rad/s"),
+        "external_reference": (False, None),
+    },
+    "HddPidController": {
+        "kp": (10.0, None),
+        "ki": (10.0, None),
+        "kd": (10.0, None),
+        "u_max": (0.0, "N"),
+        "ref_amplitude": (1.0, "m"),
+        "ref_omega": (5.0, "rad/s"),
+        "external_reference": (False, None),
+    },
+}
+# SI exponents (kg, m, s, rad) the declared units must have.
+BASE_UNITS = {
+    "kg": (1, 0, 0, 0),
+    "m": (0, 1, 0, 0),
+    "m/s": (0, 1, -1, 0),
+    "m/s2": (0, 1, -2, 0),
+    "1/s": (0, 0, -1, 0),
+    "rad/s": (0, 0, -1, 1),
+    "N": (1, 1, -2, 0),
+    "N/m": (1, 0, -2, 0),
+    "N.s/m": (1, 0, -1, 0),
+}
+FMI2_CS_FUNCTIONS = """
+fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance
+fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate
+fmi2Reset fmi2GetReal fmi2GetInteger fmi2GetBoolean fmi2GetString fmi2SetReal fmi2SetInteger
+fmi2SetBoolean fmi2SetString fmi2GetFMUstate fmi2SetFMUstate fmi2FreeFMUstate
+fmi2SerializedFMUstateSize fmi2SerializeFMUstate fmi2DeSerializeFMUstate
+fmi2GetDirectionalDerivative fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives
+fmi2DoStep fmi2CancelStep fmi2GetStatus fmi2GetRealStatus fmi2GetIntegerStatus
+fmi2GetBooleanStatus fmi2GetStringStatus
+""".split()
+
+
+def by_causality(fmu, causality):
+    return {v.name: v for v in fmu.md.modelVariables if v.causality == causality}
+
+
+def test_the_standard_has_34_cs_functions():
+    assert len(set(FMI2_CS_FUNCTIONS)) == 34
+
+
+def test_validate_fmu_finds_no_problems(any_fmu):
+    problems = fmpy.validate_fmu(str(any_fmu.path))
+    assert problems == [], "\n".join(problems)
+
+
+def test_identity_and_cs_capabilities(any_fmu):
+    md = any_fmu.md
+    assert md.fmiVersion == "2.0"
+    assert md.modelExchange is None
+    cs = md.coSimulation
+    assert cs is not None and cs.modelIdentifier == any_fmu.model_id
+    assert cs.canHandleVariableCommunicationStepSize
+    assert cs.canGetAndSetFMUstate
+    assert cs.canSerializeFMUstate
+    assert md.description, "the model needs a description"
+    assert md.logCategories, "log categories must be declared"
+
+
+def test_guids_differ_between_models(fmus):
+    guids = [f.md.guid for f in fmus.values()]
+    assert all(guids) and len(set(guids)) == len(guids)
+
+
+def test_default_experiment(any_fmu):
+    experiment = any_fmu.md.defaultExperiment
+    assert experiment is not None
+    assert float(experiment.startTime) == 0.0
+    assert float(experiment.stopTime) == 10.0
+    assert float(experiment.stepSize) == 1e-4
+
+
+def test_inputs_match_spec(any_fmu):
+    expected = INPUTS[any_fmu.model_id]
+    inputs = by_causality(any_fmu, "input")
+    assert set(inputs) == set(expected)
+    for name, unit in expected.items():
+        v = inputs[name]
+        assert v.type == "Real", name
+        assert v.variability == "continuous", name
+        assert v.unit == unit, f"{name}: unit {v.unit!r}, SPEC {unit!r}"
+        assert v.start is not None and float(v.start) == 0.0, f"{name}: start {v.start!r}"
+
+
+def test_outputs_match_spec(any_fmu):
+    expected = OUTPUTS[any_fmu.model_id]
+    outputs = by_causality(any_fmu, "output")
+    assert set(outputs) == set(expected)
+    for name, unit in expected.items():
+        v = outputs[name]
+        assert v.type == "Real", name
+        if unit is not None:
+            assert v.unit == unit, f"{name}: unit {v.unit!r}, SPEC {unit!r}"
+
+
+def test_parameters_match_spec_with_their_defaults(any_fmu):
+    expected = PARAMETERS[any_fmu.model_id]
+    params = by_causality(any_fmu, "parameter")
+    missing = set(expected) - set(params)
+    assert not missing, f"parameters missing: {sorted(missing)}"
+    if any_fmu.model_id != "HddAdaptiveController":
+        # SPEC lists these two completely; the adaptive one adds its initial estimates.
+        assert set(params) == set(expected)
+    for name, (default, unit) in expected.items():
+        v = params[name]
+        assert v.variability in ("fixed", "tunable"), name
+        if isinstance(default, bool):
+            assert v.type == "Boolean", name
+            assert v.start in ("true", "false"), f"{name}: start {v.start!r}"
+            assert (v.start == "true") == default, name
+        elif isinstance(default, int):
+            assert v.type == "Integer", name
+            assert int(v.start) == default, name
+        else:
+            assert v.type == "Real", name
+            # The start value must round-trip to the model's own default.
+            assert float(v.start) == pytest.approx(default, rel=1e-15, abs=0), name
+        if unit is not None:
+            assert v.unit == unit, f"{name}: unit {v.unit!r}, expected {unit!r}"
+
+
+def test_adaptive_controller_has_initial_estimate_parameters_starting_at_zero(adaptive):
+    params = by_causality(adaptive, "parameter")
+    extra = set(params) - set(PARAMETERS["HddAdaptiveController"])
+    # SPEC §2: σ̂(0) = m̂(0) = φ̂(0) = 0, Ŵ(0) = 0, one parameter each.
+    assert len(extra) >= 4, f"initial estimates expected among parameters, extra: {extra}"
+    for name in extra:
+        assert params[name].type == "Real", name
+        assert float(params[name].start) == 0.0, name
+
+
+def test_every_variable_is_described(any_fmu):
+    undocumented = [v.name for v in any_fmu.md.modelVariables if not (v.description or "").strip()]
+    assert undocumented == []
+
+
+def test_declared_units_are_defined_with_si_exponents(any_fmu):
+    definitions = {u.name: u for u in any_fmu.md.unitDefinitions}
+    used = {v.unit for v in any_fmu.md.modelVariables if v.unit is not None}
+    assert used, "no variable declares a unit"
+    assert used <= set(definitions), f"undefined units: {used - set(definitions)}"
+    for name in used:
+        base = definitions[name].baseUnit
+        assert base is not None, name
+        assert (base.kg, base.m, base.s, base.rad) == BASE_UNITS[name], name
+        assert (base.K, base.A, base.mol, base.cd) == (0, 0, 0, 0), name
+        assert (base.factor, base.offset) == (1.0, 0.0), name
+
+
+def test_plant_outputs_declare_no_direct_dependencies(plant):
+    outputs = {u.variable.name: u for u in plant.md.outputs}
+    assert set(outputs) == set(OUTPUTS["HddPlant"])
+    for name, unknown in outputs.items():
+        # A missing attribute would mean "depends on everything" (FMI 2.0 §2.2.8).
+        assert unknown.dependencies == [], f"{name} depends on {unknown.dependencies}"
+
+
+@pytest.mark.parametrize("model_id", ["HddAdaptiveController", "HddPidController"])
+def test_controller_u_depends_directly_on_measured_x_and_v(fmus, model_id):
+    fmu = fmus[model_id]
+    outputs = {u.variable.name: u for u in fmu.md.outputs}
+    assert set(outputs) == set(OUTPUTS[model_id])
+    u = outputs["u"]
+    assert u.dependencies is not None, "u must list its dependencies explicitly"
+    names = {d.name for d in u.dependencies}
+    assert {"x", "v"} <= names, f"u depends on {names}"
+    assert all(d.causality == "input" for d in u.dependencies)
+    # e = x − x_d feeds through x as well.
+    assert "x" in {d.name for d in outputs["e"].dependencies or []}
+
+
+def test_documentation_and_binary_are_packaged(any_fmu):
+    with zipfile.ZipFile(any_fmu.path) as zf:
+        names = set(zf.namelist())
+        assert "modelDescription.xml" in names
+        assert "documentation/index.html" in names
+        html = zf.read("documentation/index.html").decode("utf-8")
+    assert "<html" in html.lower() and len(html) > 200
+    assert f"binaries/linux64/{any_fmu.model_id}.so" in names
+
+
+def test_binary_exports_all_cs_functions_and_reports_version(any_fmu):
+    library = ctypes.CDLL(str(any_fmu.unzipdir / "binaries" / "linux64" / f"{any_fmu.model_id}.so"))
+    missing = [f for f in FMI2_CS_FUNCTIONS if not hasattr(library, f)]
+    assert missing == []
+    library.fmi2GetVersion.restype = ctypes.c_char_p
+    library.fmi2GetTypesPlatform.restype = ctypes.c_char_p
+    assert library.fmi2GetVersion() == b"2.0"
+    assert library.fmi2GetTypesPlatform() == b"default"
