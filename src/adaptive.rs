@@ -1,7 +1,7 @@
 //! The robust adaptive RBFNN control law (paper eq. 8–21, SPEC §2), as a sampled-data controller.
 
 use crate::params::{check, ParameterError, Rule};
-use crate::rbf::{NodeVector, RbfLattice};
+use crate::rbf::{NodeVector, RbfLattice, MAX_NODES};
 use crate::reference::{Reference, ReferenceSample};
 use serde::{Deserialize, Serialize};
 
@@ -106,6 +106,8 @@ pub struct Estimates {
 
 impl Estimates {
     /// All estimates start at the given values; every active weight at `weight`.
+    ///
+    /// A lattice larger than the capacity (which validation rejects) fills all of it.
     pub fn uniform(
         sigma_hat: f64,
         m_hat: f64,
@@ -114,7 +116,9 @@ impl Estimates {
         lattice: &RbfLattice,
     ) -> Self {
         let mut weights = NodeVector::zeros();
-        weights.rows_mut(0, lattice.node_count()).fill(weight);
+        weights
+            .rows_mut(0, lattice.node_count().min(MAX_NODES))
+            .fill(weight);
         Self {
             sigma_hat,
             m_hat,
@@ -354,6 +358,21 @@ mod tests {
         let eval = c.evaluate(0.0, y);
         let expected = -10.0 * 0.1 - (0.1f64 / 0.5).tanh();
         assert!((eval.control - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn oversized_lattice_is_an_error_not_a_panic() {
+        let lattice = RbfLattice {
+            nodes_per_axis: 11,
+            ..Default::default()
+        };
+        let params = AdaptiveParams {
+            lattice,
+            ..Default::default()
+        };
+        let estimates = Estimates::uniform(0.0, 0.0, 0.0, 1.0, &lattice);
+        let err = AdaptiveController::new(params, Reference::default(), estimates).unwrap_err();
+        assert_eq!(err.name, "rbf_nodes");
     }
 
     #[test]

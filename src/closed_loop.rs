@@ -3,7 +3,7 @@
 //! The loop does per period exactly what an FMI master does with the FMUs: read the plant's
 //! outputs at `t`, let the controller evaluate `u` there, hold `u`, advance both to `t + h`.
 
-use crate::adaptive::{AdaptiveController, AdaptiveParams, Measurement};
+use crate::adaptive::{AdaptiveController, AdaptiveParams, Estimates, Measurement};
 use crate::integrator::IntegrationError;
 use crate::params::{check, ParameterError, Rule};
 use crate::pid::{PidController, PidParams};
@@ -35,6 +35,8 @@ pub struct LoopConfig {
     pub initial_state: PlantState,
     pub controller: ControllerConfig,
     pub reference: Reference,
+    /// Initial `σ̂, m̂, φ̂` and the value every weight of `Ŵ` starts at (adaptive law only).
+    pub initial_estimates: InitialEstimates,
     /// Communication (sampling) step (s).
     pub step: f64,
     pub t_end: f64,
@@ -50,6 +52,7 @@ impl LoopConfig {
             initial_state: PlantState::default(),
             controller,
             reference: Reference::default(),
+            initial_estimates: InitialEstimates::default(),
             step: 1e-4,
             t_end: 10.0,
             record_interval: 1e-3,
@@ -65,6 +68,16 @@ impl LoopConfig {
     pub fn record_stride(&self) -> usize {
         ((self.record_interval / self.step).round() as usize).max(1)
     }
+}
+
+/// Starting values of the adaptive law's estimates; the paper starts them all at zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InitialEstimates {
+    pub sigma_hat: f64,
+    pub m_hat: f64,
+    pub phi_hat: f64,
+    /// Every active weight of `Ŵ(0)`.
+    pub weight: f64,
 }
 
 /// Why a closed-loop run failed.
@@ -249,9 +262,12 @@ pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopRes
     check("record_interval", config.record_interval, Rule::Positive)?;
     let mut plant = Plant::new(config.plant, config.initial_state)?;
     let mut controller = match config.controller {
-        ControllerConfig::Adaptive(p) => Controller::Adaptive(
-            AdaptiveController::with_zero_estimates(p, config.reference)?,
-        ),
+        ControllerConfig::Adaptive(p) => {
+            let e = config.initial_estimates;
+            let estimates =
+                Estimates::uniform(e.sigma_hat, e.m_hat, e.phi_hat, e.weight, &p.lattice);
+            Controller::Adaptive(AdaptiveController::new(p, config.reference, estimates)?)
+        }
         ControllerConfig::Pid(p) => Controller::Pid(PidController::new(p, config.reference)?),
     };
     let n = config.step_count();

@@ -286,6 +286,14 @@ fn fc_above_fs_is_rejected_at_initialization_whatever_the_set_order() {
     assert_eq!(get(&plant, "fc"), 2.0);
 }
 
+/// `h = σ0·z + σ1·(ẋ − α|ẋ|z) + σ2·ẋ`, `α = σ0/g(ẋ)`, written from eq. 2–4 with SPEC §1 values.
+fn lugre_friction(v: f64, z: f64) -> f64 {
+    let (sigma0, sigma1, sigma2, fc, fs, vs) = (1e5, 1e5_f64.sqrt(), 0.4, 1.0, 1.5, 0.001);
+    let g = fc + (fs - fc) * (-(v / vs) * (v / vs)).exp();
+    let z_dot = v - sigma0 / g * v.abs() * z;
+    sigma0 * z + sigma1 * z_dot + sigma2 * v
+}
+
 #[test]
 fn plant_shows_its_initial_state_before_and_at_initialization() {
     let (x0, v0, z0) = (0.3, -0.002, 4e-6);
@@ -293,11 +301,7 @@ fn plant_shows_its_initial_state_before_and_at_initialization() {
     set(&mut plant, "x0", x0).unwrap();
     set(&mut plant, "v0", v0).unwrap();
     set(&mut plant, "z0", z0).unwrap();
-    // h = σ0·z + σ1·(ẋ − α|ẋ|z) + σ2·ẋ with α = σ0/g(ẋ), written from eq. 2–4.
-    let (sigma0, sigma1, sigma2, fc, fs, vs) = (1e5, 1e5_f64.sqrt(), 0.4, 1.0, 1.5, 0.001);
-    let g = fc + (fs - fc) * (-(v0 / vs) * (v0 / vs)).exp();
-    let z_dot = v0 - sigma0 / g * v0.abs() * z0;
-    let h = sigma0 * z0 + sigma1 * z_dot + sigma2 * v0;
+    let h = lugre_friction(v0, z0);
     let check = |plant: &PlantFmu| {
         assert_eq!(get(plant, "x"), x0);
         assert_eq!(get(plant, "v"), v0);
@@ -310,8 +314,15 @@ fn plant_shows_its_initial_state_before_and_at_initialization() {
     check(&plant);
     plant.initialize(0.0, None).unwrap();
     check(&plant);
+    set(&mut plant, "u", 1.2).unwrap();
     plant.do_step(0.0, 1e-3).unwrap();
     assert_ne!(get(&plant, "x"), x0);
+    // After a step the friction output still is eq. 3 of the state outputs.
+    let h = lugre_friction(get(&plant, "v"), get(&plant, "z"));
+    assert!(
+        (get(&plant, "friction") - h).abs() < 1e-9 * h.abs().max(1.0),
+        "h = {h}"
+    );
 }
 
 #[test]

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// Length of the reference runs [s]: long enough for the transient and the adaptation to
+/// Length of the reference runs in seconds: long enough for the transient and the adaptation to
 /// matter, short enough for a test.
 pub const T_END: f64 = 1.0;
 

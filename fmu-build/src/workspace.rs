@@ -76,7 +76,13 @@ pub fn command_line(command: &Command) -> String {
             .to_string_lossy()
             .into_owned()
     };
-    let mut line = show(command.get_program());
+    let program = command.get_program();
+    let is_cargo = env::var_os("CARGO").is_some_and(|cargo| cargo == program);
+    let mut line = if is_cargo {
+        "cargo".to_owned()
+    } else {
+        show(program)
+    };
     for arg in command.get_args() {
         line.push(' ');
         line.push_str(&show(arg));

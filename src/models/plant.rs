@@ -23,7 +23,15 @@ pub struct PlantFmu {
 impl PlantFmu {
     /// The state the outputs report: the integrated one, or `(x0, v0, z0)` before initialization.
     fn state(&self) -> PlantState {
-        self.plant.map_or(self.initial, |p| *p.state())
+        self.plant.as_ref().map_or(self.initial, |p| *p.state())
+    }
+
+    /// Friction `h` (eq. 3) of that state, with the parameters the plant runs on.
+    fn friction(&self) -> f64 {
+        match &self.plant {
+            Some(plant) => plant.friction(),
+            None => friction_force(&self.params, &self.initial),
+        }
     }
 }
 
@@ -68,7 +76,7 @@ static VARIABLES: [Variable<PlantFmu>; 19] = [
         4,
         Some("N"),
         "LuGre friction force h = sigma0*z + sigma1*dz/dt + sigma2*dx/dt (eq. 3)",
-        |s| friction_force(&s.params, &s.state()),
+        |s| s.friction(),
         NO_INPUTS,
     ),
     output(
@@ -227,13 +235,13 @@ impl crate::fmi::model::Model for PlantFmu {
 
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        let (control, external_disturbance) = (self.control, self.external_disturbance);
-        // The FMI layer initializes first; a model stepped without that starts from defaults.
+        // The FMI layer initializes first; a model stepped without that gets the default
+        // tolerances rather than a panic.
         if self.plant.is_none() {
             self.plant = Some(Plant::new(self.params, self.initial)?);
         }
         if let Some(plant) = &mut self.plant {
-            plant.advance(t, h, control, external_disturbance)?;
+            plant.advance(t, h, self.control, self.external_disturbance)?;
         }
         Ok(())
     }

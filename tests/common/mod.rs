@@ -27,7 +27,7 @@ pub struct Entry {
 }
 
 /// The messages of one test's instances (reached through `componentEnvironment`).
-#[derive(Default)]
+#[derive(Debug, Default)]
 pub struct Log {
     entries: Mutex<Vec<Entry>>,
 }
@@ -418,8 +418,22 @@ impl Model for Counter {
 pub struct Broken;
 
 static BROKEN_VARIABLES: [Variable<Broken>; 2] = [
-    real("a", 7, Causality::Output, Variability::Continuous, |_| 0.0, None),
-    real("b", 7, Causality::Output, Variability::Continuous, |_| 1.0, None),
+    real(
+        "a",
+        7,
+        Causality::Output,
+        Variability::Continuous,
+        |_| 0.0,
+        None,
+    ),
+    real(
+        "b",
+        7,
+        Causality::Output,
+        Variability::Continuous,
+        |_| 1.0,
+        None,
+    ),
 ];
 
 impl Model for Broken {
@@ -465,8 +479,13 @@ pub struct Fmu {
 impl Fmu {
     /// An instance of `M` made through `instantiate_from` over the test registry.
     pub fn test<M: Model>(name: &str) -> Fmu {
-        Self::try_new(TEST_REGISTRY, &hdd_servo_fmu::fmi::model::guid::<M>(), name, false)
-            .expect("instantiates")
+        Self::try_new(
+            TEST_REGISTRY,
+            &hdd_servo_fmu::fmi::model::guid::<M>(),
+            name,
+            false,
+        )
+        .expect("instantiates")
     }
 
     pub fn ramp() -> Fmu {
@@ -679,6 +698,19 @@ impl Fmu {
                 && e.message.starts_with(&format!("{function}: "))
                 && e.message.contains(needle)
         })
+    }
+}
+
+impl Fmu {
+    /// Frees the instance and hands back its log (which must outlive the instance).
+    pub fn free(self) -> Box<Log> {
+        let this = std::mem::ManuallyDrop::new(self);
+        // SAFETY: the instance is live and not used again; `this` is never dropped, so the
+        // log is moved out exactly once.
+        unsafe {
+            fmi2FreeInstance(this.c);
+            ptr::read(&this.log)
+        }
     }
 }
 
