@@ -25,16 +25,12 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Warning,
 )
 from fmpy.logging import addLoggerProxy
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MODEL_IDS = ("HddPlant", "HddAdaptiveController", "HddPidController")
-CONTROLLER_IDS = ("HddAdaptiveController", "HddPidController")
-
-# fmi2Status values (FMI 2.0 §2.1.3).
-OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-
 # Length of the native reference run [s]; the closed-loop tests compare over the same span.
 NATIVE_T_END = 1.0
 
@@ -118,8 +114,9 @@ class LogCollector:
         with self._lock:
             return [r for r in self.records if r.status >= status]
 
-    def errors(self):
-        return self.at_least(ERROR)
+    def problems(self):
+        """Every warning or worse: a correct run logs none."""
+        return self.at_least(fmi2Warning)
 
     def find(self, status, *fragments):
         """Records of exactly `status` whose message contains every fragment (case-insensitive)."""
@@ -127,9 +124,7 @@ class LogCollector:
             records = list(self.records)
         wanted = [f.lower() for f in fragments]
         return [
-            r
-            for r in records
-            if r.status == status and all(f in r.message.lower() for f in wanted)
+            r for r in records if r.status == status and all(f in r.message.lower() for f in wanted)
         ]
 
     def dump(self):
@@ -153,9 +148,9 @@ class Fmu:
 
     model_id: str
     path: Path
-    unzipdir: Path
-    md: object
-    variables: dict = field(default_factory=dict)
+    unzipdir: Path = field(repr=False)
+    md: object = field(repr=False)
+    variables: dict = field(default_factory=dict, repr=False)
 
     def vr(self, *names):
         return [self.variables[n].valueReference for n in names]
@@ -238,7 +233,7 @@ class SlaveFactory:
     def __init__(self):
         self._live = []
 
-    def __call__(self, fmu, log, name=None, guid=None, logging_on=True, instantiate=True):
+    def __call__(self, fmu, log, name=None, guid=None, instantiate=True, logging_on=True):
         slave = FMU2Slave(
             guid=fmu.md.guid if guid is None else guid,
             modelIdentifier=fmu.model_id,
@@ -254,10 +249,6 @@ class SlaveFactory:
                 raise
             self._live.append(slave)
         return slave
-
-    def free(self, slave):
-        self._live.remove(slave)
-        slave.freeInstance()
 
     def close(self):
         for slave in reversed(self._live):
@@ -312,7 +303,7 @@ def run_closed_loop(plant, plant_slave, controller, controller_slave, step, step
             controller_slave.fmi2DoStep(cc, t, step, 1)
             plant_slave.fmi2DoStep(pc, t, step, 1)
     names = ("t", "x", "v", "z", *signals)
-    trace = {n: np.array(col) for n, col in zip(names, zip(*rows))}
+    trace = {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
     trace["e_all"] = np.array(e_all)
     return trace
 

@@ -1013,9 +1013,7 @@ fn set_debug_logging_switches_call_traces_while_errors_are_always_logged() {
 
 #[test]
 fn logging_on_at_instantiation_traces_every_call_including_free() {
-    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "traced", true)
-        .ok()
-        .expect("instantiates");
+    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "traced", true).expect("instantiates");
     let fmu = fmu.initialized(0.0, None);
     assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
     let log = fmu.free();

@@ -206,12 +206,14 @@ fn the_closed_loop_through_the_c_api_equals_the_native_loop() {
             fmi[0][3], 50.0,
             "{name}: u(0) = -k*r(0) with r(0) = -5 (SPEC §6)"
         );
+        // The FMUs' clock is the master's `t + h`, the native loop's is `k·h`: they differ
+        // in the last bit, so the traces agree to rounding, not bit for bit.
+        let tolerance = [1e-12, 1e-12, 1e-12, 1e-9];
         for (k, (a, b)) in fmi.iter().zip(&native).enumerate() {
-            assert_eq!(
-                a.map(f64::to_bits),
-                b.map(f64::to_bits),
-                "{name} at step {k}: {a:?} {b:?}"
-            );
+            for i in 0..4 {
+                let close = (a[i] - b[i]).abs() <= tolerance[i];
+                assert!(close, "{name} at step {k}, signal {i}: {a:?} vs {b:?}");
+            }
         }
     }
 }

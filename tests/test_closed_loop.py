@@ -1,4 +1,4 @@
-"""Plant and controller FMUs coupled by a Python master reproduce the native closed loop (SPEC §5)."""
+"""Plant and controller FMUs coupled by a Python master equal the native closed loop (SPEC §5)."""
 
 import numpy as np
 import pytest
@@ -28,14 +28,14 @@ def test_adaptive_loop_through_fmus_equals_native(closed_loop, native_traces, lo
     trace = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE)
     assert_matches_native(trace, native_traces[1.0], ADAPTIVE)
     assert trace["u"][0] == 50.0  # SPEC §6
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def test_pid_loop_through_fmus_equals_native(closed_loop, native_traces, log):
     trace = closed_loop("HddPidController", log, STEP, STEPS, STRIDE)
     assert_matches_native(trace, native_traces["pid"], COMMON)
     assert trace["u"][0] == 50.0  # SPEC §6: −Kd·ė(0) = 50 as well
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def rms(values):
@@ -54,7 +54,7 @@ def test_lambda_set_by_start_value_reproduces_native_and_shrinks_the_error(
     assert rms(fast["e_all"]) < rms(slow["e_all"])
     # The recorded 1 ms grid gives the same ordering as every step.
     assert rms(fast["e"]) == pytest.approx(native_rms[5.0], rel=1e-9)
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def test_adaptive_beats_pid_and_stays_bounded(native_traces, closed_loop, log):

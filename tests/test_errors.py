@@ -41,9 +41,7 @@ def vrs(*refs):
 def logged(log, level, *patterns):
     """Records at `level` whose message matches every regex (case-insensitive)."""
     return [
-        r
-        for r in log.find(level)
-        if all(re.search(p, r.message, re.IGNORECASE) for p in patterns)
+        r for r in log.find(level) if all(re.search(p, r.message, re.IGNORECASE) for p in patterns)
     ]
 
 
@@ -85,6 +83,15 @@ def test_do_step_before_initialization_is_an_illegal_call(any_fmu, fresh, log):
     assert_logged(log, fmi2Error, "illegal call sequence", "fmi2DoStep")
 
 
+def test_errors_are_logged_with_debug_logging_off(any_fmu, make_slave, log):
+    slave = make_slave(any_fmu, log, logging_on=False)
+    any_fmu.initialize(slave)
+    slave.doStep(0.0, 1e-4)
+    assert log.records == [], "nothing but errors may be logged with loggingOn = false"
+    assert status(slave.fmi2DoStep, slave.component, 5.0, 1e-4, 1) == fmi2Error
+    assert_logged(log, fmi2Error, "currentCommunicationPoint")
+
+
 def test_do_step_in_initialization_mode_is_an_illegal_call(any_fmu, fresh, log):
     slave = fresh(any_fmu)
     slave.setupExperiment(startTime=0.0)
@@ -111,12 +118,16 @@ def test_exit_initialization_without_enter_is_illegal(any_fmu, fresh, log):
 # --- variable access ------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("model_id, output", [("HddPlant", "friction"), ("HddAdaptiveController", "W_norm")])
+@pytest.mark.parametrize(
+    "model_id, output", [("HddPlant", "friction"), ("HddAdaptiveController", "W_norm")]
+)
 def test_setting_an_output_is_refused(model_id, output, fmus, ready, log):
     fmu = fmus[model_id]
     slave = ready(fmu)
     before = fmu.get(slave, output)
-    assert status(slave.fmi2SetReal, slave.component, vrs(*fmu.vr(output)), 1, reals(1.0)) == fmi2Error
+    assert (
+        status(slave.fmi2SetReal, slave.component, vrs(*fmu.vr(output)), 1, reals(1.0)) == fmi2Error
+    )
     assert_logged(log, fmi2Error, name_pattern(output))
     assert fmu.get(slave, output) == before
 
@@ -265,7 +276,7 @@ def test_communication_points_from_k_h_or_a_running_sum_are_both_accepted(any_fm
         by_sum.doStep(t, h)
         t += h
     assert 3000 * h != t, "the two time bases must actually differ for this test"
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def test_stepping_past_stop_time_is_refused(plant, fresh, log):
@@ -275,7 +286,7 @@ def test_stepping_past_stop_time_is_refused(plant, fresh, log):
     # Reaching stopTime exactly, by 100 steps of k·h, is fine …
     for k in range(100):
         slave.doStep(k * h, h)
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
     # … going beyond it is not.
     assert status(slave.fmi2DoStep, slave.component, 100 * h, h, 1) == fmi2Error
     assert_logged(log, fmi2Error, r"stop ?time")
@@ -429,5 +440,4 @@ def test_null_instance_is_refused_and_free_of_null_is_harmless(plant, ready, log
     slave._functions["fmi2FreeInstance"](None)
     # The real instance is unaffected.
     slave.doStep(0.0, 1e-4)
-    assert log.at_least(1) == [], log.dump()
-
+    assert log.problems() == [], log.dump()

@@ -45,7 +45,7 @@ def signals(t, **columns):
 
 
 def assert_clean_log(log):
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 # --- plant ----------------------------------------------------------------------------------
@@ -132,6 +132,30 @@ def test_sliding_under_a_large_push_matches_radau_and_coulomb_level(plant, make_
     assert_clean_log(log)
 
 
+def test_step_in_u_between_output_points_matches_radau(plant, make_slave, log):
+    # fmpy adds a communication point at the input's discontinuity, so this also exercises
+    # the variable communication step through simulate_fmu.
+    t_step, u_after, stop, step = 0.0505, 2.0, 0.5, 1e-3
+    inputs = signals(
+        np.array([0.0, t_step, t_step, stop]), u=np.array([0.0, 0.0, u_after, u_after]), d_ext=0.0
+    )
+    result = simulate(plant, make_slave(plant, log), stop, step, inputs, outputs=["x", "v", "z"])
+    times = result["time"]
+    assert np.any(np.abs(times - t_step) < 1e-12), "no communication point at the step"
+    before, after = times[times <= t_step], times[times > t_step]
+    first = radau([0.0, 0.0, 0.0], 0.0, t_step, 0.0, PLANT_DEFAULTS, t_eval=before)
+    y_step = radau([0.0, 0.0, 0.0], 0.0, t_step, 0.0, PLANT_DEFAULTS).y[:, -1]
+    second = radau(y_step, t_step, stop, u_after, PLANT_DEFAULTS, t_eval=after)
+    ref = np.hstack([first.y, second.y])
+    np.testing.assert_allclose(result["x"], ref[0], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(result["v"], ref[1], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(result["z"], ref[2], rtol=0, atol=1e-9)
+    # Before the step only the 0.1 N disturbance acts: the bristles hold the mass.
+    assert np.max(np.abs(result["x"][times <= t_step])) < 1e-5
+    assert result[-1]["v"] > 0.3
+    assert_clean_log(log)
+
+
 def test_held_input_over_any_mix_of_communication_steps_matches_radau(plant, make_slave, log):
     # SPEC §1: accurate for any step the importer picks, 1e-6 … 1e-1 s, varied at will.
     pattern = [0.1, 1e-6, 0.05, 1e-3, 1e-5, 0.02, 1e-4, 0.01, 0.003]
@@ -213,7 +237,11 @@ def adaptive_reference(p, t, x, v, external=None):
         j = max(k - 1, 0)
         if external is None:
             a, om = p["ref_amplitude"], p["ref_omega"]
-            ref = (a * math.sin(om * tk), a * om * math.cos(om * tk), -a * om * om * math.sin(om * tk))
+            ref = (
+                a * math.sin(om * tk),
+                a * om * math.cos(om * tk),
+                -a * om * om * math.sin(om * tk),
+            )
         else:
             ref = tuple(col[j] for col in external)
         e, r, xr_ddot, s, sw = adaptive_law(p, tk, x[j], v[j], ref)
@@ -235,9 +263,11 @@ def adaptive_reference(p, t, x, v, external=None):
             m_hat = relax(m_hat, p["k_m"] * p["sigma_m"], -p["k_m"] * xr_ddot * r, h)
             phi_hat = relax(phi_hat, p["k_phi"] * p["sigma_phi"], p["k_phi"] * abs_r, h)
             a_w = p["gamma"] * p["sigma_w"]
-            w = np.array([relax(wi, a_w, p["gamma"] * si * abs_r, h) for wi, si in zip(w, s)])
+            w = np.array(
+                [relax(wi, a_w, p["gamma"] * si * abs_r, h) for wi, si in zip(w, s, strict=True)]
+            )
     names = ("u", "e", "r", "x_ref", "W_norm", "sigma_hat", "m_hat", "phi_hat")
-    return {n: np.array(col) for n, col in zip(names, zip(*rows))}
+    return {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
 
 
 def test_adaptive_u_at_start_is_minus_k_r_for_zero_measurement(adaptive, make_slave, log):
@@ -290,7 +320,9 @@ def test_adaptive_law_matches_a_numpy_transcription_of_spec(case, adaptive, make
     np.testing.assert_allclose(result["time"], t, rtol=0, atol=1e-12)
     expected = adaptive_reference(p, t, x, v, ext)
     for name in names:
-        np.testing.assert_allclose(result[name], expected[name], rtol=1e-9, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(
+            result[name], expected[name], rtol=1e-9, atol=1e-12, err_msg=name
+        )
     if p["u_max"] > 0:
         assert np.max(np.abs(result["u"])) == p["u_max"], "the limit should be reached"
     assert_clean_log(log)

@@ -13,7 +13,10 @@ STEP = 1e-3
 def inputs_at(model_id, t):
     """Smooth, non-trivial inputs for each model (the controllers track their internal sine)."""
     if model_id == "HddPlant":
-        return {"u": 2.0 * math.sin(5.0 * t) + 0.3 * math.sin(37.0 * t), "d_ext": 0.05 * math.cos(11.0 * t)}
+        return {
+            "u": 2.0 * math.sin(5.0 * t) + 0.3 * math.sin(37.0 * t),
+            "d_ext": 0.05 * math.cos(11.0 * t),
+        }
     return {"x": 0.8 * math.sin(5.0 * t + 0.3) - 0.1, "v": 4.0 * math.cos(5.0 * t + 0.3)}
 
 
@@ -59,7 +62,7 @@ def test_get_and_set_state_continue_identically(any_fmu, started, log):
     second = run(any_fmu, slave, 300, 200)
     assert second == first
     slave.freeFMUstate(state)
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def test_get_state_into_an_existing_state_overwrites_it(any_fmu, started, log):
@@ -72,7 +75,7 @@ def test_get_state_into_an_existing_state_overwrites_it(any_fmu, started, log):
     slave.setFMUstate(state)
     assert run(any_fmu, slave, 400, 100) == first
     slave.freeFMUstate(state)
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def serialize_at_300(fmu, slave):
@@ -92,7 +95,7 @@ def test_serialized_state_restores_the_same_instance(any_fmu, started, log):
     slave.setFMUstate(state)
     slave.freeFMUstate(state)
     assert run(any_fmu, slave, 300, 200) == first
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 # A parameter each model takes, set differently on the receiving instance; the state carries it.
@@ -115,7 +118,7 @@ def test_serialized_state_moves_to_another_instance(any_fmu, started, make_slave
     for name in OTHER_PARAMETERS[any_fmu.model_id]:
         assert any_fmu.get(target, name) == [float(any_fmu.start(name))], name
     assert run(any_fmu, target, 300, 200) == first
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def bad_buffers(data, foreign):
@@ -138,9 +141,7 @@ BAD_BUFFER_KINDS = list(bad_buffers(b"0123", b"x"))
 
 @pytest.mark.parametrize("kind", BAD_BUFFER_KINDS)
 @pytest.mark.parametrize("model_id", ["HddPlant", "HddAdaptiveController"])
-def test_bad_serialized_state_is_refused_with_error_and_reason(
-    kind, model_id, fmus, started, log
-):
+def test_bad_serialized_state_is_refused_with_error_and_reason(kind, model_id, fmus, started, log):
     fmu = fmus[model_id]
     other = fmus["HddAdaptiveController" if model_id == "HddPlant" else "HddPlant"]
     slave = started(fmu)
@@ -178,4 +179,4 @@ def test_reset_returns_to_the_instantiated_state(any_fmu, make_slave, log):
     any_fmu.initialize(fresh)
     assert run(any_fmu, fresh, 0, 200) == defaults
     assert defaults != first, "the parameters must have changed the run"
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()

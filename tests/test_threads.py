@@ -53,12 +53,12 @@ def test_concurrent_loops_equal_sequential_ones(fmus, make_slave, master, log):
         t.join(timeout=600)
     assert not any(t.is_alive() for t in threads), "a loop hung"
     assert failures == []
-    for i, (expected, got) in enumerate(zip(sequential, results)):
+    for i, (expected, got) in enumerate(zip(sequential, results, strict=True)):
         for name, values in expected.items():
             assert np.array_equal(values, got[name]), f"loop {i}: {name} differs"
     # The loops really differ, so a mix-up between instances would have shown.
     assert not np.array_equal(sequential[0]["u"], sequential[1]["u"])
-    assert log.at_least(1) == [], log.dump()
+    assert log.problems() == [], log.dump()
 
 
 def test_states_are_per_instance(fmus, make_slave, log):

@@ -4,8 +4,8 @@ import ctypes
 import math
 import zipfile
 
-import fmpy
 import pytest
+from fmpy.validation import validate_fmu
 
 # SPEC §4, typed in from the table: name → unit (None: dimensionless or not checked).
 INPUTS = {
@@ -108,7 +108,7 @@ def test_the_standard_has_34_cs_functions():
 
 
 def test_validate_fmu_finds_no_problems(any_fmu):
-    problems = fmpy.validate_fmu(str(any_fmu.path))
+    problems = validate_fmu(str(any_fmu.path))
     assert problems == [], "\n".join(problems)
 
 

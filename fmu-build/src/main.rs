@@ -20,6 +20,7 @@ mod overrides;
 mod plots;
 mod report;
 mod reproduce;
+mod ssp;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();

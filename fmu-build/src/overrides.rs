@@ -1,4 +1,7 @@
 //! `--param NAME=VALUE`: plant and controller parameters by their FMU variable names (SPEC §4).
+//!
+//! Parsing is the same for both loops; the native loop resolves names in the table below, the
+//! FMU loop in the FMUs' own `modelDescription.xml` (`crate::master`).
 
 use hdd_servo_fmu::closed_loop::{ControllerConfig, LoopConfig};
 use hdd_servo_fmu::reference::Reference;
@@ -139,6 +142,7 @@ const ELSEWHERE: &[(&str, &str)] = &[("lambda", "--lambda")];
 pub enum OverrideError {
     /// Not of the form `NAME=VALUE`.
     Syntax(String),
+    /// Not a name the native loop knows (the FMU loop resolves names in the FMUs instead).
     UnknownName(String),
     /// A name that has its own option.
     UseOption {
@@ -160,7 +164,11 @@ impl fmt::Display for OverrideError {
         match self {
             Self::Syntax(arg) => write!(f, "`--param {arg}`: expected NAME=VALUE"),
             Self::UnknownName(name) => {
-                write!(f, "unknown parameter `{name}`; known: {}", known_names())
+                write!(
+                    f,
+                    "unknown parameter `{name}` for the native loop; known: {}",
+                    known_names()
+                )
             }
             Self::UseOption { name, option } => {
                 write!(
@@ -180,15 +188,15 @@ impl fmt::Display for OverrideError {
 
 impl std::error::Error for OverrideError {}
 
-/// The accepted names, comma-separated.
+/// The names the native loop accepts, comma-separated.
 pub fn known_names() -> String {
     KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ")
 }
 
-/// A parsed `NAME=VALUE`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A parsed `NAME=VALUE`; the name is resolved by the loop it is applied to.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Override {
-    knob: usize,
+    pub name: String,
     pub value: f64,
 }
 
@@ -199,36 +207,40 @@ impl Override {
             .split_once('=')
             .ok_or_else(|| OverrideError::Syntax(arg.to_owned()))?;
         let (name, text) = (name.trim(), text.trim());
+        if name.is_empty() {
+            return Err(OverrideError::Syntax(arg.to_owned()));
+        }
         if let Some((_, option)) = ELSEWHERE.iter().find(|(n, _)| *n == name) {
             return Err(OverrideError::UseOption {
                 name: name.to_owned(),
                 option,
             });
         }
-        let knob = KNOBS
-            .iter()
-            .position(|k| k.name == name)
-            .ok_or_else(|| OverrideError::UnknownName(name.to_owned()))?;
         let value: f64 = text.parse().map_err(|_| OverrideError::NotANumber {
             name: name.to_owned(),
             text: text.to_owned(),
         })?;
-        if KNOBS[knob].integer && !(value >= 0.0 && value.fract() == 0.0) {
+        Ok(Self {
+            name: name.to_owned(),
+            value,
+        })
+    }
+
+    /// Writes the value into the native loop's `config` (range rules are checked when the
+    /// loop starts).
+    pub fn apply(&self, config: &mut LoopConfig) -> Result<(), OverrideError> {
+        let knob = KNOBS
+            .iter()
+            .find(|k| k.name == self.name)
+            .ok_or_else(|| OverrideError::UnknownName(self.name.clone()))?;
+        if knob.integer && !(self.value >= 0.0 && self.value.fract() == 0.0) {
             return Err(OverrideError::NotWhole {
-                name: name.to_owned(),
-                value,
+                name: self.name.clone(),
+                value: self.value,
             });
         }
-        Ok(Self { knob, value })
-    }
-
-    pub fn name(&self) -> &'static str {
-        KNOBS[self.knob].name
-    }
-
-    /// Writes the value into `config` (range rules are checked when the loop starts).
-    pub fn apply(&self, config: &mut LoopConfig) {
-        (KNOBS[self.knob].set)(config, self.value);
+        (knob.set)(config, self.value);
+        Ok(())
     }
 }
 
@@ -254,21 +266,19 @@ mod tests {
     fn a_pid_gain_reaches_the_pid_and_leaves_an_adaptive_run_alone() {
         let kp = Override::parse("kp=50").unwrap();
         let mut pid = LoopConfig::paper(ControllerConfig::Pid(PidParams::default()));
-        kp.apply(&mut pid);
+        kp.apply(&mut pid).unwrap();
         assert!(matches!(pid.controller, ControllerConfig::Pid(p) if p.kp == 50.0));
         let mut config = adaptive();
-        kp.apply(&mut config);
+        kp.apply(&mut config).unwrap();
         assert_eq!(config, adaptive());
     }
 
     #[test]
     fn plant_and_lattice_parameters_are_written_where_they_belong() {
         let mut config = adaptive();
-        Override::parse("sigma2=0.5").unwrap().apply(&mut config);
-        Override::parse(" rbf_nodes = 7 ")
-            .unwrap()
-            .apply(&mut config);
-        Override::parse("ref_omega=2").unwrap().apply(&mut config);
+        for arg in ["sigma2=0.5", " rbf_nodes = 7 ", "ref_omega=2"] {
+            Override::parse(arg).unwrap().apply(&mut config).unwrap();
+        }
         assert_eq!(config.plant.sigma2, 0.5);
         let ControllerConfig::Adaptive(p) = config.controller else {
             panic!("controller changed kind");
@@ -279,22 +289,26 @@ mod tests {
 
     #[test]
     fn bad_arguments_are_refused_with_the_reason() {
-        let unknown = Override::parse("kq=1").unwrap_err();
-        assert_eq!(unknown, OverrideError::UnknownName("kq".into()));
-        let text = unknown.to_string();
+        let mut config = adaptive();
+        let unknown = Override::parse("kq=1").unwrap().apply(&mut config);
+        assert_eq!(unknown, Err(OverrideError::UnknownName("kq".into())));
+        let text = unknown.unwrap_err().to_string();
         assert!(text.contains("`kq`") && text.contains("kp") && text.contains("sigma0"));
-        assert!(matches!(
-            Override::parse("kp"),
-            Err(OverrideError::Syntax(_))
-        ));
+        for syntax in ["kp", "=3"] {
+            assert!(matches!(
+                Override::parse(syntax),
+                Err(OverrideError::Syntax(_))
+            ));
+        }
         assert!(matches!(
             Override::parse("kp=fast"),
             Err(OverrideError::NotANumber { .. })
         ));
         assert!(matches!(
-            Override::parse("rbf_nodes=2.5"),
+            Override::parse("rbf_nodes=2.5").unwrap().apply(&mut config),
             Err(OverrideError::NotWhole { .. })
         ));
+        assert_eq!(config, adaptive(), "a refused value changes nothing");
         assert!(matches!(
             Override::parse("lambda=3"),
             Err(OverrideError::UseOption { .. })

@@ -57,6 +57,7 @@ pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
         );
         written.push(fmu);
     }
+    crate::ssp::write_ssp(&out_dir)?;
     Ok(written)
 }
 

@@ -569,15 +569,17 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 ///
 /// # Safety
 /// `c` is NULL or a live instance.
+// The arguments are refused as a whole: the capability is declared false.
+#[allow(unused_variables)]
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
-    _vUnknown_ref: *const fmi2ValueReference,
-    _nUnknown: usize,
-    _vKnown_ref: *const fmi2ValueReference,
-    _nKnown: usize,
-    _dvKnown: *const fmi2Real,
-    _dvUnknown: *mut fmi2Real,
+    vUnknown_ref: *const fmi2ValueReference,
+    nUnknown: usize,
+    vKnown_ref: *const fmi2ValueReference,
+    nKnown: usize,
+    dvKnown: *const fmi2Real,
+    dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
@@ -594,13 +596,15 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 ///
 /// # Safety
 /// `c` is NULL or a live instance.
+// The arguments are refused as a whole: the capability is declared false.
+#[allow(unused_variables)]
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *const fmi2Real,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
@@ -617,13 +621,15 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 ///
 /// # Safety
 /// `c` is NULL or a live instance.
+// The arguments are refused as a whole: the capability is declared false.
+#[allow(unused_variables)]
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *mut fmi2Real,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
@@ -641,12 +647,14 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 ///
 /// # Safety
 /// `c` is NULL or a live instance.
+// `noSetFMUStatePriorToCurrentPoint` would allow dropping history; the FMU keeps none.
+#[allow(unused_variables)]
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DoStep(
     c: fmi2Component,
     currentCommunicationPoint: fmi2Real,
     communicationStepSize: fmi2Real,
-    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {

@@ -3,7 +3,7 @@
 
 use crate::fmi::error::{FmiError, NotSettable};
 use crate::fmi::model::{
-    guid, Access, Causality, Model, ModelError, ValueReference, Variability, Variable,
+    guid, Access, Causality, Model, ModelError, Setter, ValueReference, Variability, Variable,
 };
 use crate::fmi::snapshot::{self, Snapshot};
 use crate::fmi::state::State;
@@ -328,8 +328,6 @@ impl<M: Model> Component for Instance<M> {
         Ok(Snapshot::new(&self.guid, data))
     }
 }
-
-type Setter<M, T> = fn(&mut M, T) -> Result<(), ModelError>;
 
 /// A Rust value type of one [`Access`] variant.
 trait Value<M>: Copy {

@@ -16,7 +16,8 @@
 //! error becomes an [`error::FmiError`], is logged once through [`logging::Logger::report`]
 //! as `"fmi2DoStep: <reason>"` and mapped to its `fmi2Status` by [`error::FmiError::status`];
 //! a model error also puts the instance in the `Error` state, a panic poisons it (`fmi2Fatal`).
-//! Nothing on this path allocates unless a message is logged into a fixed stack buffer.
+//! Nothing on the successful path allocates (log messages are formatted into a stack buffer);
+//! `tests/ffi_alloc.rs` counts it.
 
 pub mod description;
 pub mod error;

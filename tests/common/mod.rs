@@ -5,7 +5,7 @@
 
 use hdd_servo_fmu::fmi::exports::*;
 use hdd_servo_fmu::fmi::model::{
-    Access, Causality, Model, ModelError, ValueReference, Variability, Variable,
+    Access, Causality, Model, ModelError, Setter, ValueReference, Variability, Variable,
 };
 use hdd_servo_fmu::fmi::registry::ModelEntry;
 use hdd_servo_fmu::fmi::types::*;
@@ -149,7 +149,7 @@ const fn real<M>(
     causality: Causality,
     variability: Variability,
     get: fn(&M) -> f64,
-    set: Option<fn(&mut M, f64) -> Result<(), ModelError>>,
+    set: Option<Setter<M, f64>>,
 ) -> Variable<M> {
     Variable {
         name,

@@ -1,0 +1,397 @@
+//! A small FMI 2.0 co-simulation master: the paper's closed loop (SPEC §5) run through the
+//! packaged FMUs, as any importer would run them.
+//!
+//! The FMUs are unpacked, their `modelDescription.xml` read ([`description`]) and their
+//! binaries loaded through the C ABI ([`importer`]); variables are found by name in the
+//! descriptions. Per communication point `t = k·h` the loop follows the standard's
+//! co-simulation pseudocode: plant outputs → controller inputs → controller outputs (direct
+//! feedthrough) → sample → plant input → `fmi2DoStep` of the controller, then of the plant.
+
+pub mod description;
+pub mod importer;
+
+use crate::error::Error as PackageError;
+use crate::package;
+use crate::reproduce::{Experiment, LoopRunner};
+use crate::report::RunKind;
+use description::{ModelDescription, VariableType};
+use hdd_servo_fmu::closed_loop::{LoopResult, Recorder, Sample};
+use hdd_servo_fmu::fmi::model::Model;
+use hdd_servo_fmu::fmi::types::fmi2ValueReference;
+use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
+use importer::{Fmu, ImportError, Instance};
+use std::fmt;
+use std::path::Path;
+
+/// Why the FMU loop could not be set up or run.
+#[derive(Debug)]
+pub enum MasterError {
+    Unpack(PackageError),
+    Import(ImportError),
+    /// A `--param` name that is no variable of any of the FMUs.
+    UnknownParameter {
+        name: String,
+        known: Vec<String>,
+    },
+    /// A `--param` name that is a variable but not a parameter.
+    NotAParameter {
+        name: String,
+        model: String,
+        causality: String,
+    },
+    /// An Integer parameter given a value that is not a whole `i32`.
+    NotAnInteger {
+        name: String,
+        value: f64,
+    },
+    /// A Boolean parameter given something other than 0 or 1.
+    NotABoolean {
+        name: String,
+        value: f64,
+    },
+    /// A String or Enumeration parameter, which `--param` cannot set.
+    Unsupported {
+        name: String,
+        variable_type: VariableType,
+    },
+}
+
+impl fmt::Display for MasterError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Unpack(e) => write!(f, "cannot unpack the FMUs: {e}"),
+            Self::Import(e) => e.fmt(f),
+            Self::UnknownParameter { name, known } => write!(
+                f,
+                "unknown parameter `{name}`; the FMUs' parameters: {}",
+                known.join(", ")
+            ),
+            Self::NotAParameter {
+                name,
+                model,
+                causality,
+            } => write!(
+                f,
+                "`{name}` is an {causality} of {model}, not a parameter"
+            ),
+            Self::NotAnInteger { name, value } => {
+                write!(f, "parameter `{name}` is an Integer: {value} is not one")
+            }
+            Self::NotABoolean { name, value } => {
+                write!(f, "parameter `{name}` is a Boolean: give 0 or 1, not {value}")
+            }
+            Self::Unsupported {
+                name,
+                variable_type,
+            } => write!(f, "parameter `{name}` is a {variable_type}: not settable here"),
+        }
+    }
+}
+
+impl std::error::Error for MasterError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Unpack(e) => Some(e),
+            Self::Import(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<ImportError> for MasterError {
+    fn from(e: ImportError) -> Self {
+        Self::Import(e)
+    }
+}
+
+/// A start value with the type its description gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Start {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+}
+
+/// Converts `value` to the variable's type.
+fn start(name: &str, variable_type: VariableType, value: f64) -> Result<Start, MasterError> {
+    match variable_type {
+        VariableType::Real => Ok(Start::Real(value)),
+        VariableType::Integer => {
+            let whole = value.fract() == 0.0
+                && value >= f64::from(i32::MIN)
+                && value <= f64::from(i32::MAX);
+            if whole {
+                // Whole and in range, so the conversion is exact.
+                Ok(Start::Integer(value as i32))
+            } else {
+                Err(MasterError::NotAnInteger {
+                    name: name.to_owned(),
+                    value,
+                })
+            }
+        }
+        VariableType::Boolean if value == 0.0 || value == 1.0 => Ok(Start::Boolean(value == 1.0)),
+        VariableType::Boolean => Err(MasterError::NotABoolean {
+            name: name.to_owned(),
+            value,
+        }),
+        VariableType::String | VariableType::Enumeration => Err(MasterError::Unsupported {
+            name: name.to_owned(),
+            variable_type,
+        }),
+    }
+}
+
+/// The value references one run uses, found by name once before the loop.
+struct Ports {
+    /// Plant outputs `x`, `v`, `z`.
+    plant_out: [fmi2ValueReference; 3],
+    /// Plant input `u`.
+    plant_u: [fmi2ValueReference; 1],
+    /// Controller inputs `x`, `v`.
+    controller_in: [fmi2ValueReference; 2],
+    /// Controller outputs `u`, `e`, `x_ref`.
+    controller_out: [fmi2ValueReference; 3],
+    /// `W_norm`, `sigma_hat`, `m_hat`, `phi_hat`: the adaptive controller's only.
+    estimates: Option<[fmi2ValueReference; 4]>,
+}
+
+/// The value references of the Real variables `names` of `fmu`.
+fn reals<const N: usize>(
+    fmu: &Fmu,
+    names: [&str; N],
+) -> Result<[fmi2ValueReference; N], ImportError> {
+    let mut vr = [0; N];
+    for (slot, name) in vr.iter_mut().zip(names) {
+        *slot = fmu.value_reference(name, VariableType::Real)?;
+    }
+    Ok(vr)
+}
+
+impl Ports {
+    fn find(plant: &Fmu, controller: &Fmu, kind: RunKind) -> Result<Self, ImportError> {
+        Ok(Self {
+            plant_out: reals(plant, ["x", "v", "z"])?,
+            plant_u: reals(plant, ["u"])?,
+            controller_in: reals(controller, ["x", "v"])?,
+            controller_out: reals(controller, ["u", "e", "x_ref"])?,
+            estimates: match kind {
+                RunKind::Adaptive { .. } => Some(reals(
+                    controller,
+                    ["W_norm", "sigma_hat", "m_hat", "phi_hat"],
+                )?),
+                RunKind::Pid => None,
+            },
+        })
+    }
+}
+
+/// The plant and controller instances of one run, initialized and ready to step at 0.
+struct Pair<'a> {
+    plant: Instance<'a>,
+    controller: Instance<'a>,
+    ports: Ports,
+}
+
+/// The three FMUs, loaded once and shared by every run (instances are per run).
+pub struct FmuLoop {
+    plant: Fmu,
+    adaptive: Fmu,
+    pid: Fmu,
+}
+
+impl FmuLoop {
+    /// Unpacks `<fmus>/<id>.fmu` into `<unpack_root>/<id>/` for each FMU and loads it.
+    pub fn open(fmus: &Path, unpack_root: &Path) -> Result<Self, MasterError> {
+        let load = |identifier: &str| -> Result<Fmu, MasterError> {
+            let dir = unpack_root.join(identifier);
+            package::unpack(&fmus.join(format!("{identifier}.fmu")), &dir)
+                .map_err(MasterError::Unpack)?;
+            Ok(Fmu::load(&dir)?)
+        };
+        Ok(Self {
+            plant: load(PlantFmu::MODEL_IDENTIFIER)?,
+            adaptive: load(AdaptiveFmu::MODEL_IDENTIFIER)?,
+            pid: load(PidFmu::MODEL_IDENTIFIER)?,
+        })
+    }
+
+    fn controller(&self, kind: RunKind) -> &Fmu {
+        match kind {
+            RunKind::Adaptive { .. } => &self.adaptive,
+            RunKind::Pid => &self.pid,
+        }
+    }
+
+    /// Every parameter name of the three FMUs, each once, in the files' order.
+    pub fn parameter_names(&self) -> Vec<String> {
+        parameter_names([&self.plant, &self.adaptive, &self.pid].map(Fmu::description))
+    }
+
+    /// The start values of `fmu` for `experiment`: `lambda` of an adaptive run, then the
+    /// `--param` values this FMU has (a name only another FMU has is skipped here).
+    fn start_values(
+        &self,
+        fmu: &Fmu,
+        experiment: &Experiment,
+    ) -> Result<Vec<(fmi2ValueReference, Start)>, MasterError> {
+        let all = [&self.plant, &self.adaptive, &self.pid];
+        let mut values = Vec::new();
+        let mut push = |name: &str, value: f64| -> Result<(), MasterError> {
+            if let Some(v) = fmu.description().variable(name) {
+                if v.causality == "parameter" {
+                    values.push((v.value_reference, start(name, v.variable_type, value)?));
+                    return Ok(());
+                }
+            }
+            // Not a parameter here: fine if another FMU has it as one, an error otherwise.
+            let elsewhere = all.iter().find_map(|f| f.description().variable(name).map(|v| (f, v)));
+            match elsewhere {
+                Some((_, v)) if v.causality == "parameter" => Ok(()),
+                Some((f, v)) => Err(MasterError::NotAParameter {
+                    name: name.to_owned(),
+                    model: f.description().model_identifier.clone(),
+                    causality: v.causality.clone(),
+                }),
+                None => Err(MasterError::UnknownParameter {
+                    name: name.to_owned(),
+                    known: self.parameter_names(),
+                }),
+            }
+        };
+        if let (RunKind::Adaptive { lambda }, true) = (experiment.kind, std::ptr::eq(fmu, &self.adaptive)) {
+            push("lambda", lambda)?;
+        }
+        for p in &experiment.parameters {
+            push(&p.name, p.value)?;
+        }
+        Ok(values)
+    }
+
+    /// Instantiates, applies the start values and initializes both FMUs for `[0, stop]`.
+    fn set_up(&self, experiment: &Experiment, stop: f64) -> Result<Pair<'_>, MasterError> {
+        let controller_fmu = self.controller(experiment.kind);
+        let plant_starts = self.start_values(&self.plant, experiment)?;
+        let controller_starts = self.start_values(controller_fmu, experiment)?;
+        let ports = Ports::find(&self.plant, controller_fmu, experiment.kind)?;
+        let label = experiment.kind.label();
+        let name = |fmu: &Fmu| format!("{label}/{}", fmu.description().model_identifier);
+        let mut plant = self.plant.instantiate(&name(&self.plant))?;
+        let mut controller = controller_fmu.instantiate(&name(controller_fmu))?;
+        for (instance, starts) in [
+            (&mut plant, &plant_starts),
+            (&mut controller, &controller_starts),
+        ] {
+            for &(vr, value) in starts {
+                match value {
+                    Start::Real(v) => instance.set_real(&[vr], &[v])?,
+                    Start::Integer(v) => instance.set_integer(vr, v)?,
+                    Start::Boolean(v) => instance.set_boolean(vr, v)?,
+                }
+            }
+            instance.setup_experiment(0.0, Some(stop))?;
+        }
+        plant.enter_initialization_mode()?;
+        controller.enter_initialization_mode()?;
+        plant.exit_initialization_mode()?;
+        controller.exit_initialization_mode()?;
+        Ok(Pair {
+            plant,
+            controller,
+            ports,
+        })
+    }
+}
+
+/// Every parameter name of `descriptions`, each once, in order.
+fn parameter_names<'a>(descriptions: impl IntoIterator<Item = &'a ModelDescription>) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    for d in descriptions {
+        for name in d.parameters() {
+            if !names.iter().any(|n| n == name) {
+                names.push(name.to_owned());
+            }
+        }
+    }
+    names
+}
+
+/// The FMUs' parameter names as this workspace generates their descriptions (for `--help`,
+/// before anything is packaged).
+pub fn generated_parameter_names() -> Vec<String> {
+    let descriptions: Vec<ModelDescription> = crate::models::all()
+        .iter()
+        .filter_map(|m| ModelDescription::parse(&(m.model_description)()).ok())
+        .collect();
+    parameter_names(&descriptions)
+}
+
+impl LoopRunner for FmuLoop {
+    type Error = MasterError;
+
+    fn through(&self) -> &'static str {
+        "fmu"
+    }
+
+    /// Sets the run up as far as initialization, so bad start values surface before any run.
+    fn check(&self, experiment: &Experiment) -> Result<(), MasterError> {
+        let timing = experiment.base_config();
+        self.set_up(experiment, timing.step_count() as f64 * timing.step)
+            .map(drop)
+    }
+
+    /// Samples at `t = k·h`, `k = 0…n`, exactly as [`hdd_servo_fmu::closed_loop::run`] does.
+    fn run(
+        &self,
+        experiment: &Experiment,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<LoopResult, MasterError> {
+        let timing = experiment.base_config();
+        let n = timing.step_count();
+        let h = timing.step;
+        // The last step ends at n·h, which `t_end` is rounded to.
+        let Pair {
+            mut plant,
+            mut controller,
+            ports,
+        } = self.set_up(experiment, n as f64 * h)?;
+        let mut recorder = Recorder::new(timing.record_stride(), n + 1);
+        let report_every = (n / 100).max(1);
+        for k in 0..=n {
+            let t = k as f64 * h;
+            let [x, v, z] = plant.get_real(&ports.plant_out)?;
+            controller.set_real(&ports.controller_in, &[x, v])?;
+            let [u, e, x_ref] = controller.get_real(&ports.controller_out)?;
+            let [w_norm, sigma_hat, m_hat, phi_hat] = match &ports.estimates {
+                Some(vr) => controller.get_real(vr)?,
+                None => [0.0; 4],
+            };
+            recorder.push(Sample {
+                t,
+                x,
+                xd: x_ref,
+                e,
+                u,
+                w_norm,
+                sigma_hat,
+                m_hat,
+                phi_hat,
+                z,
+            });
+            // After the last step only the sample is taken.
+            if k < n {
+                plant.set_real(&ports.plant_u, &[u])?;
+                controller.do_step(t, h)?;
+                plant.do_step(t, h)?;
+            }
+            if k % report_every == 0 {
+                progress(k as f64 / n as f64);
+            }
+        }
+        controller.terminate()?;
+        plant.terminate()?;
+        progress(1.0);
+        let (metrics, trace) = recorder.finish();
+        Ok(LoopResult { metrics, trace })
+    }
+}

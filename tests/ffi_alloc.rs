@@ -1,0 +1,108 @@
+//! No allocation on the co-simulation hot path: `fmi2SetReal`, `fmi2GetReal` and
+//! `fmi2DoStep` of a running plant + controller, counted by a test-only global allocator.
+
+#![cfg(not(all(target_arch = "aarch64", target_vendor = "apple")))]
+
+mod common;
+
+use common::Fmu;
+use hdd_servo_fmu::fmi::model::Model;
+use hdd_servo_fmu::fmi::types::fmi2OK;
+use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
+use hdd_servo_fmu::models::pid::PidFmu;
+use hdd_servo_fmu::models::plant::PlantFmu;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts the allocations of the current thread, so parallel tests do not interfere.
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the counter is a
+// const-initialised thread-local without destructor, so touching it never allocates.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        // SAFETY: forwarded under the caller's contract.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded under the caller's contract.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        // SAFETY: forwarded under the caller's contract.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn vr<M: Model>(name: &str) -> u32 {
+    M::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap()
+        .value_reference
+}
+
+/// Allocations during `steps` communication steps of plant + controller `C`.
+fn allocations_per_window<C: Model>(steps: usize) -> usize {
+    let plant = Fmu::product::<PlantFmu>("plant").initialized(0.0, None);
+    let controller = Fmu::product::<C>("controller").initialized(0.0, None);
+    let plant_out = [vr::<PlantFmu>("x"), vr::<PlantFmu>("v")];
+    let plant_u = [vr::<PlantFmu>("u")];
+    let controller_in = [vr::<C>("x"), vr::<C>("v")];
+    let controller_u = [vr::<C>("u")];
+    let h = 1e-4;
+    let (mut y, mut u) = ([0.0; 2], [0.0; 1]);
+    let mut window = |from: usize| {
+        let before = allocations();
+        for k in from..from + steps {
+            let t = k as f64 * h;
+            // SAFETY: live instances and arrays of the given lengths.
+            unsafe {
+                use hdd_servo_fmu::fmi::exports::*;
+                let mut ok = fmi2GetReal(plant.c, plant_out.as_ptr(), 2, y.as_mut_ptr()) == fmi2OK;
+                ok &= fmi2SetReal(controller.c, controller_in.as_ptr(), 2, y.as_ptr()) == fmi2OK;
+                ok &= fmi2GetReal(controller.c, controller_u.as_ptr(), 1, u.as_mut_ptr()) == fmi2OK;
+                ok &= fmi2SetReal(plant.c, plant_u.as_ptr(), 1, u.as_ptr()) == fmi2OK;
+                ok &= fmi2DoStep(controller.c, t, h, 1) == fmi2OK;
+                ok &= fmi2DoStep(plant.c, t, h, 1) == fmi2OK;
+                assert!(ok, "step {k}");
+            }
+        }
+        allocations() - before
+    };
+    window(0);
+    window(steps)
+}
+
+#[test]
+fn the_co_simulation_hot_path_does_not_allocate() {
+    assert_eq!(
+        allocations_per_window::<AdaptiveFmu>(1000),
+        0,
+        "adaptive loop"
+    );
+    assert_eq!(allocations_per_window::<PidFmu>(1000), 0, "PID loop");
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 16]);
+    assert_eq!(allocations() - before, 1);
+    drop(v);
+}

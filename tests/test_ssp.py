@@ -1,0 +1,304 @@
+"""`HddServoLoop.ssp` (SSP 1.0) is valid, runs in fmpy.ssp, and closes the paper's loop.
+
+What fmpy 0.3.32 does with an SSP (read from `fmpy/ssp/simulation.py` and `ssd.py`):
+
+- `read_ssd` validates `SystemStructure.ssd` against the SSP 1.0 schema it ships, and every
+  referenced `.ssv` against the ParameterValues schema; it parses the parameter bindings, but
+  `simulate_ssp` never applies them: only a `parameter_set=` argument is applied, by matching
+  names `<component>.<variable>` after `setupExperiment` and before initialization. It ignores
+  the SSD's `DefaultExperiment` too (stop time 1 s, step stop/100 unless given). So the tests
+  pass the bound set and the step explicitly, as an importer of this SSP must.
+- Boolean parameters are applied as `value != 0.0` on the XML text, so `"false"` becomes true:
+  the parameter set therefore holds Real and Integer values only.
+- Every connector starts at 0.0. Each step, every component takes its inputs from the previous
+  step's connection pass, steps, and writes its outputs; then the connections copy outputs to
+  inputs (a Jacobi schedule). So the plant's `u` over [0, h] is 0.0 instead of u(0) = 50, and
+  from then on u over [t_k, t_k+1] is the law at t_k with the measurement of t_k-1: the loop
+  has one extra step of dead time h compared with the native loop (and a master that honours
+  the controller's direct feedthrough).
+- The result row labelled t_k holds the outputs read after the step, i.e. the values at t_k+1;
+  time is accumulated (`time += step`) and the loop runs `while time < stop`, so 1 s at 1e-4
+  takes 10001 steps.
+
+The tests below prove the wiring exactly (an independent Python master with that schedule
+reproduces the SSP run to 1e-12), then quantify how far the delayed loop is from the native one
+and check that it still shows the paper's results.
+"""
+
+import copy
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import read_ssd
+from lxml import etree
+
+STEP = 1e-4
+T_END = 1.0  # the span of the native reference traces
+STRIDE = 10  # the native traces hold every 1 ms
+SCHEMA_DIR = Path(fmpy.__file__).parent / "ssp" / "schema"
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+COMPONENTS = {"plant": "HddPlant", "controller": "HddAdaptiveController"}
+# SPEC §4's loop, typed in: (start element, output) → (end element, input).
+WIRING = {("controller", "u"): ("plant", "u"), ("plant", "x"): ("controller", "x"),
+          ("plant", "v"): ("controller", "v")}  # fmt: skip
+
+
+def rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+@pytest.fixture(scope="module")
+def ssp_path(fmu_dir):
+    path = Path(fmu_dir) / "HddServoLoop.ssp"
+    if not path.is_file():
+        pytest.fail(f"{path} missing; run `cargo xtask package-fmu`", pytrace=False)
+    return path
+
+
+@pytest.fixture(scope="module")
+def ssd(ssp_path):
+    return read_ssd(str(ssp_path))  # validates against the SSP 1.0 schema
+
+
+@pytest.fixture(scope="module")
+def paper_set(ssd):
+    """The parameter set the SSD binds to the system (fmpy reads, but does not apply, it)."""
+    (binding,) = ssd.system.parameterBindings
+    (parameter_set,) = binding.parameterValues
+    return parameter_set
+
+
+def with_value(parameter_set, name, value):
+    changed = copy.deepcopy(parameter_set)
+    (parameter,) = [p for p in changed.parameters if p.name == name]
+    parameter.value = str(value)
+    return changed
+
+
+@pytest.fixture(scope="module")
+def ssp_run(ssp_path, paper_set):
+    return simulate_ssp(str(ssp_path), stop_time=T_END, step_size=STEP, parameter_set=paper_set)
+
+
+# --- the files -------------------------------------------------------------------------------
+
+
+def read_xml(ssp_path, name):
+    with zipfile.ZipFile(ssp_path) as archive:
+        return etree.fromstring(archive.read(name))
+
+
+def test_ssd_and_parameter_set_are_valid_ssp_1_0(ssp_path):
+    for name, schema in [
+        ("SystemStructure.ssd", "SystemStructureDescription.xsd"),
+        ("resources/PaperExperiment.ssv", "SystemStructureParameterValues.xsd"),
+    ]:
+        xsd = etree.XMLSchema(etree.parse(str(SCHEMA_DIR / schema)))
+        root = read_xml(ssp_path, name)
+        assert xsd.validate(root), f"{name}: {xsd.error_log}"
+        assert root.get("version") == "1.0"
+
+
+def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
+    root = read_xml(ssp_path, "SystemStructure.ssd")
+    with zipfile.ZipFile(ssp_path) as archive:
+        entries = set(archive.namelist())
+    (system,) = root.findall("ssd:System", NS)
+    components = system.findall("ssd:Elements/ssd:Component", NS)
+    assert {c.get("name"): c.get("source") for c in components} == {
+        name: f"resources/{model_id}.fmu" for name, model_id in COMPONENTS.items()
+    }
+    defined_units = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", NS)}
+    for component in components:
+        assert component.get("type") == "application/x-fmu-sharedlibrary"
+        assert component.get("source") in entries
+        fmu = fmus[COMPONENTS[component.get("name")]]
+        with zipfile.ZipFile(ssp_path) as archive:
+            packaged = zipfile.ZipFile(archive.open(component.get("source")))
+            assert packaged.read("modelDescription.xml") == zipfile.ZipFile(fmu.path).read(
+                "modelDescription.xml"
+            ), "the SSP must embed the FMUs of this build"
+        for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
+            variable = fmu.variables[connector.get("name")]
+            assert connector.get("kind") == variable.causality, connector.get("name")
+            (type_element,) = list(connector)
+            assert etree.QName(type_element).localname == variable.type
+            if variable.type == "Real":
+                assert type_element.get("unit") == variable.unit
+                assert variable.unit is None or variable.unit in defined_units
+    connections = {
+        (c.get("startElement"), c.get("startConnector")): (c.get("endElement"), c.get("endConnector"))
+        for c in system.findall("ssd:Connections/ssd:Connection", NS)
+    }  # fmt: skip
+    assert connections == WIRING
+    (experiment,) = root.findall("ssd:DefaultExperiment", NS)
+    assert (float(experiment.get("startTime")), float(experiment.get("stopTime"))) == (0.0, 10.0)
+
+
+def test_bound_parameter_set_holds_the_papers_values(ssp_path, ssd, paper_set, fmus):
+    root = read_xml(ssp_path, "SystemStructure.ssd")
+    (binding,) = root.findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding", NS)
+    assert binding.get("source") == "resources/PaperExperiment.ssv"
+    values = {p.name: p for p in paper_set.parameters}
+    # SPEC §1–§2, typed in: the values the paper states.
+    for name, value in {"controller.lambda": 1.0, "controller.k": 10.0, "controller.gamma": 1.0,
+                        "controller.sigma_w": 1.0, "plant.sigma0": 1e5, "plant.fs": 1.5,
+                        "plant.vs": 0.001, "plant.d_amp": 0.1}.items():  # fmt: skip
+        assert float(values[name].value) == value, name
+    parameter_connectors = {
+        f"{c.name}.{k.name}" for c in ssd.system.elements for k in c.connectors if k.kind == "parameter"
+    }  # fmt: skip
+    for name, parameter in values.items():
+        assert name in parameter_connectors, f"{name} binds to no parameter connector"
+        element, variable = name.split(".", 1)
+        declared = fmus[COMPONENTS[element]].variables[variable]
+        assert declared.causality == "parameter"
+        assert parameter.type == declared.type != "Boolean"
+        assert float(parameter.value) == float(declared.start), f"{name}: set ≠ FMU start value"
+
+
+# --- the run ---------------------------------------------------------------------------------
+
+
+def delayed_master(plant, plant_slave, controller, controller_slave, step, stop_time):
+    """The SSP loop written from the FMI side, as fmpy 0.3.32 schedules it (module docstring).
+
+    The signals between the FMUs are held in three variables that start at 0.0 and are
+    updated only after both FMUs have stepped. Returns the plant's and the controller's outputs
+    after every step, keyed like fmpy's result columns.
+    """
+    plant_out = ("x", "v", "friction", "z")
+    controller_out = ("u", "e", "r", "x_ref", "W_norm", "sigma_hat", "m_hat", "phi_hat")
+    u_to_plant, x_to_controller, v_to_controller = 0.0, 0.0, 0.0
+    rows = []
+    time = 0.0
+    while time < stop_time:
+        plant_slave.setReal(plant.vr("u"), [u_to_plant])
+        plant_slave.doStep(currentCommunicationPoint=time, communicationStepSize=step)
+        p = plant_slave.getReal(plant.vr(*plant_out))
+        controller_slave.setReal(controller.vr("x", "v"), [x_to_controller, v_to_controller])
+        controller_slave.doStep(currentCommunicationPoint=time, communicationStepSize=step)
+        c = controller_slave.getReal(controller.vr(*controller_out))
+        u_to_plant, x_to_controller, v_to_controller = c[0], p[0], p[1]
+        rows.append((time, *p, *c))
+        time += step
+    names = (
+        ["time"] + [f"plant.{n}" for n in plant_out] + [f"controller.{n}" for n in controller_out]
+    )
+    return {n: np.array(col) for n, col in zip(names, zip(*rows))}
+
+
+@pytest.fixture
+def run_delayed(fmus, make_slave, log):
+    """`run_delayed(step, stop_time, **controller_values)` with fresh default instances."""
+
+    def run(step=STEP, stop_time=T_END, **values):
+        plant, controller = fmus["HddPlant"], fmus["HddAdaptiveController"]
+        plant_slave = make_slave(plant, log, name="plant")
+        controller_slave = make_slave(controller, log, name="controller")
+        plant.initialize(plant_slave)
+        controller.initialize(controller_slave, **values)
+        return delayed_master(plant, plant_slave, controller, controller_slave, step, stop_time)
+
+    return run
+
+
+def assert_same_run(ssp, reference):
+    assert len(ssp) == len(reference["time"])
+    for name, expected in reference.items():
+        diff = np.abs(ssp[name] - expected)
+        worst = int(np.argmax(diff))
+        assert diff[worst] <= 1e-12, f"{name}: |SSP − reference| = {diff[worst]:.3e} at row {worst}"
+
+
+def test_fmpy_runs_the_ssp_on_its_delayed_connection_schedule(ssp_run, run_delayed, log):
+    # 10001 steps: fmpy's accumulated time is just below 1.0 after 10000 of them.
+    assert len(ssp_run) == round(T_END / STEP) + 1
+    assert_same_run(ssp_run, run_delayed())
+    # Row k shows the force copied for step k + 1. The first step ran with the connector's
+    # 0.0, not u(0) = 50: only the 0.1 N disturbance moved the plant (50 N gives 50·h²/2).
+    np.testing.assert_array_equal(ssp_run["plant.u"], ssp_run["controller.u"])
+    assert abs(ssp_run["plant.x"][0]) < 1e-9 < 1e-7 < ssp_run["plant.x"][1]
+    assert log.at_least(1) == [], log.dump()
+
+
+def test_parameter_set_reaches_the_controller(ssp_path, paper_set, ssp_run, run_delayed):
+    fast_set = with_value(paper_set, "controller.lambda", 5.0)
+    fast = simulate_ssp(str(ssp_path), stop_time=T_END, step_size=STEP, parameter_set=fast_set)
+    assert_same_run(fast, run_delayed(**{"lambda": 5.0}))
+    # SPEC §5 claim 3 through the SSP: the larger λ tracks better.
+    assert rms(tracking_error(fast)) < rms(tracking_error(ssp_run))
+
+
+def tracking_error(result):
+    """e = x − xd at t_k+1 from row k; the controller's own `e` pairs x(t_k) with xd(t_k+1)."""
+    return result["plant.x"] - result["controller.x_ref"]
+
+
+def on_native_grid(result, column, initial):
+    """`column` at t = 0, 1 ms, …, T_END: row k holds t_k+1, so 1 ms is row STRIDE − 1."""
+    at = np.arange(STRIDE - 1, round(T_END / STEP), STRIDE)
+    np.testing.assert_allclose(result["time"][at] + STEP, (at + 1) * STEP, atol=1e-12)
+    return np.concatenate([[initial], result[column][at]])
+
+
+def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
+    ssp_run, ssp_path, paper_set, native_traces, closed_loop, log
+):
+    """How far fmpy's delayed loop is from the native one, and why that is the right size.
+
+    Both perturbations are O(h). (1) The first step misses the impulse u(0)·h = 5e-3 N·s. Its
+    effect on x, through the linearised error loop m·s² + k·s + k·λ (poles −1.13 and −8.87 s⁻¹
+    for the paper's gains), peaks at 0.0835 s²/kg·u(0)·h ≈ 4.2e-4 m. (2) The measurement lags
+    by h, which perturbs u by k·h·(ẍ + λ·ẋ) ≈ 10·1e-4·(25 + 5) ≈ 0.03 N at ω = 5 rad/s; through
+    |m·(jω)² + k·jω + k·λ| ≈ 52 N/m that is ≈ 5e-4 m. Hence max |Δx| ≤ 1e-3 m, and
+    |RMS(e_ssp) − RMS(e_native)| ≤ RMS(Δx) ≤ max |Δx| (the RMS is a norm and xd is the same).
+    Measured at h = 1e-4 over 1 s: max |Δx| ≈ 3.0e-4 m, RMS(Δx) ≈ 1.8e-4 m, RMS error 0.16839
+    against 0.16824 native (+0.09 %). Halving the rate doubles the gap, as O(h) terms must.
+    """
+    native = native_traces[1.0]
+    x_ssp = on_native_grid(ssp_run, "plant.x", initial=native["x"][0])
+    e_ssp = x_ssp - native["xd"]
+    dx = x_ssp - native["x"]
+    max_dx, rms_dx = float(np.max(np.abs(dx))), rms(dx)
+    d_rms = abs(rms(e_ssp) - rms(native["e"]))
+    print(f"h = {STEP}: max|Δx| = {max_dx:.3e} m, RMS(Δx) = {rms_dx:.3e} m, "
+          f"RMS e {rms(e_ssp):.6f} (SSP) vs {rms(native['e']):.6f} (native)")  # fmt: skip
+    assert np.allclose(on_native_grid(ssp_run, "controller.x_ref", 0.0), native["xd"], atol=1e-12)
+    assert 1e-5 < max_dx <= 1e-3, "the delay must show, and stay O(h)"
+    assert d_rms <= rms_dx <= max_dx
+
+    # The same comparison at 2h, against a master that honours the feedthrough (which equals
+    # the native loop, test_closed_loop.py): the gap doubles.
+    coarse = 2 * STEP
+    ssp_2h = simulate_ssp(str(ssp_path), stop_time=T_END, step_size=coarse, parameter_set=paper_set)
+    direct_2h = closed_loop("HddAdaptiveController", log, coarse, round(T_END / coarse), 1)
+    n = len(direct_2h["x"]) - 1
+    dx_2h = ssp_2h["plant.x"][:n] - direct_2h["x"][1:]
+    ratio = float(np.max(np.abs(dx_2h))) / max_dx
+    print(f"h = {coarse}: max|Δx| = {np.max(np.abs(dx_2h)):.3e} m, ratio {ratio:.3f}")
+    assert 1.7 < ratio < 2.3
+
+
+def test_ssp_run_shows_the_papers_results(ssp_run, native_traces):
+    """SPEC §5 claims 1–2 over the first second, from the SSP run alone."""
+    e = tracking_error(ssp_run)
+    u = ssp_run["controller.u"]
+    pid_rms = rms(native_traces["pid"]["e"])
+    assert rms(e) < 0.7 * pid_rms  # adaptive 0.168 vs PID 0.306 at 1 s
+    # u(0) = 50; the delay adds at most k·(u(0)·h/m + h·u(0)/m) = 0.1 N to the peak.
+    assert 50.0 <= np.max(np.abs(u)) <= 50.1
+    native = native_traces[1.0]
+    for name in ("W_norm", "sigma_hat", "m_hat", "phi_hat"):
+        estimate = ssp_run[f"controller.{name}"]
+        assert np.all(np.isfinite(estimate)), name
+        # O(h) apart from the native estimates, so as bounded as they are (Figs. 3–4).
+        assert np.max(np.abs(estimate)) <= 1.01 * np.max(np.abs(native[name])) + 1e-3, name
