@@ -509,7 +509,7 @@ mod tests {
     #[test]
     fn final_state_agrees_with_a_1000x_tighter_run_for_every_step_size() {
         for h in [1e-6, 1e-4, 1e-2, 1e-1] {
-            let t_end = if h < 1e-5 { 0.05 } else { 2.0 };
+            let t_end = 2.0;
             let normal = forced_run(h, t_end, default_tolerances());
             let tight = forced_run(h, t_end, default_tolerances().scaled(1e-3));
             let dx = (normal.position - tight.position).abs();
