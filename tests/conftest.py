@@ -368,24 +368,42 @@ def native_trace_dir(tmp_path_factory):
     return out
 
 
+class NativeTraces:
+    """`traces["pid"]`, `traces[λ]` (adaptive): {column: array}, each read on first use.
+
+    A λ the given directory lacks (the xtask writes the default runs only) is run by
+    `reproduce` into a directory of its own.
+    """
+
+    def __init__(self, directory, tmp_path_factory):
+        self._directory = Path(directory)
+        self._tmp = tmp_path_factory
+        self._cache = {}
+
+    def __getitem__(self, key):
+        if key not in self._cache:
+            self._cache[key] = _read_trace(self._path(key))
+        return self._cache[key]
+
+    def _path(self, key):
+        if key == "pid":
+            path = self._directory / "pid.csv"
+            if not path.is_file():
+                pytest.fail(f"no pid.csv in {self._directory}", pytrace=False)
+            return path
+        path = _adaptive_trace(self._directory, key)
+        if path is None:
+            extra = self._tmp.mktemp(f"native_lambda{key:g}")
+            _reproduce(extra, "--controller", "adaptive", "--lambda", f"{key:g}")
+            path = _adaptive_trace(extra, key)
+        if path is None:
+            pytest.fail(f"reproduce wrote no adaptive λ = {key:g} trace", pytrace=False)
+        return path
+
+
 @pytest.fixture(scope="session")
 def native_traces(native_trace_dir, tmp_path_factory):
-    """{"pid": trace, 1.0: λ = 1 adaptive trace, 5.0: λ = 5 one}, trace = {column: array}."""
-    pid_path = Path(native_trace_dir) / "pid.csv"
-    if not pid_path.is_file():
-        pytest.fail(f"no pid.csv in {native_trace_dir}", pytrace=False)
-    traces = {"pid": _read_trace(pid_path)}
-    for lam in (1.0, 5.0):
-        path = _adaptive_trace(native_trace_dir, lam)
-        if path is None:
-            # The xtask's directory may hold the default runs only.
-            extra = tmp_path_factory.mktemp(f"native_lambda{lam:g}")
-            _reproduce(extra, "--controller", "adaptive", "--lambda", f"{lam:g}")
-            path = _adaptive_trace(extra, lam)
-        if path is None:
-            pytest.fail(f"no adaptive λ = {lam:g} trace from reproduce", pytrace=False)
-        traces[lam] = _read_trace(path)
-    return traces
+    return NativeTraces(native_trace_dir, tmp_path_factory)
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ mod testcmd;
 mod venv;
 mod workspace;
 
+mod master;
 mod overrides;
 mod plots;
 mod report;

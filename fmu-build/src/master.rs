@@ -12,8 +12,8 @@ pub mod importer;
 
 use crate::error::Error as PackageError;
 use crate::package;
-use crate::reproduce::{Experiment, LoopRunner};
 use crate::report::RunKind;
+use crate::reproduce::{Experiment, LoopRunner};
 use description::{ModelDescription, VariableType};
 use hdd_servo_fmu::closed_loop::{LoopResult, Recorder, Sample};
 use hdd_servo_fmu::fmi::model::Model;
@@ -70,20 +70,23 @@ impl fmt::Display for MasterError {
                 name,
                 model,
                 causality,
-            } => write!(
-                f,
-                "`{name}` is an {causality} of {model}, not a parameter"
-            ),
+            } => write!(f, "`{name}` is an {causality} of {model}, not a parameter"),
             Self::NotAnInteger { name, value } => {
                 write!(f, "parameter `{name}` is an Integer: {value} is not one")
             }
             Self::NotABoolean { name, value } => {
-                write!(f, "parameter `{name}` is a Boolean: give 0 or 1, not {value}")
+                write!(
+                    f,
+                    "parameter `{name}` is a Boolean: give 0 or 1, not {value}"
+                )
             }
             Self::Unsupported {
                 name,
                 variable_type,
-            } => write!(f, "parameter `{name}` is a {variable_type}: not settable here"),
+            } => write!(
+                f,
+                "parameter `{name}` is a {variable_type}: not settable here"
+            ),
         }
     }
 }
@@ -245,7 +248,9 @@ impl FmuLoop {
                 }
             }
             // Not a parameter here: fine if another FMU has it as one, an error otherwise.
-            let elsewhere = all.iter().find_map(|f| f.description().variable(name).map(|v| (f, v)));
+            let elsewhere = all
+                .iter()
+                .find_map(|f| f.description().variable(name).map(|v| (f, v)));
             match elsewhere {
                 Some((_, v)) if v.causality == "parameter" => Ok(()),
                 Some((f, v)) => Err(MasterError::NotAParameter {
@@ -259,7 +264,9 @@ impl FmuLoop {
                 }),
             }
         };
-        if let (RunKind::Adaptive { lambda }, true) = (experiment.kind, std::ptr::eq(fmu, &self.adaptive)) {
+        if let (RunKind::Adaptive { lambda }, true) =
+            (experiment.kind, std::ptr::eq(fmu, &self.adaptive))
+        {
             push("lambda", lambda)?;
         }
         for p in &experiment.parameters {
@@ -304,7 +311,9 @@ impl FmuLoop {
 }
 
 /// Every parameter name of `descriptions`, each once, in order.
-fn parameter_names<'a>(descriptions: impl IntoIterator<Item = &'a ModelDescription>) -> Vec<String> {
+fn parameter_names<'a>(
+    descriptions: impl IntoIterator<Item = &'a ModelDescription>,
+) -> Vec<String> {
     let mut names: Vec<String> = Vec::new();
     for d in descriptions {
         for name in d.parameters() {
@@ -393,5 +402,236 @@ impl LoopRunner for FmuLoop {
         progress(1.0);
         let (metrics, trace) = recorder.finish();
         Ok(LoopResult { metrics, trace })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The FMU loop against the native one. These tests package the FMUs first (a release
+    //! build of the library, as `cargo xtask package-fmu` does) and unpack them per test.
+
+    use super::*;
+    use crate::overrides::Override;
+    use crate::reproduce::NativeLoop;
+    use crate::workspace::target_dir;
+    use importer::Status;
+    use std::path::PathBuf;
+    use std::sync::OnceLock;
+
+    /// `target/fmu/`, packaged once per test process (the archives are written there atomically).
+    fn packaged() -> &'static Path {
+        static PACKAGED: OnceLock<PathBuf> = OnceLock::new();
+        PACKAGED.get_or_init(|| {
+            package::package_fmus().expect("the FMUs package");
+            package::fmu_dir()
+        })
+    }
+
+    /// The loaded FMUs of one test, unpacked into their own folder, removed afterwards.
+    struct Fixture {
+        fmus: Option<FmuLoop>,
+        dir: PathBuf,
+    }
+
+    impl Fixture {
+        fn new(test: &str) -> Self {
+            let dir = target_dir()
+                .join("fmu-unpacked-tests")
+                .join(format!("{test}-{}", std::process::id()));
+            let fmus = FmuLoop::open(packaged(), &dir).unwrap();
+            Self {
+                fmus: Some(fmus),
+                dir,
+            }
+        }
+
+        fn fmus(&self) -> &FmuLoop {
+            self.fmus.as_ref().expect("present until drop")
+        }
+    }
+
+    impl Drop for Fixture {
+        fn drop(&mut self) {
+            // Unload before the binaries are deleted.
+            self.fmus = None;
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+
+    /// The signals the acceptance criterion names, by name.
+    fn signals(s: &Sample) -> [(&'static str, f64); 9] {
+        [
+            ("x", s.x),
+            ("xd", s.xd),
+            ("u", s.u),
+            ("e", s.e),
+            ("W_norm", s.w_norm),
+            ("sigma_hat", s.sigma_hat),
+            ("m_hat", s.m_hat),
+            ("phi_hat", s.phi_hat),
+            ("z", s.z),
+        ]
+    }
+
+    /// Runs `experiment` through both loops; returns the largest |Δ| per signal over every
+    /// sample, after checking both traces sample the same times.
+    fn compare(fmus: &FmuLoop, experiment: &Experiment) -> Vec<(&'static str, f64)> {
+        let native = NativeLoop.run(experiment, &mut |_| {}).unwrap();
+        let fmu = fmus.run(experiment, &mut |_| {}).unwrap();
+        let timing = experiment.base_config();
+        let expected = timing.step_count() / timing.record_stride() + 1;
+        assert_eq!(native.trace.len(), expected);
+        assert_eq!(fmu.trace.len(), expected);
+        let mut worst: Vec<(&'static str, f64)> =
+            signals(&native.trace[0]).map(|(n, _)| (n, 0.0)).to_vec();
+        for (a, b) in native.trace.iter().zip(&fmu.trace) {
+            assert_eq!(a.t, b.t);
+            for (w, ((_, va), (_, vb))) in worst.iter_mut().zip(signals(a).iter().zip(signals(b))) {
+                assert!(vb.is_finite(), "{} at t = {}", w.0, b.t);
+                w.1 = w.1.max((va - vb).abs());
+            }
+        }
+        let (m, n) = (&native.metrics, &fmu.metrics);
+        for (name, a, b) in [
+            ("rms_error", m.rms_error, n.rms_error),
+            ("max_abs_u", m.max_abs_u, n.max_abs_u),
+            ("final_W_norm", m.final_w_norm, n.final_w_norm),
+        ] {
+            assert!((a - b).abs() <= 1e-9, "{name}: native {a}, fmu {b}");
+        }
+        worst
+    }
+
+    fn assert_agree(worst: &[(&'static str, f64)], label: &str) {
+        println!("{label}: max |fmu - native| {worst:?}");
+        for &(name, delta) in worst {
+            assert!(delta <= 1e-9, "{label}: {name} differs by {delta:e}");
+        }
+    }
+
+    /// Every communication step recorded, over the paper's full 10 s.
+    fn every_step(kind: RunKind) -> Experiment {
+        let paper = Experiment::paper(kind);
+        Experiment {
+            record_interval: paper.step,
+            ..paper
+        }
+    }
+
+    #[test]
+    fn the_adaptive_loop_through_the_fmus_matches_the_native_loop() {
+        let fixture = Fixture::new("adaptive");
+        let experiment = every_step(RunKind::Adaptive { lambda: 1.0 });
+        let worst = compare(fixture.fmus(), &experiment);
+        assert_agree(&worst, "adaptive λ=1, 10 s");
+        // The estimates moved: the comparison is not between two idle traces.
+        let fmu = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
+        assert!(fmu.metrics.max_w_norm > 0.0 && fmu.metrics.max_abs_phi_hat > 0.0);
+    }
+
+    #[test]
+    fn the_pid_loop_through_the_fmus_matches_the_native_loop() {
+        let fixture = Fixture::new("pid");
+        let worst = compare(fixture.fmus(), &every_step(RunKind::Pid));
+        assert_agree(&worst, "pid, 10 s");
+    }
+
+    #[test]
+    fn start_values_reach_the_fmu_that_has_them() {
+        let fixture = Fixture::new("starts");
+        let parameters = ["sigma2=0.5", "kp=50", "rbf_nodes=7", "k=20", "d_amp=0"]
+            .map(|p| Override::parse(p).unwrap())
+            .to_vec();
+        for kind in [RunKind::Adaptive { lambda: 5.0 }, RunKind::Pid] {
+            let experiment = Experiment {
+                t_end: 1.0,
+                parameters: parameters.clone(),
+                ..Experiment::paper(kind)
+            };
+            assert_agree(&compare(fixture.fmus(), &experiment), &kind.label());
+            // And the values changed the run: the default run differs.
+            let changed = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
+            let default = Experiment {
+                parameters: Vec::new(),
+                ..experiment.clone()
+            };
+            let default = fixture.fmus().run(&default, &mut |_| {}).unwrap();
+            assert!((changed.metrics.rms_error - default.metrics.rms_error).abs() > 1e-6);
+        }
+    }
+
+    #[test]
+    fn bad_start_values_are_refused_with_the_reason() {
+        let fixture = Fixture::new("refused");
+        let with = |arg: &str| Experiment {
+            parameters: vec![Override::parse(arg).unwrap()],
+            ..Experiment::paper(RunKind::Adaptive { lambda: 1.0 })
+        };
+        let fmus = fixture.fmus();
+        match fmus.check(&with("bogus=1")) {
+            Err(MasterError::UnknownParameter { name, known }) => {
+                assert_eq!(name, "bogus");
+                // Names from every description, including ones the native loop has no knob for.
+                for expected in [
+                    "sigma0",
+                    "kp",
+                    "rbf_nodes",
+                    "sigma_hat0",
+                    "external_reference",
+                ] {
+                    assert!(
+                        known.iter().any(|k| k == expected),
+                        "{expected} in {known:?}"
+                    );
+                }
+            }
+            other => panic!("expected an unknown parameter, got {other:?}"),
+        }
+        assert!(matches!(
+            fmus.check(&with("x=1")),
+            Err(MasterError::NotAParameter { ref causality, .. }) if causality == "output"
+        ));
+        assert!(matches!(
+            fmus.check(&with("rbf_nodes=2.5")),
+            Err(MasterError::NotAnInteger { .. })
+        ));
+        assert!(matches!(
+            fmus.check(&with("external_reference=2")),
+            Err(MasterError::NotABoolean { .. })
+        ));
+        // The FMU itself refuses m = -1: its status and logged reason come back.
+        match fmus.check(&with("m=-1")) {
+            Err(MasterError::Import(ImportError::Call {
+                instance,
+                function,
+                status,
+                message,
+            })) => {
+                assert_eq!(instance, "adaptive_lambda1/HddPlant");
+                assert_eq!((function, status), ("fmi2SetReal", Status::Error));
+                let message = message.expect("the FMU logged why");
+                assert!(
+                    message.contains("`m`") && message.contains("-1"),
+                    "{message}"
+                );
+            }
+            other => panic!("expected fmi2SetReal to fail, got {other:?}"),
+        }
+        // A kind-specific name is skipped for the other controller.
+        let pid_only = Experiment {
+            kind: RunKind::Pid,
+            ..with("k=20")
+        };
+        fmus.check(&pid_only).unwrap();
+    }
+
+    #[test]
+    fn every_native_knob_is_a_parameter_of_the_fmus() {
+        let names = generated_parameter_names();
+        let knobs = crate::overrides::known_names();
+        for knob in knobs.split(", ") {
+            assert!(names.iter().any(|n| n == knob), "{knob} in {names:?}");
+        }
+        assert!(names.iter().any(|n| n == "lambda"));
     }
 }

@@ -72,7 +72,7 @@ struct RunSummary<'a> {
 #[derive(Debug, Serialize)]
 struct Summary<'a> {
     /// `--param` values that differ from the defaults of SPEC §1–§3.
-    parameters: BTreeMap<&'static str, f64>,
+    parameters: BTreeMap<String, f64>,
     runs: Vec<RunSummary<'a>>,
 }
 
@@ -80,7 +80,7 @@ struct Summary<'a> {
 pub fn write_summary(
     dir: &Path,
     runs: &[RunRecord],
-    parameters: BTreeMap<&'static str, f64>,
+    parameters: BTreeMap<String, f64>,
 ) -> io::Result<()> {
     let summary = Summary {
         parameters,
@@ -232,7 +232,7 @@ mod tests {
             record(RunKind::Adaptive { lambda: 5.0 }, 0.25),
             record(RunKind::Pid, 0.5),
         ];
-        write_summary(&dir, &runs, BTreeMap::from([("kp", 50.0)])).unwrap();
+        write_summary(&dir, &runs, BTreeMap::from([("kp".to_owned(), 50.0)])).unwrap();
         for r in &runs {
             write_trace(&dir, r).unwrap();
         }

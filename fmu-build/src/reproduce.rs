@@ -1,13 +1,19 @@
 //! `cargo xtask reproduce`: the paper's experiment (SPEC §5) — adaptive NN vs PID and the λ study —
 //! with its table, `summary.json`, CSV traces and Figs. 1–5.
 //!
+//! By default the runs go through the packaged FMUs under [`crate::master`]; `--native` runs
+//! the plain-Rust loop instead. Both record through the same [`closed_loop::Recorder`].
+//!
 //! Output files in `--out` (default `target/paper/`): `summary.json`; one trace per run named
 //! `adaptive_lambda<λ>.csv` (e.g. `adaptive_lambda1.csv`, `adaptive_lambda0.1.csv`) or `pid.csv`;
 //! `fig1_tracking.png` … `fig5_lambda.png`.
 
+use crate::master::{self, FmuLoop};
 use crate::overrides::{known_names, Override, OverrideError};
+use crate::package::{fmu_dir, package_fmus};
 use crate::plots;
 use crate::report::{self, RunKind, RunRecord};
+use crate::workspace::target_dir;
 use hdd_servo_fmu::adaptive::{AdaptiveController, AdaptiveParams};
 use hdd_servo_fmu::closed_loop::{self, ControllerConfig, LoopConfig, LoopError, LoopResult};
 use hdd_servo_fmu::params::ParameterError;
@@ -27,9 +33,11 @@ pub const PAPER_LAMBDAS: [f64; 5] = [0.1, 1.0, 5.0, 10.0, 15.0];
 const HELP: &str = "\
 cargo xtask reproduce [options]
 
-Runs the paper's experiment (SPEC §5) through the native closed loop: the adaptive NN controller
-for each λ of the study (λ = 1 is also the comparison run) and the PID baseline. Prints a table and
-writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv) and fig1..fig5 PNGs.
+Runs the paper's experiment (SPEC §5): the adaptive NN controller for each λ of the study (λ = 1
+is also the comparison run) and the PID baseline. By default it packages the FMUs and runs them
+under the workspace's FMI 2.0 co-simulation master; --native runs the plain-Rust loop. Prints a
+table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv) and
+fig1..fig5 PNGs.
 
 Options:
   --out DIR             output folder (default: target/paper/ in the workspace)
@@ -38,10 +46,13 @@ Options:
   --controller C        adaptive | pid | both (default both)
   --lambda L            λ of the adaptive runs; repeatable or a comma list
                         (default 0.1,1,5,10,15)
-  --param NAME=VALUE    set a plant or controller parameter by its FMU variable name
-                        (repeatable; e.g. kp=50, sigma2=0.5)
+  --param NAME=VALUE    set a plant or controller parameter by its FMU variable name, as a
+                        start value of whichever FMU has it (repeatable; e.g. kp=50,
+                        sigma2=0.5)
   --no-figures          skip the PNGs
-  --native              run the native loop (currently the only mode)
+  --native              run the native loop instead of the FMUs
+  --bench N             time N runs of each planned run through both loops (one thread,
+                        median and fastest) and write nothing
   -h, --help            this text
 ";
 
@@ -63,6 +74,9 @@ struct Options {
     lambdas: Vec<f64>,
     figures: bool,
     overrides: Vec<Override>,
+    native: bool,
+    /// Repetitions of `--bench`.
+    bench: Option<usize>,
 }
 
 /// Why the command line was refused.
@@ -75,6 +89,7 @@ enum OptionsError {
     Controller(String),
     LambdaWithoutAdaptive,
     Override(OverrideError),
+    BenchRepetitions(String),
 }
 
 impl fmt::Display for OptionsError {
@@ -94,6 +109,9 @@ impl fmt::Display for OptionsError {
                 )
             }
             Self::Override(e) => e.fmt(f),
+            Self::BenchRepetitions(text) => {
+                write!(f, "`--bench {text}`: expected a whole number >= 1")
+            }
         }
     }
 }
@@ -132,6 +150,8 @@ impl Options {
             lambdas: Vec::new(),
             figures: true,
             overrides: Vec::new(),
+            native: false,
+            bench: None,
         };
         let mut args = args.iter();
         while let Some(arg) = args.next() {
@@ -170,7 +190,14 @@ impl Options {
                     options.overrides.push(parsed);
                 }
                 "--no-figures" if inline.is_none() => options.figures = false,
-                "--native" if inline.is_none() => {}
+                "--native" if inline.is_none() => options.native = true,
+                "--bench" => {
+                    let text = value("--bench")?;
+                    match text.trim().parse::<usize>() {
+                        Ok(n) if n >= 1 => options.bench = Some(n),
+                        _ => return Err(OptionsError::BenchRepetitions(text)),
+                    }
+                }
                 _ => return Err(OptionsError::Unknown(arg.clone())),
             }
         }
@@ -187,7 +214,7 @@ impl Options {
     }
 
     /// The runs to make, adaptive ones by ascending λ and then the PID.
-    fn plan(&self) -> Vec<(RunKind, LoopConfig)> {
+    fn plan(&self) -> Vec<Experiment> {
         let mut kinds = Vec::new();
         if self.controllers != Controllers::Pid {
             kinds.extend(
@@ -201,30 +228,75 @@ impl Options {
         }
         kinds
             .into_iter()
-            .map(|kind| {
-                let controller = match kind {
-                    RunKind::Adaptive { lambda } => ControllerConfig::Adaptive(AdaptiveParams {
-                        lambda,
-                        ..AdaptiveParams::default()
-                    }),
-                    RunKind::Pid => ControllerConfig::Pid(PidParams::default()),
-                };
-                let mut config = LoopConfig {
-                    step: self.step,
-                    t_end: self.t_end,
-                    ..LoopConfig::paper(controller)
-                };
-                for o in &self.overrides {
-                    o.apply(&mut config);
-                }
-                (kind, config)
+            .map(|kind| Experiment {
+                step: self.step,
+                t_end: self.t_end,
+                parameters: self.overrides.clone(),
+                ..Experiment::paper(kind)
             })
             .collect()
     }
 
     /// The `--param` values, the last one of each name winning as it does in the runs.
-    fn parameters(&self) -> BTreeMap<&'static str, f64> {
-        self.overrides.iter().map(|o| (o.name(), o.value)).collect()
+    fn parameters(&self) -> BTreeMap<String, f64> {
+        self.overrides
+            .iter()
+            .map(|o| (o.name.clone(), o.value))
+            .collect()
+    }
+}
+
+/// One run of the experiment, in the terms every [`LoopRunner`] takes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experiment {
+    pub kind: RunKind,
+    /// Communication step [s].
+    pub step: f64,
+    pub t_end: f64,
+    /// Spacing of the recorded trace [s].
+    pub record_interval: f64,
+    /// `--param` values, applied in order after the defaults and `λ`.
+    pub parameters: Vec<Override>,
+}
+
+impl Experiment {
+    /// SPEC §5 with the defaults of §1–§3 for `kind`.
+    pub fn paper(kind: RunKind) -> Self {
+        let paper = LoopConfig::paper(ControllerConfig::Pid(PidParams::default()));
+        Self {
+            kind,
+            step: paper.step,
+            t_end: paper.t_end,
+            record_interval: paper.record_interval,
+            parameters: Vec::new(),
+        }
+    }
+
+    /// The native configuration without the `--param` values: defaults, `λ` and the timing
+    /// (whose `step_count` and `record_stride` every loop samples by).
+    pub fn base_config(&self) -> LoopConfig {
+        let controller = match self.kind {
+            RunKind::Adaptive { lambda } => ControllerConfig::Adaptive(AdaptiveParams {
+                lambda,
+                ..AdaptiveParams::default()
+            }),
+            RunKind::Pid => ControllerConfig::Pid(PidParams::default()),
+        };
+        LoopConfig {
+            step: self.step,
+            t_end: self.t_end,
+            record_interval: self.record_interval,
+            ..LoopConfig::paper(controller)
+        }
+    }
+
+    /// The native loop's configuration, `--param` values included.
+    pub fn loop_config(&self) -> Result<LoopConfig, OverrideError> {
+        let mut config = self.base_config();
+        for o in &self.parameters {
+            o.apply(&mut config)?;
+        }
+        Ok(config)
     }
 }
 
@@ -239,37 +311,71 @@ fn validate(config: &LoopConfig) -> Result<(), ParameterError> {
     }
 }
 
-/// A closed-loop implementation the experiment can be run through: the native loop now, the
-/// FMUs under an FMI master later. Both report through [`closed_loop::Recorder`]'s metrics.
+/// A closed-loop implementation the experiment can be run through: the native loop or the
+/// FMUs under the master. Both report through [`closed_loop::Recorder`]'s metrics.
 pub trait LoopRunner: Sync {
     type Error: Error + Send + Sync + 'static;
 
     /// Recorded as `"through"` in `summary.json`.
     fn through(&self) -> &'static str;
 
+    /// Refuses an experiment whose parameters cannot run, without running it.
+    fn check(&self, experiment: &Experiment) -> Result<(), Self::Error>;
+
     fn run(
         &self,
-        config: &LoopConfig,
+        experiment: &Experiment,
         progress: &mut dyn FnMut(f64),
     ) -> Result<LoopResult, Self::Error>;
+}
+
+/// Why a native run was refused or failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NativeError {
+    Override(OverrideError),
+    Loop(LoopError),
+}
+
+impl fmt::Display for NativeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Override(e) => e.fmt(f),
+            Self::Loop(e) => e.fmt(f),
+        }
+    }
+}
+
+impl Error for NativeError {
+    fn source(&self) -> Option<&(dyn Error + 'static)> {
+        match self {
+            Self::Override(e) => Some(e),
+            Self::Loop(e) => Some(e),
+        }
+    }
 }
 
 /// [`closed_loop::run`], the plain-Rust loop.
 pub struct NativeLoop;
 
 impl LoopRunner for NativeLoop {
-    type Error = LoopError;
+    type Error = NativeError;
 
     fn through(&self) -> &'static str {
         "native"
     }
 
+    fn check(&self, experiment: &Experiment) -> Result<(), NativeError> {
+        let config = experiment.loop_config().map_err(NativeError::Override)?;
+        validate(&config).map_err(|e| NativeError::Loop(e.into()))
+    }
+
     fn run(
         &self,
-        config: &LoopConfig,
+        experiment: &Experiment,
         progress: &mut dyn FnMut(f64),
-    ) -> Result<LoopResult, LoopError> {
-        closed_loop::run(config, progress)
+    ) -> Result<LoopResult, NativeError> {
+        let config = experiment.loop_config().map_err(NativeError::Override)?;
+        closed_loop::run(&config, progress).map_err(NativeError::Loop)
     }
 }
 
@@ -299,7 +405,7 @@ const BAR_STEPS: u64 = 1000;
 /// a line per finished run; results come back in `plan`'s order.
 pub fn execute<R: LoopRunner>(
     runner: &R,
-    plan: &[(RunKind, LoopConfig)],
+    plan: &[Experiment],
 ) -> Result<Vec<RunRecord>, RunFailed<R::Error>> {
     let bars = MultiProgress::new();
     let style = ProgressStyle::with_template("{prefix:>20} [{bar:40}] {percent:>3}% {elapsed}")
@@ -307,9 +413,9 @@ pub fn execute<R: LoopRunner>(
         .progress_chars("=> ");
     let handles: Vec<ProgressBar> = plan
         .iter()
-        .map(|(kind, _)| {
+        .map(|experiment| {
             let bar = bars.add(ProgressBar::new(BAR_STEPS).with_style(style.clone()));
-            bar.set_prefix(kind.label());
+            bar.set_prefix(experiment.kind.label());
             bar
         })
         .collect();
@@ -321,20 +427,20 @@ pub fn execute<R: LoopRunner>(
         let mut done = Vec::new();
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
-            let Some((kind, config)) = plan.get(i) else {
+            let Some(experiment) = plan.get(i) else {
                 return done;
             };
             let bar = &handles[i];
             let started = Instant::now();
-            let result = runner.run(config, &mut |fraction| {
+            let result = runner.run(experiment, &mut |fraction| {
                 bar.set_position((fraction * BAR_STEPS as f64) as u64);
             });
             bar.finish();
             let record = result.map(|LoopResult { metrics, trace }| RunRecord {
-                kind: *kind,
+                kind: experiment.kind,
                 through: runner.through(),
-                step: config.step,
-                t_end: config.t_end,
+                step: experiment.step,
+                t_end: experiment.t_end,
                 metrics,
                 trace,
             });
@@ -365,7 +471,7 @@ pub fn execute<R: LoopRunner>(
         .into_iter()
         .map(|(i, record)| {
             record.map_err(|source| RunFailed {
-                label: plan[i].0.label(),
+                label: plan[i].kind.label(),
                 source,
             })
         })
@@ -378,21 +484,44 @@ fn seconds(d: Duration) -> f64 {
 
 pub fn run(args: &[String]) -> Result<(), Box<dyn Error>> {
     let Some(options) = Options::parse(args)? else {
-        print!("{HELP}\n--param names: {}\n", known_names());
+        print!(
+            "{HELP}\n--param names: {}\n--param names with --native: {}\n",
+            master::generated_parameter_names().join(", "),
+            known_names()
+        );
         return Ok(());
     };
+    if options.native && options.bench.is_none() {
+        return reproduce(&NativeLoop, &options);
+    }
+    package_fmus()?;
+    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?;
+    match options.bench {
+        Some(repetitions) => bench(&fmus, &options.plan(), repetitions),
+        None => reproduce(&fmus, &options),
+    }
+}
+
+/// Checks the whole plan, runs it through `runner` and writes the report.
+fn reproduce<R: LoopRunner>(runner: &R, options: &Options) -> Result<(), Box<dyn Error>> {
     let started = Instant::now();
     let plan = options.plan();
-    for (kind, config) in &plan {
-        validate(config).map_err(|e| format!("{}: {e}", kind.label()))?;
+    for experiment in &plan {
+        runner
+            .check(experiment)
+            .map_err(|e| format!("{}: {e}", experiment.kind.label()))?;
     }
     println!(
-        "reproduce: {} runs, step {} s, t_end {} s, through the native loop",
+        "reproduce: {} runs, step {} s, t_end {} s, through the {}",
         plan.len(),
         options.step,
-        options.t_end
+        options.t_end,
+        match runner.through() {
+            "fmu" => "FMUs (FMI 2.0 co-simulation)",
+            _ => "native loop",
+        }
     );
-    let runs = execute(&NativeLoop, &plan)?;
+    let runs = execute(runner, &plan)?;
     let simulated = started.elapsed();
 
     std::fs::create_dir_all(&options.out)?;
@@ -416,6 +545,51 @@ pub fn run(args: &[String]) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
+/// Median and fastest of `repetitions` timed runs of `experiment` through `runner`.
+fn time_runs<R: LoopRunner>(
+    runner: &R,
+    experiment: &Experiment,
+    repetitions: usize,
+) -> Result<(Duration, Duration), R::Error> {
+    let mut times = Vec::with_capacity(repetitions);
+    for _ in 0..repetitions {
+        let started = Instant::now();
+        std::hint::black_box(runner.run(experiment, &mut |_| {})?);
+        times.push(started.elapsed());
+    }
+    times.sort();
+    Ok((times[times.len() / 2], times[0]))
+}
+
+/// `--bench`: each planned run through both loops in turn on this thread, timed.
+fn bench(fmus: &FmuLoop, plan: &[Experiment], repetitions: usize) -> Result<(), Box<dyn Error>> {
+    println!(
+        "bench: median (fastest) of {repetitions} runs each, one thread, {} profile",
+        if cfg!(debug_assertions) {
+            "dev (numerics at opt-level 3, debug assertions on)"
+        } else {
+            "release"
+        }
+    );
+    for experiment in plan {
+        NativeLoop.check(experiment)?;
+        fmus.check(experiment)?;
+        let (native, native_best) = time_runs(&NativeLoop, experiment, repetitions)?;
+        let (fmu, fmu_best) = time_runs(fmus, experiment, repetitions)?;
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        println!(
+            "{:<20} native {:8.2} ms ({:8.2})   fmu {:8.2} ms ({:8.2})   fmu/native {:.2}",
+            experiment.kind.label(),
+            ms(native),
+            ms(native_best),
+            ms(fmu),
+            ms(fmu_best),
+            fmu.as_secs_f64() / native.as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,19 +600,24 @@ mod tests {
     }
 
     #[test]
-    fn the_default_plan_is_the_lambda_study_plus_the_pid() {
+    fn the_default_plan_is_the_lambda_study_plus_the_pid_through_the_fmus() {
         let options = parse(&[]).unwrap().unwrap();
-        let kinds: Vec<RunKind> = options.plan().into_iter().map(|(k, _)| k).collect();
+        assert!(!options.native && options.bench.is_none());
+        let kinds: Vec<RunKind> = options.plan().into_iter().map(|e| e.kind).collect();
         let mut expected: Vec<RunKind> = PAPER_LAMBDAS
             .iter()
             .map(|&lambda| RunKind::Adaptive { lambda })
             .collect();
         expected.push(RunKind::Pid);
         assert_eq!(kinds, expected);
-        for (kind, config) in options.plan() {
-            assert_eq!((config.step, config.t_end), (1e-4, 10.0));
+        for experiment in options.plan() {
+            let config = experiment.loop_config().unwrap();
+            assert_eq!(
+                (config.step, config.t_end, config.record_interval),
+                (1e-4, 10.0, 1e-3)
+            );
             if let (RunKind::Adaptive { lambda }, ControllerConfig::Adaptive(p)) =
-                (kind, config.controller)
+                (experiment.kind, config.controller)
             {
                 assert_eq!(p.lambda, lambda);
             }
@@ -460,19 +639,26 @@ mod tests {
             "k=20",
             "--no-figures",
             "--native",
+            "--bench=3",
             "--out",
             "/tmp/x",
         ])
         .unwrap()
         .unwrap();
-        assert!(!options.figures);
+        assert!(!options.figures && options.native);
+        assert_eq!(options.bench, Some(3));
         assert_eq!(options.out, PathBuf::from("/tmp/x"));
         let plan = options.plan();
         assert_eq!(plan.len(), 2);
-        assert_eq!(plan[0].0, RunKind::Adaptive { lambda: 1.0 });
-        assert_eq!(plan[1].0, RunKind::Adaptive { lambda: 5.0 });
-        assert_eq!((plan[0].1.step, plan[0].1.t_end), (2e-4, 1.0));
-        assert!(matches!(plan[1].1.controller, ControllerConfig::Adaptive(p) if p.k == 20.0));
+        assert_eq!(plan[0].kind, RunKind::Adaptive { lambda: 1.0 });
+        assert_eq!(plan[1].kind, RunKind::Adaptive { lambda: 5.0 });
+        assert_eq!((plan[0].step, plan[0].t_end), (2e-4, 1.0));
+        let config = plan[1].loop_config().unwrap();
+        assert!(matches!(config.controller, ControllerConfig::Adaptive(p) if p.k == 20.0));
+        assert_eq!(
+            options.parameters(),
+            BTreeMap::from([("k".to_owned(), 20.0)])
+        );
     }
 
     #[test]
@@ -499,17 +685,35 @@ mod tests {
             parse(&["--controller", "pid", "--lambda", "2"]),
             Err(OptionsError::LambdaWithoutAdaptive)
         );
-        let unknown = parse(&["--param", "bogus=1"]).unwrap_err().to_string();
-        assert!(unknown.contains("`bogus`") && unknown.contains("kp"));
+        for n in ["0", "two"] {
+            assert_eq!(
+                parse(&["--bench", n]),
+                Err(OptionsError::BenchRepetitions(n.to_owned()))
+            );
+        }
+        assert!(matches!(
+            parse(&["--param", "lambda=2"]),
+            Err(OptionsError::Override(OverrideError::UseOption { .. }))
+        ));
     }
 
     #[test]
-    fn an_out_of_range_parameter_is_caught_before_running() {
+    fn the_native_loop_refuses_unknown_and_out_of_range_parameters_before_running() {
+        let options = parse(&["--param", "bogus=1", "--controller", "pid"])
+            .unwrap()
+            .unwrap();
+        let unknown = NativeLoop.check(&options.plan()[0]).unwrap_err();
+        assert_eq!(
+            unknown,
+            NativeError::Override(OverrideError::UnknownName("bogus".into()))
+        );
+        assert!(unknown.to_string().contains("kp"));
         let options = parse(&["--param", "m=-1", "--controller", "pid"])
             .unwrap()
             .unwrap();
-        let (_, config) = &options.plan()[0];
-        let e = validate(config).unwrap_err();
-        assert_eq!(e.name, "m");
+        match NativeLoop.check(&options.plan()[0]) {
+            Err(NativeError::Loop(LoopError::Parameter(e))) => assert_eq!(e.name, "m"),
+            other => panic!("expected m to be refused, got {other:?}"),
+        }
     }
 }

@@ -336,7 +336,10 @@ fn part<M: Model>(name: &'static str) -> Part {
             source: resource(M::MODEL_IDENTIFIER),
             implementation: "CoSimulation",
             connectors: Connectors {
-                connectors: variables.iter().filter_map(|v| connector(name, v)).collect(),
+                connectors: variables
+                    .iter()
+                    .filter_map(|v| connector(name, v))
+                    .collect(),
             },
         },
         parameters: variables
@@ -606,9 +609,15 @@ mod tests {
                 })
         };
         // The paper's values (SPEC §1, §2), spelled independently of the tables.
-        assert_eq!(value(&controller, "controller.lambda").as_deref(), Some("1.0"));
+        assert_eq!(
+            value(&controller, "controller.lambda").as_deref(),
+            Some("1.0")
+        );
         assert_eq!(value(&controller, "controller.k").as_deref(), Some("10.0"));
-        assert_eq!(value(&controller, "controller.rbf_nodes").as_deref(), Some("5"));
+        assert_eq!(
+            value(&controller, "controller.rbf_nodes").as_deref(),
+            Some("5")
+        );
         assert_eq!(value(&plant, "plant.sigma0").as_deref(), Some("100000.0"));
         assert_eq!(value(&controller, "controller.external_reference"), None);
     }
@@ -635,7 +644,11 @@ mod tests {
         );
         let mut read = |name: &str| {
             let mut text = String::new();
-            archive.by_name(name).unwrap().read_to_string(&mut text).unwrap();
+            archive
+                .by_name(name)
+                .unwrap()
+                .read_to_string(&mut text)
+                .unwrap();
             text
         };
         assert_eq!(read("resources/HddPlant.fmu"), "not really HddPlant");

@@ -52,13 +52,19 @@ pub struct ModelDescription {
 #[derive(Debug)]
 pub enum DescriptionError {
     Xml(DeError),
-    NotFmi2 { found: String },
+    NotFmi2 {
+        found: String,
+    },
     NoCoSimulation,
     /// A GUID that cannot be passed to C.
     NulInGuid,
     /// A `ScalarVariable` with none (or more than one) of the five type elements.
-    UntypedVariable { name: String },
-    DuplicateName { name: String },
+    UntypedVariable {
+        name: String,
+    },
+    DuplicateName {
+        name: String,
+    },
 }
 
 impl fmt::Display for DescriptionError {
@@ -166,17 +172,18 @@ impl ModelDescription {
         if root.guid.contains('\0') {
             return Err(DescriptionError::NulInGuid);
         }
-        let co_simulation = root
-            .co_simulation
-            .ok_or(DescriptionError::NoCoSimulation)?;
+        let co_simulation = root.co_simulation.ok_or(DescriptionError::NoCoSimulation)?;
         let mut variables = Vec::with_capacity(root.model_variables.variables.len());
         for v in root.model_variables.variables {
-            let variable_type = v
-                .variable_type()
-                .ok_or_else(|| DescriptionError::UntypedVariable {
-                    name: v.name.clone(),
-                })?;
-            if variables.iter().any(|known: &ScalarVariable| known.name == v.name) {
+            let variable_type =
+                v.variable_type()
+                    .ok_or_else(|| DescriptionError::UntypedVariable {
+                        name: v.name.clone(),
+                    })?;
+            if variables
+                .iter()
+                .any(|known: &ScalarVariable| known.name == v.name)
+            {
                 return Err(DescriptionError::DuplicateName { name: v.name });
             }
             variables.push(ScalarVariable {

@@ -7,8 +7,9 @@
 use super::description::{DescriptionError, ModelDescription, VariableType};
 use hdd_servo_fmu::fmi::types::{
     fmi2Boolean, fmi2CallbackFunctions, fmi2CallbackLogger, fmi2CoSimulation, fmi2Component,
-    fmi2ComponentEnvironment, fmi2Error, fmi2False, fmi2Fatal, fmi2Integer, fmi2OK, fmi2Real,
-    fmi2Status, fmi2String, fmi2True, fmi2Type, fmi2ValueReference, fmi2Warning,
+    fmi2ComponentEnvironment, fmi2Discard, fmi2Error, fmi2False, fmi2Fatal, fmi2Integer, fmi2OK,
+    fmi2Pending, fmi2Real, fmi2Status, fmi2String, fmi2True, fmi2Type, fmi2ValueReference,
+    fmi2Warning,
 };
 use libloading::Library;
 use std::ffi::{c_char, c_void, CStr, CString};
@@ -37,28 +38,45 @@ type fmi2InstantiateTYPE = unsafe extern "C" fn(
 #[allow(non_camel_case_types)]
 type fmi2FreeInstanceTYPE = unsafe extern "C" fn(fmi2Component);
 #[allow(non_camel_case_types)]
-type fmi2SetupExperimentTYPE =
-    unsafe extern "C" fn(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real)
-        -> fmi2Status;
+type fmi2SetupExperimentTYPE = unsafe extern "C" fn(
+    fmi2Component,
+    fmi2Boolean,
+    fmi2Real,
+    fmi2Real,
+    fmi2Boolean,
+    fmi2Real,
+) -> fmi2Status;
 /// `fmi2EnterInitializationMode`, `fmi2ExitInitializationMode`, `fmi2Terminate`.
 #[allow(non_camel_case_types)]
 type fmi2ComponentTYPE = unsafe extern "C" fn(fmi2Component) -> fmi2Status;
 #[allow(non_camel_case_types)]
-type fmi2GetRealTYPE =
-    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut fmi2Real)
-        -> fmi2Status;
+type fmi2GetRealTYPE = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *mut fmi2Real,
+) -> fmi2Status;
 #[allow(non_camel_case_types)]
-type fmi2SetRealTYPE =
-    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Real)
-        -> fmi2Status;
+type fmi2SetRealTYPE = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Real,
+) -> fmi2Status;
 #[allow(non_camel_case_types)]
-type fmi2SetIntegerTYPE =
-    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Integer)
-        -> fmi2Status;
+type fmi2SetIntegerTYPE = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Integer,
+) -> fmi2Status;
 #[allow(non_camel_case_types)]
-type fmi2SetBooleanTYPE =
-    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Boolean)
-        -> fmi2Status;
+type fmi2SetBooleanTYPE = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Boolean,
+) -> fmi2Status;
 #[allow(non_camel_case_types)]
 type fmi2DoStepTYPE =
     unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> fmi2Status;
@@ -92,10 +110,10 @@ pub enum Status {
 impl Status {
     fn of(status: fmi2Status) -> Self {
         match status {
-            2 => Self::Discard,
-            fmi2Error => Self::Error,
-            fmi2Fatal => Self::Fatal,
-            5 => Self::Pending,
+            s if s == fmi2Discard => Self::Discard,
+            s if s == fmi2Error => Self::Error,
+            s if s == fmi2Fatal => Self::Fatal,
+            s if s == fmi2Pending => Self::Pending,
             other => Self::Invalid(other),
         }
     }
@@ -319,8 +337,10 @@ impl Fmu {
                 do_step: symbol(&library, path, "fmi2DoStep")?,
             }
         };
-        for (function, expected) in [("fmi2GetVersion", "2.0"), ("fmi2GetTypesPlatform", "default")]
-        {
+        for (function, expected) in [
+            ("fmi2GetVersion", "2.0"),
+            ("fmi2GetTypesPlatform", "default"),
+        ] {
             // SAFETY: both take nothing and return a static NUL-terminated string.
             let found = unsafe {
                 let get: fmi2GetVersionTYPE = symbol(&library, path, function)?;
@@ -379,7 +399,7 @@ impl Fmu {
 
     /// `fmi2Instantiate` as co-simulation, invisible, with logging off (errors still arrive).
     pub fn instantiate(&self, instance_name: &str) -> Result<Instance<'_>, ImportError> {
-        let context = LogContext::new(instance_name);
+        let context = ContextBox::new(instance_name);
         // SAFETY: the strings are NUL-terminated and live as long as `self`/`context`; the
         // callbacks point to `context`, which outlives the instance (freed after it in `Drop`).
         let component = unsafe {
@@ -424,8 +444,8 @@ struct LogContext {
 /// borrowed mutably once handed out.
 struct ContextBox(NonNull<LogContext>);
 
-impl LogContext {
-    fn new(instance_name: &str) -> ContextBox {
+impl ContextBox {
+    fn new(instance_name: &str) -> Self {
         let name = CString::new(instance_name.replace('\0', "\\0"))
             .expect("interior NULs were just replaced");
         let raw = Box::into_raw(Box::new(LogContext {
@@ -441,11 +461,9 @@ impl LogContext {
         }));
         // SAFETY: `raw` is the live allocation just made and nothing else refers to it yet.
         unsafe { (*raw).callbacks.componentEnvironment = raw.cast::<c_void>() };
-        ContextBox(NonNull::new(raw).expect("Box::into_raw is never NULL"))
+        Self(NonNull::new(raw).expect("Box::into_raw is never NULL"))
     }
-}
 
-impl ContextBox {
     fn as_ref(&self) -> &LogContext {
         // SAFETY: the allocation lives until `free`, and is only ever shared.
         unsafe { self.0.as_ref() }
@@ -543,15 +561,16 @@ extern "C" fn log_message(
             // Other formats would need their arguments, which this logger cannot read.
             format
         };
-        let label = match status {
-            fmi2OK => "ok",
-            fmi2Warning => "warning",
-            2 => "discard",
-            fmi2Error => "error",
-            fmi2Fatal => "fatal",
-            _ => "pending",
-        };
-        let _ = writeln!(io::stderr().lock(), "[{instance}] {label} {category}: {message}");
+        // Indexed by the enum's values, fmi2OK = 0 … fmi2Pending = 5.
+        const LABELS: [&str; 6] = ["ok", "warning", "discard", "error", "fatal", "pending"];
+        let label = usize::try_from(status)
+            .ok()
+            .and_then(|i| LABELS.get(i))
+            .unwrap_or(&"invalid-status");
+        let _ = writeln!(
+            io::stderr().lock(),
+            "[{instance}] {label} {category}: {message}"
+        );
         if status >= fmi2Error && !environment.is_null() {
             // SAFETY: the environment is the `LogContext` given at instantiation, alive until
             // the instance is freed.
@@ -662,7 +681,8 @@ impl Instance<'_> {
         self.alive("fmi2GetReal")?;
         let mut value = [f64::NAN; N];
         // SAFETY: both arrays hold N elements; a live instance used only here.
-        let status = unsafe { (self.fmu.api.get_real)(self.c(), vr.as_ptr(), N, value.as_mut_ptr()) };
+        let status =
+            unsafe { (self.fmu.api.get_real)(self.c(), vr.as_ptr(), N, value.as_mut_ptr()) };
         self.check("fmi2GetReal", status).map(|()| value)
     }
 
