@@ -105,7 +105,8 @@ def plot(trace, title, path):
     top.plot(trace["t"], trace["xd"], "k--", label="x_d (reference)")
     top.plot(trace["t"], trace["x"], label="x (plant)")
     top.set_ylabel("position [m]")
-    top.legend(loc="upper right")
+    top.margins(y=0.3)  # room for the legend above the peaks
+    top.legend(loc="upper right", ncol=2)
     top.set_title(title)
     bottom.plot(trace["t"], trace["u"], color="tab:red")
     bottom.set_ylabel("control force u [N]")
@@ -123,7 +124,7 @@ def parse_args(argv):
                         help="communication step h [s] (default 1e-4)")  # fmt: skip
     parser.add_argument("--controller", choices=sorted(CONTROLLERS), default="adaptive")
     parser.add_argument("--lambda", dest="lam", type=float, default=None,
-                        help="lambda of the adaptive law (default: the FMU's, the paper's 1)")  # fmt: skip
+                        help="lambda of the adaptive law (default: the paper's 1)")  # fmt: skip
     parser.add_argument("--plot", type=Path, help="write a PNG of x_d, x and u")
     parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
                         help=f"folder with the FMUs (default {DEFAULT_FMU_DIR})")  # fmt: skip

@@ -39,6 +39,8 @@ from lxml import etree
 STEP = 1e-4
 T_END = 1.0  # the span of the native reference traces
 STRIDE = 10  # the native traces hold every 1 ms
+# Bound on |x_ssp − x_native| from fmpy's one-step delay (derived where it is tested).
+MAX_DX = 1e-3
 SCHEMA_DIR = Path(fmpy.__file__).parent / "ssp" / "schema"
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -96,6 +98,11 @@ def read_xml(ssp_path, name):
         return etree.fromstring(archive.read(name))
 
 
+def connection_end(connection, side):
+    """(element, connector) at the `start` or `end` of an ssd:Connection."""
+    return connection.get(f"{side}Element"), connection.get(f"{side}Connector")
+
+
 def test_ssd_and_parameter_set_are_valid_ssp_1_0(ssp_path):
     for name, schema in [
         ("SystemStructure.ssd", "SystemStructureDescription.xsd"),
@@ -110,7 +117,7 @@ def test_ssd_and_parameter_set_are_valid_ssp_1_0(ssp_path):
 def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
     root = read_xml(ssp_path, "SystemStructure.ssd")
     with zipfile.ZipFile(ssp_path) as archive:
-        entries = set(archive.namelist())
+        entries = {name: archive.read(name) for name in archive.namelist()}
     (system,) = root.findall("ssd:System", NS)
     components = system.findall("ssd:Elements/ssd:Component", NS)
     assert {c.get("name"): c.get("source") for c in components} == {
@@ -119,13 +126,8 @@ def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
     defined_units = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", NS)}
     for component in components:
         assert component.get("type") == "application/x-fmu-sharedlibrary"
-        assert component.get("source") in entries
         fmu = fmus[COMPONENTS[component.get("name")]]
-        with zipfile.ZipFile(ssp_path) as archive:
-            packaged = zipfile.ZipFile(archive.open(component.get("source")))
-            assert packaged.read("modelDescription.xml") == zipfile.ZipFile(fmu.path).read(
-                "modelDescription.xml"
-            ), "the SSP must embed the FMUs of this build"
+        assert entries[component.get("source")] == fmu.path.read_bytes(), "not this build's FMU"
         for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
             variable = fmu.variables[connector.get("name")]
             assert connector.get("kind") == variable.causality, connector.get("name")
@@ -135,9 +137,9 @@ def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
                 assert type_element.get("unit") == variable.unit
                 assert variable.unit is None or variable.unit in defined_units
     connections = {
-        (c.get("startElement"), c.get("startConnector")): (c.get("endElement"), c.get("endConnector"))
+        connection_end(c, "start"): connection_end(c, "end")
         for c in system.findall("ssd:Connections/ssd:Connection", NS)
-    }  # fmt: skip
+    }
     assert connections == WIRING
     (experiment,) = root.findall("ssd:DefaultExperiment", NS)
     assert (float(experiment.get("startTime")), float(experiment.get("stopTime"))) == (0.0, 10.0)
@@ -154,8 +156,11 @@ def test_bound_parameter_set_holds_the_papers_values(ssp_path, ssd, paper_set, f
                         "plant.vs": 0.001, "plant.d_amp": 0.1}.items():  # fmt: skip
         assert float(values[name].value) == value, name
     parameter_connectors = {
-        f"{c.name}.{k.name}" for c in ssd.system.elements for k in c.connectors if k.kind == "parameter"
-    }  # fmt: skip
+        f"{element.name}.{connector.name}"
+        for element in ssd.system.elements
+        for connector in element.connectors
+        if connector.kind == "parameter"
+    }
     for name, parameter in values.items():
         assert name in parameter_connectors, f"{name} binds to no parameter connector"
         element, variable = name.split(".", 1)
@@ -257,12 +262,13 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
 
     Both perturbations are O(h). (1) The first step misses the impulse u(0)·h = 5e-3 N·s. Its
     effect on x, through the linearised error loop m·s² + k·s + k·λ (poles −1.13 and −8.87 s⁻¹
-    for the paper's gains), peaks at 0.0835 s²/kg·u(0)·h ≈ 4.2e-4 m. (2) The measurement lags
-    by h, which perturbs u by k·h·(ẍ + λ·ẋ) ≈ 10·1e-4·(25 + 5) ≈ 0.03 N at ω = 5 rad/s; through
-    |m·(jω)² + k·jω + k·λ| ≈ 52 N/m that is ≈ 5e-4 m. Hence max |Δx| ≤ 1e-3 m, and
-    |RMS(e_ssp) − RMS(e_native)| ≤ RMS(Δx) ≤ max |Δx| (the RMS is a norm and xd is the same).
-    Measured at h = 1e-4 over 1 s: max |Δx| ≈ 3.0e-4 m, RMS(Δx) ≈ 1.8e-4 m, RMS error 0.16839
-    against 0.16824 native (+0.09 %). Halving the rate doubles the gap, as O(h) terms must.
+    for the paper's gains), peaks at 0.0835 s · u(0)·h/m ≈ 4.2e-4 m. (2) The measurement lags
+    by h, which perturbs u by at most k·h·(|ẍ| + λ·|ẋ|) ≈ 10·1e-4·(25 + 5) = 0.03 N at
+    ω = 5 rad/s; through |m·(jω)² + k·jω + k·λ| ≈ 52 N/m that is ≤ 5.8e-4 m. Hence
+    max |Δx| ≤ MAX_DX = 1e-3 m, and |RMS(e_ssp) − RMS(e_native)| ≤ RMS(Δx) ≤ max |Δx| (the RMS
+    is a norm and xd is the same). Measured at h = 1e-4 over 1 s: max |Δx| ≈ 3.0e-4 m,
+    RMS(Δx) ≈ 1.8e-4 m, RMS error 0.16839 against 0.16824 native (+0.09 %). Halving the rate
+    doubles the gap (measured ratio 1.93), as O(h) terms must.
     """
     native = native_traces[1.0]
     x_ssp = on_native_grid(ssp_run, "plant.x", initial=native["x"][0])
@@ -273,7 +279,7 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
     print(f"h = {STEP}: max|Δx| = {max_dx:.3e} m, RMS(Δx) = {rms_dx:.3e} m, "
           f"RMS e {rms(e_ssp):.6f} (SSP) vs {rms(native['e']):.6f} (native)")  # fmt: skip
     assert np.allclose(on_native_grid(ssp_run, "controller.x_ref", 0.0), native["xd"], atol=1e-12)
-    assert 1e-5 < max_dx <= 1e-3, "the delay must show, and stay O(h)"
+    assert 1e-5 < max_dx <= MAX_DX, "the delay must show, and stay O(h)"
     assert d_rms <= rms_dx <= max_dx
 
     # The same comparison at 2h, against a master that honours the feedthrough (which equals
@@ -289,14 +295,15 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
 
 
 def test_ssp_run_shows_the_papers_results(ssp_run, native_traces):
-    """SPEC §5 claims 1–2 over the first second, from the SSP run alone."""
-    e = tracking_error(ssp_run)
-    u = ssp_run["controller.u"]
-    pid_rms = rms(native_traces["pid"]["e"])
-    assert rms(e) < 0.7 * pid_rms  # adaptive 0.168 vs PID 0.306 at 1 s
-    # u(0) = 50; the delay adds at most k·(u(0)·h/m + h·u(0)/m) = 0.1 N to the peak.
-    assert 50.0 <= np.max(np.abs(u)) <= 50.1
+    """SPEC §5 claims 1–2 over the first second, through the SSP."""
     native = native_traces[1.0]
+    e = on_native_grid(ssp_run, "plant.x", initial=native["x"][0]) - native["xd"]
+    # The native adaptive RMS error at 1 s, up to the delay's bound; and better than the PID.
+    assert rms(e) == pytest.approx(rms(native["e"]), abs=MAX_DX)
+    assert rms(e) < rms(native_traces["pid"]["e"])
+    # u(0) = 50. The missed first impulse and the stale measurement each shift r by about
+    # h·u(0)/m = 5e-3 m/s, so the peak grows by at most k·2·5e-3 = 0.1 N.
+    assert 50.0 <= np.max(np.abs(ssp_run["controller.u"])) <= 50.1
     for name in ("W_norm", "sigma_hat", "m_hat", "phi_hat"):
         estimate = ssp_run[f"controller.{name}"]
         assert np.all(np.isfinite(estimate)), name

@@ -11,6 +11,7 @@ pub mod description;
 pub mod importer;
 
 use crate::error::Error as PackageError;
+use crate::overrides::Override;
 use crate::package;
 use crate::report::RunKind;
 use crate::reproduce::{Experiment, LoopRunner};
@@ -231,46 +232,39 @@ impl FmuLoop {
         parameter_names([&self.plant, &self.adaptive, &self.pid].map(Fmu::description))
     }
 
-    /// The start values of `fmu` for `experiment`: `lambda` of an adaptive run, then the
-    /// `--param` values this FMU has (a name only another FMU has is skipped here).
+    /// The start values of `fmu`: `lambda` when given (the adaptive controller's), then the
+    /// `--param` values this FMU has as parameters (a parameter of another FMU only is skipped).
     fn start_values(
         &self,
         fmu: &Fmu,
-        experiment: &Experiment,
+        lambda: Option<f64>,
+        parameters: &[Override],
     ) -> Result<Vec<(fmi2ValueReference, Start)>, MasterError> {
-        let all = [&self.plant, &self.adaptive, &self.pid];
+        let all = [&self.plant, &self.adaptive, &self.pid].map(Fmu::description);
+        let is_parameter = |d: &ModelDescription, name: &str| {
+            d.variable(name).is_some_and(|v| v.causality == "parameter")
+        };
+        let lambda = lambda.map(|value| ("lambda", value));
+        let given = parameters.iter().map(|p| (p.name.as_str(), p.value));
         let mut values = Vec::new();
-        let mut push = |name: &str, value: f64| -> Result<(), MasterError> {
-            if let Some(v) = fmu.description().variable(name) {
-                if v.causality == "parameter" {
-                    values.push((v.value_reference, start(name, v.variable_type, value)?));
-                    return Ok(());
-                }
-            }
-            // Not a parameter here: fine if another FMU has it as one, an error otherwise.
-            let elsewhere = all
-                .iter()
-                .find_map(|f| f.description().variable(name).map(|v| (f, v)));
-            match elsewhere {
-                Some((_, v)) if v.causality == "parameter" => Ok(()),
-                Some((f, v)) => Err(MasterError::NotAParameter {
+        for (name, value) in lambda.into_iter().chain(given) {
+            let own = fmu.description().variable(name);
+            if let Some(v) = own.filter(|v| v.causality == "parameter") {
+                values.push((v.value_reference, start(name, v.variable_type, value)?));
+            } else if all.iter().any(|d| is_parameter(d, name)) {
+                continue;
+            } else if let Some((d, v)) = all.iter().find_map(|d| d.variable(name).map(|v| (d, v))) {
+                return Err(MasterError::NotAParameter {
                     name: name.to_owned(),
-                    model: f.description().model_identifier.clone(),
+                    model: d.model_identifier.clone(),
                     causality: v.causality.clone(),
-                }),
-                None => Err(MasterError::UnknownParameter {
+                });
+            } else {
+                return Err(MasterError::UnknownParameter {
                     name: name.to_owned(),
                     known: self.parameter_names(),
-                }),
+                });
             }
-        };
-        if let (RunKind::Adaptive { lambda }, true) =
-            (experiment.kind, std::ptr::eq(fmu, &self.adaptive))
-        {
-            push("lambda", lambda)?;
-        }
-        for p in &experiment.parameters {
-            push(&p.name, p.value)?;
         }
         Ok(values)
     }
@@ -278,8 +272,10 @@ impl FmuLoop {
     /// Instantiates, applies the start values and initializes both FMUs for `[0, stop]`.
     fn set_up(&self, experiment: &Experiment, stop: f64) -> Result<Pair<'_>, MasterError> {
         let controller_fmu = self.controller(experiment.kind);
-        let plant_starts = self.start_values(&self.plant, experiment)?;
-        let controller_starts = self.start_values(controller_fmu, experiment)?;
+        let parameters = &experiment.parameters;
+        let plant_starts = self.start_values(&self.plant, None, parameters)?;
+        let controller_starts =
+            self.start_values(controller_fmu, experiment.kind.lambda(), parameters)?;
         let ports = Ports::find(&self.plant, controller_fmu, experiment.kind)?;
         let label = experiment.kind.label();
         let name = |fmu: &Fmu| format!("{label}/{}", fmu.description().model_identifier);
@@ -411,7 +407,6 @@ mod tests {
     //! build of the library, as `cargo xtask package-fmu` does) and unpack them per test.
 
     use super::*;
-    use crate::overrides::Override;
     use crate::reproduce::NativeLoop;
     use crate::workspace::target_dir;
     use importer::Status;

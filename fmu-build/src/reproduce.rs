@@ -250,10 +250,10 @@ impl Options {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Experiment {
     pub kind: RunKind,
-    /// Communication step [s].
+    /// Communication step (s).
     pub step: f64,
     pub t_end: f64,
-    /// Spacing of the recorded trace [s].
+    /// Spacing of the recorded trace (s).
     pub record_interval: f64,
     /// `--param` values, applied in order after the defaults and `λ`.
     pub parameters: Vec<Override>,

@@ -453,7 +453,7 @@ fn parameter_set(parameters: Vec<Parameter>) -> ParameterSet {
         version: "1.0",
         name: "PaperExperiment",
         description: "Every Real and Integer parameter of the plant and the adaptive controller \
-                      at the paper's value (lambda = 1, k = 10, ...)",
+                      at its paper value (SPEC sections 1 and 2)",
         generation_tool: generation_tool(),
         parameters: Parameters { parameters },
         units,
