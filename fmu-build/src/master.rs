@@ -556,6 +556,20 @@ mod tests {
     }
 
     #[test]
+    fn an_end_time_between_steps_is_rounded_as_the_native_loop_rounds_it() {
+        let fixture = Fixture::new("rounding");
+        // 0.1001 / 3e-4 = 333.67: both loops take 334 steps, past t_end, as the stop time allows.
+        let experiment = Experiment {
+            step: 3e-4,
+            t_end: 0.1001,
+            record_interval: 3e-4,
+            ..Experiment::paper(RunKind::Adaptive { lambda: 1.0 })
+        };
+        assert_eq!(experiment.base_config().step_count(), 334);
+        assert_agree(&compare(fixture.fmus(), &experiment), "h = 3e-4");
+    }
+
+    #[test]
     fn bad_start_values_are_refused_with_the_reason() {
         let fixture = Fixture::new("refused");
         let with = |arg: &str| Experiment {

@@ -465,7 +465,7 @@ impl ContextBox {
     }
 
     fn as_ref(&self) -> &LogContext {
-        // SAFETY: the allocation lives until `free`, and is only ever shared.
+        // SAFETY: the allocation lives until this box is dropped, and is only ever shared.
         unsafe { self.0.as_ref() }
     }
 
@@ -478,7 +478,7 @@ impl ContextBox {
 /// field outlives [`Instance`]'s own `drop`), or when instantiation failed.
 impl Drop for ContextBox {
     fn drop(&mut self) {
-        // SAFETY: made by `Box::into_raw` in `LogContext::new`, freed only here.
+        // SAFETY: made by `Box::into_raw` in `ContextBox::new`, freed only here.
         drop(unsafe { Box::from_raw(self.0.as_ptr()) });
     }
 }
