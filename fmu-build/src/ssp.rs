@@ -9,7 +9,7 @@ use crate::error::{io, Error};
 use crate::workspace::relative;
 use hdd_servo_fmu::fmi::description::{xs_double, START_TIME, STEP_SIZE, STOP_TIME};
 use hdd_servo_fmu::fmi::model::{Access, Causality, Model, Variable};
-use hdd_servo_fmu::fmi::units::UNITS;
+use hdd_servo_fmu::fmi::units::{BaseUnitExponents, UNITS};
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
 use serde::Serialize;
@@ -182,20 +182,7 @@ struct Unit {
     #[serde(rename = "@name")]
     name: &'static str,
     #[serde(rename = "ssc:BaseUnit")]
-    base_unit: BaseUnit,
-}
-
-/// SI exponents; zero is the schema's default and left out.
-#[derive(Serialize)]
-struct BaseUnit {
-    #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
-    kg: Option<i8>,
-    #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
-    m: Option<i8>,
-    #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
-    s: Option<i8>,
-    #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
-    rad: Option<i8>,
+    base_unit: BaseUnitExponents,
 }
 
 #[derive(Serialize)]
@@ -361,19 +348,13 @@ fn parts() -> [Part; 2] {
 
 /// The units the given Real connectors use, in the order of [`UNITS`].
 fn units<'a>(used: impl Iterator<Item = Option<&'a str>> + Clone) -> Units {
-    let exponent = |e: i8| (e != 0).then_some(e);
     Units {
         units: UNITS
             .iter()
             .filter(|u| used.clone().any(|name| name == Some(u.name)))
             .map(|u| Unit {
                 name: u.name,
-                base_unit: BaseUnit {
-                    kg: exponent(u.kg),
-                    m: exponent(u.m),
-                    s: exponent(u.s),
-                    rad: exponent(u.rad),
-                },
+                base_unit: BaseUnitExponents::from(u),
             })
             .collect(),
     }

@@ -5,7 +5,7 @@
 
 use crate::fmi::logging::LOG_CATEGORIES;
 use crate::fmi::model::{guid, Access, Causality, Model, Variable};
-use crate::fmi::units::UNITS;
+use crate::fmi::units::{BaseUnitExponents, UNITS};
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -114,20 +114,7 @@ struct UnitDefinition {
     #[serde(rename = "@name")]
     name: &'static str,
     #[serde(rename = "BaseUnit")]
-    base_unit: BaseUnit,
-}
-
-/// Exponents of the SI base units; zero exponents are the schema's default and left out.
-#[derive(Serialize)]
-struct BaseUnit {
-    #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
-    kg: Option<i8>,
-    #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
-    m: Option<i8>,
-    #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
-    s: Option<i8>,
-    #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
-    rad: Option<i8>,
+    base_unit: BaseUnitExponents,
 }
 
 #[derive(Serialize)]
@@ -305,19 +292,13 @@ fn scalar_variable<M>(variable: &Variable<M>, model: &M) -> ScalarVariable {
 /// The units the table uses, in the order of [`UNITS`].
 fn unit_definitions<M: Model>() -> UnitDefinitions {
     let used = |name: &str| M::variables().iter().any(|v| v.unit == Some(name));
-    let exponent = |e: i8| (e != 0).then_some(e);
     UnitDefinitions {
         units: UNITS
             .iter()
             .filter(|u| used(u.name))
             .map(|u| UnitDefinition {
                 name: u.name,
-                base_unit: BaseUnit {
-                    kg: exponent(u.kg),
-                    m: exponent(u.m),
-                    s: exponent(u.s),
-                    rad: exponent(u.rad),
-                },
+                base_unit: BaseUnitExponents::from(u),
             })
             .collect(),
     }

@@ -38,3 +38,29 @@ pub const UNITS: &[Unit] = &[
 pub fn find(name: &str) -> Option<&'static Unit> {
     UNITS.iter().find(|u| u.name == name)
 }
+
+/// The `BaseUnit` element of a unit definition, shared by `modelDescription.xml` and SSP
+/// files (both name the exponents alike); zero exponents are the schemas' default and left out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct BaseUnitExponents {
+    #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
+    kg: Option<i8>,
+    #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
+    m: Option<i8>,
+    #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
+    s: Option<i8>,
+    #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
+    rad: Option<i8>,
+}
+
+impl From<&Unit> for BaseUnitExponents {
+    fn from(u: &Unit) -> Self {
+        let exponent = |e: i8| (e != 0).then_some(e);
+        Self {
+            kg: exponent(u.kg),
+            m: exponent(u.m),
+            s: exponent(u.s),
+            rad: exponent(u.rad),
+        }
+    }
+}
