@@ -19,6 +19,7 @@ mod workspace;
 mod master;
 mod overrides;
 mod plots;
+mod readme;
 mod report;
 mod reproduce;
 mod ssp;

@@ -184,7 +184,7 @@ impl Ports {
                     controller,
                     ["W_norm", "sigma_hat", "m_hat", "phi_hat"],
                 )?),
-                RunKind::Pid => None,
+                RunKind::Pid { .. } => None,
             },
         })
     }
@@ -223,7 +223,7 @@ impl FmuLoop {
     fn controller(&self, kind: RunKind) -> &Fmu {
         match kind {
             RunKind::Adaptive { .. } => &self.adaptive,
-            RunKind::Pid => &self.pid,
+            RunKind::Pid { .. } => &self.pid,
         }
     }
 
@@ -232,22 +232,21 @@ impl FmuLoop {
         parameter_names([&self.plant, &self.adaptive, &self.pid].map(Fmu::description))
     }
 
-    /// The start values of `fmu`: `lambda` when given (the adaptive controller's), then the
+    /// The start values of `fmu`: `own` (what the run's kind sets on its controller), then the
     /// `--param` values this FMU has as parameters (a parameter of another FMU only is skipped).
     fn start_values(
         &self,
         fmu: &Fmu,
-        lambda: Option<f64>,
+        own: &[(&str, f64)],
         parameters: &[Override],
     ) -> Result<Vec<(fmi2ValueReference, Start)>, MasterError> {
         let all = [&self.plant, &self.adaptive, &self.pid].map(Fmu::description);
         let is_parameter = |d: &ModelDescription, name: &str| {
             d.variable(name).is_some_and(|v| v.causality == "parameter")
         };
-        let lambda = lambda.map(|value| ("lambda", value));
         let given = parameters.iter().map(|p| (p.name.as_str(), p.value));
         let mut values = Vec::new();
-        for (name, value) in lambda.into_iter().chain(given) {
+        for (name, value) in own.iter().copied().chain(given) {
             let own = fmu.description().variable(name);
             if let Some(v) = own.filter(|v| v.causality == "parameter") {
                 values.push((v.value_reference, start(name, v.variable_type, value)?));
@@ -273,9 +272,9 @@ impl FmuLoop {
     fn set_up(&self, experiment: &Experiment, stop: f64) -> Result<Pair<'_>, MasterError> {
         let controller_fmu = self.controller(experiment.kind);
         let parameters = &experiment.parameters;
-        let plant_starts = self.start_values(&self.plant, None, parameters)?;
+        let plant_starts = self.start_values(&self.plant, &[], parameters)?;
         let controller_starts =
-            self.start_values(controller_fmu, experiment.kind.lambda(), parameters)?;
+            self.start_values(controller_fmu, &kind_starts(experiment.kind), parameters)?;
         let ports = Ports::find(&self.plant, controller_fmu, experiment.kind)?;
         let label = experiment.kind.label();
         let name = |fmu: &Fmu| format!("{label}/{}", fmu.description().model_identifier);
@@ -303,6 +302,14 @@ impl FmuLoop {
             controller,
             ports,
         })
+    }
+}
+
+/// The start values a run's kind sets on its controller: `lambda`, or `kp = ki = kd`.
+fn kind_starts(kind: RunKind) -> Vec<(&'static str, f64)> {
+    match kind {
+        RunKind::Adaptive { lambda } => vec![("lambda", lambda)],
+        RunKind::Pid { gain } => vec![("kp", gain), ("ki", gain), ("kd", gain)],
     }
 }
 
@@ -525,10 +532,37 @@ mod tests {
     }
 
     #[test]
-    fn the_pid_loop_through_the_fmus_matches_the_native_loop() {
+    fn the_pid_loop_through_the_fmus_matches_the_native_loop_at_low_and_high_gain() {
         let fixture = Fixture::new("pid");
-        let worst = compare(fixture.fmus(), &every_step(RunKind::Pid));
-        assert_agree(&worst, "pid, 10 s");
+        for kind in [RunKind::PAPER_PID, RunKind::Pid { gain: 1000.0 }] {
+            let experiment = every_step(kind);
+            assert_agree(&compare(fixture.fmus(), &experiment), &kind.label());
+            // The gains reached the FMU: at t = 0, e = 0 and ė = −A·ω = −5, so u = 5·Kd.
+            let fmu = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
+            let gain = kind.gain().unwrap();
+            assert!((fmu.trace[0].u - 5.0 * gain).abs() <= 1e-9 * gain);
+        }
+    }
+
+    #[test]
+    fn initial_estimates_reach_the_fmu_and_the_native_loop_alike() {
+        let fixture = Fixture::new("estimates");
+        let experiment = Experiment {
+            t_end: 0.5,
+            parameters: ["sigma_hat0=0.5", "W0=0.1"]
+                .map(|p| Override::parse(p).unwrap())
+                .to_vec(),
+            ..every_step(RunKind::Adaptive { lambda: 1.0 })
+        };
+        assert_agree(
+            &compare(fixture.fmus(), &experiment),
+            "sigma_hat0 = 0.5, W0 = 0.1",
+        );
+        let fmu = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
+        let first = fmu.trace[0];
+        assert_eq!(first.sigma_hat, 0.5);
+        // 25 weights of 0.1: ‖Ŵ(0)‖ = √25 · 0.1.
+        assert!((first.w_norm - 0.5).abs() < 1e-12, "{}", first.w_norm);
     }
 
     #[test]
@@ -537,7 +571,7 @@ mod tests {
         let parameters = ["sigma2=0.5", "kp=50", "rbf_nodes=7", "k=20", "d_amp=0"]
             .map(|p| Override::parse(p).unwrap())
             .to_vec();
-        for kind in [RunKind::Adaptive { lambda: 5.0 }, RunKind::Pid] {
+        for kind in [RunKind::Adaptive { lambda: 5.0 }, RunKind::PAPER_PID] {
             let experiment = Experiment {
                 t_end: 1.0,
                 parameters: parameters.clone(),
@@ -604,8 +638,16 @@ mod tests {
             fmus.check(&with("rbf_nodes=2.5")),
             Err(MasterError::NotAnInteger { .. })
         ));
+        // `--param` refuses external_reference; the master's own type check still guards it.
+        let not_a_boolean = Experiment {
+            parameters: vec![Override {
+                name: "external_reference".to_owned(),
+                value: 2.0,
+            }],
+            ..with("k=20")
+        };
         assert!(matches!(
-            fmus.check(&with("external_reference=2")),
+            fmus.check(&not_a_boolean),
             Err(MasterError::NotABoolean { .. })
         ));
         // The FMU itself refuses m = -1: its status and logged reason come back.
@@ -628,7 +670,7 @@ mod tests {
         }
         // A kind-specific name is skipped for the other controller.
         let pid_only = Experiment {
-            kind: RunKind::Pid,
+            kind: RunKind::PAPER_PID,
             ..with("k=20")
         };
         fmus.check(&pid_only).unwrap();

@@ -51,6 +51,21 @@ macro_rules! adaptive {
     };
 }
 
+macro_rules! estimate {
+    ($name:literal, $field:ident) => {
+        Knob {
+            name: $name,
+            set: |c, v| {
+                // The PID has no estimates; its config keeps the paper's zeros.
+                if let ControllerConfig::Adaptive(_) = c.controller {
+                    c.initial_estimates.$field = v;
+                }
+            },
+            integer: false,
+        }
+    };
+}
+
 macro_rules! pid {
     ($name:literal, $field:ident) => {
         Knob {
@@ -103,6 +118,10 @@ const KNOBS: &[Knob] = &[
     adaptive!("rbf_v_span", lattice.v_span),
     adaptive!("rbf_width", lattice.width),
     adaptive!("boundary_layer", boundary_layer),
+    estimate!("sigma_hat0", sigma_hat),
+    estimate!("m_hat0", m_hat),
+    estimate!("phi_hat0", phi_hat),
+    estimate!("W0", weight),
     pid!("kp", kp),
     pid!("ki", ki),
     pid!("kd", kd),
@@ -137,6 +156,13 @@ const KNOBS: &[Knob] = &[
 /// Names that exist on the FMUs but are set another way here.
 const ELSEWHERE: &[(&str, &str)] = &[("lambda", "--lambda")];
 
+/// Names that exist on the FMUs but that `reproduce`'s experiment cannot honour, and why.
+const UNSUPPORTED: &[(&str, &str)] = &[(
+    "external_reference",
+    "reproduce drives the controllers' internal reference A·sin(ω·t); the master feeds no \
+     xd, vd, ad inputs",
+)];
+
 /// Why a `--param` argument was refused.
 #[derive(Debug, Clone, PartialEq)]
 pub enum OverrideError {
@@ -148,6 +174,11 @@ pub enum OverrideError {
     UseOption {
         name: String,
         option: &'static str,
+    },
+    /// A parameter the experiment cannot honour.
+    Unsupported {
+        name: String,
+        reason: &'static str,
     },
     NotANumber {
         name: String,
@@ -176,6 +207,9 @@ impl fmt::Display for OverrideError {
                     "parameter `{name}` is set with `{option}`, not `--param`"
                 )
             }
+            Self::Unsupported { name, reason } => {
+                write!(f, "parameter `{name}` cannot be set: {reason}")
+            }
             Self::NotANumber { name, text } => {
                 write!(f, "parameter `{name}`: `{text}` is not a number")
             }
@@ -191,6 +225,23 @@ impl std::error::Error for OverrideError {}
 /// The names the native loop accepts, comma-separated.
 pub fn known_names() -> String {
     KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ")
+}
+
+/// Whether `--param` accepts `name` at all (`lambda` and `external_reference` it refuses).
+pub fn settable(name: &str) -> bool {
+    refusal(name).is_none()
+}
+
+/// Why `--param` refuses `name`, if it does.
+fn refusal(name: &str) -> Option<OverrideError> {
+    let name = name.to_owned();
+    if let Some(&(_, option)) = ELSEWHERE.iter().find(|(n, _)| *n == name) {
+        return Some(OverrideError::UseOption { name, option });
+    }
+    UNSUPPORTED
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|&(_, reason)| OverrideError::Unsupported { name, reason })
 }
 
 /// A parsed `NAME=VALUE`; the name is resolved by the loop it is applied to.
@@ -210,11 +261,8 @@ impl Override {
         if name.is_empty() {
             return Err(OverrideError::Syntax(arg.to_owned()));
         }
-        if let Some((_, option)) = ELSEWHERE.iter().find(|(n, _)| *n == name) {
-            return Err(OverrideError::UseOption {
-                name: name.to_owned(),
-                option,
-            });
+        if let Some(refused) = refusal(name) {
+            return Err(refused);
         }
         let value: f64 = text.parse().map_err(|_| OverrideError::NotANumber {
             name: name.to_owned(),
@@ -309,9 +357,33 @@ mod tests {
             Err(OverrideError::NotWhole { .. })
         ));
         assert_eq!(config, adaptive(), "a refused value changes nothing");
-        assert!(matches!(
-            Override::parse("lambda=3"),
-            Err(OverrideError::UseOption { .. })
-        ));
+        let lambda = Override::parse("lambda=3").unwrap_err();
+        assert!(matches!(lambda, OverrideError::UseOption { .. }));
+        assert!(lambda.to_string().contains("--lambda"), "{lambda}");
+        let external = Override::parse("external_reference=1").unwrap_err();
+        assert!(matches!(external, OverrideError::Unsupported { .. }));
+        let text = external.to_string();
+        assert!(
+            text.contains("`external_reference`") && text.contains("internal reference"),
+            "{text}"
+        );
+        assert!(!settable("lambda") && !settable("external_reference") && settable("kp"));
+    }
+
+    #[test]
+    fn initial_estimates_reach_the_adaptive_run_and_leave_a_pid_run_alone() {
+        let mut config = adaptive();
+        for arg in ["sigma_hat0=0.5", "m_hat0=2", "phi_hat0=0.25", "W0=0.1"] {
+            Override::parse(arg).unwrap().apply(&mut config).unwrap();
+        }
+        let e = config.initial_estimates;
+        assert_eq!(
+            [e.sigma_hat, e.m_hat, e.phi_hat, e.weight],
+            [0.5, 2.0, 0.25, 0.1]
+        );
+        let paper = LoopConfig::paper(ControllerConfig::Pid(PidParams::default()));
+        let mut pid = paper;
+        Override::parse("W0=0.1").unwrap().apply(&mut pid).unwrap();
+        assert_eq!(pid, paper);
     }
 }

@@ -124,9 +124,20 @@ impl Panel {
         let (lo, hi) = if lo <= hi { (lo, hi) } else { (-1.0, 1.0) };
         // A flat line still needs a visible band around it.
         let margin = ((hi - lo) * 0.06).max(1e-9 + 1e-3 * lo.abs().max(hi.abs()));
-        // Room above the data for the legend box, about a tenth of the data span per entry.
-        let legend = (hi - lo + 2.0 * margin) * (0.05 + 0.11 * self.lines.len() as f64);
+        // Room above the data for the legend box: at 1200×800 an entry takes about a seventh of
+        // a two-panel chart's data height, so five entries need ~45 % of the axis to stay clear.
+        let legend = (hi - lo + 2.0 * margin) * (0.1 + 0.14 * self.lines.len() as f64);
         (window, lo - margin..hi + margin + legend)
+    }
+}
+
+/// An axis label: at most six decimals, trailing zeros dropped, and never `-0`.
+fn tick(value: &f64) -> String {
+    let text = format!("{value:.6}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    match text {
+        "-0" | "" => "0".to_owned(),
+        _ => text.to_owned(),
     }
 }
 
@@ -149,6 +160,8 @@ fn draw_panel(
         .configure_mesh()
         .x_desc("t [s]")
         .y_desc(panel.y_label.as_str())
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FAMILY, 16))
         .axis_desc_style((FAMILY, 18))
         .light_line_style(RGBColor(235, 235, 235))
@@ -230,6 +243,13 @@ fn comparison_adaptive(runs: &[RunRecord]) -> Option<&RunRecord> {
         .or_else(|| adaptive().next())
 }
 
+/// The PID Figs. 1–2 show: the paper's baseline, else the first PID run.
+fn comparison_pid(runs: &[RunRecord]) -> Option<&RunRecord> {
+    runs.iter()
+        .find(|r| r.kind == RunKind::PAPER_PID)
+        .or_else(|| runs.iter().find(|r| matches!(r.kind, RunKind::Pid { .. })))
+}
+
 fn adaptive_name(run: &RunRecord) -> String {
     format!(
         "adaptive NN (λ = {})",
@@ -241,7 +261,7 @@ fn adaptive_name(run: &RunRecord) -> String {
 pub fn figures(dir: &Path, runs: &[RunRecord]) -> Result<Vec<PathBuf>, PlotError> {
     register_fonts()?;
     let adaptive = comparison_adaptive(runs);
-    let pid = runs.iter().find(|r| r.kind == RunKind::Pid);
+    let pid = comparison_pid(runs);
     let mut written = Vec::new();
     let mut save = |name: &str, caption: &str, panels: Vec<Panel>| {
         let path = dir.join(name);
@@ -253,7 +273,7 @@ pub fn figures(dir: &Path, runs: &[RunRecord]) -> Result<Vec<PathBuf>, PlotError
     let compared: Vec<(&RunRecord, String, RGBColor)> = adaptive
         .map(|r| (r, adaptive_name(r), ADAPTIVE))
         .into_iter()
-        .chain(pid.map(|r| (r, "PID".to_owned(), PID)))
+        .chain(pid.map(|r| (r, format!("PID ({})", r.kind.setting()), PID)))
         .collect();
     if let Some((first, _, _)) = compared.first() {
         let mut positions =
@@ -402,7 +422,8 @@ mod tests {
         let runs = [
             run(RunKind::Adaptive { lambda: 0.1 }, 0.3),
             run(RunKind::Adaptive { lambda: 1.0 }, 0.1),
-            run(RunKind::Pid, 0.5),
+            run(RunKind::PAPER_PID, 0.5),
+            run(RunKind::Pid { gain: 100.0 }, 0.2),
         ];
         let written = figures(&dir, &runs).unwrap();
         let names: Vec<_> = written
@@ -434,7 +455,7 @@ mod tests {
     fn a_pid_only_set_draws_only_the_comparison_figures() {
         let dir = std::env::temp_dir().join(format!("reproduce-pid-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let written = figures(&dir, &[run(RunKind::Pid, 0.5)]).unwrap();
+        let written = figures(&dir, &[run(RunKind::Pid { gain: 30.0 }, 0.5)]).unwrap();
         assert_eq!(written.len(), 2);
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -444,12 +465,43 @@ mod tests {
         let panel = Panel::new(
             "flat",
             "y",
-            vec![Line::new("c", BLACK, &run(RunKind::Pid, 0.0).trace, |s| {
-                s.sigma_hat
-            })],
+            vec![Line::new(
+                "c",
+                BLACK,
+                &run(RunKind::PAPER_PID, 0.0).trace,
+                |s| s.sigma_hat,
+            )],
         );
         let (t, y) = panel.ranges();
         assert_eq!(t, 0.0..6.0);
         assert!(y.start < 0.4 && y.end > 0.4 && y.end - y.start > 1e-4);
+    }
+
+    #[test]
+    fn figs_1_and_2_compare_with_the_paper_pid_when_there_is_one() {
+        let high = run(RunKind::Pid { gain: 30.0 }, 0.5);
+        let paper = run(RunKind::PAPER_PID, 0.5);
+        let both = [high.clone(), paper];
+        assert_eq!(comparison_pid(&both).unwrap().kind, RunKind::PAPER_PID);
+        let only_high = [high];
+        assert_eq!(
+            comparison_pid(&only_high).unwrap().kind,
+            RunKind::Pid { gain: 30.0 }
+        );
+    }
+
+    #[test]
+    fn tick_labels_drop_trailing_zeros_and_negative_zero() {
+        for (value, text) in [
+            (-1e-17, "0"),
+            (0.0, "0"),
+            (2.0, "2"),
+            (-0.25, "-0.25"),
+            (0.15000000000000002, "0.15"),
+            (5000.0, "5000"),
+            (1.0001, "1.0001"),
+        ] {
+            assert_eq!(tick(&value), text, "{value}");
+        }
     }
 }

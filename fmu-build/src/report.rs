@@ -8,18 +8,32 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-/// Which controller a run used, with the adaptive law's `λ`.
+/// `Kp = Ki = Kd` of the paper's PID baseline (SPEC §6).
+pub const PAPER_PID_GAIN: f64 = 10.0;
+
+/// Which controller a run used, with what the run varies: the adaptive law's `λ`, or the PID's
+/// gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RunKind {
-    Adaptive { lambda: f64 },
-    Pid,
+    Adaptive {
+        lambda: f64,
+    },
+    /// The PID with `Kp = Ki = Kd = gain`.
+    Pid {
+        gain: f64,
+    },
 }
 
 impl RunKind {
+    /// The paper's PID baseline.
+    pub const PAPER_PID: Self = Self::Pid {
+        gain: PAPER_PID_GAIN,
+    };
+
     pub fn controller(&self) -> &'static str {
         match self {
             Self::Adaptive { .. } => "adaptive",
-            Self::Pid => "pid",
+            Self::Pid { .. } => "pid",
         }
     }
 
@@ -27,20 +41,38 @@ impl RunKind {
     pub fn lambda(&self) -> Option<f64> {
         match *self {
             Self::Adaptive { lambda } => Some(lambda),
-            Self::Pid => None,
+            Self::Pid { .. } => None,
         }
     }
 
-    /// Short name, also the trace's file stem: `adaptive_lambda1`, `adaptive_lambda0.1`, `pid`.
+    /// `Kp = Ki = Kd` for PID runs; the adaptive law has none.
+    pub fn gain(&self) -> Option<f64> {
+        match *self {
+            Self::Adaptive { .. } => None,
+            Self::Pid { gain } => Some(gain),
+        }
+    }
+
+    /// Short name, also the trace's file stem: `adaptive_lambda1`, `adaptive_lambda0.1`, `pid`
+    /// (the paper's gains), `pid_gain100`.
     pub fn label(&self) -> String {
-        match self {
+        match *self {
             Self::Adaptive { lambda } => format!("adaptive_lambda{lambda}"),
-            Self::Pid => "pid".to_owned(),
+            Self::Pid { gain } if gain == PAPER_PID_GAIN => "pid".to_owned(),
+            Self::Pid { gain } => format!("pid_gain{gain}"),
         }
     }
 
     pub fn trace_file(&self) -> String {
         format!("{}.csv", self.label())
+    }
+
+    /// The varied setting as the tables and figures print it: `λ = 1`, `Kp = Ki = Kd = 10`.
+    pub fn setting(&self) -> String {
+        match self {
+            Self::Adaptive { lambda } => format!("λ = {lambda}"),
+            Self::Pid { gain } => format!("Kp = Ki = Kd = {gain}"),
+        }
     }
 }
 
@@ -61,6 +93,8 @@ struct RunSummary<'a> {
     controller: &'static str,
     /// `null` for the PID.
     lambda: Option<f64>,
+    /// `Kp = Ki = Kd` before any `--param`; `null` for the adaptive law.
+    gain: Option<f64>,
     through: &'static str,
     step: f64,
     t_end: f64,
@@ -89,6 +123,7 @@ pub fn write_summary(
             .map(|r| RunSummary {
                 controller: r.kind.controller(),
                 lambda: r.kind.lambda(),
+                gain: r.kind.gain(),
                 through: r.through,
                 step: r.step,
                 t_end: r.t_end,
@@ -125,11 +160,66 @@ pub fn one_line(run: &RunRecord) -> String {
     )
 }
 
-/// The results table (columns as in `summary.json`; estimates blank for the PID).
+/// `value` to `digits` significant digits, in plain decimals unless it is below 10⁻⁴
+/// (`0.05602`, `50.00`, `5000`, `0.0008216`, `8.216e-5`).
+pub fn significant(value: f64, digits: usize) -> String {
+    let digits = digits.max(1);
+    if !value.is_finite() || value == 0.0 {
+        return value.to_string();
+    }
+    // The exponent after rounding: 9.9996 to 4 digits is 10.00, not 9.9996's 9.
+    let scientific = format!("{value:.*e}", digits - 1);
+    let exponent: i32 = scientific
+        .split_once('e')
+        .and_then(|(_, e)| e.parse().ok())
+        .unwrap_or(0);
+    if exponent < -4 {
+        return scientific;
+    }
+    let decimals = (digits as i32 - 1 - exponent).max(0) as usize;
+    format!("{value:.decimals$}")
+}
+
+/// Significant digits of every number in the tables.
+const DIGITS: usize = 4;
+
+/// One row of the results table per run: controller, setting, then the metrics (estimates `-`
+/// for the PID).
+fn rows(runs: &[RunRecord]) -> Vec<[String; 11]> {
+    runs.iter()
+        .map(|r| {
+            let m = &r.metrics;
+            let number = |v: f64| significant(v, DIGITS);
+            let estimate = |v: f64| match r.kind {
+                RunKind::Adaptive { .. } => number(v),
+                RunKind::Pid { .. } => "-".to_owned(),
+            };
+            [
+                match r.kind {
+                    RunKind::Adaptive { .. } => "adaptive NN",
+                    RunKind::Pid { .. } => "PID",
+                }
+                .to_owned(),
+                r.kind.setting(),
+                number(m.rms_error),
+                number(m.rms_error_after_5s),
+                number(m.max_abs_error_after_2s),
+                number(m.rms_u),
+                number(m.max_abs_u),
+                estimate(m.final_w_norm),
+                estimate(m.final_sigma_hat),
+                estimate(m.final_m_hat),
+                estimate(m.final_phi_hat),
+            ]
+        })
+        .collect()
+}
+
+/// The results table for the console, columns aligned (the same cells as [`markdown_table`]).
 pub fn table(runs: &[RunRecord]) -> String {
     const HEADER: [&str; 11] = [
         "controller",
-        "lambda",
+        "setting",
         "RMS e",
         "RMS e t>=5",
         "max|e| t>=2",
@@ -140,29 +230,12 @@ pub fn table(runs: &[RunRecord]) -> String {
         "m^ end",
         "phi^ end",
     ];
-    let mut rows = vec![HEADER.map(str::to_owned).to_vec()];
-    for r in runs {
-        let m = &r.metrics;
-        let estimate = |v: f64| match r.kind {
-            RunKind::Adaptive { .. } => format!("{v:.4}"),
-            RunKind::Pid => "-".to_owned(),
-        };
-        rows.push(vec![
-            r.kind.controller().to_owned(),
-            r.kind.lambda().map_or("-".to_owned(), |l| l.to_string()),
-            format!("{:.5}", m.rms_error),
-            format!("{:.5}", m.rms_error_after_5s),
-            format!("{:.5}", m.max_abs_error_after_2s),
-            format!("{:.4}", m.rms_u),
-            format!("{:.4}", m.max_abs_u),
-            estimate(m.final_w_norm),
-            estimate(m.final_sigma_hat),
-            estimate(m.final_m_hat),
-            estimate(m.final_phi_hat),
-        ]);
-    }
+    let mut rows = rows(runs);
+    rows.insert(0, HEADER.map(str::to_owned));
+    // Characters, not bytes: `λ` is one column wide.
+    let width = |cell: &String| cell.chars().count();
     let widths: Vec<usize> = (0..HEADER.len())
-        .map(|c| rows.iter().map(|row| row[c].len()).max().unwrap_or(0))
+        .map(|c| rows.iter().map(|row| width(&row[c])).max().unwrap_or(0))
         .collect();
     let mut text = String::new();
     for (i, row) in rows.iter().enumerate() {
@@ -172,7 +245,7 @@ pub fn table(runs: &[RunRecord]) -> String {
             .enumerate()
             // Names left, numbers right.
             .map(|(c, (cell, w))| match c {
-                0 => format!("{cell:<w$}"),
+                0 | 1 => format!("{cell:<w$}"),
                 _ => format!("{cell:>w$}"),
             })
             .collect();
@@ -181,6 +254,34 @@ pub fn table(runs: &[RunRecord]) -> String {
             let rule: usize = widths.iter().sum::<usize>() + 2 * (widths.len() - 1);
             let _ = writeln!(text, "{}", "-".repeat(rule));
         }
+    }
+    text
+}
+
+/// The results table as GitHub markdown, numbers right-aligned; the runs share one `t_end`.
+pub fn markdown_table(runs: &[RunRecord]) -> String {
+    let t_end = runs.first().map_or(f64::NAN, |r| r.t_end);
+    let header = [
+        "controller".to_owned(),
+        "gains / λ".to_owned(),
+        format!("RMS e [0, {t_end} s] (m)"),
+        format!("RMS e [5, {t_end} s] (m)"),
+        "max \\|e\\| after 2 s (m)".to_owned(),
+        "RMS u (N)".to_owned(),
+        "peak \\|u\\| (N)".to_owned(),
+        "final ‖Ŵ‖".to_owned(),
+        "final σ̂ (N·s/m)".to_owned(),
+        "final m̂ (kg)".to_owned(),
+        "final φ̂ (N)".to_owned(),
+    ];
+    let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
+    let mut text = line(&header);
+    let rule: Vec<String> = (0..header.len())
+        .map(|c| if c < 2 { "---" } else { "---:" }.to_owned())
+        .collect();
+    text.push_str(&line(&rule));
+    for row in rows(runs) {
+        text.push_str(&line(&row));
     }
     text
 }
@@ -221,7 +322,35 @@ mod tests {
             RunKind::Adaptive { lambda: 0.1 }.trace_file(),
             "adaptive_lambda0.1.csv"
         );
-        assert_eq!(RunKind::Pid.trace_file(), "pid.csv");
+        assert_eq!(RunKind::PAPER_PID.trace_file(), "pid.csv");
+        assert_eq!(RunKind::Pid { gain: 100.0 }.trace_file(), "pid_gain100.csv");
+    }
+
+    #[test]
+    fn the_paper_pid_has_the_library_s_default_gains() {
+        let p = hdd_servo_fmu::pid::PidParams::default();
+        assert_eq!([p.kp, p.ki, p.kd], [PAPER_PID_GAIN; 3]);
+    }
+
+    #[test]
+    fn numbers_keep_four_significant_digits() {
+        for (value, text) in [
+            (0.056019, "0.05602"),
+            (50.0, "50.00"),
+            (201.1193, "201.1"),
+            (5000.0, "5000"),
+            (123456.0, "123456"),
+            (-1.04789, "-1.048"),
+            // Rounding carries into the next decade.
+            (9.99961, "10.00"),
+            (0.00099996, "0.001000"),
+            (0.0008216, "0.0008216"),
+            (0.00008216, "8.216e-5"),
+            (0.0, "0"),
+        ] {
+            assert_eq!(significant(value, 4), text, "{value}");
+        }
+        assert_eq!(significant(f64::NAN, 4), "NaN");
     }
 
     #[test]
@@ -230,7 +359,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let runs = [
             record(RunKind::Adaptive { lambda: 5.0 }, 0.25),
-            record(RunKind::Pid, 0.5),
+            record(RunKind::Pid { gain: 30.0 }, 0.5),
         ];
         write_summary(&dir, &runs, BTreeMap::from([("kp".to_owned(), 50.0)])).unwrap();
         for r in &runs {
@@ -245,10 +374,13 @@ mod tests {
         assert_eq!(listed[0]["rms_error"], 0.25);
         assert_eq!(listed[0]["through"], "native");
         assert!(listed[0]["final_W_norm"].is_number());
+        assert!(listed[0]["gain"].is_null());
         assert!(listed[1]["lambda"].is_null());
+        assert_eq!(listed[1]["gain"], 30.0);
+        assert_eq!(listed[1]["trace"], "pid_gain30.csv");
         assert_eq!(json["parameters"]["kp"], 50.0);
 
-        let csv = std::fs::read_to_string(dir.join("pid.csv")).unwrap();
+        let csv = std::fs::read_to_string(dir.join("pid_gain30.csv")).unwrap();
         let mut lines = csv.lines();
         assert_eq!(lines.next(), Some(Sample::CSV_HEADER));
         let row: Vec<f64> = lines
@@ -264,14 +396,29 @@ mod tests {
     }
 
     #[test]
-    fn the_table_has_a_row_per_run_and_no_estimates_for_the_pid() {
-        let text = table(&[
+    fn the_tables_have_a_row_per_run_and_no_estimates_for_the_pid() {
+        let runs = [
             record(RunKind::Adaptive { lambda: 1.0 }, 0.056),
-            record(RunKind::Pid, 0.329),
-        ]);
+            record(RunKind::PAPER_PID, 0.329),
+        ];
+        let text = table(&runs);
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 4);
-        assert!(lines[2].starts_with("adaptive") && lines[2].contains("0.05600"));
-        assert!(lines[3].starts_with("pid") && lines[3].trim_end().ends_with('-'));
+        assert!(lines[2].starts_with("adaptive NN  λ = 1") && lines[2].contains("0.05600"));
+        assert!(lines[3].starts_with("PID") && lines[3].trim_end().ends_with('-'));
+        // Aligned by characters: every row ends in the same column as the rule.
+        let width = |l: &str| l.chars().count();
+        assert_eq!(width(lines[2]), width(lines[1]));
+
+        let markdown = markdown_table(&runs);
+        let lines: Vec<&str> = markdown.lines().collect();
+        assert_eq!(lines.len(), 4);
+        assert!(lines[0].starts_with("| controller | gains / λ | RMS e [0, 10 s] (m) |"));
+        assert!(lines[1].starts_with("| --- | --- | ---: |"));
+        let cells = |l: &str| l.split(" | ").count();
+        assert!(lines.iter().all(|l| cells(l) == 11 && l.ends_with(" |")));
+        assert!(lines[2].starts_with("| adaptive NN | λ = 1 | 0.05600 |"));
+        assert!(lines[3].starts_with("| PID | Kp = Ki = Kd = 10 | 0.3290 |"));
+        assert!(lines[3].ends_with("| - | - | - | - |"));
     }
 }

@@ -3,18 +3,20 @@
 //!
 //! By default the runs go through the packaged FMUs under [`crate::master`]; `--native` runs
 //! the plain-Rust loop instead. Both record through the same [`closed_loop::Recorder`].
+//! `--update-docs` runs the README's plan ([`crate::readme`]) and rewrites its results.
 //!
 //! Output files in `--out` (default `target/paper/`): `summary.json`; one trace per run named
-//! `adaptive_lambda<λ>.csv` (e.g. `adaptive_lambda1.csv`, `adaptive_lambda0.1.csv`) or `pid.csv`;
-//! `fig1_tracking.png` … `fig5_lambda.png`.
+//! `adaptive_lambda<λ>.csv` (e.g. `adaptive_lambda1.csv`, `adaptive_lambda0.1.csv`), `pid.csv`
+//! (the paper's gains) or `pid_gain<G>.csv`; `fig1_tracking.png` … `fig5_lambda.png`.
 
 use crate::master::{self, FmuLoop};
-use crate::overrides::{known_names, Override, OverrideError};
+use crate::overrides::{self, known_names, Override, OverrideError};
 use crate::package::{fmu_dir, package_fmus};
 use crate::plots;
-use crate::report::{self, RunKind, RunRecord};
+use crate::readme;
+use crate::report::{self, RunKind, RunRecord, PAPER_PID_GAIN};
 use crate::workspace::target_dir;
-use hdd_servo_fmu::adaptive::{AdaptiveController, AdaptiveParams};
+use hdd_servo_fmu::adaptive::{AdaptiveController, AdaptiveParams, Estimates};
 use hdd_servo_fmu::closed_loop::{self, ControllerConfig, LoopConfig, LoopError, LoopResult};
 use hdd_servo_fmu::params::ParameterError;
 use hdd_servo_fmu::pid::{PidController, PidParams};
@@ -36,23 +38,31 @@ cargo xtask reproduce [options]
 Runs the paper's experiment (SPEC §5): the adaptive NN controller for each λ of the study (λ = 1
 is also the comparison run) and the PID baseline. By default it packages the FMUs and runs them
 under the workspace's FMI 2.0 co-simulation master; --native runs the plain-Rust loop. Prints a
-table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv) and
-fig1..fig5 PNGs.
+table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv for the
+paper's PID gains, pid_gain<G>.csv for others) and fig1..fig5 PNGs.
 
 Options:
   --out DIR             output folder (default: target/paper/ in the workspace)
-  --step H              communication step [s] (default 1e-4)
-  --t-end T             end time [s] (default 10)
+  --step H              communication step (s) (default 1e-4)
+  --t-end T             end time (s) (default 10)
   --controller C        adaptive | pid | both (default both)
   --lambda L            λ of the adaptive runs; repeatable or a comma list
                         (default 0.1,1,5,10,15)
+  --pid-gain G          Kp = Ki = Kd of the PID runs, one run each; repeatable or a comma
+                        list (default 10, the paper's baseline)
   --param NAME=VALUE    set a plant or controller parameter by its FMU variable name, as a
-                        start value of whichever FMU has it (repeatable; e.g. kp=50,
-                        sigma2=0.5)
+                        start value of whichever FMU has it, after λ and the PID gains
+                        (repeatable; e.g. sigma2=0.5, sigma_hat0=0.5). Not `lambda` (use
+                        --lambda) nor `external_reference` (the runs track the controllers'
+                        internal reference A·sin(ω·t); the master feeds no xd, vd, ad)
   --no-figures          skip the PNGs
   --native              run the native loop instead of the FMUs
   --bench N             time N runs of each planned run through both loops (one thread,
                         median and fastest) and write nothing
+  --update-docs         run the README's fixed plan through the FMUs (the λ study, the PID at
+                        the paper's gains and at Kp = Ki = Kd = 30, 100, 1000), write the usual
+                        outputs, then copy fig1 and fig5 to docs/ and rewrite README.md's
+                        results block; only --out may be combined with it
   -h, --help            this text
 ";
 
@@ -72,11 +82,14 @@ struct Options {
     t_end: f64,
     controllers: Controllers,
     lambdas: Vec<f64>,
+    /// `Kp = Ki = Kd` of each PID run.
+    pid_gains: Vec<f64>,
     figures: bool,
     overrides: Vec<Override>,
     native: bool,
     /// Repetitions of `--bench`.
     bench: Option<usize>,
+    update_docs: bool,
 }
 
 /// Why the command line was refused.
@@ -84,12 +97,21 @@ struct Options {
 enum OptionsError {
     Unknown(String),
     MissingValue(&'static str),
-    NotANumber { option: &'static str, text: String },
-    NotPositive { option: &'static str, value: f64 },
+    NotANumber {
+        option: &'static str,
+        text: String,
+    },
+    NotPositive {
+        option: &'static str,
+        value: f64,
+    },
     Controller(String),
     LambdaWithoutAdaptive,
+    PidGainWithoutPid,
     Override(OverrideError),
     BenchRepetitions(String),
+    /// An option that would change the README's fixed plan, given with `--update-docs`.
+    NotWithUpdateDocs(&'static str),
 }
 
 impl fmt::Display for OptionsError {
@@ -108,10 +130,21 @@ impl fmt::Display for OptionsError {
                     "`--lambda` needs the adaptive controller (`--controller pid` has no λ)"
                 )
             }
+            Self::PidGainWithoutPid => {
+                write!(
+                    f,
+                    "`--pid-gain` needs the PID (`--controller adaptive` has no PID gains)"
+                )
+            }
             Self::Override(e) => e.fmt(f),
             Self::BenchRepetitions(text) => {
                 write!(f, "`--bench {text}`: expected a whole number >= 1")
             }
+            Self::NotWithUpdateDocs(option) => write!(
+                f,
+                "`{option}` cannot be combined with `--update-docs`, which runs the README's \
+                 fixed plan through the FMUs (only `--out` may be given)"
+            ),
         }
     }
 }
@@ -148,11 +181,15 @@ impl Options {
             t_end: 10.0,
             controllers: Controllers::Both,
             lambdas: Vec::new(),
+            pid_gains: Vec::new(),
             figures: true,
             overrides: Vec::new(),
             native: false,
             bench: None,
+            update_docs: false,
         };
+        // The first option given that changes what runs, for `--update-docs` to refuse.
+        let mut changes_the_plan: Option<&'static str> = None;
         let mut args = args.iter();
         while let Some(arg) = args.next() {
             // `--name=value` and `--name value` are both accepted.
@@ -166,55 +203,102 @@ impl Options {
                     .or_else(|| args.next().cloned())
                     .ok_or(OptionsError::MissingValue(option))
             };
-            match name {
+            let option = match name {
                 "-h" | "--help" => return Ok(None),
-                "--out" => options.out = PathBuf::from(value("--out")?),
-                "--step" => options.step = positive("--step", &value("--step")?)?,
-                "--t-end" => options.t_end = positive("--t-end", &value("--t-end")?)?,
+                "--out" => {
+                    options.out = PathBuf::from(value("--out")?);
+                    None
+                }
+                "--update-docs" if inline.is_none() => {
+                    options.update_docs = true;
+                    None
+                }
+                "--step" => {
+                    options.step = positive("--step", &value("--step")?)?;
+                    Some("--step")
+                }
+                "--t-end" => {
+                    options.t_end = positive("--t-end", &value("--t-end")?)?;
+                    Some("--t-end")
+                }
                 "--controller" => {
                     options.controllers = match value("--controller")?.as_str() {
                         "adaptive" => Controllers::Adaptive,
                         "pid" => Controllers::Pid,
                         "both" => Controllers::Both,
                         other => return Err(OptionsError::Controller(other.to_owned())),
-                    }
+                    };
+                    Some("--controller")
                 }
                 "--lambda" => {
                     for text in value("--lambda")?.split(',') {
                         options.lambdas.push(positive("--lambda", text)?);
                     }
+                    Some("--lambda")
+                }
+                "--pid-gain" => {
+                    for text in value("--pid-gain")?.split(',') {
+                        options.pid_gains.push(positive("--pid-gain", text)?);
+                    }
+                    Some("--pid-gain")
                 }
                 "--param" => {
                     let text = value("--param")?;
                     let parsed = Override::parse(&text).map_err(OptionsError::Override)?;
                     options.overrides.push(parsed);
+                    Some("--param")
                 }
-                "--no-figures" if inline.is_none() => options.figures = false,
-                "--native" if inline.is_none() => options.native = true,
+                "--no-figures" if inline.is_none() => {
+                    options.figures = false;
+                    Some("--no-figures")
+                }
+                "--native" if inline.is_none() => {
+                    options.native = true;
+                    Some("--native")
+                }
                 "--bench" => {
                     let text = value("--bench")?;
                     match text.trim().parse::<usize>() {
                         Ok(n) if n >= 1 => options.bench = Some(n),
                         _ => return Err(OptionsError::BenchRepetitions(text)),
                     }
+                    Some("--bench")
                 }
                 _ => return Err(OptionsError::Unknown(arg.clone())),
+            };
+            changes_the_plan = changes_the_plan.or(option);
+        }
+        if options.update_docs {
+            if let Some(option) = changes_the_plan {
+                return Err(OptionsError::NotWithUpdateDocs(option));
             }
         }
         if options.controllers == Controllers::Pid && !options.lambdas.is_empty() {
             return Err(OptionsError::LambdaWithoutAdaptive);
         }
+        if options.controllers == Controllers::Adaptive && !options.pid_gains.is_empty() {
+            return Err(OptionsError::PidGainWithoutPid);
+        }
         if options.lambdas.is_empty() {
             options.lambdas = PAPER_LAMBDAS.to_vec();
         }
-        // Ascending, each λ once: the comparison run at λ = 1 is the study's λ = 1 run.
-        options.lambdas.sort_by(f64::total_cmp);
-        options.lambdas.dedup();
+        if options.pid_gains.is_empty() {
+            options.pid_gains = vec![PAPER_PID_GAIN];
+        }
+        // Ascending, each value once: the comparison run at λ = 1 is the study's λ = 1 run.
+        for values in [&mut options.lambdas, &mut options.pid_gains] {
+            values.sort_by(f64::total_cmp);
+            values.dedup();
+        }
         Ok(Some(options))
     }
 
-    /// The runs to make, adaptive ones by ascending λ and then the PID.
+    /// The runs to make: adaptive ones by ascending λ, then the PIDs by ascending gain (the
+    /// README's plan with `--update-docs`).
     fn plan(&self) -> Vec<Experiment> {
+        if self.update_docs {
+            return readme::plan();
+        }
         let mut kinds = Vec::new();
         if self.controllers != Controllers::Pid {
             kinds.extend(
@@ -224,7 +308,7 @@ impl Options {
             );
         }
         if self.controllers != Controllers::Adaptive {
-            kinds.push(RunKind::Pid);
+            kinds.extend(self.pid_gains.iter().map(|&gain| RunKind::Pid { gain }));
         }
         kinds
             .into_iter()
@@ -252,10 +336,11 @@ pub struct Experiment {
     pub kind: RunKind,
     /// Communication step (s).
     pub step: f64,
+    /// End time (s).
     pub t_end: f64,
     /// Spacing of the recorded trace (s).
     pub record_interval: f64,
-    /// `--param` values, applied in order after the defaults and `λ`.
+    /// `--param` values, applied in order after the defaults, `λ` and the PID gains.
     pub parameters: Vec<Override>,
 }
 
@@ -272,15 +357,20 @@ impl Experiment {
         }
     }
 
-    /// The native configuration without the `--param` values: defaults, `λ` and the timing
-    /// (whose `step_count` and `record_stride` every loop samples by).
+    /// The native configuration without the `--param` values: defaults, `λ` or the PID gains,
+    /// and the timing (whose `step_count` and `record_stride` every loop samples by).
     pub fn base_config(&self) -> LoopConfig {
         let controller = match self.kind {
             RunKind::Adaptive { lambda } => ControllerConfig::Adaptive(AdaptiveParams {
                 lambda,
                 ..AdaptiveParams::default()
             }),
-            RunKind::Pid => ControllerConfig::Pid(PidParams::default()),
+            RunKind::Pid { gain } => ControllerConfig::Pid(PidParams {
+                kp: gain,
+                ki: gain,
+                kd: gain,
+                ..PidParams::default()
+            }),
         };
         LoopConfig {
             step: self.step,
@@ -305,7 +395,10 @@ fn validate(config: &LoopConfig) -> Result<(), ParameterError> {
     Plant::new(config.plant, config.initial_state)?;
     match config.controller {
         ControllerConfig::Adaptive(p) => {
-            AdaptiveController::with_zero_estimates(p, config.reference).map(drop)
+            let e = config.initial_estimates;
+            let estimates =
+                Estimates::uniform(e.sigma_hat, e.m_hat, e.phi_hat, e.weight, &p.lattice);
+            AdaptiveController::new(p, config.reference, estimates).map(drop)
         }
         ControllerConfig::Pid(p) => PidController::new(p, config.reference).map(drop),
     }
@@ -398,6 +491,23 @@ impl<E: Error + 'static> Error for RunFailed<E> {
     }
 }
 
+/// Runs one experiment through `runner` into the record the report takes.
+pub fn run_one<R: LoopRunner>(
+    runner: &R,
+    experiment: &Experiment,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunRecord, R::Error> {
+    let LoopResult { metrics, trace } = runner.run(experiment, progress)?;
+    Ok(RunRecord {
+        kind: experiment.kind,
+        through: runner.through(),
+        step: experiment.step,
+        t_end: experiment.t_end,
+        metrics,
+        trace,
+    })
+}
+
 /// Progress bar resolution (steps per bar).
 const BAR_STEPS: u64 = 1000;
 
@@ -432,18 +542,10 @@ pub fn execute<R: LoopRunner>(
             };
             let bar = &handles[i];
             let started = Instant::now();
-            let result = runner.run(experiment, &mut |fraction| {
+            let record = run_one(runner, experiment, &mut |fraction| {
                 bar.set_position((fraction * BAR_STEPS as f64) as u64);
             });
             bar.finish();
-            let record = result.map(|LoopResult { metrics, trace }| RunRecord {
-                kind: experiment.kind,
-                through: runner.through(),
-                step: experiment.step,
-                t_end: experiment.t_end,
-                metrics,
-                trace,
-            });
             if let Ok(r) = &record {
                 let line = format!(
                     "{}  ({:.2} s)",
@@ -484,9 +586,13 @@ fn seconds(d: Duration) -> f64 {
 
 pub fn run(args: &[String]) -> Result<(), Box<dyn Error>> {
     let Some(options) = Options::parse(args)? else {
+        let names: Vec<String> = master::generated_parameter_names()
+            .into_iter()
+            .filter(|name| overrides::settable(name))
+            .collect();
         print!(
             "{HELP}\n--param names: {}\n--param names with --native: {}\n",
-            master::generated_parameter_names().join(", "),
+            names.join(", "),
             known_names()
         );
         return Ok(());
@@ -535,6 +641,11 @@ fn reproduce<R: LoopRunner>(runner: &R, options: &Options) -> Result<(), Box<dyn
     if options.figures {
         let figures = plots::figures(&options.out, &runs)?;
         println!("{} figures", figures.len());
+    }
+    if options.update_docs {
+        for path in readme::update(&options.out, &runs)? {
+            println!("updated {}", path.display());
+        }
     }
     println!(
         "wrote {} (simulation {:.2} s, total {:.2} s)",
@@ -602,13 +713,13 @@ mod tests {
     #[test]
     fn the_default_plan_is_the_lambda_study_plus_the_pid_through_the_fmus() {
         let options = parse(&[]).unwrap().unwrap();
-        assert!(!options.native && options.bench.is_none());
+        assert!(!options.native && options.bench.is_none() && !options.update_docs);
         let kinds: Vec<RunKind> = options.plan().into_iter().map(|e| e.kind).collect();
         let mut expected: Vec<RunKind> = PAPER_LAMBDAS
             .iter()
             .map(|&lambda| RunKind::Adaptive { lambda })
             .collect();
-        expected.push(RunKind::Pid);
+        expected.push(RunKind::PAPER_PID);
         assert_eq!(kinds, expected);
         for experiment in options.plan() {
             let config = experiment.loop_config().unwrap();
@@ -662,6 +773,89 @@ mod tests {
     }
 
     #[test]
+    fn pid_gains_make_one_pid_run_each_with_kp_ki_kd_set() {
+        let options = parse(&["--controller=pid", "--pid-gain", "100,30", "--pid-gain=10"])
+            .unwrap()
+            .unwrap();
+        let plan = options.plan();
+        let kinds: Vec<RunKind> = plan.iter().map(|e| e.kind).collect();
+        assert_eq!(kinds, [10.0, 30.0, 100.0].map(|gain| RunKind::Pid { gain }));
+        let labels: Vec<String> = kinds.iter().map(RunKind::label).collect();
+        assert_eq!(labels, ["pid", "pid_gain30", "pid_gain100"]);
+        let ControllerConfig::Pid(p) = plan[2].loop_config().unwrap().controller else {
+            panic!("a PID run without a PID");
+        };
+        assert_eq!([p.kp, p.ki, p.kd], [100.0; 3]);
+        // `--param` comes after the gains.
+        let options = parse(&["--pid-gain", "30", "--param", "ki=0"])
+            .unwrap()
+            .unwrap();
+        let pid = options.plan().pop().unwrap();
+        let ControllerConfig::Pid(p) = pid.loop_config().unwrap().controller else {
+            panic!("the last run is the PID");
+        };
+        assert_eq!([p.kp, p.ki, p.kd], [30.0, 0.0, 30.0]);
+    }
+
+    #[test]
+    fn update_docs_runs_the_readme_plan_and_takes_only_out() {
+        let options = parse(&["--update-docs", "--out", "/tmp/x"])
+            .unwrap()
+            .unwrap();
+        assert!(options.update_docs && options.figures && !options.native);
+        assert_eq!(options.plan(), readme::plan());
+        for other in [
+            &["--native"][..],
+            &["--lambda", "1"],
+            &["--pid-gain", "30"],
+            &["--controller", "pid"],
+            &["--step", "1e-3"],
+            &["--t-end", "1"],
+            &["--param", "kp=1"],
+            &["--no-figures"],
+            &["--bench", "1"],
+        ] {
+            let mut args = vec!["--update-docs"];
+            args.extend_from_slice(other);
+            assert_eq!(
+                parse(&args),
+                Err(OptionsError::NotWithUpdateDocs(other[0])),
+                "{other:?}"
+            );
+            // In either order.
+            args.rotate_left(1);
+            assert_eq!(parse(&args), Err(OptionsError::NotWithUpdateDocs(other[0])));
+        }
+    }
+
+    #[test]
+    fn the_native_loop_takes_the_initial_estimates() {
+        let options = parse(&[
+            "--native",
+            "--controller=adaptive",
+            "--lambda=1",
+            "--param",
+            "sigma_hat0=0.5",
+            "--param",
+            "W0=0.1",
+        ])
+        .unwrap()
+        .unwrap();
+        let experiment = &options.plan()[0];
+        NativeLoop.check(experiment).unwrap();
+        let e = experiment.loop_config().unwrap().initial_estimates;
+        assert_eq!((e.sigma_hat, e.weight), (0.5, 0.1));
+        // A non-finite estimate is refused before running, by the law's own check.
+        let options = parse(&["--controller=adaptive", "--param", "m_hat0=inf"])
+            .unwrap()
+            .unwrap();
+        match NativeLoop.check(&options.plan()[0]) {
+            Err(NativeError::Loop(LoopError::Parameter(e))) => assert_eq!(e.name, "m_hat0"),
+            other => panic!("expected m_hat0 to be refused, got {other:?}"),
+        }
+    }
+
+    #[test]
     fn bad_command_lines_are_refused() {
         assert_eq!(parse(&["--help"]), Ok(None));
         assert!(matches!(parse(&["--bogus"]), Err(OptionsError::Unknown(_))));
@@ -685,6 +879,14 @@ mod tests {
             parse(&["--controller", "pid", "--lambda", "2"]),
             Err(OptionsError::LambdaWithoutAdaptive)
         );
+        assert_eq!(
+            parse(&["--controller", "adaptive", "--pid-gain", "30"]),
+            Err(OptionsError::PidGainWithoutPid)
+        );
+        assert!(matches!(
+            parse(&["--pid-gain", "0"]),
+            Err(OptionsError::NotPositive { .. })
+        ));
         for n in ["0", "two"] {
             assert_eq!(
                 parse(&["--bench", n]),
@@ -695,6 +897,12 @@ mod tests {
             parse(&["--param", "lambda=2"]),
             Err(OptionsError::Override(OverrideError::UseOption { .. }))
         ));
+        let external = parse(&["--param", "external_reference=1"]).unwrap_err();
+        assert!(matches!(
+            external,
+            OptionsError::Override(OverrideError::Unsupported { .. })
+        ));
+        assert!(external.to_string().contains("xd, vd, ad"), "{external}");
     }
 
     #[test]
