@@ -203,7 +203,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte *serializedSt
  * # Safety
  * `c` is NULL or a live instance.
  */
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference *_vUnknown_ref, size_t _nUnknown, const fmi2ValueReference *_vKnown_ref, size_t _nKnown, const fmi2Real *_dvKnown, fmi2Real *_dvUnknown);
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference *vUnknown_ref, size_t nUnknown, const fmi2ValueReference *vKnown_ref, size_t nKnown, const fmi2Real *dvKnown, fmi2Real *dvUnknown);
 
 /**
  * `fmi2SetRealInputDerivatives`: not provided (`canInterpolateInputs="false"`).
@@ -211,7 +211,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
  * # Safety
  * `c` is NULL or a live instance.
  */
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference *_vr, size_t _nvr, const fmi2Integer *_order, const fmi2Real *_value);
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *order, const fmi2Real *value);
 
 /**
  * `fmi2GetRealOutputDerivatives`: not provided (`maxOutputDerivativeOrder="0"`).
@@ -219,7 +219,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
  * # Safety
  * `c` is NULL or a live instance.
  */
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference *_vr, size_t _nvr, const fmi2Integer *_order, fmi2Real *_value);
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *order, fmi2Real *value);
 
 /**
  * `fmi2DoStep`: from `currentCommunicationPoint` (the instance's time) to that plus
@@ -228,7 +228,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
  * # Safety
  * `c` is NULL or a live instance.
  */
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize, fmi2Boolean _noSetFMUStatePriorToCurrentPoint);
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint);
 
 /**
  * `fmi2CancelStep`: steps never run asynchronously, so there is none to cancel.

@@ -24,6 +24,14 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
         dirs.push((id, dir));
     }
 
+    // The generated header alone must declare all 34: compiled, not linked.
+    run(compiler(fmi_headers)
+        .arg("-DONLY_GENERATED_HEADER")
+        .arg("-c")
+        .arg(source("check_prototypes.c"))
+        .arg("-o")
+        .arg(out.join("check_prototypes_header_only.o")))?;
+
     // One executable per FMU: each links its binary, so each is checked for all 34 exports.
     for (id, dir) in &dirs {
         let binary = dir.join(format!("binaries/{PLATFORM}/{id}.so"));

@@ -2,10 +2,17 @@
  *
  * fmi2Functions.h declares every function with the standard's types; hdd_servo.h, included
  * after it, declares them again as cbindgen generated them from the Rust exports, so any
- * difference is a "conflicting types" error. Taking each function's address through the
- * standard's fmi2XxxTYPE makes a missing declaration an error too, and linking against the
- * FMU's binary makes a missing export a link error. */
+ * difference is a "conflicting types" error. Linking against the FMU's binary makes a missing
+ * export a link error.
+ *
+ * Compiled once more with -DONLY_GENERATED_HEADER, the declarations can come from hdd_servo.h
+ * alone: taking each function's address through the standard's fmi2XxxTYPE then makes a
+ * function missing from the header an (implicit declaration) error too. */
+#ifndef ONLY_GENERATED_HEADER
 #include "fmi2Functions.h"
+#else
+#define fmi2Version "2.0"
+#endif
 #include "hdd_servo.h"
 
 #include <stdio.h>
