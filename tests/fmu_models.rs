@@ -499,9 +499,11 @@ fn initial_estimates_and_lattice_size_reach_the_outputs() {
 
 /// Runs plant and controller through the trait as an FMI master would, for `t_end` at `h`,
 /// returning (t, x, u) per communication point; `extra` sees both models at each point.
+/// `hook`: call `update_outputs` before reading, as the FMI layer does.
 fn master_loop<C: Model>(
     h: f64,
     t_end: f64,
+    hook: bool,
     mut extra: impl FnMut(usize, &PlantFmu, &C),
 ) -> Vec<(f64, f64, f64)> {
     let mut plant = PlantFmu::new();
@@ -514,6 +516,9 @@ fn master_loop<C: Model>(
         let t = k as f64 * h;
         set(&mut controller, "x", get(&plant, "x")).unwrap();
         set(&mut controller, "v", get(&plant, "v")).unwrap();
+        if hook {
+            controller.update_outputs();
+        }
         let u = get(&controller, "u");
         out.push((t, get(&plant, "x"), u));
         extra(k, &plant, &controller);
@@ -545,7 +550,7 @@ fn adaptive_loop_through_the_adapters_equals_the_native_loop() {
         t_end,
     );
     let mut max_dw: f64 = 0.0;
-    let fmu = master_loop::<AdaptiveFmu>(h, t_end, |k, plant, controller| {
+    let fmu = master_loop::<AdaptiveFmu>(h, t_end, true, |k, plant, controller| {
         let s = &native[k];
         max_dw = max_dw
             .max((get(controller, "W_norm") - s.w_norm).abs())
@@ -571,7 +576,7 @@ fn adaptive_loop_through_the_adapters_equals_the_native_loop() {
 fn pid_loop_through_the_adapters_equals_the_native_loop() {
     let (h, t_end) = (1e-4, 1.0);
     let native = native_loop(ControllerConfig::Pid(PidParams::default()), h, t_end);
-    let fmu = master_loop::<PidFmu>(h, t_end, |k, _, controller| {
+    let fmu = master_loop::<PidFmu>(h, t_end, true, |k, _, controller| {
         assert!((get(controller, "e") - native[k].e).abs() <= 1e-12);
     });
     assert_eq!(fmu.len(), native.len());
@@ -591,6 +596,8 @@ fn the_model_value_is_the_whole_state() {
             set(&mut model, "x", 0.01 * k as f64).unwrap();
             model.do_step(k as f64 * 1e-2, 1e-2).unwrap();
         }
+        // A clone keeps the computed outputs, the serialised copy recomputes them.
+        model.update_outputs();
         let mut cloned = model.clone();
         let bytes = postcard::to_allocvec(&model).unwrap();
         let mut restored: M = postcard::from_bytes(&bytes).unwrap();
@@ -617,5 +624,111 @@ fn the_model_value_is_the_whole_state() {
     restored.do_step(0.05, 0.05).unwrap();
     for name in ["x", "v", "z", "friction"] {
         assert_eq!(get(&plant, name).to_bits(), get(&restored, name).to_bits());
+    }
+}
+
+#[test]
+fn computing_the_outputs_once_changes_no_result() {
+    fn check<C: Model>() {
+        let (h, t_end) = (1e-3, 0.5);
+        let mut lazy_outputs = Vec::new();
+        let mut computed_outputs = Vec::new();
+        let outputs = |c: &C| -> Vec<u64> {
+            C::variables()
+                .iter()
+                .filter(|v| v.causality == Causality::Output)
+                .map(|v| get(c, v.name).to_bits())
+                .collect()
+        };
+        let lazy = master_loop::<C>(h, t_end, false, |_, _, c| lazy_outputs.push(outputs(c)));
+        let computed =
+            master_loop::<C>(h, t_end, true, |_, _, c| computed_outputs.push(outputs(c)));
+        assert_eq!(lazy, computed, "{}", C::MODEL_IDENTIFIER);
+        assert_eq!(lazy_outputs, computed_outputs, "{}", C::MODEL_IDENTIFIER);
+    }
+    check::<AdaptiveFmu>();
+    check::<PidFmu>();
+}
+
+#[test]
+fn computed_outputs_follow_every_setter_step_and_initialization() {
+    /// The outputs as a copy without the computed law evaluates them (serde drops it).
+    fn fresh<M: Model>(model: &M) -> Vec<(&'static str, u64)> {
+        let bytes = postcard::to_allocvec(model).unwrap();
+        let copy: M = postcard::from_bytes(&bytes).unwrap();
+        outputs(&copy)
+    }
+    fn outputs<M: Model>(model: &M) -> Vec<(&'static str, u64)> {
+        M::variables()
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .map(|v| (v.name, get(model, v.name).to_bits()))
+            .collect()
+    }
+    /// A model mid-run, with its outputs computed for the current point.
+    fn running<M: Model>(external: bool) -> M {
+        let mut model = M::new();
+        set_boolean(&mut model, "external_reference", external).unwrap();
+        model.initialize(0.0, None).unwrap();
+        for k in 0..5 {
+            set(&mut model, "x", 0.02 * k as f64).unwrap();
+            set(&mut model, "v", -0.1).unwrap();
+            model.update_outputs();
+            model.do_step(k as f64 * 1e-2, 1e-2).unwrap();
+        }
+        model.update_outputs();
+        model
+    }
+    fn check<M: Model>(external: bool) {
+        let mut moved = 0;
+        for v in M::variables() {
+            if v.causality == Causality::Output {
+                continue;
+            }
+            let mut model = running::<M>(external);
+            let before = outputs(&model);
+            match v.access {
+                Access::Real { .. } => {
+                    let value = 2.0 * get(&model, v.name) + 0.25;
+                    set(&mut model, v.name, value).unwrap();
+                }
+                Access::Integer { .. } => set_integer(&mut model, v.name, 3).unwrap(),
+                Access::Boolean { .. } => set_boolean(&mut model, v.name, !external).unwrap(),
+            }
+            let after = outputs(&model);
+            assert_eq!(
+                after,
+                fresh(&model),
+                "stale outputs after setting {}",
+                v.name
+            );
+            moved += usize::from(after != before);
+            model.update_outputs();
+            assert_eq!(outputs(&model), after, "{} recomputed differently", v.name);
+        }
+        // The check has teeth: most settings move some output.
+        assert!(
+            moved >= 5,
+            "{}: only {moved} settings moved an output",
+            M::MODEL_IDENTIFIER
+        );
+        let mut model = running::<M>(external);
+        let before = outputs(&model);
+        model.do_step(0.05, 1e-2).unwrap();
+        assert_ne!(outputs(&model), before);
+        assert_eq!(outputs(&model), fresh(&model), "stale outputs after a step");
+        model.update_outputs();
+        let before = outputs(&model);
+        model.initialize(0.0, None).unwrap();
+        assert_ne!(outputs(&model), before);
+        assert_eq!(
+            outputs(&model),
+            fresh(&model),
+            "stale outputs after initialization"
+        );
+    }
+    for external in [false, true] {
+        check::<AdaptiveFmu>(external);
+        check::<PidFmu>(external);
     }
 }

@@ -29,10 +29,13 @@ pub trait Component {
     fn terminate(&mut self) -> Result<(), FmiError>;
     /// Back to the state right after instantiation.
     fn reset(&mut self) -> Result<(), FmiError>;
-    fn get_real(&self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError>;
-    fn get_integer(&self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError>;
-    fn get_boolean(&self, vr: &[ValueReference], value: &mut [fmi2Boolean])
-        -> Result<(), FmiError>;
+    fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError>;
+    fn get_integer(&mut self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError>;
+    fn get_boolean(
+        &mut self,
+        vr: &[ValueReference],
+        value: &mut [fmi2Boolean],
+    ) -> Result<(), FmiError>;
     fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> Result<(), FmiError>;
     fn set_integer(&mut self, vr: &[ValueReference], value: &[i32]) -> Result<(), FmiError>;
     fn set_boolean(&mut self, vr: &[ValueReference], value: &[fmi2Boolean])
@@ -152,6 +155,13 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// Lets the model compute its outputs once for a read of `vr`; nothing to read, no work.
+    fn update_outputs(&mut self, vr: &[ValueReference]) {
+        if !vr.is_empty() {
+            self.current.model.update_outputs();
+        }
+    }
+
     fn fail(&mut self, error: ModelError) -> FmiError {
         self.current.state = State::Error;
         FmiError::Model(error)
@@ -223,14 +233,16 @@ impl<M: Model> Component for Instance<M> {
         Ok(())
     }
 
-    fn get_real(&self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
+    fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
+        self.update_outputs(vr);
         for (&r, out) in vr.iter().zip(value) {
             *out = self.read(r)?;
         }
         Ok(())
     }
 
-    fn get_integer(&self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError> {
+    fn get_integer(&mut self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError> {
+        self.update_outputs(vr);
         for (&r, out) in vr.iter().zip(value) {
             *out = self.read(r)?;
         }
@@ -238,10 +250,11 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_boolean(
-        &self,
+        &mut self,
         vr: &[ValueReference],
         value: &mut [fmi2Boolean],
     ) -> Result<(), FmiError> {
+        self.update_outputs(vr);
         for (&r, out) in vr.iter().zip(value) {
             *out = if self.read(r)? { fmi2True } else { fmi2False };
         }

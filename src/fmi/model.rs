@@ -126,6 +126,10 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
     /// Advances from `t` to `t + h` with the inputs held.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError>;
 
+    /// Called by the FMI layer before outputs are read; a model that derives outputs from
+    /// inputs may compute them here once. Getters must stay correct without it.
+    fn update_outputs(&mut self) {}
+
     /// Body of `documentation/index.html`: what the model is, its equations.
     fn documentation() -> &'static str;
 }

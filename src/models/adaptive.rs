@@ -36,6 +36,11 @@ pub struct AdaptiveFmu {
     /// Rebuilt from the parameters whenever one is set, so outputs before initialization
     /// already show the law as configured.
     controller: AdaptiveController,
+    /// The law at `time` for the inputs and estimates as they are, so the outputs a master
+    /// reads and the step that follows evaluate it once; every change clears it. Skipped by
+    /// serde because it is derived: a restored state recomputes it.
+    #[serde(skip)]
+    law: Option<Evaluation>,
 }
 
 impl AdaptiveFmu {
@@ -70,8 +75,20 @@ impl AdaptiveFmu {
         let mut next = self.clone();
         change(&mut next);
         next.controller = next.build()?;
+        next.law = None;
         *self = next;
         Ok(())
+    }
+
+    /// Stores a measured input.
+    fn set_measurement(
+        &mut self,
+        slot: fn(&mut Measurement) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        self.law = None;
+        set_checked(slot(&mut self.measurement), name, value, Rule::Finite)
     }
 
     /// Stores an external-reference input and hands it to the controller.
@@ -81,6 +98,7 @@ impl AdaptiveFmu {
         name: &'static str,
         value: f64,
     ) -> Result<(), ModelError> {
+        self.law = None;
         set_checked(slot(&mut self.external), name, value, Rule::Finite)?;
         self.controller.reference = self.reference();
         Ok(())
@@ -89,6 +107,14 @@ impl AdaptiveFmu {
     /// The law at the current time with the current inputs and estimates.
     fn evaluation(&self) -> Evaluation {
         self.controller.evaluate(self.time, self.measurement)
+    }
+
+    /// One signal of the law: from `law` when computed, else evaluated afresh.
+    fn read_law(&self, signal: fn(&Evaluation) -> f64) -> f64 {
+        match &self.law {
+            Some(law) => signal(law),
+            None => signal(&self.evaluation()),
+        }
     }
 
     fn set_rbf_nodes(&mut self, nodes: i32) -> Result<(), ModelError> {
@@ -116,7 +142,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         Some("m"),
         "Measured actuator position x (eq. 8)",
         |s| s.measurement.position,
-        |s, v| set_checked(&mut s.measurement.position, "x", v, Rule::Finite),
+        |s, v| s.set_measurement(|m| &mut m.position, "x", v),
     ),
     input(
         "v",
@@ -124,7 +150,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         Some("m/s"),
         "Measured actuator velocity dx/dt (eq. 8, 15)",
         |s| s.measurement.velocity,
-        |s, v| set_checked(&mut s.measurement.velocity, "v", v, Rule::Finite),
+        |s, v| s.set_measurement(|m| &mut m.velocity, "v", v),
     ),
     input(
         "xd",
@@ -155,7 +181,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         5,
         Some("N"),
         "Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max",
-        |s| s.evaluation().control,
+        |s| s.read_law(|law| law.control),
         &[X, V, XD, VD, AD],
     ),
     output(
@@ -163,7 +189,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         6,
         Some("m"),
         "Tracking error e = x - xd (eq. 8)",
-        |s| s.evaluation().error,
+        |s| s.read_law(|law| law.error),
         &[X, XD],
     ),
     output(
@@ -171,7 +197,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         7,
         Some("m/s"),
         "Filtered tracking error r = de/dt + lambda*e (eq. 8)",
-        |s| s.evaluation().filtered_error,
+        |s| s.read_law(|law| law.filtered_error),
         &[X, V, XD, VD],
     ),
     output(
@@ -179,7 +205,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         8,
         Some("m"),
         "Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd",
-        |s| s.evaluation().reference.position,
+        |s| s.read_law(|law| law.reference.position),
         &[XD],
     ),
     output(
@@ -427,6 +453,7 @@ impl Model for AdaptiveFmu {
             // cannot fail for any input an importer gives.
             controller: AdaptiveController::with_zero_estimates(params, reference)
                 .expect("the paper's parameters are valid"),
+            law: None,
         }
     }
 
@@ -434,15 +461,28 @@ impl Model for AdaptiveFmu {
         check("startTime", start_time, Rule::Finite)?;
         self.controller = self.build()?;
         self.time = start_time;
+        self.law = None;
         Ok(())
     }
 
     /// Evaluates at `t` with the inputs as set, holds, and adapts the estimates to `t + h`.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        self.controller.step(t, self.measurement, h);
+        // The outputs read at this point are the law held over the step; the layer accepts
+        // a `t` a hair off `time`, and then only a fresh evaluation is exactly the law at `t`.
+        let law = match self.law.take() {
+            Some(law) if t == self.time => law,
+            _ => self.controller.evaluate(t, self.measurement),
+        };
+        self.controller.adapt(&law, self.measurement.velocity, h);
         self.time = t + h;
         Ok(())
+    }
+
+    fn update_outputs(&mut self) {
+        if self.law.is_none() {
+            self.law = Some(self.evaluation());
+        }
     }
 
     fn documentation() -> &'static str {
