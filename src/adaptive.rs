@@ -138,6 +138,16 @@ impl Estimates {
     }
 }
 
+/// Starting values `σ̂(0), m̂(0), φ̂(0)` and the value every weight of `Ŵ(0)` starts at;
+/// the paper starts them all at zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct InitialEstimates {
+    pub sigma_hat: f64,
+    pub m_hat: f64,
+    pub phi_hat: f64,
+    pub weight: f64,
+}
+
 /// Everything the law computes from one sample: its output and the signals the adaptation holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Evaluation {
@@ -193,13 +203,26 @@ impl AdaptiveController {
         })
     }
 
+    /// A controller whose estimates start at `initial`.
+    pub fn with_initial(
+        params: AdaptiveParams,
+        reference: Reference,
+        initial: InitialEstimates,
+    ) -> Result<Self, ParameterError> {
+        // The lattice is checked before it sizes the weights.
+        params.validate()?;
+        let i = initial;
+        let estimates =
+            Estimates::uniform(i.sigma_hat, i.m_hat, i.phi_hat, i.weight, &params.lattice);
+        Self::new(params, reference, estimates)
+    }
+
     /// The paper's initial conditions: every estimate zero.
     pub fn with_zero_estimates(
         params: AdaptiveParams,
         reference: Reference,
     ) -> Result<Self, ParameterError> {
-        let estimates = Estimates::uniform(0.0, 0.0, 0.0, 0.0, &params.lattice);
-        Self::new(params, reference, estimates)
+        Self::with_initial(params, reference, InitialEstimates::default())
     }
 
     pub fn params(&self) -> &AdaptiveParams {

@@ -3,7 +3,8 @@
 //! The loop does per period exactly what an FMI master does with the FMUs: read the plant's
 //! outputs at `t`, let the controller evaluate `u` there, hold `u`, advance both to `t + h`.
 
-use crate::adaptive::{AdaptiveController, AdaptiveParams, Estimates, Measurement};
+pub use crate::adaptive::InitialEstimates;
+use crate::adaptive::{AdaptiveController, AdaptiveParams, Measurement};
 use crate::integrator::IntegrationError;
 use crate::params::{check, ParameterError, Rule};
 use crate::pid::{PidController, PidParams};
@@ -68,16 +69,6 @@ impl LoopConfig {
     pub fn record_stride(&self) -> usize {
         ((self.record_interval / self.step).round() as usize).max(1)
     }
-}
-
-/// Starting values of the adaptive law's estimates; the paper starts them all at zero.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct InitialEstimates {
-    pub sigma_hat: f64,
-    pub m_hat: f64,
-    pub phi_hat: f64,
-    /// Every active weight of `Ŵ(0)`.
-    pub weight: f64,
 }
 
 /// Why a closed-loop run failed.
@@ -253,23 +244,38 @@ enum Controller {
     Pid(PidController),
 }
 
+/// The plant and controller of `config`, with every parameter (and the timing) validated.
+fn build(config: &LoopConfig) -> Result<(Plant, Controller), ParameterError> {
+    check("step", config.step, Rule::Positive)?;
+    check("t_end", config.t_end, Rule::Positive)?;
+    check("record_interval", config.record_interval, Rule::Positive)?;
+    // At least one step, so that `t_end` shorter than half a step is refused, not run.
+    check(
+        "t_end",
+        config.t_end,
+        Rule::Within(config.step / 2.0, f64::MAX),
+    )?;
+    let plant = Plant::new(config.plant, config.initial_state)?;
+    let controller =
+        match config.controller {
+            ControllerConfig::Adaptive(p) => Controller::Adaptive(
+                AdaptiveController::with_initial(p, config.reference, config.initial_estimates)?,
+            ),
+            ControllerConfig::Pid(p) => Controller::Pid(PidController::new(p, config.reference)?),
+        };
+    Ok((plant, controller))
+}
+
+/// Checks every parameter of `config` without running it.
+pub fn validate(config: &LoopConfig) -> Result<(), ParameterError> {
+    build(config).map(drop)
+}
+
 /// Runs `config` to `t_end`, calling `progress(fraction)` now and then.
 ///
 /// Samples are taken at `t = 0, h, …, t_end` (the last one after the final step).
 pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopResult, LoopError> {
-    check("step", config.step, Rule::Positive)?;
-    check("t_end", config.t_end, Rule::Positive)?;
-    check("record_interval", config.record_interval, Rule::Positive)?;
-    let mut plant = Plant::new(config.plant, config.initial_state)?;
-    let mut controller = match config.controller {
-        ControllerConfig::Adaptive(p) => {
-            let e = config.initial_estimates;
-            let estimates =
-                Estimates::uniform(e.sigma_hat, e.m_hat, e.phi_hat, e.weight, &p.lattice);
-            Controller::Adaptive(AdaptiveController::new(p, config.reference, estimates)?)
-        }
-        ControllerConfig::Pid(p) => Controller::Pid(PidController::new(p, config.reference)?),
-    };
+    let (mut plant, mut controller) = build(config)?;
     let n = config.step_count();
     let h = config.step;
     let mut recorder = Recorder::new(config.record_stride(), n + 1);

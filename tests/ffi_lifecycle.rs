@@ -248,7 +248,7 @@ fn calls() -> Vec<(&'static str, &'static str, fmi2Status, Invoke)> {
         ("fmi2SetString", "INS", fmi2OK, |f, _| unsafe {
             fmi2SetString(f.c, ptr::null(), 0, ptr::null())
         }),
-        ("fmi2GetFMUstate", "INST", fmi2OK, |f, _| {
+        ("fmi2GetFMUstate", "INSTE", fmi2OK, |f, _| {
             let mut s: fmi2FMUstate = ptr::null_mut();
             let status = unsafe { fmi2GetFMUstate(f.c, &mut s) };
             unsafe { fmi2FreeFMUstate(f.c, &mut s) };

@@ -289,3 +289,32 @@ fn model_states_round_trip_through_bytes_into_new_instances() {
     assert_eq!(copies[1].deserialize(&bytes[0]).0, fmi2Error);
     assert!(copies[1].logged_error("fmi2DeSerializeFMUstate", "belongs to the model"));
 }
+
+/// `x_ref` read in initialization mode and after it, with `startTime` = `start`.
+fn x_ref_at_start<M: Model>(start: f64) -> [f64; 2] {
+    let fmu = Fmu::product::<M>("start");
+    assert_eq!(fmu.setup(start, None), fmi2OK);
+    assert_eq!(fmu.enter_init(), fmi2OK);
+    let during = fmu.real(vr::<M>("x_ref"));
+    assert_eq!(fmu.exit_init(), fmi2OK);
+    let after = fmu.real(vr::<M>("x_ref"));
+    fmu.free();
+    [during, after]
+}
+
+#[test]
+fn controller_outputs_during_initialization_are_those_at_the_start_time() {
+    // x_d = A·sin(ω·t) with the defaults A = 1, ω = 5: at startTime = 2 it is sin(10), not 0.
+    let expected = (5.0_f64 * 2.0).sin();
+    for x_ref in [
+        x_ref_at_start::<AdaptiveFmu>(2.0),
+        x_ref_at_start::<PidFmu>(2.0),
+    ] {
+        for value in x_ref {
+            assert!(
+                (value - expected).abs() < 1e-15,
+                "x_ref = {value}, expected {expected}"
+            );
+        }
+    }
+}

@@ -7,8 +7,25 @@ mod common;
 
 use common::{vr, Counter, Fmu};
 use hdd_servo_fmu::fmi::exports::*;
+use hdd_servo_fmu::fmi::model::Model;
 use hdd_servo_fmu::fmi::types::*;
+use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
+use sha2::{Digest, Sha256};
+use std::ops::Range;
 use std::ptr;
+
+/// Where a serialised state holds its build tag: after the 8-byte magic and 2-byte version
+/// (the layout table of `src/fmi/snapshot.rs`).
+const BUILD_TAG: Range<usize> = 10..26;
+const CHECKSUM_LEN: usize = 32;
+
+/// `bytes` with their trailing SHA-256 recomputed, as whoever crafts a state would do.
+fn resealed(mut bytes: Vec<u8>) -> Vec<u8> {
+    let at = bytes.len() - CHECKSUM_LEN;
+    let checksum = Sha256::digest(&bytes[..at]);
+    bytes[at..].copy_from_slice(&checksum);
+    bytes
+}
 
 /// Inputs that change every step, so that a continuation depends on where it starts.
 fn input(k: usize) -> f64 {
@@ -276,4 +293,93 @@ fn a_state_outlives_the_instance_it_came_from() {
     assert_eq!(fmu.set_state(state), fmi2OK);
     assert_eq!(fmu.integer(vr::STEPS), 10);
     assert_eq!(fmu.free_state(&mut state), fmi2OK);
+}
+
+#[test]
+fn a_state_of_another_build_is_refused_although_its_checksum_is_valid() {
+    let (fmu, control, bytes) = stepped_pair();
+    assert_eq!(
+        resealed(bytes.clone()),
+        bytes,
+        "resealing alone changes nothing"
+    );
+    for i in BUILD_TAG {
+        let mut other_build = bytes.clone();
+        other_build[i] ^= 0x01;
+        let (status, state) = fmu.deserialize(&resealed(other_build));
+        assert_eq!(status, fmi2Error, "tag byte {i}");
+        assert!(state.is_null());
+        let logged = fmu.logged_error(
+            "fmi2DeSerializeFMUstate",
+            "serialized by a different build of this FMU",
+        );
+        assert!(logged, "tag byte {i}: {:?}", fmu.log.last());
+    }
+    assert_unchanged(&fmu, &control);
+}
+
+/// The serialised state of an initialised controller with `rbf_nodes = nodes`.
+fn controller_state(nodes: i32) -> Vec<u8> {
+    let fmu = Fmu::product::<AdaptiveFmu>("donor");
+    assert_eq!(fmu.set_integer(vr_of("rbf_nodes"), nodes), fmi2OK);
+    let fmu = fmu.initialized(0.0, None);
+    let mut state = fmu.get_state();
+    let bytes = fmu.serialize(state);
+    assert_eq!(fmu.free_state(&mut state), fmi2OK);
+    bytes
+}
+
+#[test]
+fn a_crafted_controller_state_with_too_many_rbf_nodes_is_refused_by_the_model() {
+    let (seven, eight) = (controller_state(7), controller_state(8));
+    assert_eq!(
+        seven.len(),
+        eight.len(),
+        "rbf_nodes is a one-byte varint either way"
+    );
+    // Bytes that are 7 in one state and 8 in the other encode rbf_nodes (postcard writes a
+    // usize below 128 as that one byte); 50 is a one-byte varint too.
+    let mut crafted = seven.clone();
+    let mut patched = 0;
+    for (i, pair) in seven.iter().zip(&eight).enumerate() {
+        if (*pair.0, *pair.1) == (7, 8) {
+            crafted[i] = 50;
+            patched += 1;
+        }
+    }
+    assert!(patched >= 1, "rbf_nodes not found in the payload");
+    let target = Fmu::product::<AdaptiveFmu>("target").initialized(0.0, None);
+    let (x, u) = (vr_of("x"), vr_of("u"));
+    assert_eq!(target.set_real(x, 1e-3), fmi2OK);
+    let before = (target.integer(vr_of("rbf_nodes")), target.real(u).to_bits());
+
+    let (status, state) = target.deserialize(&resealed(crafted));
+    assert_eq!(status, fmi2Error, "{:?}", target.log.last());
+    assert!(state.is_null());
+    assert!(
+        target.logged_error("fmi2DeSerializeFMUstate", "refused by the model"),
+        "{:?}",
+        target.log.last()
+    );
+    let reason = target.log.last().unwrap().message;
+    assert!(reason.contains("`rbf_nodes` = 50"), "{reason}");
+    let after = (target.integer(vr_of("rbf_nodes")), target.real(u).to_bits());
+    assert_eq!(after, before, "the instance is unchanged");
+    assert_eq!(target.step(0.0, 1e-3), fmi2OK);
+
+    // The same bytes resealed without the patch are accepted: only the value was refused.
+    let (status, mut state) = target.deserialize(&resealed(seven));
+    assert_eq!(status, fmi2OK, "{:?}", target.log.last());
+    assert_eq!(target.set_state(state), fmi2OK);
+    assert_eq!(target.integer(vr_of("rbf_nodes")), 7);
+    assert_eq!(target.free_state(&mut state), fmi2OK);
+}
+
+/// The value reference of the controller's variable `name`.
+fn vr_of(name: &str) -> u32 {
+    AdaptiveFmu::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("the controller has no `{name}`"))
+        .value_reference
 }

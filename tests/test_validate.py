@@ -66,9 +66,9 @@ PARAMETERS = {
         "external_reference": (False, None),
     },
     "HddPidController": {
-        "kp": (10.0, None),
-        "ki": (10.0, None),
-        "kd": (10.0, None),
+        "kp": (10.0, "N/m"),
+        "ki": (10.0, "N/(m.s)"),
+        "kd": (10.0, "N.s/m"),
         "u_max": (0.0, "N"),
         "ref_amplitude": (1.0, "m"),
         "ref_omega": (5.0, "rad/s"),
@@ -85,6 +85,7 @@ BASE_UNITS = {
     "rad/s": (0, 0, -1, 1),
     "N": (1, 1, -2, 0),
     "N/m": (1, 0, -2, 0),
+    "N/(m.s)": (1, 0, -3, 0),
     "N.s/m": (1, 0, -1, 0),
 }
 FMI2_CS_FUNCTIONS = """

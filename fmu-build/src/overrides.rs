@@ -296,7 +296,10 @@ impl Override {
 mod tests {
     use super::*;
     use hdd_servo_fmu::adaptive::AdaptiveParams;
+    use hdd_servo_fmu::fmi::model::{Causality, Model};
+    use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
     use hdd_servo_fmu::pid::PidParams;
+    use std::collections::BTreeSet;
 
     fn adaptive() -> LoopConfig {
         LoopConfig::paper(ControllerConfig::Adaptive(AdaptiveParams::default()))
@@ -308,6 +311,45 @@ mod tests {
         names.sort_unstable();
         names.dedup();
         assert_eq!(names.len(), KNOBS.len());
+    }
+
+    /// The parameter names of model `M`'s variable table.
+    fn parameters_of<M: Model>() -> impl Iterator<Item = &'static str> {
+        M::variables()
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter)
+            .map(|v| v.name)
+    }
+
+    #[test]
+    fn the_lists_account_for_exactly_the_parameters_of_the_three_fmus() {
+        let fmus: BTreeSet<&str> = parameters_of::<PlantFmu>()
+            .chain(parameters_of::<AdaptiveFmu>())
+            .chain(parameters_of::<PidFmu>())
+            .collect();
+        let listed: BTreeSet<&str> = KNOBS
+            .iter()
+            .map(|k| k.name)
+            .chain(ELSEWHERE.iter().chain(UNSUPPORTED).map(|&(name, _)| name))
+            .collect();
+        let unknown: Vec<_> = fmus.difference(&listed).collect();
+        assert!(
+            unknown.is_empty(),
+            "FMU parameters the native loop does not know: {unknown:?}; add a Knob to KNOBS, \
+             or list them in ELSEWHERE or UNSUPPORTED"
+        );
+        let stale: Vec<_> = listed.difference(&fmus).collect();
+        assert!(
+            stale.is_empty(),
+            "listed here but a parameter of no FMU: {stale:?}"
+        );
+        let mut names: Vec<_> = KNOBS.iter().map(|k| k.name).collect();
+        names.extend(ELSEWHERE.iter().chain(UNSUPPORTED).map(|&(name, _)| name));
+        assert_eq!(
+            names.len(),
+            listed.len(),
+            "a name is listed twice: {names:?}"
+        );
     }
 
     #[test]

@@ -16,11 +16,9 @@ use crate::plots;
 use crate::readme;
 use crate::report::{self, RunKind, RunRecord, PAPER_PID_GAIN};
 use crate::workspace::target_dir;
-use hdd_servo_fmu::adaptive::{AdaptiveController, AdaptiveParams, Estimates};
+use hdd_servo_fmu::adaptive::AdaptiveParams;
 use hdd_servo_fmu::closed_loop::{self, ControllerConfig, LoopConfig, LoopError, LoopResult};
-use hdd_servo_fmu::params::ParameterError;
-use hdd_servo_fmu::pid::{PidController, PidParams};
-use hdd_servo_fmu::plant::Plant;
+use hdd_servo_fmu::pid::PidParams;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -390,20 +388,6 @@ impl Experiment {
     }
 }
 
-/// Checks every parameter of `config` by building its models once, before any run starts.
-fn validate(config: &LoopConfig) -> Result<(), ParameterError> {
-    Plant::new(config.plant, config.initial_state)?;
-    match config.controller {
-        ControllerConfig::Adaptive(p) => {
-            let e = config.initial_estimates;
-            let estimates =
-                Estimates::uniform(e.sigma_hat, e.m_hat, e.phi_hat, e.weight, &p.lattice);
-            AdaptiveController::new(p, config.reference, estimates).map(drop)
-        }
-        ControllerConfig::Pid(p) => PidController::new(p, config.reference).map(drop),
-    }
-}
-
 /// A closed-loop implementation the experiment can be run through: the native loop or the
 /// FMUs under the master. Both report through [`closed_loop::Recorder`]'s metrics.
 pub trait LoopRunner: Sync {
@@ -459,7 +443,7 @@ impl LoopRunner for NativeLoop {
 
     fn check(&self, experiment: &Experiment) -> Result<(), NativeError> {
         let config = experiment.loop_config().map_err(NativeError::Override)?;
-        validate(&config).map_err(|e| NativeError::Loop(e.into()))
+        closed_loop::validate(&config).map_err(|e| NativeError::Loop(e.into()))
     }
 
     fn run(

@@ -31,7 +31,9 @@ impl Handle {
 
     /// # Safety
     /// `c` is NULL or came from [`Handle::into_raw`] and has not been freed, and no other
-    /// call uses it for `'a` (the standard forbids concurrent calls on one instance).
+    /// call uses it for `'a`: the standard forbids concurrent calls on one instance, and
+    /// a callback (the logger) calling back into the instance that is logging is such a
+    /// call too, which the standard's callbacks have no reason to make.
     pub unsafe fn from_raw<'a>(c: fmi2Component) -> Option<&'a mut Handle> {
         // SAFETY: by the contract above, a non-NULL `c` is a live, exclusive `Handle`.
         unsafe { c.cast::<Handle>().as_mut() }

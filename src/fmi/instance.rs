@@ -5,7 +5,7 @@ use crate::fmi::error::{FmiError, NotSettable};
 use crate::fmi::model::{
     guid, Access, Causality, Model, ModelError, Setter, ValueReference, Variability, Variable,
 };
-use crate::fmi::snapshot::{self, Snapshot};
+use crate::fmi::snapshot::{self, BuildTag, Snapshot, SnapshotError};
 use crate::fmi::state::State;
 use crate::fmi::types::{fmi2Boolean, fmi2False, fmi2True};
 use serde::{Deserialize, Serialize};
@@ -162,6 +162,12 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// The tag of this build's instance data, taken from the pristine data that every
+    /// instance of the build has alike.
+    fn build_tag(&self) -> Result<BuildTag, FmiError> {
+        Ok(BuildTag::of(&self.pristine)?)
+    }
+
     fn fail(&mut self, error: ModelError) -> FmiError {
         self.current.state = State::Error;
         FmiError::Model(error)
@@ -202,6 +208,7 @@ impl<M: Model> Component for Instance<M> {
         data.start_time = start_time;
         data.stop_time = stop_time;
         data.time = start_time;
+        data.model.start_at(start_time);
         Ok(())
     }
 
@@ -333,11 +340,15 @@ impl<M: Model> Component for Instance<M> {
 
     fn serialize(&self, snapshot: &Snapshot) -> Result<Vec<u8>, FmiError> {
         let data = snapshot.data::<InstanceData<M>>(&self.guid)?;
-        Ok(snapshot::encode(&self.guid, data)?)
+        Ok(snapshot::encode(&self.guid, self.build_tag()?, data)?)
     }
 
     fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, FmiError> {
-        let data: InstanceData<M> = snapshot::decode(&self.guid, bytes)?;
+        let data: InstanceData<M> = snapshot::decode(&self.guid, self.build_tag()?, bytes)?;
+        // Only decoded data needs this: a snapshot made by `snapshot()` held valid values.
+        data.model
+            .validate_restored()
+            .map_err(SnapshotError::Refused)?;
         Ok(Snapshot::new(&self.guid, data))
     }
 }

@@ -24,6 +24,7 @@ pub mod error;
 pub mod exports;
 pub mod handle;
 pub mod instance;
+pub mod layout;
 pub mod logging;
 pub mod model;
 pub mod registry;

@@ -126,9 +126,20 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
     /// Advances from `t` to `t + h` with the inputs held.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError>;
 
+    /// Called by `fmi2SetupExperiment`: a model whose outputs depend on time takes the start
+    /// time here, so that outputs read during initialization are those at `startTime`.
+    fn start_at(&mut self, _start_time: f64) {}
+
     /// Called by the FMI layer before outputs are read; a model that derives outputs from
     /// inputs may compute them here once. Getters must stay correct without it.
     fn update_outputs(&mut self) {}
+
+    /// Called on a model decoded from a serialised state, before it can be restored. The
+    /// bytes may be crafted (the checksum only detects accidents), so a model must refuse
+    /// here any value its setters would have refused or that a later call could panic on.
+    fn validate_restored(&self) -> Result<(), ModelError> {
+        Ok(())
+    }
 
     /// Body of `documentation/index.html`: what the model is, its equations.
     fn documentation() -> &'static str;

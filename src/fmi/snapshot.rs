@@ -6,22 +6,51 @@
 //! |---|---|
 //! | 8 | magic `HDDFMUST` |
 //! | 2 | format version |
+//! | 16 | build tag ([`BuildTag`]) |
 //! | 2 | GUID length `g` |
 //! | g | GUID of the model the state belongs to (UTF-8) |
 //! | 4 | payload length `p` |
 //! | p | payload: the instance data in postcard |
 //! | 32 | SHA-256 of everything before it |
 
+use crate::fmi::layout;
+use crate::fmi::model::ModelError;
 use serde::{de::DeserializeOwned, Serialize};
 use sha2::{Digest, Sha256};
 use std::any::Any;
 use std::fmt;
 
 const MAGIC: [u8; 8] = *b"HDDFMUST";
-const FORMAT_VERSION: u16 = 1;
+const FORMAT_VERSION: u16 = 2;
 const CHECKSUM_LEN: usize = 32;
-/// Magic, version and GUID length.
-const PREFIX_LEN: usize = MAGIC.len() + 2 + 2;
+const BUILD_TAG_LEN: usize = 16;
+/// Where the build tag starts: after magic and version.
+const BUILD_TAG_AT: usize = MAGIC.len() + 2;
+/// Magic, version, build tag and GUID length.
+const PREFIX_LEN: usize = BUILD_TAG_AT + BUILD_TAG_LEN + 2;
+
+/// Which build of the FMU wrote a serialised state: a hash of the crate version and of the
+/// name, size and serde shape ([`layout`]) of the instance data. The GUID only covers the
+/// interface, and postcard bytes of a build with reordered fields would decode silently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BuildTag([u8; BUILD_TAG_LEN]);
+
+impl BuildTag {
+    /// The tag of `T`; `canonical` must be the same value in every instance of a build
+    /// (e.g. the data right after instantiation), as its shape is what is hashed.
+    pub fn of<T: Serialize>(canonical: &T) -> Result<Self, SnapshotError> {
+        let mut hasher = Sha256::new();
+        for part in [env!("CARGO_PKG_VERSION"), std::any::type_name::<T>()] {
+            hasher.update((part.len() as u64).to_le_bytes());
+            hasher.update(part.as_bytes());
+        }
+        hasher.update((std::mem::size_of::<T>() as u64).to_le_bytes());
+        layout::hash_shape(canonical, &mut hasher).map_err(SnapshotError::Payload)?;
+        let mut tag = [0; BUILD_TAG_LEN];
+        tag.copy_from_slice(&hasher.finalize()[..BUILD_TAG_LEN]);
+        Ok(Self(tag))
+    }
+}
 
 /// What an `fmi2FMUstate` points to: a deep copy of one instance's data, tagged with the
 /// GUID of its model. It holds no pointer into the instance it came from.
@@ -98,6 +127,11 @@ pub enum SnapshotError {
     },
     /// The checksum does not match: the bytes were altered.
     Corrupted,
+    /// The state is of this model but was written by another build of the FMU, whose
+    /// instance data may be laid out differently.
+    DifferentBuild,
+    /// The state decodes, but the model refuses its values (crafted bytes, fresh checksum).
+    Refused(ModelError),
     /// The payload does not decode into the instance data.
     Payload(postcard::Error),
     /// The payload or the GUID is too large for the format's length fields.
@@ -129,6 +163,11 @@ impl fmt::Display for SnapshotError {
                 "serialized FMU state has format version {found}, this FMU reads {FORMAT_VERSION}"
             ),
             Self::Corrupted => f.write_str("serialized FMU state is corrupted (checksum mismatch)"),
+            Self::DifferentBuild => f.write_str(
+                "serialized FMU state was serialized by a different build of this FMU \
+                 (build tag mismatch); states only move between instances of one build",
+            ),
+            Self::Refused(e) => write!(f, "serialized FMU state is refused by the model: {e}"),
             Self::Payload(e) => write!(f, "serialized FMU state does not decode: {e}"),
             Self::TooLarge => f.write_str("FMU state is too large to serialize"),
             Self::BufferSize { given, needed } => write!(
@@ -141,14 +180,19 @@ impl fmt::Display for SnapshotError {
 
 impl std::error::Error for SnapshotError {}
 
-/// Serialises `data` of the model with `guid`.
-pub fn encode<T: Serialize>(guid: &str, data: &T) -> Result<Vec<u8>, SnapshotError> {
+/// Serialises `data` of the model with `guid`, written by the build with `build`.
+pub fn encode<T: Serialize>(
+    guid: &str,
+    build: BuildTag,
+    data: &T,
+) -> Result<Vec<u8>, SnapshotError> {
     let payload = postcard::to_allocvec(data).map_err(SnapshotError::Payload)?;
     let guid_len = u16::try_from(guid.len()).map_err(|_| SnapshotError::TooLarge)?;
     let payload_len = u32::try_from(payload.len()).map_err(|_| SnapshotError::TooLarge)?;
     let mut bytes = Vec::with_capacity(PREFIX_LEN + guid.len() + 4 + payload.len() + CHECKSUM_LEN);
     bytes.extend_from_slice(&MAGIC);
     bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&build.0);
     bytes.extend_from_slice(&guid_len.to_le_bytes());
     bytes.extend_from_slice(guid.as_bytes());
     bytes.extend_from_slice(&payload_len.to_le_bytes());
@@ -158,8 +202,13 @@ pub fn encode<T: Serialize>(guid: &str, data: &T) -> Result<Vec<u8>, SnapshotErr
     Ok(bytes)
 }
 
-/// Checks every field of a serialised state and decodes the data of the model with `guid`.
-pub fn decode<T: DeserializeOwned>(guid: &str, bytes: &[u8]) -> Result<T, SnapshotError> {
+/// Checks every field of a serialised state and decodes the data of the model with `guid`
+/// written by the build with `build`.
+pub fn decode<T: DeserializeOwned>(
+    guid: &str,
+    build: BuildTag,
+    bytes: &[u8],
+) -> Result<T, SnapshotError> {
     let truncated = |needed| SnapshotError::Truncated {
         len: bytes.len(),
         needed,
@@ -172,7 +221,7 @@ pub fn decode<T: DeserializeOwned>(guid: &str, bytes: &[u8]) -> Result<T, Snapsh
     if version != FORMAT_VERSION {
         return Err(SnapshotError::UnsupportedVersion { found: version });
     }
-    let guid_len = usize::from(read_u16(bytes, MAGIC.len() + 2).ok_or(truncated(PREFIX_LEN))?);
+    let guid_len = usize::from(read_u16(bytes, PREFIX_LEN - 2).ok_or(truncated(PREFIX_LEN))?);
     let payload_at = PREFIX_LEN + guid_len + 4;
     let payload_len = read_u32(bytes, PREFIX_LEN + guid_len).ok_or(truncated(payload_at))?;
     let payload_len = usize::try_from(payload_len).map_err(|_| SnapshotError::TooLarge)?;
@@ -195,6 +244,9 @@ pub fn decode<T: DeserializeOwned>(guid: &str, bytes: &[u8]) -> Result<T, Snapsh
         return Err(SnapshotError::ForeignModel {
             guid: String::from_utf8_lossy(found_guid).into_owned(),
         });
+    }
+    if bytes[BUILD_TAG_AT..BUILD_TAG_AT + BUILD_TAG_LEN] != build.0 {
+        return Err(SnapshotError::DifferentBuild);
     }
     let (data, rest) = postcard::take_from_bytes(&bytes[payload_at..checksum_at])
         .map_err(SnapshotError::Payload)?;
@@ -238,6 +290,18 @@ mod tests {
         }
     }
 
+    fn build() -> BuildTag {
+        BuildTag::of(&data()).unwrap()
+    }
+
+    /// `bytes` with its checksum recomputed, as someone crafting a state would.
+    fn resealed(mut bytes: Vec<u8>) -> Vec<u8> {
+        let at = bytes.len() - CHECKSUM_LEN;
+        let checksum = Sha256::digest(&bytes[..at]);
+        bytes[at..].copy_from_slice(&checksum);
+        bytes
+    }
+
     fn same_bits(a: &Data, b: &Data) -> bool {
         let bits = |d: &Data| d.weights.iter().map(|w| w.to_bits()).collect::<Vec<_>>();
         a.time.to_bits() == b.time.to_bits()
@@ -248,17 +312,17 @@ mod tests {
 
     #[test]
     fn round_trip_keeps_every_bit() {
-        let bytes = encode(GUID, &data()).unwrap();
-        let back: Data = decode(GUID, &bytes).unwrap();
+        let bytes = encode(GUID, build(), &data()).unwrap();
+        let back: Data = decode(GUID, build(), &bytes).unwrap();
         assert!(same_bits(&back, &data()));
         assert_eq!(&bytes[..8], b"HDDFMUST");
     }
 
     #[test]
     fn every_truncation_is_refused() {
-        let bytes = encode(GUID, &data()).unwrap();
+        let bytes = encode(GUID, build(), &data()).unwrap();
         for len in 0..bytes.len() {
-            let err = decode::<Data>(GUID, &bytes[..len]).unwrap_err();
+            let err = decode::<Data>(GUID, build(), &bytes[..len]).unwrap_err();
             assert!(
                 matches!(err, SnapshotError::Truncated { needed, .. } if needed > len),
                 "{len}: {err:?}"
@@ -268,30 +332,33 @@ mod tests {
 
     #[test]
     fn every_single_bit_flip_is_refused() {
-        let bytes = encode(GUID, &data()).unwrap();
+        let bytes = encode(GUID, build(), &data()).unwrap();
         for i in 0..bytes.len() {
             for bit in 0..8 {
                 let mut bad = bytes.clone();
                 bad[i] ^= 1 << bit;
-                assert!(decode::<Data>(GUID, &bad).is_err(), "byte {i} bit {bit}");
+                assert!(
+                    decode::<Data>(GUID, build(), &bad).is_err(),
+                    "byte {i} bit {bit}"
+                );
             }
         }
     }
 
     #[test]
     fn payload_flip_is_reported_as_corruption_and_trailing_bytes_as_such() {
-        let bytes = encode(GUID, &data()).unwrap();
+        let bytes = encode(GUID, build(), &data()).unwrap();
         let mut bad = bytes.clone();
         let payload_byte = PREFIX_LEN + GUID.len() + 4 + 1;
         bad[payload_byte] ^= 0x10;
         assert_eq!(
-            decode::<Data>(GUID, &bad).unwrap_err(),
+            decode::<Data>(GUID, build(), &bad).unwrap_err(),
             SnapshotError::Corrupted
         );
         let mut long = bytes.clone();
         long.push(0);
         assert!(matches!(
-            decode::<Data>(GUID, &long).unwrap_err(),
+            decode::<Data>(GUID, build(), &long).unwrap_err(),
             SnapshotError::TrailingBytes { .. }
         ));
     }
@@ -299,9 +366,9 @@ mod tests {
     #[test]
     fn state_of_another_model_is_refused_by_guid() {
         let other = "{99999999-1111-2222-3333-444444444444}";
-        let bytes = encode(other, &data()).unwrap();
+        let bytes = encode(other, build(), &data()).unwrap();
         assert_eq!(
-            decode::<Data>(GUID, &bytes).unwrap_err(),
+            decode::<Data>(GUID, build(), &bytes).unwrap_err(),
             SnapshotError::ForeignModel {
                 guid: other.to_owned()
             }
@@ -310,19 +377,58 @@ mod tests {
 
     #[test]
     fn wrong_magic_and_future_version_are_refused() {
-        let bytes = encode(GUID, &data()).unwrap();
+        let bytes = encode(GUID, build(), &data()).unwrap();
         let mut bad = bytes.clone();
         bad[0] = b'X';
         assert_eq!(
-            decode::<Data>(GUID, &bad).unwrap_err(),
+            decode::<Data>(GUID, build(), &bad).unwrap_err(),
             SnapshotError::NotAnFmuState
         );
         let mut future = bytes;
-        future[8] = 2;
+        future[8] = 3;
         assert_eq!(
-            decode::<Data>(GUID, &future).unwrap_err(),
-            SnapshotError::UnsupportedVersion { found: 2 }
+            decode::<Data>(GUID, build(), &future).unwrap_err(),
+            SnapshotError::UnsupportedVersion { found: 3 }
         );
+    }
+
+    #[test]
+    fn a_state_of_another_build_is_refused_even_with_a_valid_checksum() {
+        let bytes = encode(GUID, build(), &data()).unwrap();
+        assert_eq!(
+            resealed(bytes.clone()),
+            bytes,
+            "resealing alone changes nothing"
+        );
+        let mut other_build = bytes.clone();
+        other_build[BUILD_TAG_AT + BUILD_TAG_LEN - 1] ^= 1;
+        assert_eq!(
+            decode::<Data>(GUID, build(), &resealed(other_build)).unwrap_err(),
+            SnapshotError::DifferentBuild
+        );
+        // The tag a reader expects is its own: bytes of one type do not pass for another.
+        let tuple = BuildTag::of(&(0.0f64, None::<f64>, vec![0.0f64; 4], false)).unwrap();
+        assert_ne!(tuple, build());
+        assert_eq!(
+            decode::<Data>(GUID, tuple, &bytes).unwrap_err(),
+            SnapshotError::DifferentBuild
+        );
+    }
+
+    #[test]
+    fn the_build_tag_depends_on_the_shape_of_the_canonical_value_only() {
+        let other_values = Data {
+            time: -1.0,
+            stop: None,
+            weights: vec![1.0; 4],
+            flag: false,
+        };
+        assert_eq!(BuildTag::of(&other_values).unwrap(), build());
+        let other_shape = Data {
+            stop: Some(1.0),
+            ..data()
+        };
+        assert_ne!(BuildTag::of(&other_shape).unwrap(), build());
     }
 
     #[test]

@@ -114,10 +114,11 @@ impl Call {
             Self::SetReal | Self::SetInteger | Self::SetBoolean | Self::SetString => {
                 matches!(state, Instantiated | InitializationMode | StepComplete)
             }
+            // Saving the state after a failed step is allowed, as the standard's table has it.
             Self::GetFmuState => {
                 matches!(
                     state,
-                    Instantiated | InitializationMode | StepComplete | Terminated
+                    Instantiated | InitializationMode | StepComplete | Terminated | Error
                 )
             }
             Self::DoStep => matches!(state, StepComplete),

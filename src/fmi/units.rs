@@ -31,6 +31,7 @@ pub const UNITS: &[Unit] = &[
     unit("rad/s", 0, 0, -1, 1),
     unit("N", 1, 1, -2, 0),
     unit("N/m", 1, 0, -2, 0),
+    unit("N/(m.s)", 1, 0, -3, 0),
     unit("N.s/m", 1, 0, -1, 0),
 ];
 

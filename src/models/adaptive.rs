@@ -3,21 +3,14 @@
 use super::table::{
     boolean_parameter, input, integer_parameter, output, paper_sine, parameter, set_checked,
 };
-use crate::adaptive::{AdaptiveController, AdaptiveParams, Estimates, Evaluation, Measurement};
+use crate::adaptive::{
+    AdaptiveController, AdaptiveParams, Evaluation, InitialEstimates, Measurement,
+};
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, ParameterError, Rule};
 use crate::rbf::MAX_NODES_PER_AXIS;
 use crate::reference::{Reference, ReferenceSample};
 use serde::{Deserialize, Serialize};
-
-/// The initial estimates `σ̂(0), m̂(0), φ̂(0)` and the common initial weight `Ŵ(0)`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-struct InitialEstimates {
-    sigma_hat: f64,
-    m_hat: f64,
-    phi_hat: f64,
-    weight: f64,
-}
 
 /// The adaptive controller FMU: parameters and inputs as set, the controller and its time.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -57,17 +50,7 @@ impl AdaptiveFmu {
 
     /// A controller at the initial estimates; validates every parameter.
     fn build(&self) -> Result<AdaptiveController, ParameterError> {
-        // The lattice must be checked before `Estimates::uniform` sizes the weights by it.
-        self.params.validate()?;
-        let i = self.initial;
-        let estimates = Estimates::uniform(
-            i.sigma_hat,
-            i.m_hat,
-            i.phi_hat,
-            i.weight,
-            &self.params.lattice,
-        );
-        AdaptiveController::new(self.params, self.reference(), estimates)
+        AdaptiveController::with_initial(self.params, self.reference(), self.initial)
     }
 
     /// Applies a parameter change only if the controller it gives is valid.
@@ -462,6 +445,18 @@ impl Model for AdaptiveFmu {
         self.controller = self.build()?;
         self.time = start_time;
         self.law = None;
+        Ok(())
+    }
+
+    fn start_at(&mut self, start_time: f64) {
+        self.time = start_time;
+        self.law = None;
+    }
+
+    /// A decoded state must not carry a lattice the fixed-size network cannot hold.
+    fn validate_restored(&self) -> Result<(), ModelError> {
+        self.params.validate()?;
+        self.controller.params().validate()?;
         Ok(())
     }
 

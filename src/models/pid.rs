@@ -139,8 +139,8 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
     parameter(
         "ki",
         8,
-        None,
-        "Integral gain Ki, in N/(m.s)",
+        Some("N/(m.s)"),
+        "Integral gain Ki",
         |s| s.params.ki,
         |s, v| s.set_parameter(|s| s.params.ki = v),
     ),
@@ -220,6 +220,10 @@ impl Model for PidFmu {
         self.controller = PidController::new(self.params, self.reference())?;
         self.time = start_time;
         Ok(())
+    }
+
+    fn start_at(&mut self, start_time: f64) {
+        self.time = start_time;
     }
 
     /// Evaluates at `t` with the inputs as set, holds, and integrates `e` to `t + h`.
