@@ -1,7 +1,7 @@
 //! `HddAdaptiveController`: the robust adaptive RBFNN law (SPEC §2, §4) as a co-simulation FMU.
 
 use super::table::{
-    boolean_parameter, input, integer_parameter, output, paper_sine, parameter, set_checked,
+    boolean_parameter, input, integer_parameter, output, parameter, set_checked, ReferenceInputs,
 };
 use crate::adaptive::{
     AdaptiveController, AdaptiveParams, Evaluation, InitialEstimates, Measurement,
@@ -9,21 +9,18 @@ use crate::adaptive::{
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, ParameterError, Rule};
 use crate::rbf::MAX_NODES_PER_AXIS;
-use crate::reference::{Reference, ReferenceSample};
+use crate::reference::ReferenceSample;
 use serde::{Deserialize, Serialize};
 
 /// The adaptive controller FMU: parameters and inputs as set, the controller and its time.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AdaptiveFmu {
     params: AdaptiveParams,
-    ref_amplitude: f64,
-    ref_omega: f64,
-    external_reference: bool,
+    /// `ref_amplitude`, `ref_omega`, `external_reference` and the inputs `xd`, `vd`(, `ad`).
+    reference: ReferenceInputs,
     initial: InitialEstimates,
     /// Inputs `x`, `v`.
     measurement: Measurement,
-    /// Inputs `xd`, `vd`, `ad`.
-    external: ReferenceSample,
     /// Time of the current communication point, where the outputs evaluate the law.
     time: f64,
     /// Rebuilt from the parameters whenever one is set, so outputs before initialization
@@ -37,20 +34,21 @@ pub struct AdaptiveFmu {
 }
 
 impl AdaptiveFmu {
-    fn reference(&self) -> Reference {
-        if self.external_reference {
-            Reference::External(self.external)
-        } else {
-            Reference::Sine {
-                amplitude: self.ref_amplitude,
-                omega: self.ref_omega,
-            }
-        }
+    /// Stores an external-reference input and hands the reference to the controller.
+    fn set_reference_input(
+        &mut self,
+        slot: fn(&mut ReferenceSample) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        self.law = None;
+        self.controller.reference = self.reference.set_input(slot, name, value)?;
+        Ok(())
     }
 
     /// A controller at the initial estimates; validates every parameter.
     fn build(&self) -> Result<AdaptiveController, ParameterError> {
-        AdaptiveController::with_initial(self.params, self.reference(), self.initial)
+        AdaptiveController::with_initial(self.params, self.reference.selected(), self.initial)
     }
 
     /// Applies a parameter change only if the controller it gives is valid.
@@ -72,19 +70,6 @@ impl AdaptiveFmu {
     ) -> Result<(), ModelError> {
         self.law = None;
         set_checked(slot(&mut self.measurement), name, value, Rule::Finite)
-    }
-
-    /// Stores an external-reference input and hands it to the controller.
-    fn set_external(
-        &mut self,
-        slot: fn(&mut ReferenceSample) -> &mut f64,
-        name: &'static str,
-        value: f64,
-    ) -> Result<(), ModelError> {
-        self.law = None;
-        set_checked(slot(&mut self.external), name, value, Rule::Finite)?;
-        self.controller.reference = self.reference();
-        Ok(())
     }
 
     /// The law at the current time with the current inputs and estimates.
@@ -140,24 +125,24 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         XD,
         Some("m"),
         "Desired position xd, used when external_reference = true (eq. 8)",
-        |s| s.external.position,
-        |s, v| s.set_external(|r| &mut r.position, "xd", v),
+        |s| s.reference.sample.position,
+        |s, v| s.set_reference_input(|r| &mut r.position, "xd", v),
     ),
     input(
         "vd",
         VD,
         Some("m/s"),
         "Desired velocity dxd/dt, used when external_reference = true (eq. 8, 9)",
-        |s| s.external.velocity,
-        |s, v| s.set_external(|r| &mut r.velocity, "vd", v),
+        |s| s.reference.sample.velocity,
+        |s, v| s.set_reference_input(|r| &mut r.velocity, "vd", v),
     ),
     input(
         "ad",
         AD,
         Some("m/s2"),
         "Desired acceleration d2xd/dt2, used when external_reference = true (eq. 10)",
-        |s| s.external.acceleration,
-        |s, v| s.set_external(|r| &mut r.acceleration, "ad", v),
+        |s| s.reference.sample.acceleration,
+        |s, v| s.set_reference_input(|r| &mut r.acceleration, "ad", v),
     ),
     output(
         "u",
@@ -355,23 +340,23 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         29,
         Some("m"),
         "Amplitude A of the internal reference xd = A*sin(omega*t)",
-        |s| s.ref_amplitude,
-        |s, v| s.set_parameter(|s| s.ref_amplitude = v),
+        |s| s.reference.amplitude,
+        |s, v| s.set_parameter(|s| s.reference.amplitude = v),
     ),
     parameter(
         "ref_omega",
         30,
         Some("rad/s"),
         "Angular frequency omega of the internal reference xd = A*sin(omega*t)",
-        |s| s.ref_omega,
-        |s, v| s.set_parameter(|s| s.ref_omega = v),
+        |s| s.reference.omega,
+        |s, v| s.set_parameter(|s| s.reference.omega = v),
     ),
     boolean_parameter(
         "external_reference",
         31,
         "false: track the internal A*sin(omega*t); true: track the inputs xd, vd, ad",
-        |s| s.external_reference,
-        |s, b| s.set_parameter(|s| s.external_reference = b),
+        |s| s.reference.external,
+        |s, b| s.set_parameter(|s| s.reference.external = b),
     ),
     parameter(
         "sigma_hat0",
@@ -418,23 +403,16 @@ impl Model for AdaptiveFmu {
 
     fn new() -> Self {
         let params = AdaptiveParams::default();
-        let (ref_amplitude, ref_omega) = paper_sine();
-        let reference = Reference::Sine {
-            amplitude: ref_amplitude,
-            omega: ref_omega,
-        };
+        let reference = ReferenceInputs::paper();
         Self {
             params,
-            ref_amplitude,
-            ref_omega,
-            external_reference: false,
+            reference,
             initial: InitialEstimates::default(),
             measurement: Measurement::default(),
-            external: ReferenceSample::default(),
             time: 0.0,
             // The paper's defaults are valid (the controller's own tests check it), so this
             // cannot fail for any input an importer gives.
-            controller: AdaptiveController::with_zero_estimates(params, reference)
+            controller: AdaptiveController::with_zero_estimates(params, reference.selected())
                 .expect("the paper's parameters are valid"),
             law: None,
         }

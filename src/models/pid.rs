@@ -1,24 +1,21 @@
 //! `HddPidController`: the PID baseline (SPEC §3, §4) as a co-simulation FMU.
 
-use super::table::{boolean_parameter, input, output, paper_sine, parameter, set_checked};
+use super::table::{boolean_parameter, input, output, parameter, set_checked, ReferenceInputs};
 use crate::adaptive::Measurement;
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, Rule};
 use crate::pid::{PidController, PidEvaluation, PidParams};
-use crate::reference::{Reference, ReferenceSample};
+use crate::reference::ReferenceSample;
 use serde::{Deserialize, Serialize};
 
 /// The PID controller FMU: parameters and inputs as set, the controller and its time.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PidFmu {
     params: PidParams,
-    ref_amplitude: f64,
-    ref_omega: f64,
-    external_reference: bool,
+    /// `ref_amplitude`, `ref_omega`, `external_reference` and the inputs `xd`, `vd`(, `ad`).
+    reference: ReferenceInputs,
     /// Inputs `x`, `v`.
     measurement: Measurement,
-    /// Inputs `xd`, `vd` (the PID has no use for `ad`).
-    external: ReferenceSample,
     /// Time of the current communication point, where the outputs evaluate the law.
     time: f64,
     /// Rebuilt from the parameters whenever one is set, so outputs before initialization
@@ -27,35 +24,23 @@ pub struct PidFmu {
 }
 
 impl PidFmu {
-    fn reference(&self) -> Reference {
-        if self.external_reference {
-            Reference::External(self.external)
-        } else {
-            Reference::Sine {
-                amplitude: self.ref_amplitude,
-                omega: self.ref_omega,
-            }
-        }
+    /// Stores an external-reference input and hands the reference to the controller.
+    fn set_reference_input(
+        &mut self,
+        slot: fn(&mut ReferenceSample) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        self.controller.reference = self.reference.set_input(slot, name, value)?;
+        Ok(())
     }
 
     /// Applies a parameter change only if the controller it gives is valid.
     fn set_parameter(&mut self, change: impl FnOnce(&mut Self)) -> Result<(), ModelError> {
         let mut next = self.clone();
         change(&mut next);
-        next.controller = PidController::new(next.params, next.reference())?;
+        next.controller = PidController::new(next.params, next.reference.selected())?;
         *self = next;
-        Ok(())
-    }
-
-    /// Stores an external-reference input and hands it to the controller.
-    fn set_external(
-        &mut self,
-        slot: fn(&mut ReferenceSample) -> &mut f64,
-        name: &'static str,
-        value: f64,
-    ) -> Result<(), ModelError> {
-        set_checked(slot(&mut self.external), name, value, Rule::Finite)?;
-        self.controller.reference = self.reference();
         Ok(())
     }
 
@@ -93,16 +78,16 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         XD,
         Some("m"),
         "Desired position xd, used when external_reference = true",
-        |s| s.external.position,
-        |s, v| s.set_external(|r| &mut r.position, "xd", v),
+        |s| s.reference.sample.position,
+        |s, v| s.set_reference_input(|r| &mut r.position, "xd", v),
     ),
     input(
         "vd",
         VD,
         Some("m/s"),
         "Desired velocity dxd/dt, used when external_reference = true",
-        |s| s.external.velocity,
-        |s, v| s.set_external(|r| &mut r.velocity, "vd", v),
+        |s| s.reference.sample.velocity,
+        |s, v| s.set_reference_input(|r| &mut r.velocity, "vd", v),
     ),
     output(
         "u",
@@ -165,23 +150,23 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         11,
         Some("m"),
         "Amplitude A of the internal reference xd = A*sin(omega*t)",
-        |s| s.ref_amplitude,
-        |s, v| s.set_parameter(|s| s.ref_amplitude = v),
+        |s| s.reference.amplitude,
+        |s, v| s.set_parameter(|s| s.reference.amplitude = v),
     ),
     parameter(
         "ref_omega",
         12,
         Some("rad/s"),
         "Angular frequency omega of the internal reference xd = A*sin(omega*t)",
-        |s| s.ref_omega,
-        |s, v| s.set_parameter(|s| s.ref_omega = v),
+        |s| s.reference.omega,
+        |s, v| s.set_parameter(|s| s.reference.omega = v),
     ),
     boolean_parameter(
         "external_reference",
         13,
         "false: track the internal A*sin(omega*t); true: track the inputs xd, vd",
-        |s| s.external_reference,
-        |s, b| s.set_parameter(|s| s.external_reference = b),
+        |s| s.reference.external,
+        |s, b| s.set_parameter(|s| s.reference.external = b),
     ),
 ];
 
@@ -196,28 +181,22 @@ impl Model for PidFmu {
 
     fn new() -> Self {
         let params = PidParams::default();
-        let (ref_amplitude, ref_omega) = paper_sine();
-        let reference = Reference::Sine {
-            amplitude: ref_amplitude,
-            omega: ref_omega,
-        };
+        let reference = ReferenceInputs::paper();
         Self {
             params,
-            ref_amplitude,
-            ref_omega,
-            external_reference: false,
+            reference,
             measurement: Measurement::default(),
-            external: ReferenceSample::default(),
             time: 0.0,
             // The defaults of SPEC §6 are valid (the controller's own tests check it), so this
             // cannot fail for any input an importer gives.
-            controller: PidController::new(params, reference).expect("the default gains are valid"),
+            controller: PidController::new(params, reference.selected())
+                .expect("the default gains are valid"),
         }
     }
 
     fn initialize(&mut self, start_time: f64, _tolerance: Option<f64>) -> Result<(), ModelError> {
         check("startTime", start_time, Rule::Finite)?;
-        self.controller = PidController::new(self.params, self.reference())?;
+        self.controller = PidController::new(self.params, self.reference.selected())?;
         self.time = start_time;
         Ok(())
     }

@@ -2,7 +2,8 @@
 
 use crate::fmi::model::{Access, Causality, ModelError, ValueReference, Variability, Variable};
 use crate::params::{check, Rule};
-use crate::reference::Reference;
+use crate::reference::{Reference, ReferenceSample};
+use serde::{Deserialize, Serialize};
 
 /// Signature of a Real setter.
 pub type SetReal<M> = fn(&mut M, f64) -> Result<(), ModelError>;
@@ -134,10 +135,53 @@ pub fn set_checked(
     Ok(())
 }
 
-/// `(A, ω)` of the paper's reference `A·sin(ω·t)`, as [`Reference::default`] defines it.
-pub fn paper_sine() -> (f64, f64) {
-    match Reference::default() {
-        Reference::Sine { amplitude, omega } => (amplitude, omega),
-        Reference::External(_) => unreachable!("the default reference is the paper's sine"),
+/// The reference parameters (`ref_amplitude`, `ref_omega`, `external_reference`) and inputs
+/// (`xd`, `vd`, `ad`) that both controller FMUs share.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceInputs {
+    pub amplitude: f64,
+    pub omega: f64,
+    /// Track the inputs instead of the internal sine.
+    pub external: bool,
+    /// The inputs `xd`, `vd`, `ad` as last set.
+    pub sample: ReferenceSample,
+}
+
+impl ReferenceInputs {
+    /// The paper's reference, as [`Reference::default`] defines it, and zero inputs.
+    pub fn paper() -> Self {
+        let (amplitude, omega) = match Reference::default() {
+            Reference::Sine { amplitude, omega } => (amplitude, omega),
+            Reference::External(_) => unreachable!("the default reference is the paper's sine"),
+        };
+        Self {
+            amplitude,
+            omega,
+            external: false,
+            sample: ReferenceSample::default(),
+        }
+    }
+
+    /// The reference these settings select.
+    pub fn selected(&self) -> Reference {
+        if self.external {
+            Reference::External(self.sample)
+        } else {
+            Reference::Sine {
+                amplitude: self.amplitude,
+                omega: self.omega,
+            }
+        }
+    }
+
+    /// Stores one reference input (finite only) and returns the reference it now selects.
+    pub fn set_input(
+        &mut self,
+        slot: fn(&mut ReferenceSample) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<Reference, ModelError> {
+        set_checked(slot(&mut self.sample), name, value, Rule::Finite)?;
+        Ok(self.selected())
     }
 }
