@@ -3,7 +3,132 @@
 #ifndef HDD_SERVO_H
 #define HDD_SERVO_H
 
-#include "fmi2FunctionTypes.h"
+#include <stddef.h>
+
+/* The FMI 2.0 types, as the standard's fmi2TypesPlatform.h defines them (default
+ * platform), unless that header was included first. */
+#ifndef fmi2TypesPlatform_h
+#define fmi2TypesPlatform_h
+
+#define fmi2TypesPlatform "default"
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+#define fmi2True 1
+#define fmi2False 0
+
+#endif /* fmi2TypesPlatform_h */
+
+/* The types of the standard's fmi2FunctionTypes.h, unless that header was included
+ * first: enums, callbacks, structs, and the function types (fmi2XxxTYPE) for loading
+ * an FMU with dlsym. */
+#ifndef fmi2FunctionTypes_h
+#define fmi2FunctionTypes_h
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum {
+    fmi2OK = 0,
+    fmi2Warning = 1,
+    fmi2Discard = 2,
+    fmi2Error = 3,
+    fmi2Fatal = 4,
+    fmi2Pending = 5
+} fmi2Status;
+
+typedef enum {
+    fmi2ModelExchange = 0,
+    fmi2CoSimulation = 1
+} fmi2Type;
+
+typedef enum {
+    fmi2DoStepStatus = 0,
+    fmi2PendingStatus = 1,
+    fmi2LastSuccessfulTime = 2,
+    fmi2Terminated = 3
+} fmi2StatusKind;
+
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment componentEnvironment, fmi2String instanceName, fmi2Status status, fmi2String category, fmi2String message, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t nobj, size_t size);
+typedef void (*fmi2CallbackFreeMemory)(void *obj);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment componentEnvironment, fmi2Status status);
+
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+typedef struct {
+    fmi2Boolean newDiscreteStatesNeeded;
+    fmi2Boolean terminateSimulation;
+    fmi2Boolean nominalsOfContinuousStatesChanged;
+    fmi2Boolean valuesOfContinuousStatesChanged;
+    fmi2Boolean nextEventTimeDefined;
+    fmi2Real nextEventTime;
+} fmi2EventInfo;
+
+typedef const char *fmi2GetTypesPlatformTYPE(void);
+typedef const char *fmi2GetVersionTYPE(void);
+typedef fmi2Status fmi2SetDebugLoggingTYPE(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String *categories);
+typedef fmi2Component fmi2InstantiateTYPE(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn);
+typedef void fmi2FreeInstanceTYPE(fmi2Component c);
+typedef fmi2Status fmi2SetupExperimentTYPE(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime);
+typedef fmi2Status fmi2EnterInitializationModeTYPE(fmi2Component c);
+typedef fmi2Status fmi2ExitInitializationModeTYPE(fmi2Component c);
+typedef fmi2Status fmi2TerminateTYPE(fmi2Component c);
+typedef fmi2Status fmi2ResetTYPE(fmi2Component c);
+typedef fmi2Status fmi2GetRealTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2Real *value);
+typedef fmi2Status fmi2GetIntegerTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2Integer *value);
+typedef fmi2Status fmi2GetBooleanTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2Boolean *value);
+typedef fmi2Status fmi2GetStringTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2String *value);
+typedef fmi2Status fmi2SetRealTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Real *value);
+typedef fmi2Status fmi2SetIntegerTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *value);
+typedef fmi2Status fmi2SetBooleanTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Boolean *value);
+typedef fmi2Status fmi2SetStringTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2String *value);
+typedef fmi2Status fmi2GetFMUstateTYPE(fmi2Component c, fmi2FMUstate *FMUstate);
+typedef fmi2Status fmi2SetFMUstateTYPE(fmi2Component c, fmi2FMUstate FMUstate);
+typedef fmi2Status fmi2FreeFMUstateTYPE(fmi2Component c, fmi2FMUstate *FMUstate);
+typedef fmi2Status fmi2SerializedFMUstateSizeTYPE(fmi2Component c, fmi2FMUstate FMUstate, size_t *size);
+typedef fmi2Status fmi2SerializeFMUstateTYPE(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte *serializedState, size_t size);
+typedef fmi2Status fmi2DeSerializeFMUstateTYPE(fmi2Component c, const fmi2Byte *serializedState, size_t size, fmi2FMUstate *FMUstate);
+typedef fmi2Status fmi2GetDirectionalDerivativeTYPE(fmi2Component c, const fmi2ValueReference *vUnknown_ref, size_t nUnknown, const fmi2ValueReference *vKnown_ref, size_t nKnown, const fmi2Real *dvKnown, fmi2Real *dvUnknown);
+typedef fmi2Status fmi2SetRealInputDerivativesTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *order, const fmi2Real *value);
+typedef fmi2Status fmi2GetRealOutputDerivativesTYPE(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *order, fmi2Real *value);
+typedef fmi2Status fmi2DoStepTYPE(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint);
+typedef fmi2Status fmi2CancelStepTYPE(fmi2Component c);
+typedef fmi2Status fmi2GetStatusTYPE(fmi2Component c, fmi2StatusKind s, fmi2Status *value);
+typedef fmi2Status fmi2GetRealStatusTYPE(fmi2Component c, fmi2StatusKind s, fmi2Real *value);
+typedef fmi2Status fmi2GetIntegerStatusTYPE(fmi2Component c, fmi2StatusKind s, fmi2Integer *value);
+typedef fmi2Status fmi2GetBooleanStatusTYPE(fmi2Component c, fmi2StatusKind s, fmi2Boolean *value);
+typedef fmi2Status fmi2GetStringStatusTYPE(fmi2Component c, fmi2StatusKind s, fmi2String *value);
+typedef fmi2Status fmi2EnterEventModeTYPE(fmi2Component c);
+typedef fmi2Status fmi2NewDiscreteStatesTYPE(fmi2Component c, fmi2EventInfo *fmi2eventInfo);
+typedef fmi2Status fmi2EnterContinuousTimeModeTYPE(fmi2Component c);
+typedef fmi2Status fmi2CompletedIntegratorStepTYPE(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint, fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation);
+typedef fmi2Status fmi2SetTimeTYPE(fmi2Component c, fmi2Real time);
+typedef fmi2Status fmi2SetContinuousStatesTYPE(fmi2Component c, const fmi2Real *x, size_t nx);
+typedef fmi2Status fmi2GetDerivativesTYPE(fmi2Component c, fmi2Real *derivatives, size_t nx);
+typedef fmi2Status fmi2GetEventIndicatorsTYPE(fmi2Component c, fmi2Real *eventIndicators, size_t ni);
+typedef fmi2Status fmi2GetContinuousStatesTYPE(fmi2Component c, fmi2Real *x, size_t nx);
+typedef fmi2Status fmi2GetNominalsOfContinuousStatesTYPE(fmi2Component c, fmi2Real *x_nominal, size_t nx);
+
+#ifdef __cplusplus
+}  /* extern "C" */
+#endif
+
+#endif /* fmi2FunctionTypes_h */
 
 #ifdef __cplusplus
 extern "C" {
@@ -22,168 +147,148 @@ const char *fmi2GetVersion(void);
 /**
  * `fmi2SetDebugLogging`: no categories means all of them.
  *
- * # Safety
- * `c` is NULL or a live instance; `categories` holds `nCategories` C strings.
+ * @pre `c` is NULL or a live instance; `categories` holds `nCategories` C strings.
  */
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String *categories);
 
 /**
- * `fmi2Instantiate`: the model is chosen by `fmuGUID` among [`crate::models::REGISTRY`].
+ * `fmi2Instantiate`: the model is chosen by `fmuGUID` among the three this library exports
+ * (plant, adaptive and PID controller); any other GUID gives NULL and an error log.
  *
- * # Safety
- * The pointers are NULL or valid for this call, as the standard defines them.
+ * @pre The pointers are NULL or valid for this call, as the standard defines them.
  */
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn);
 
 /**
  * `fmi2FreeInstance`: NULL is a no-op.
  *
- * # Safety
- * `c` is NULL or a live instance, not used afterwards.
+ * @pre `c` is NULL or a live instance, not used afterwards.
  */
 void fmi2FreeInstance(fmi2Component c);
 
 /**
  * `fmi2SetupExperiment`.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime);
 
 /**
  * `fmi2EnterInitializationMode`.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2EnterInitializationMode(fmi2Component c);
 
 /**
  * `fmi2ExitInitializationMode`: the model validates its parameters and sets up its states.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2ExitInitializationMode(fmi2Component c);
 
 /**
  * `fmi2Terminate`.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2Terminate(fmi2Component c);
 
 /**
  * `fmi2Reset`: back to the state right after `fmi2Instantiate`.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2Reset(fmi2Component c);
 
 /**
  * `fmi2GetReal`.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2Real *value);
 
 /**
  * `fmi2GetInteger`.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2Integer *value);
 
 /**
  * `fmi2GetBoolean`.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2Boolean *value);
 
 /**
  * `fmi2GetString`: there are no String variables, so only `nvr = 0` succeeds.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, fmi2String *value);
 
 /**
  * `fmi2SetReal`.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Real *value);
 
 /**
  * `fmi2SetInteger`.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *value);
 
 /**
  * `fmi2SetBoolean`.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Boolean *value);
 
 /**
  * `fmi2SetString`: there are no String variables, so only `nvr = 0` succeeds.
  *
- * # Safety
- * `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
+ * @pre `c` is NULL or a live instance; `vr` and `value` hold `nvr` elements.
  */
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2String *value);
 
 /**
  * `fmi2GetFMUstate`: a deep copy; a non-NULL `*FMUstate` is overwritten in place.
  *
- * # Safety
- * `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
+ * @pre `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
  */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
 
 /**
  * `fmi2SetFMUstate`: the instance continues exactly as from where the state was taken.
  *
- * # Safety
- * `c` is NULL or a live instance; `FMUstate` is NULL or a live state.
+ * @pre `c` is NULL or a live instance; `FMUstate` is NULL or a live state.
  */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate);
 
 /**
  * `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; NULL is a no-op.
  *
- * # Safety
- * `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
+ * @pre `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
  */
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
 
 /**
  * `fmi2SerializedFMUstateSize`.
  *
- * # Safety
- * `c` is NULL or a live instance; `FMUstate` is NULL or a live state; `size` is writable.
+ * @pre `c` is NULL or a live instance; `FMUstate` is NULL or a live state; `size` is writable.
  */
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size);
 
 /**
  * `fmi2SerializeFMUstate`: `size` must be the value of `fmi2SerializedFMUstateSize`.
  *
- * # Safety
- * `c` is NULL or a live instance; `FMUstate` is NULL or a live state; `serializedState`
+ * @pre `c` is NULL or a live instance; `FMUstate` is NULL or a live state; `serializedState`
  * holds `size` writable bytes.
  */
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte *serializedState, size_t size);
@@ -191,8 +296,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 /**
  * `fmi2DeSerializeFMUstate`: every field is checked; on failure nothing changes.
  *
- * # Safety
- * `c` is NULL or a live instance; `serializedState` holds `size` bytes; `FMUstate` is NULL
+ * @pre `c` is NULL or a live instance; `serializedState` holds `size` bytes; `FMUstate` is NULL
  * or points to NULL or to a live state.
  */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte *serializedState, size_t size, fmi2FMUstate *FMUstate);
@@ -200,24 +304,21 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte *serializedSt
 /**
  * `fmi2GetDirectionalDerivative`: not provided (`providesDirectionalDerivative="false"`).
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference *vUnknown_ref, size_t nUnknown, const fmi2ValueReference *vKnown_ref, size_t nKnown, const fmi2Real *dvKnown, fmi2Real *dvUnknown);
 
 /**
  * `fmi2SetRealInputDerivatives`: not provided (`canInterpolateInputs="false"`).
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *order, const fmi2Real *value);
 
 /**
  * `fmi2GetRealOutputDerivatives`: not provided (`maxOutputDerivativeOrder="0"`).
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference *vr, size_t nvr, const fmi2Integer *order, fmi2Real *value);
 
@@ -225,56 +326,49 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
  * `fmi2DoStep`: from `currentCommunicationPoint` (the instance's time) to that plus
  * `communicationStepSize`, always synchronously.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint);
 
 /**
  * `fmi2CancelStep`: steps never run asynchronously, so there is none to cancel.
  *
- * # Safety
- * `c` is NULL or a live instance.
+ * @pre `c` is NULL or a live instance.
  */
 fmi2Status fmi2CancelStep(fmi2Component c);
 
 /**
  * `fmi2GetStatus`: no kind applies to a synchronous FMU, so always `fmi2Discard`.
  *
- * # Safety
- * `c` is NULL or a live instance; `value` is writable.
+ * @pre `c` is NULL or a live instance; `value` is writable.
  */
 fmi2Status fmi2GetStatus(fmi2Component c, fmi2StatusKind s, fmi2Status *value);
 
 /**
  * `fmi2GetRealStatus`: answers `fmi2LastSuccessfulTime`.
  *
- * # Safety
- * `c` is NULL or a live instance; `value` is writable.
+ * @pre `c` is NULL or a live instance; `value` is writable.
  */
 fmi2Status fmi2GetRealStatus(fmi2Component c, fmi2StatusKind s, fmi2Real *value);
 
 /**
  * `fmi2GetIntegerStatus`: the standard defines no Integer status, so `fmi2Discard`.
  *
- * # Safety
- * `c` is NULL or a live instance; `value` is writable.
+ * @pre `c` is NULL or a live instance; `value` is writable.
  */
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, fmi2StatusKind s, fmi2Integer *value);
 
 /**
  * `fmi2GetBooleanStatus`: answers `fmi2Terminated` (the FMU never asks to stop).
  *
- * # Safety
- * `c` is NULL or a live instance; `value` is writable.
+ * @pre `c` is NULL or a live instance; `value` is writable.
  */
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, fmi2StatusKind s, fmi2Boolean *value);
 
 /**
  * `fmi2GetStringStatus`: only `fmi2PendingStatus` is defined, and nothing is pending.
  *
- * # Safety
- * `c` is NULL or a live instance; `value` is writable.
+ * @pre `c` is NULL or a live instance; `value` is writable.
  */
 fmi2Status fmi2GetStringStatus(fmi2Component c, fmi2StatusKind s, fmi2String *value);
 

@@ -28,6 +28,15 @@ pub enum Error {
         message: String,
     },
     Header(cbindgen::Error),
+    /// The generated header cannot be made self-contained C (e.g. rustdoc with no C form).
+    HeaderDoc {
+        text: String,
+    },
+    /// A type of the generated header differs from the standard's (first differing line).
+    HeaderTypesDiffer {
+        standard: String,
+        generated: String,
+    },
     Zip {
         path: PathBuf,
         source: zip::result::ZipError,
@@ -60,6 +69,15 @@ impl fmt::Display for Error {
             ),
             Self::HeaderConfig { path, message } => write!(f, "{}: {message}", path.display()),
             Self::Header(e) => write!(f, "cbindgen: {e}"),
+            Self::HeaderDoc { text } => write!(f, "include/hdd_servo.h: {text}"),
+            Self::HeaderTypesDiffer {
+                standard,
+                generated,
+            } => write!(
+                f,
+                "include/hdd_servo.h defines a type unlike the standard: `{generated}`, \
+                 the standard's headers give `{standard}`"
+            ),
             Self::Zip { path, source } => write!(f, "{}: {source}", path.display()),
             Self::MissingArtifact { path } => write!(f, "expected `{}` to exist", path.display()),
             Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),

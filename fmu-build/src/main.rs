@@ -9,6 +9,7 @@ mod ctests;
 mod error;
 #[cfg(test)]
 mod fmi2;
+mod header;
 mod models;
 mod native;
 mod package;

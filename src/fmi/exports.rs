@@ -66,7 +66,8 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     })
 }
 
-/// `fmi2Instantiate`: the model is chosen by `fmuGUID` among [`crate::models::REGISTRY`].
+/// `fmi2Instantiate`: the model is chosen by `fmuGUID` among the three this library exports
+/// (plant, adaptive and PID controller); any other GUID gives NULL and an error log.
 ///
 /// # Safety
 /// The pointers are NULL or valid for this call, as the standard defines them.
