@@ -207,6 +207,15 @@ def fmus(fmu_dir, tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="session")
+def ssp_path(fmu_dir):
+    """The packaged SSP system of the plant and the adaptive controller."""
+    path = Path(fmu_dir) / "HddServoLoop.ssp"
+    if not path.is_file():
+        pytest.fail(f"{path} missing; run `cargo xtask package-fmu`", pytrace=False)
+    return path
+
+
 @pytest.fixture(params=MODEL_IDS)
 def any_fmu(request, fmus):
     return fmus[request.param]
@@ -337,10 +346,10 @@ def _read_trace(path):
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
-def _reproduce(out, *options):
+def _reproduce(out, *options, t_end=NATIVE_T_END):
     command = [
         "cargo", "run", "-q", "-p", "fmu-build", "--", "reproduce", "--native",
-        "--t-end", str(NATIVE_T_END), "--no-figures", "--out", str(out), *options,
+        "--t-end", str(t_end), "--no-figures", "--out", str(out), *options,
     ]  # fmt: skip
     done = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True)
     if done.returncode != 0:

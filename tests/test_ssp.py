@@ -10,7 +10,8 @@ What fmpy 0.3.32 does with an SSP (read from `fmpy/ssp/simulation.py` and `ssd.p
   pass the bound set and the step explicitly, as an importer of this SSP must.
 - Boolean parameters are applied as `value != 0.0` on the XML text, so `"false"` becomes true:
   the parameter set therefore holds Real and Integer values only.
-- Every connector starts at 0.0. Each step, every component takes its inputs from the previous
+- Every connector starts at 0.0, the system's inputs (`d_ext`, `xd`, `vd`, `ad`) too, which
+  are the start values of the inputs they drive; `input=` would set them. Each step, every component takes its inputs from the previous
   step's connection pass, steps, and writes its outputs; then the connections copy outputs to
   inputs (a Jacobi schedule). So the plant's `u` over [0, h] is 0.0 instead of u(0) = 50, and
   from then on u over [t_k, t_k+1] is the law at t_k with the measurement of t_k-1: the loop
@@ -55,14 +56,6 @@ WIRING = {("controller", "u"): ("plant", "u"), ("plant", "x"): ("controller", "x
 
 def rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
-
-
-@pytest.fixture(scope="module")
-def ssp_path(fmu_dir):
-    path = Path(fmu_dir) / "HddServoLoop.ssp"
-    if not path.is_file():
-        pytest.fail(f"{path} missing; run `cargo xtask package-fmu`", pytrace=False)
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -136,11 +129,32 @@ def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
             if variable.type == "Real":
                 assert type_element.get("unit") == variable.unit
                 assert variable.unit is None or variable.unit in defined_units
-    connections = {
-        connection_end(c, "start"): connection_end(c, "end")
+    all_connections = [
+        (connection_end(c, "start"), connection_end(c, "end"))
         for c in system.findall("ssd:Connections/ssd:Connection", NS)
+    ]
+    loop = {start: end for start, end in all_connections if None not in (start[0], end[0])}
+    assert loop == WIRING
+    # Everything else joins a system connector to the component port of its name: each
+    # component input is driven exactly once, each output leaves the system exactly once.
+    system_kinds = {
+        c.get("name"): c.get("kind") for c in system.findall("ssd:Connectors/ssd:Connector", NS)
     }
-    assert connections == WIRING
+    assert set(system_kinds.values()) == {"input", "output"}
+    outer = [(s, e) for s, e in all_connections if None in (s[0], e[0])]
+    assert len(outer) == len(system_kinds)
+    for (start_element, start), (end_element, end) in outer:
+        assert start == end
+        assert system_kinds[start] == ("input" if start_element is None else "output")
+    for component in components:
+        name, fmu = component.get("name"), fmus[COMPONENTS[component.get("name")]]
+        for variable in fmu.variables.values():
+            ends = [e for _, e in all_connections if e == (name, variable.name)]
+            starts = [s for s, e in outer if s == (name, variable.name)]
+            if variable.causality == "input":
+                assert len(ends) == 1, f"{name}.{variable.name} driven {len(ends)} times"
+            elif variable.causality == "output":
+                assert len(starts) == 1, f"{name}.{variable.name} leaves the system {len(starts)}×"
     (experiment,) = root.findall("ssd:DefaultExperiment", NS)
     assert (float(experiment.get("startTime")), float(experiment.get("stopTime"))) == (0.0, 10.0)
 
@@ -275,12 +289,14 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
     e_ssp = x_ssp - native["xd"]
     dx = x_ssp - native["x"]
     max_dx, rms_dx = float(np.max(np.abs(dx))), rms(dx)
-    d_rms = abs(rms(e_ssp) - rms(native["e"]))
     print(f"h = {STEP}: max|Δx| = {max_dx:.3e} m, RMS(Δx) = {rms_dx:.3e} m, "
           f"RMS e {rms(e_ssp):.6f} (SSP) vs {rms(native['e']):.6f} (native)")  # fmt: skip
     assert np.allclose(on_native_grid(ssp_run, "controller.x_ref", 0.0), native["xd"], atol=1e-12)
     assert 1e-5 < max_dx <= MAX_DX, "the delay must show, and stay O(h)"
-    assert d_rms <= rms_dx <= max_dx
+    # The README's figures, at the precision it states them: max |Δx| 3·10⁻⁴ m, RMS +0.09 %.
+    assert f"{max_dx:.0e}" == "3e-04"
+    rms_change_percent = 100 * (rms(e_ssp) / rms(native["e"]) - 1)
+    assert f"{rms_change_percent:+.2f}" == "+0.09"
 
     # The same comparison at 2h, against a master that honours the feedthrough (which equals
     # the native loop, test_closed_loop.py): the gap doubles.

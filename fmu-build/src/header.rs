@@ -15,7 +15,6 @@ use hdd_servo_fmu::fmi::types::{
     fmi2LastSuccessfulTime, fmi2ModelExchange, fmi2OK, fmi2Pending, fmi2PendingStatus,
     fmi2Terminated, fmi2True, fmi2Warning,
 };
-use std::fmt::Write as _;
 
 /// Where cbindgen leaves room for the types (its `after_includes`); replaced by [`finish`].
 pub const TYPES_MARKER: &str = "/* @standard-types@ */";
@@ -164,7 +163,6 @@ pub fn finish(generated: &str) -> Result<String, Error> {
 /// for every standard function that is not exported.
 fn standard_types(exported: &[Prototype]) -> String {
     let mut out = String::new();
-    // `writeln!` into a String cannot fail.
     let mut line = |text: &str| {
         out.push_str(text);
         out.push('\n');
@@ -285,8 +283,7 @@ fn c_documentation(header: &str) -> Result<String, Error> {
             Some(text) if precondition_next && !text.is_empty() => {
                 precondition_next = false;
                 let indent = &line[..line.len() - line.trim_start().len()];
-                let _ = write!(out, "{indent}* @pre {text}");
-                out.push('\n');
+                out.push_str(&format!("{indent}* @pre {text}\n"));
                 continue;
             }
             _ => {}

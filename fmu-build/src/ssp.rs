@@ -3,7 +3,13 @@
 //!
 //! The archive holds `SystemStructure.ssd`, both FMUs under `resources/` and the parameter set
 //! `resources/PaperExperiment.ssv`. Connectors and parameter values are generated from the
-//! models' variable tables; only the wiring below is written by hand.
+//! models' variable tables; only the loop's wiring below is written by hand.
+//!
+//! The system is complete: every input the loop leaves open (the plant's `d_ext`, the
+//! controller's `xd`, `vd`, `ad`) is a system input of the same name, and every output of
+//! either FMU a system output of the same name, each with its connection. A tool that turns
+//! the system into one FMU (FMU Manipulation Toolbox's `fmucontainer`) then finds every port
+//! wired, and its FMU has the loop's signals as outputs and the open inputs as inputs.
 
 use crate::error::{io, Error};
 use crate::workspace::relative;
@@ -73,6 +79,8 @@ struct System {
     name: &'static str,
     #[serde(rename = "@description")]
     description: String,
+    #[serde(rename = "ssd:Connectors")]
+    connectors: Connectors,
     #[serde(rename = "ssd:ParameterBindings")]
     parameter_bindings: ParameterBindings,
     #[serde(rename = "ssd:Elements")]
@@ -139,7 +147,7 @@ struct Connector {
 }
 
 /// The connector's type element (`ssc:GTypeChoice`).
-#[derive(Serialize)]
+#[derive(Serialize, Clone, Copy)]
 enum ConnectorType {
     #[serde(rename = "ssc:Real")]
     Real {
@@ -158,14 +166,15 @@ struct Connections {
     connections: Vec<Connection>,
 }
 
+/// A connection; an element left out is the system itself (its own connector).
 #[derive(Serialize)]
 struct Connection {
-    #[serde(rename = "@startElement")]
-    start_element: &'static str,
+    #[serde(rename = "@startElement", skip_serializing_if = "Option::is_none")]
+    start_element: Option<&'static str>,
     #[serde(rename = "@startConnector")]
     start_connector: &'static str,
-    #[serde(rename = "@endElement")]
-    end_element: &'static str,
+    #[serde(rename = "@endElement", skip_serializing_if = "Option::is_none")]
+    end_element: Option<&'static str>,
     #[serde(rename = "@endConnector")]
     end_connector: &'static str,
 }
@@ -257,19 +266,18 @@ struct Part {
     identifier: &'static str,
 }
 
-/// Whether `input` of `element` is the end of a connection. Unconnected inputs get no
-/// connector: fmpy 0.3.32 would overwrite them with 0.0 every step instead of leaving their
-/// start values.
-fn is_connected(element: &str, input: &str) -> bool {
+/// Whether `input` of `element` is driven by the loop itself ([`CONNECTIONS`]); the other
+/// inputs are driven from the system's inputs.
+fn is_loop_input(element: &str, input: &str) -> bool {
     CONNECTIONS
         .iter()
         .any(|&(_, _, end, connector)| end == element && connector == input)
 }
 
-fn connector<M>(element: &str, variable: &Variable<M>) -> Option<Connector> {
+fn connector<M>(variable: &Variable<M>) -> Option<Connector> {
     let kind = match variable.causality {
-        Causality::Input if is_connected(element, variable.name) => "input",
-        Causality::Input | Causality::Local => return None,
+        Causality::Input => "input",
+        Causality::Local => return None,
         Causality::Output => "output",
         Causality::Parameter => "parameter",
     };
@@ -323,10 +331,7 @@ fn part<M: Model>(name: &'static str) -> Part {
             source: resource(M::MODEL_IDENTIFIER),
             implementation: "CoSimulation",
             connectors: Connectors {
-                connectors: variables
-                    .iter()
-                    .filter_map(|v| connector(name, v))
-                    .collect(),
+                connectors: variables.iter().filter_map(connector).collect(),
             },
         },
         parameters: variables
@@ -378,7 +383,52 @@ fn generation_tool() -> String {
     format!("hdd-servo-fmu {}", env!("CARGO_PKG_VERSION"))
 }
 
+/// The system's connectors and the connections to them: each open input of a component is
+/// driven by a system input of its name, each component output drives a system output of its
+/// name. Each start value of an open input is 0, as is each system input's until set
+/// (`tests::open_inputs_start_at_zero`), so the loop runs as without them.
+fn system_ports(parts: &[Component]) -> (Vec<Connector>, Vec<Connection>) {
+    let mut connectors = Vec::new();
+    let mut connections = Vec::new();
+    for part in parts {
+        for c in &part.connectors.connectors {
+            let (kind, connection) = match c.kind {
+                "input" if !is_loop_input(part.name, c.name) => (
+                    "input",
+                    Connection {
+                        start_element: None,
+                        start_connector: c.name,
+                        end_element: Some(part.name),
+                        end_connector: c.name,
+                    },
+                ),
+                "output" => (
+                    "output",
+                    Connection {
+                        start_element: Some(part.name),
+                        start_connector: c.name,
+                        end_element: None,
+                        end_connector: c.name,
+                    },
+                ),
+                _ => continue,
+            };
+            connectors.push(Connector {
+                name: c.name,
+                description: c.description,
+                kind,
+                value_type: c.value_type,
+            });
+            connections.push(connection);
+        }
+    }
+    // The system's inputs first, then its outputs (a stable sort keeps each in table order).
+    connectors.sort_by_key(|c| c.kind != "input");
+    (connectors, connections)
+}
+
 fn system_structure(parts: [Component; 2]) -> SystemStructureDescription {
+    let (system_connectors, system_connections) = system_ports(&parts);
     let connectors = parts.iter().flat_map(|c| &c.connectors.connectors);
     SystemStructureDescription {
         ssd_namespace: SSD_NAMESPACE,
@@ -388,6 +438,9 @@ fn system_structure(parts: [Component; 2]) -> SystemStructureDescription {
         generation_tool: generation_tool(),
         units: units(connectors.map(connector_unit)),
         system: System {
+            connectors: Connectors {
+                connectors: system_connectors,
+            },
             name: SYSTEM_NAME,
             description: format!(
                 "The paper's sampled-data servo loop: the adaptive RBFNN controller closes the loop \
@@ -410,12 +463,13 @@ fn system_structure(parts: [Component; 2]) -> SystemStructureDescription {
                     .iter()
                     .map(|&(start_element, start_connector, end_element, end_connector)| {
                         Connection {
-                            start_element,
+                            start_element: Some(start_element),
                             start_connector,
-                            end_element,
+                            end_element: Some(end_element),
                             end_connector,
                         }
                     })
+                    .chain(system_connections)
                     .collect(),
             },
         },
@@ -564,6 +618,87 @@ mod tests {
     }
 
     #[test]
+    fn the_system_drives_every_input_once_and_exposes_every_output() {
+        let [plant, controller] = parts();
+        let components = [plant.component, controller.component];
+        let (system, connections) = system_ports(&components);
+        let kinds = |kind: &str| -> Vec<&str> {
+            system
+                .iter()
+                .filter(|c| c.kind == kind)
+                .map(|c| c.name)
+                .collect()
+        };
+        assert_eq!(kinds("input"), ["d_ext", "xd", "vd", "ad"]);
+        assert_eq!(
+            kinds("output"),
+            [
+                "x",
+                "v",
+                "friction",
+                "z",
+                "u",
+                "e",
+                "r",
+                "x_ref",
+                "W_norm",
+                "sigma_hat",
+                "m_hat",
+                "phi_hat"
+            ]
+        );
+        let mut names: Vec<&str> = system.iter().map(|c| c.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(
+            names.len(),
+            system.len(),
+            "system connector names are unique"
+        );
+        for component in &components {
+            for c in &component.connectors.connectors {
+                let from_loop = is_loop_input(component.name, c.name) as usize;
+                let ends = connections
+                    .iter()
+                    .filter(|k| k.end_element == Some(component.name) && k.end_connector == c.name)
+                    .count();
+                let starts = connections
+                    .iter()
+                    .filter(|k| {
+                        k.start_element == Some(component.name) && k.start_connector == c.name
+                    })
+                    .count();
+                match c.kind {
+                    "input" => assert_eq!(ends + from_loop, 1, "{}.{}", component.name, c.name),
+                    "output" => assert_eq!(starts, 1, "{}.{}", component.name, c.name),
+                    _ => assert_eq!(ends + starts, 0, "{}.{}", component.name, c.name),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn open_inputs_start_at_zero() {
+        // A system input holds 0 until set, so the loop runs as with the FMUs' start values.
+        fn starts<M: Model>(element: &str) -> Vec<(&'static str, f64)> {
+            let model = M::new();
+            M::variables()
+                .iter()
+                .filter(|v| v.causality == Causality::Input && !is_loop_input(element, v.name))
+                .map(|v| match &v.access {
+                    Access::Real { get, .. } => (v.name, get(&model)),
+                    _ => panic!("{element}.{} is not Real", v.name),
+                })
+                .collect()
+        }
+        assert_eq!(starts::<PlantFmu>(PLANT), [("d_ext", 0.0)]);
+        assert_eq!(
+            starts::<AdaptiveFmu>(CONTROLLER),
+            [("xd", 0.0), ("vd", 0.0), ("ad", 0.0)]
+        );
+    }
+
+    #[test]
     fn connectors_and_parameters_follow_the_variable_tables() {
         let [plant, controller] = parts();
         let names = |p: &Part, kind: &str| -> Vec<&str> {
@@ -575,8 +710,8 @@ mod tests {
                 .map(|c| c.name)
                 .collect()
         };
-        assert_eq!(names(&plant, "input"), ["u"]);
-        assert_eq!(names(&controller, "input"), ["x", "v"]);
+        assert_eq!(names(&plant, "input"), ["u", "d_ext"]);
+        assert_eq!(names(&controller, "input"), ["x", "v", "xd", "vd", "ad"]);
         assert_eq!(names(&plant, "output"), ["x", "v", "friction", "z"]);
         assert!(names(&controller, "parameter").contains(&"external_reference"));
         let value = |p: &Part, name: &str| {

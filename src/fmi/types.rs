@@ -1,8 +1,9 @@
 //! The FMI 2.0 C types, under the names the standard's `fmi2TypesPlatform.h` and
 //! `fmi2FunctionTypes.h` give them.
 //!
-//! cbindgen is told not to emit these definitions: the generated header includes the
-//! standard's own headers, so a C compiler checks every prototype against them.
+//! cbindgen is told not to emit these definitions: the generator writes the standard's C
+//! definitions into the header itself, under the standard's include guards, and the C tests
+//! check them and every prototype against the standard's own headers.
 
 #![allow(non_camel_case_types, non_upper_case_globals, non_snake_case)]
 
