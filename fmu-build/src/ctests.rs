@@ -35,7 +35,8 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
     }
 
     // The generated header alone must declare all 34: compiled, not linked.
-    run(compiler(Language::C, &[])
+    let include = include_dir();
+    run(compiler(Language::C, &[&include])
         .arg("-DONLY_GENERATED_HEADER")
         .arg("-c")
         .arg(source("check_prototypes.c"))
@@ -46,7 +47,7 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
     for (id, dir) in &dirs {
         let binary = dir.join(format!("binaries/{PLATFORM}/{id}.so"));
         let exe = out.join(format!("check_prototypes_{id}"));
-        run(compiler(Language::C, &[fmi_headers])
+        run(compiler(Language::C, &[fmi_headers, &include])
             .arg(source("check_prototypes.c"))
             .arg(&binary)
             .arg("-o")
@@ -56,7 +57,7 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
 
     // A C importer with nothing but `include/` on its include path.
     let exe = out.join("closed_loop");
-    run(compiler(Language::C, &[])
+    run(compiler(Language::C, &[&include])
         .arg(source("closed_loop.c"))
         .args(["-ldl", "-lm", "-o"])
         .arg(&exe))?;
@@ -96,15 +97,11 @@ fn header_checks(fmi_headers: &Path, out: &Path) -> Result<(), Error> {
     }
     let mut printed = Vec::new();
     for (name, define, include) in [
-        (
-            "check_types_standard",
-            Some("-DSTANDARD"),
-            Some(fmi_headers),
-        ),
-        ("check_types_generated", None, None),
+        ("check_types_standard", Some("-DSTANDARD"), fmi_headers),
+        ("check_types_generated", None, include_dir().as_path()),
     ] {
         let exe = out.join(name);
-        run(compiler(Language::Cxx, include.as_slice())
+        run(compiler(Language::Cxx, &[include])
             .args(define)
             .arg(source("check_types.cpp"))
             .arg("-o")
@@ -144,7 +141,7 @@ impl Language {
     }
 }
 
-/// The compiler with the language's warning flags, `include/` and the given include folders.
+/// The compiler with the language's warning flags and exactly the given include folders.
 fn compiler(language: Language, include: &[&Path]) -> Command {
     let (variable, default, flags) = match language {
         Language::C => ("CC", "cc", CFLAGS),
@@ -156,14 +153,16 @@ fn compiler(language: Language, include: &[&Path]) -> Command {
     for dir in include {
         command.arg("-I").arg(dir);
     }
-    command.arg("-I").arg(
-        root().join(
-            Path::new(HEADER_PATH)
-                .parent()
-                .expect("header is in a folder"),
-        ),
-    );
     command
+}
+
+/// `include/`, the folder of the generated header.
+fn include_dir() -> PathBuf {
+    root().join(
+        Path::new(HEADER_PATH)
+            .parent()
+            .expect("header is in a folder"),
+    )
 }
 
 fn source(name: &str) -> PathBuf {

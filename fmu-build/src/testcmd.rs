@@ -100,7 +100,7 @@ const STAGES: [Stage; 8] = [
     },
     Stage {
         name: "c",
-        what: "tests/c/: prototypes against the standard, closed loop through the FMUs",
+        what: "tests/c/: the header alone and with the standard's, its types and prototypes against the standard, closed loop through the FMUs",
         run: |ctx| {
             ctx.package()?;
             let headers = ctx.venv()?.fmi_headers.clone();
