@@ -74,26 +74,25 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
 fn header_checks(fmi_headers: &Path, out: &Path) -> Result<(), Error> {
     let header = root().join(HEADER_PATH);
     let standard = fmi_headers.join("fmi2Functions.h");
-    for language in [Language::C, Language::Cxx] {
-        // Alone, with no other include path.
-        run(compiler(language, &[])
-            .arg("-fsyntax-only")
-            .args(language.header_input())
-            .arg(&header))?;
+    let fmi2_functions = Path::new("fmi2Functions.h");
+    // (include path, file included first, file compiled)
+    let cases: [(&[&Path], Option<&Path>, &Path); 3] = [
+        // Alone, with no include path at all.
+        (&[], None, &header),
         // After the standard's header: its guards keep the types from being defined twice.
-        run(compiler(language, &[fmi_headers])
-            .arg("-fsyntax-only")
-            .arg("-include")
-            .arg("fmi2Functions.h")
-            .args(language.header_input())
-            .arg(&header))?;
+        (&[fmi_headers], Some(fmi2_functions), &header),
         // Before it: the standard's header then finds every type it uses already defined.
-        run(compiler(language, &[fmi_headers])
-            .arg("-fsyntax-only")
-            .arg("-include")
-            .arg(&header)
-            .args(language.header_input())
-            .arg(&standard))?;
+        (&[fmi_headers], Some(&header), &standard),
+    ];
+    for language in [Language::C, Language::Cxx] {
+        for (include, first, file) in cases {
+            let mut command = compiler(language, include);
+            command.arg("-fsyntax-only");
+            if let Some(first) = first {
+                command.arg("-include").arg(first);
+            }
+            run(command.args(language.header_input()).arg(file))?;
+        }
     }
     let mut printed = Vec::new();
     for (name, define, include) in [
