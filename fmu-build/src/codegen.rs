@@ -112,7 +112,7 @@ pub fn header() -> Result<String, Error> {
 }
 
 /// Every item `src/fmi/types.rs` defines: the standard's names, which cbindgen must not
-/// emit (the header writes the standard's C definitions of them itself, [`header`]).
+/// emit (the header writes the standard's C definitions of them itself, [`mod@header`]).
 pub fn standard_type_names() -> Result<Vec<String>, Error> {
     let path = root().join("src/fmi/types.rs");
     let source = fs::read_to_string(&path).map_err(io(&path))?;
@@ -245,7 +245,7 @@ mod tests {
         }
         assert_eq!(
             header.matches("@pre ").count(),
-            CS_FUNCTIONS.len() - 2,
+            header::prototypes(&header).len() - 2,
             "every function but the two version queries states its precondition"
         );
     }
