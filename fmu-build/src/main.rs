@@ -23,6 +23,7 @@ mod readme;
 mod report;
 mod reproduce;
 mod ssp;
+mod sweep;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();

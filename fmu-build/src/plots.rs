@@ -13,8 +13,8 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// Font family name the figures ask plotters for.
-const FAMILY: &str = "sans-serif";
-const SIZE: (u32, u32) = (1200, 800);
+pub(crate) const FAMILY: &str = "sans-serif";
+pub(crate) const SIZE: (u32, u32) = (1200, 800);
 
 type DrawError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
 
@@ -43,7 +43,7 @@ impl fmt::Display for PlotError {
 impl std::error::Error for PlotError {}
 
 /// Makes the embedded faces the `sans-serif` family (idempotent: re-registering replaces).
-fn register_fonts() -> Result<(), PlotError> {
+pub(crate) fn register_fonts() -> Result<(), PlotError> {
     register_font(FAMILY, FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| PlotError::Font)?;
     register_font(FAMILY, FontStyle::Bold, dejavu::sans::bold()).map_err(|_| PlotError::Font)
@@ -132,7 +132,7 @@ impl Panel {
 }
 
 /// An axis label: at most six decimals, trailing zeros dropped, and never `-0`.
-fn tick(value: &f64) -> String {
+pub(crate) fn tick(value: &f64) -> String {
     let text = format!("{value:.6}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
     match text {
@@ -210,8 +210,8 @@ fn draw_figure(path: &Path, caption: &str, panels: &[Panel]) -> Result<(), PlotE
     })
 }
 
-const ADAPTIVE: RGBColor = RGBColor(31, 89, 180);
-const PID: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const ADAPTIVE: RGBColor = RGBColor(31, 89, 180);
+pub(crate) const PID: RGBColor = RGBColor(214, 39, 40);
 const REFERENCE: RGBColor = BLACK;
 /// One colour per λ of Fig. 5, light to dark in λ's order.
 const LAMBDA_COLORS: [RGBColor; 6] = [
