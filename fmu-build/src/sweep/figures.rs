@@ -95,6 +95,8 @@ fn draw_ecdf(
         chart
             .configure_mesh()
             .x_desc("RMS e over [0, t_end] [m] (log scale)")
+            // Enough key points that every decade on the log axis is labelled.
+            .x_labels(24)
             .y_desc("fraction of drives with RMS e ≤ x")
             .x_label_formatter(&tick)
             .y_label_formatter(&tick)
@@ -174,6 +176,7 @@ fn draw_scatter(
             .configure_mesh()
             .x_desc(parameter.as_str())
             .y_desc("RMS e over [0, t_end] [m] (log scale)")
+            .y_labels(24)
             .x_label_formatter(&tick)
             .y_label_formatter(&tick)
             .label_style((FAMILY, 16))

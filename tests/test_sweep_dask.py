@@ -1,0 +1,184 @@
+"""`examples/sweep_dask.py` on dask.distributed with two worker processes, against the packaged FMUs.
+
+Pending (after the master's calling sequence and `cargo xtask sweep` land): the row-by-row
+agreement with the Rust sweep to 1e-9 relative. Here the script is checked on its own: the rows
+it writes, the FMU's messages on refused samples, the Recorder's windows, that the distributed
+run equals a serial one, and the `--scheduler` path.
+"""
+
+import csv
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = REPO_ROOT / "examples" / "sweep_dask.py"
+T_END = 0.2  # 2000 communication steps: short, but past the first transient
+SETTINGS = {
+    "t_end": T_END, "step": 1e-4, "controllers": ["adaptive", "pid"], "lambda": 1.0, "seed": 1,
+    "method": "latin-hypercube", "samples": 6, "spread": ["m=±20%", "fc=±30%", "fs=±30%"],
+}  # fmt: skip
+# Four drives the FMUs accept, one breaking fc <= fs (refused at fmi2ExitInitializationMode),
+# one with m < 0 (refused by fmi2SetReal).
+SAMPLES = [
+    (0, 1.0, 1.0, 1.5),
+    (1, 1.2, 0.8, 1.4),
+    (2, 0.85, 1.25, 1.9),
+    (3, 1.6, 1.5, 1.5),
+    (4, 1.1, 1.6, 1.5),
+    (5, -0.5, 1.0, 1.5),
+]
+COLUMNS = (
+    "sample,controller,status,rms_error,rms_error_after_5s,max_abs_error_after_2s,rms_u,"
+    "max_abs_u,final_W_norm,final_sigma_hat,final_m_hat,final_phi_hat,reason"
+)
+
+
+def load_module():
+    spec = importlib.util.spec_from_file_location("sweep_dask", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def samples_csv(tmp_path_factory):
+    """samples.csv and design.json in the layout `cargo xtask sweep` writes (records.rs)."""
+    folder = tmp_path_factory.mktemp("sweep_design")
+    with open(folder / "samples.csv", "w", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(["sample", "m", "fc", "fs"])
+        writer.writerows(SAMPLES)
+    (folder / "design.json").write_text(json.dumps(SETTINGS, indent=2))
+    return folder / "samples.csv"
+
+
+def run_script(*args, cwd):
+    command = [sys.executable, str(SCRIPT), *map(str, args)]
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def local_run(samples_csv, fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep_local")
+    done = run_script(samples_csv, "--out", out, "--workers", 2, "--fmu-dir", fmu_dir, cwd=out)
+    assert done.returncode == 0, done.stderr
+    return out / "results.csv", done.stdout
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_every_sample_gets_a_row_per_controller_and_refusals_carry_the_fmus_message(local_run):
+    results, stdout = local_run
+    assert results.read_text().splitlines()[0] == COLUMNS
+    rows = read_rows(results)
+    assert [(int(r["sample"]), r["controller"]) for r in rows] == [
+        (s[0], c) for s in SAMPLES for c in ("adaptive", "pid")
+    ]
+    by = {(int(r["sample"]), r["controller"]): r for r in rows}
+    for controller, label in (("adaptive", "adaptive_lambda1"), ("pid", "pid")):
+        fc = by[(4, controller)]
+        assert fc["status"] == "failed"
+        assert fc["reason"].startswith(
+            f"fmi2ExitInitializationMode on `{label}/HddPlant` returned fmi2Error: "
+        ), fc["reason"]
+        assert "parameter `fc` = 1.6 must be <= `fs`" in fc["reason"]
+        m = by[(5, controller)]
+        assert m["status"] == "failed"
+        assert m["reason"].startswith(f"fmi2SetReal on `{label}/HddPlant` returned fmi2Error: ")
+        assert "parameter `m` = -0.5 must be > 0" in m["reason"]
+        for failed in (fc, m):
+            assert all(failed[c] == "" for c in COLUMNS.split(",")[3:-1]), failed
+    for index in range(4):
+        for controller in ("adaptive", "pid"):
+            row = by[(index, controller)]
+            assert row["status"] == "ok" and row["reason"] == "", row
+            for metric in ("rms_error", "rms_u", "max_abs_u"):
+                assert 0.0 < float(row[metric]) < math.inf, (metric, row)
+            # The Recorder's windows: nothing at t >= 5 s (NaN), nothing at t >= 2 s (0.0).
+            assert row["rms_error_after_5s"] == "NaN"
+            assert float(row["max_abs_error_after_2s"]) == 0.0
+            estimates = [row[f"final_{n}"] for n in ("W_norm", "sigma_hat", "m_hat", "phi_hat")]
+            if controller == "adaptive":
+                assert all(math.isfinite(float(e)) for e in estimates), row
+                assert float(row["final_W_norm"]) > 0.0  # the network adapted
+            else:
+                assert estimates == ["", "", "", ""]
+        # u saturates at the paper's u_max = 50 N in the first transient, for every drive.
+        assert float(by[(index, "pid")]["max_abs_u"]) == pytest.approx(50.0, abs=0.1)
+    # Different drives, different runs.
+    assert by[(0, "adaptive")]["rms_error"] != by[(1, "adaptive")]["rms_error"]
+    assert "samples: 6, runs: 12, failed: 4" in stdout
+
+
+def test_each_worker_extracts_each_fmu_at_most_once(local_run):
+    _, stdout = local_run
+    line = next(l for l in stdout.splitlines() if l.startswith("FMUs extracted per worker: "))
+    counts = json.loads(line.split(": ", 1)[1])
+    assert len(counts) == 2, line
+    # Three FMUs, whatever number of tasks a worker ran (every worker ran several).
+    assert all(0 <= c <= 3 for c in counts) and sum(counts) >= 3, line
+
+
+def test_the_distributed_rows_equal_a_serial_run_in_this_process(local_run, samples_csv, fmu_dir):
+    results, _ = local_run
+    module = load_module()
+    samples = module.read_samples(samples_csv)
+    settings = module.read_settings(samples_csv)
+    serial = [row for i, p in samples for row in module.run_sample(i, p, settings, str(fmu_dir))]
+    expected = [[module.cell(r.get(c)) for c in module.COLUMNS] for r in serial]
+    with open(results, newline="") as f:
+        written = list(csv.reader(f))[1:]
+    assert written == expected
+
+
+def test_scheduler_connects_to_an_existing_cluster(local_run, samples_csv, fmu_dir, tmp_path):
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:  # fmt: skip
+        done = run_script(samples_csv, "--out", tmp_path, "--scheduler", cluster.scheduler_address,
+                          "--fmu-dir", fmu_dir, cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "results.csv").read_bytes() == local_run[0].read_bytes()
+
+
+def test_the_recorder_takes_the_rust_recorders_windows():
+    recorder = load_module().Recorder()
+    # Samples at t = 0 … 6 s: e = t + 1, u = −2t; the W_norm estimate the last one.
+    for k in range(7):
+        recorder.push(float(k), k + 1.0, -2.0 * k, (0.1 * k, 0.0, 1.0, 0.5))
+    m = recorder.metrics()
+    assert m["rms_error"] == pytest.approx(math.sqrt(sum((k + 1) ** 2 for k in range(7)) / 7))
+    assert m["rms_error_after_5s"] == pytest.approx(math.sqrt((36 + 49) / 2))  # t = 5, 6
+    assert m["max_abs_error_after_2s"] == 7.0
+    assert m["max_abs_u"] == 12.0
+    assert m["rms_u"] == pytest.approx(math.sqrt(sum(4 * k * k for k in range(7)) / 7))
+    assert m["final_W_norm"] == pytest.approx(0.6)
+    # A sample a rounding error before 2 s counts, as in the Rust loop.
+    late = load_module().Recorder()
+    late.push(2.0 - 1e-12, 3.0, 0.0, None)
+    assert late.metrics()["max_abs_error_after_2s"] == 3.0
+    assert late.metrics()["final_W_norm"] is None
+
+
+def test_bad_inputs_are_refused_with_the_reason(samples_csv, fmu_dir, tmp_path):
+    no_design = tmp_path / "samples.csv"
+    no_design.write_text(samples_csv.read_text())
+    done = run_script(no_design, "--out", tmp_path / "o", "--fmu-dir", fmu_dir, cwd=tmp_path)
+    assert done.returncode != 0 and "design.json" in done.stderr, done.stderr
+    bad_header = tmp_path / "h" / "samples.csv"
+    bad_header.parent.mkdir()
+    bad_header.write_text("index,m\n0,1.0\n")
+    (bad_header.parent / "design.json").write_text(json.dumps(SETTINGS))
+    done = run_script(bad_header, "--out", tmp_path / "o", "--fmu-dir", fmu_dir, cwd=tmp_path)
+    assert done.returncode != 0 and "expected a header `sample," in done.stderr, done.stderr
+    done = run_script(samples_csv, "--out", tmp_path / "o", "--fmu-dir", tmp_path, cwd=tmp_path)
+    assert done.returncode != 0 and "run `cargo xtask package-fmu` first" in done.stderr
