@@ -85,12 +85,25 @@ pub enum SpreadError {
     /// Not `NAME=SPREAD`, or an empty name.
     Syntax(String),
     /// The part after `=` is none of `±W`, `normal:σ=W`, `LO..HI`.
-    UnknownForm { name: String, text: String },
-    NotANumber { name: String, text: String },
+    UnknownForm {
+        name: String,
+        text: String,
+    },
+    NotANumber {
+        name: String,
+        text: String,
+    },
     /// A half-width or σ that is not finite and > 0.
-    NotPositive { name: String, value: f64 },
+    NotPositive {
+        name: String,
+        value: f64,
+    },
     /// `LO..HI` with `LO ≥ HI` or a bound that is not finite.
-    EmptyRange { name: String, lo: f64, hi: f64 },
+    EmptyRange {
+        name: String,
+        lo: f64,
+        hi: f64,
+    },
 }
 
 impl fmt::Display for SpreadError {
@@ -106,7 +119,10 @@ impl fmt::Display for SpreadError {
                 write!(f, "spread of `{name}`: `{text}` is not a number")
             }
             Self::NotPositive { name, value } => {
-                write!(f, "spread of `{name}`: width {value} must be finite and > 0")
+                write!(
+                    f,
+                    "spread of `{name}`: width {value} must be finite and > 0"
+                )
             }
             Self::EmptyRange { name, lo, hi } => {
                 write!(
@@ -234,7 +250,9 @@ impl ValidRange {
             Some(Rule::NonNegative) => (0.0, f64::INFINITY, false),
             Some(Rule::Within(lo, hi)) => (lo, hi, false),
             // Finite only (cross rules such as `AtMost` are checked at initialization).
-            Some(Rule::Finite | Rule::AtMost(_)) | None => (f64::NEG_INFINITY, f64::INFINITY, false),
+            Some(Rule::Finite | Rule::AtMost(_)) | None => {
+                (f64::NEG_INFINITY, f64::INFINITY, false)
+            }
         };
         Self { lo, hi, lo_open }
     }
@@ -268,56 +286,61 @@ pub enum LookupError {
     /// No parameter of that name in any of the three FMUs.
     Unknown(String),
     /// A parameter, but Integer or Boolean.
-    NotReal { name: String, type_name: &'static str },
+    NotReal {
+        name: String,
+        type_name: &'static str,
+    },
 }
 
-/// The rule `M`'s setter for `name` applies, found by offering it the most negative and the
-/// largest finite value (a setter that takes both has only the finiteness rule).
-fn lookup_in<M: Model>(name: &str) -> Option<Result<ParameterInfo, LookupError>> {
+/// A Real parameter of one of the FMUs: its start value and the check its setter applies.
+struct RealParameter {
+    nominal: f64,
+    check: Box<dyn Fn(f64) -> Result<(), ModelError>>,
+}
+
+fn real_parameter_of<M: Model>(name: &str) -> Option<Result<RealParameter, LookupError>> {
     let variable = M::variables()
         .iter()
         .find(|v| v.name == name && v.causality == Causality::Parameter)?;
-    let Access::Real { get, set: Some(set) } = variable.access else {
+    let Access::Real {
+        get,
+        set: Some(set),
+    } = variable.access
+    else {
         return Some(Err(LookupError::NotReal {
             name: name.to_owned(),
             type_name: variable.type_name(),
         }));
     };
-    let rule = [-f64::MAX, f64::MAX].into_iter().find_map(|probe| {
-        match set(&mut M::new(), probe) {
-            Err(ModelError::Parameter(ParameterError { rule, .. })) => Some(rule),
-            _ => None,
-        }
-    });
-    Some(Ok(ParameterInfo {
+    Some(Ok(RealParameter {
         nominal: get(&M::new()),
-        valid: ValidRange::of(rule),
+        check: Box::new(move |value| set(&mut M::new(), value)),
     }))
 }
 
-/// The nominal value and valid range of the Real parameter `name` (plant first, then the
-/// adaptive and the PID controller).
-pub fn parameter_info(name: &str) -> Result<ParameterInfo, LookupError> {
-    lookup_in::<PlantFmu>(name)
-        .or_else(|| lookup_in::<AdaptiveFmu>(name))
-        .or_else(|| lookup_in::<PidFmu>(name))
+/// The Real parameter `name` of the plant, else of the adaptive, else of the PID controller.
+fn real_parameter(name: &str) -> Result<RealParameter, LookupError> {
+    real_parameter_of::<PlantFmu>(name)
+        .or_else(|| real_parameter_of::<AdaptiveFmu>(name))
+        .or_else(|| real_parameter_of::<PidFmu>(name))
         .unwrap_or_else(|| Err(LookupError::Unknown(name.to_owned())))
 }
 
-/// Checks `value` with the setter of the FMU that has the Real parameter `name`.
-fn check_parameter(name: &str, value: f64) -> Option<Result<(), ModelError>> {
-    fn with<M: Model>(name: &str, value: f64) -> Option<Result<(), ModelError>> {
-        let v = M::variables()
-            .iter()
-            .find(|v| v.name == name && v.causality == Causality::Parameter)?;
-        match v.access {
-            Access::Real { set: Some(set), .. } => Some(set(&mut M::new(), value)),
+/// The nominal value and valid range of the Real parameter `name`. The range is the rule its
+/// setter reports when offered the most negative and the largest finite value (a setter that
+/// takes both has only the finiteness rule).
+pub fn parameter_info(name: &str) -> Result<ParameterInfo, LookupError> {
+    let parameter = real_parameter(name)?;
+    let rule = [-f64::MAX, f64::MAX]
+        .into_iter()
+        .find_map(|probe| match (parameter.check)(probe) {
+            Err(ModelError::Parameter(ParameterError { rule, .. })) => Some(rule),
             _ => None,
-        }
-    }
-    with::<PlantFmu>(name, value)
-        .or_else(|| with::<AdaptiveFmu>(name, value))
-        .or_else(|| with::<PidFmu>(name, value))
+        });
+    Ok(ParameterInfo {
+        nominal: parameter.nominal,
+        valid: ValidRange::of(rule),
+    })
 }
 
 /// One swept parameter, resolved: the distribution its values are drawn from.
@@ -351,7 +374,12 @@ impl Distribution {
     pub fn quantile(&self, u: f64) -> f64 {
         match *self {
             Self::Uniform { lo, hi } => lo + u * (hi - lo),
-            Self::TruncatedNormal { mean, sigma, lo, hi } => {
+            Self::TruncatedNormal {
+                mean,
+                sigma,
+                lo,
+                hi,
+            } => {
                 let (alpha, beta) = ((lo - mean) / sigma, (hi - mean) / sigma);
                 if alpha > 0.0 {
                     // Both ends in the upper tail, where 1 − Φ loses digits: mirror about the mean.
@@ -397,9 +425,18 @@ pub enum DesignError {
     /// A relative width around a nominal value of 0.
     ZeroNominal(String),
     /// `samples`, `t_end`, `step`, `controllers` or `lambda` out of range.
-    Setting { name: &'static str, reason: String },
-    Toml { path: PathBuf, source: toml::de::Error },
-    Io { path: PathBuf, source: std::io::Error },
+    Setting {
+        name: &'static str,
+        reason: String,
+    },
+    Toml {
+        path: PathBuf,
+        source: toml::de::Error,
+    },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 impl fmt::Display for DesignError {
@@ -410,7 +447,10 @@ impl fmt::Display for DesignError {
                 write!(f, "`{name}` is no parameter of the FMUs")
             }
             Self::Lookup(LookupError::NotReal { name, type_name }) => {
-                write!(f, "`{name}` is an {type_name} parameter; only Real ones are swept")
+                write!(
+                    f,
+                    "`{name}` is an {type_name} parameter; only Real ones are swept"
+                )
             }
             Self::UseOption(e) => e.fmt(f),
             Self::Duplicate(name) => write!(f, "`{name}` is given two spreads"),
@@ -611,9 +651,13 @@ impl Design {
         controllers.sort_unstable();
         controllers.dedup();
         if controllers.is_empty() || controllers.len() != self.controllers.len() {
-            return setting("controllers", "must name each controller at most once, and one at least");
+            return setting(
+                "controllers",
+                "must name each controller at most once, and one at least",
+            );
         }
-        if let Some(Err(e)) = check_parameter("lambda", self.lambda) {
+        let lambda = real_parameter("lambda").map(|p| (p.check)(self.lambda));
+        if let Ok(Err(e)) = lambda {
             return setting("lambda", &e.to_string());
         }
         let mut dimensions: Vec<Dimension> = Vec::with_capacity(self.spread.len());
@@ -755,7 +799,10 @@ mod tests {
         Design {
             method,
             samples,
-            spread: spread.iter().map(|s| ParamSpread::parse(s).unwrap()).collect(),
+            spread: spread
+                .iter()
+                .map(|s| ParamSpread::parse(s).unwrap())
+                .collect(),
             ..Design::default()
         }
     }
@@ -797,17 +844,26 @@ mod tests {
         assert!(matches!(err("m"), SpreadError::Syntax(_)));
         assert!(matches!(err("=±3%"), SpreadError::Syntax(_)));
         assert!(matches!(err("m=30%"), SpreadError::UnknownForm { .. }));
-        assert!(matches!(err("m=normal:mu=3"), SpreadError::UnknownForm { .. }));
+        assert!(matches!(
+            err("m=normal:mu=3"),
+            SpreadError::UnknownForm { .. }
+        ));
         assert!(matches!(err("m=normal:σ"), SpreadError::UnknownForm { .. }));
         assert!(matches!(err("m=±x%"), SpreadError::NotANumber { ref text, .. } if text == "x"));
         assert!(matches!(err("m=0..y"), SpreadError::NotANumber { .. }));
         assert!(matches!(err("m=±0%"), SpreadError::NotPositive { .. }));
-        assert!(matches!(err("m=normal:σ=-1"), SpreadError::NotPositive { .. }));
+        assert!(matches!(
+            err("m=normal:σ=-1"),
+            SpreadError::NotPositive { .. }
+        ));
         assert!(matches!(err("m=±inf"), SpreadError::NotPositive { .. }));
         assert!(matches!(err("m=0.3..0"), SpreadError::EmptyRange { .. }));
         assert!(matches!(err("m=1..1"), SpreadError::EmptyRange { .. }));
         let text = err("sigma0=30%").to_string();
-        assert!(text.contains("`sigma0`") && text.contains("normal:σ=10%"), "{text}");
+        assert!(
+            text.contains("`sigma0`") && text.contains("normal:σ=10%"),
+            "{text}"
+        );
     }
 
     #[test]
@@ -836,7 +892,10 @@ mod tests {
         );
         assert!(matches!(
             parameter_info("rbf_nodes"),
-            Err(LookupError::NotReal { type_name: "Integer", .. })
+            Err(LookupError::NotReal {
+                type_name: "Integer",
+                ..
+            })
         ));
     }
 
@@ -869,7 +928,10 @@ mod tests {
         ));
         assert!(matches!(
             plan(design(Method::MonteCarlo, 0, &[])),
-            DesignError::Setting { name: "samples", .. }
+            DesignError::Setting {
+                name: "samples",
+                ..
+            }
         ));
         let bad_lambda = Design {
             lambda: -1.0,
@@ -884,7 +946,13 @@ mod tests {
             controllers: vec![Controller::Pid, Controller::Pid],
             ..Design::default()
         };
-        assert!(matches!(plan(twice), DesignError::Setting { name: "controllers", .. }));
+        assert!(matches!(
+            plan(twice),
+            DesignError::Setting {
+                name: "controllers",
+                ..
+            }
+        ));
     }
 
     #[test]
@@ -901,9 +969,20 @@ mod tests {
         assert_eq!(read.samples, 20);
         assert_eq!(read.t_end, d.t_end);
         assert_eq!(read.spread.len(), 2);
-        assert!(Design::from_toml("sample = 3").is_err(), "unknown keys are refused");
+        assert!(
+            Design::from_toml("sample = 3").is_err(),
+            "unknown keys are refused"
+        );
         let bad = Design::from_toml("spread = [\"m=30%\"]").unwrap_err();
         assert!(bad.to_string().contains("`m`"), "{bad}");
+    }
+
+    #[test]
+    fn the_example_design_file_is_the_default_design() {
+        let path = crate::workspace::root().join("examples/sweep_design.toml");
+        assert_eq!(Design::load(&path).unwrap(), Design::default());
+        let missing = Design::load(Path::new("/nonexistent/design.toml")).unwrap_err();
+        assert!(matches!(missing, DesignError::Io { .. }), "{missing}");
     }
 
     #[test]
@@ -938,7 +1017,7 @@ mod tests {
         for s in plan.samples() {
             count[((s.values[0] - 0.8) / 0.4 * n as f64).floor() as usize] += 1;
         }
-        assert!(count.iter().any(|&c| c == 0));
+        assert!(count.contains(&0));
     }
 
     #[test]
@@ -947,24 +1026,35 @@ mod tests {
         // measurable, so the sample's standard deviation estimates 0.15. Its standard error is
         // σ/√(2n) ≈ 0.00075 at n = 20000; 5 of those is 0.0037.
         let n = 20_000;
-        let plan = design(Method::MonteCarlo, n, &["fs=normal:σ=10%"]).plan().unwrap();
+        let plan = design(Method::MonteCarlo, n, &["fs=normal:σ=10%"])
+            .plan()
+            .unwrap();
         let values: Vec<f64> = plan.samples().iter().map(|s| s.values[0]).collect();
         let mean = values.iter().sum::<f64>() / n as f64;
         let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
-        assert!((mean - 1.5).abs() < 5.0 * 0.15 / (n as f64).sqrt(), "mean {mean}");
+        assert!(
+            (mean - 1.5).abs() < 5.0 * 0.15 / (n as f64).sqrt(),
+            "mean {mean}"
+        );
         assert!((sd - 0.15).abs() < 0.0037, "sd {sd}");
 
         // σ = 100 % of m = 1: the normal would go negative a sixth of the time; truncated to
         // m > 0 every sample is valid, and the mean is that of the truncated normal,
         // 1 + φ(1)/Φ(1) = 1.2876 (standard error ≈ 0.6/√n = 0.0042 at n = 20000; 5 of them 0.021).
-        let plan = design(Method::MonteCarlo, n, &["m=normal:σ=100%"]).plan().unwrap();
+        let plan = design(Method::MonteCarlo, n, &["m=normal:σ=100%"])
+            .plan()
+            .unwrap();
         let values: Vec<f64> = plan.samples().iter().map(|s| s.values[0]).collect();
         assert!(values.iter().all(|&m| m > 0.0 && m.is_finite()));
         let mean = values.iter().sum::<f64>() / n as f64;
         let expected = 1.0 + (-0.5f64).exp() / (2.0 * std::f64::consts::PI).sqrt() / phi(1.0);
-        assert!((mean - expected).abs() < 0.021, "mean {mean}, expected {expected}");
+        assert!(
+            (mean - expected).abs() < 0.021,
+            "mean {mean}, expected {expected}"
+        );
         // Every value passes the FMU's own setter.
-        assert!(values.iter().all(|&m| check_parameter("m", m) == Some(Ok(()))));
+        let m = real_parameter("m").unwrap();
+        assert!(values.iter().all(|&v| (m.check)(v).is_ok()));
     }
 
     #[test]
@@ -983,7 +1073,11 @@ mod tests {
         }
         // The median of N(0,1) on [3, 4], Φ(x) = (Φ(3) + Φ(4))/2: scipy's
         // `truncnorm.ppf(0.5, 3, 4)` gives 3.1984741317619534.
-        assert!((d.quantile(0.5) - 3.1984741317619534).abs() < 1e-9, "{}", d.quantile(0.5));
+        assert!(
+            (d.quantile(0.5) - 3.1984741317619534).abs() < 1e-9,
+            "{}",
+            d.quantile(0.5)
+        );
     }
 
     #[test]
@@ -1000,11 +1094,17 @@ mod tests {
                     .map(|t| {
                         let plan = &plan;
                         scope.spawn(move || {
-                            (t..300).step_by(4).map(|i| plan.sample(i)).collect::<Vec<_>>()
+                            (t..300)
+                                .step_by(4)
+                                .map(|i| plan.sample(i))
+                                .collect::<Vec<_>>()
                         })
                     })
                     .collect();
-                handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+                handles
+                    .into_iter()
+                    .flat_map(|h| h.join().unwrap())
+                    .collect()
             });
             threaded.sort_by_key(|s| s.index);
             assert_eq!(threaded, in_order);
@@ -1022,7 +1122,9 @@ mod tests {
     #[test]
     fn a_sample_breaking_fc_le_fs_is_kept_for_the_fmu_to_refuse() {
         // fc ∈ 1 ± 30 %, fs ∈ 1.5 ± 30 %: P(fc > fs) = (0.25²/2)/(0.6·0.9) = 5.8 %.
-        let plan = design(Method::LatinHypercube, 2000, &DEFAULT_SPREADS).plan().unwrap();
+        let plan = design(Method::LatinHypercube, 2000, &DEFAULT_SPREADS)
+            .plan()
+            .unwrap();
         let names = plan.names();
         let (fc, fs) = (
             names.iter().position(|&n| n == "fc").unwrap(),
@@ -1039,7 +1141,9 @@ mod tests {
 
     #[test]
     fn overrides_name_every_swept_parameter() {
-        let plan = design(Method::MonteCarlo, 3, &["m=±20%", "d_amp=0..0.3"]).plan().unwrap();
+        let plan = design(Method::MonteCarlo, 3, &["m=±20%", "d_amp=0..0.3"])
+            .plan()
+            .unwrap();
         let s = plan.sample(2);
         let o = plan.overrides(&s);
         assert_eq!(o.len(), 2);

@@ -38,7 +38,9 @@ fn errors(results: &[ResultRow], controller: Controller) -> BTreeMap<usize, f64>
 
 /// A log-axis range a little wider than `values` (a decade around one value).
 fn log_range(values: impl Iterator<Item = f64>) -> Range<f64> {
-    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
     if lo.is_finite() && hi > lo {
         lo / 1.25..hi * 1.25
     } else if lo.is_finite() {
@@ -152,7 +154,11 @@ fn draw_scatter(
         (lo.min(p.0), hi.max(p.0))
     });
     let pad = ((x_hi - x_lo) * 0.04).max(1e-12);
-    let x_range = if x_lo <= x_hi { x_lo - pad..x_hi + pad } else { 0.0..1.0 };
+    let x_range = if x_lo <= x_hi {
+        x_lo - pad..x_hi + pad
+    } else {
+        0.0..1.0
+    };
     // Room above the points for the legend.
     let y_range = {
         let r = log_range(all().map(|p| p.1));
@@ -191,7 +197,11 @@ fn draw_scatter(
                 .flatten()
                 .map_or("undefined".to_owned(), |r| format!("{r:.3}"));
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, c.mix(0.6).filled())))?
+                .draw_series(
+                    points
+                        .iter()
+                        .map(|&p| Circle::new(p, 3, c.mix(0.6).filled())),
+                )?
                 .label(format!("{}, Spearman ρ = {rho}", label(*controller)))
                 .legend(move |(x, y)| Circle::new((x + 12, y), 5, c.filled()));
         }
@@ -232,7 +242,15 @@ pub fn figures(
             })
             .collect();
         let path = dir.join("sweep_rms_vs_parameter.png");
-        draw_scatter(&path, controllers, names, samples, results, influential, &rho)?;
+        draw_scatter(
+            &path,
+            controllers,
+            names,
+            samples,
+            results,
+            influential,
+            &rho,
+        )?;
         written.push(path);
     }
     Ok(written)
@@ -247,7 +265,9 @@ mod tests {
         let points = ecdf(&[0.3, 0.1, 0.2, 0.2]);
         assert_eq!(points.first(), Some(&(0.1, 0.0)));
         assert_eq!(points.last(), Some(&(0.3, 1.0)));
-        assert!(points.windows(2).all(|w| w[1].0 >= w[0].0 && w[1].1 >= w[0].1));
+        assert!(points
+            .windows(2)
+            .all(|w| w[1].0 >= w[0].0 && w[1].1 >= w[0].1));
         // F(0.2) = 3/4: two of the four values are 0.2.
         assert!(points.contains(&(0.2, 0.75)));
     }

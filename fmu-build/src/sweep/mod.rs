@@ -146,8 +146,8 @@ mod tests {
         }
         let names: Vec<String> = plan.names().iter().map(|n| n.to_string()).collect();
         let settings = RunSettings::of(&design);
-        let written = write_results(&dir, settings.clone(), &names, &samples, results.clone())
-            .unwrap();
+        let written =
+            write_results(&dir, settings.clone(), &names, &samples, results.clone()).unwrap();
         let s = &written.summary;
         assert_eq!(s.controllers[0].failed, 1);
         assert_eq!(s.paired.unwrap().pairs, 39);
@@ -165,9 +165,18 @@ mod tests {
         // The same rows in another order give the same files.
         results.reverse();
         write_results(&dir, settings, &names, &samples, results).unwrap();
-        assert_eq!(std::fs::read_to_string(dir.join("results.csv")).unwrap(), first);
-        assert_eq!(std::fs::read_to_string(dir.join("summary.json")).unwrap(), summary);
-        assert!(first.lines().nth(1).unwrap().starts_with("0,adaptive,ok,"), "{first}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("results.csv")).unwrap(),
+            first
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("summary.json")).unwrap(),
+            summary
+        );
+        assert!(
+            first.lines().nth(1).unwrap().starts_with("0,adaptive,ok,"),
+            "{first}"
+        );
         if std::env::var_os("SWEEP_KEEP_FIGURES").is_none() {
             std::fs::remove_dir_all(&dir).unwrap();
         } else {

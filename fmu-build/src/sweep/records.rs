@@ -10,11 +10,23 @@ use std::path::{Path, PathBuf};
 /// Why a sweep file could not be written or read.
 #[derive(Debug)]
 pub enum RecordError {
-    Csv { path: PathBuf, source: csv::Error },
-    Json { path: PathBuf, source: serde_json::Error },
-    Io { path: PathBuf, source: std::io::Error },
+    Csv {
+        path: PathBuf,
+        source: csv::Error,
+    },
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// `samples.csv` whose header is not `sample` and the parameter names.
-    Header { path: PathBuf, found: Vec<String> },
+    Header {
+        path: PathBuf,
+        found: Vec<String>,
+    },
 }
 
 impl fmt::Display for RecordError {
@@ -250,7 +262,10 @@ mod tests {
                 .unwrap();
         assert_eq!(settings, RunSettings::of(&design));
         let json = std::fs::read_to_string(dir.join("design.json")).unwrap();
-        assert!(json.contains("\"controllers\": [\n    \"adaptive\",\n    \"pid\""), "{json}");
+        assert!(
+            json.contains("\"controllers\": [\n    \"adaptive\",\n    \"pid\""),
+            "{json}"
+        );
 
         let metrics = Metrics {
             rms_error: 0.056,
@@ -261,7 +276,11 @@ mod tests {
         let rows = vec![
             ResultRow::ok(0, Controller::Adaptive, &metrics),
             ResultRow::ok(0, Controller::Pid, &metrics),
-            ResultRow::failed(1, Controller::Adaptive, "parameter `fc` = 1.2 must be <= `fs`, \"quoted\""),
+            ResultRow::failed(
+                1,
+                Controller::Adaptive,
+                "parameter `fc` = 1.2 must be <= `fs`, \"quoted\"",
+            ),
         ];
         let path = dir.join("results.csv");
         write_results(&path, &rows).unwrap();
@@ -278,7 +297,13 @@ mod tests {
         // NaN is written as `NaN` and reads back as NaN; the PID's estimates are empty.
         assert!(back[0].rms_error_after_5s.unwrap().is_nan());
         assert_eq!(back[1].final_w_norm, None);
-        assert!(text.lines().nth(2).unwrap().starts_with("0,pid,ok,0.056,NaN,"), "{text}");
+        assert!(
+            text.lines()
+                .nth(2)
+                .unwrap()
+                .starts_with("0,pid,ok,0.056,NaN,"),
+            "{text}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -287,7 +312,10 @@ mod tests {
         let dir = temp_dir("header");
         let path = dir.join("samples.csv");
         std::fs::write(&path, "index,m\n0,1.0\n").unwrap();
-        assert!(matches!(read_samples(&path), Err(RecordError::Header { .. })));
+        assert!(matches!(
+            read_samples(&path),
+            Err(RecordError::Header { .. })
+        ));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

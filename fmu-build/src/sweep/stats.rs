@@ -9,7 +9,8 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// How the percentiles are defined (also written into `summary.json`).
-pub const QUANTILE_DEFINITION: &str = "linear interpolation between order statistics: for n sorted \
+pub const QUANTILE_DEFINITION: &str =
+    "linear interpolation between order statistics: for n sorted \
      values x[0..n], q(p) = x[j] + (h - j)·(x[j+1] - x[j]) with h = (n - 1)·p, j = floor(h) \
      (Hyndman & Fan type 7, numpy's and R's default)";
 
@@ -136,8 +137,11 @@ pub struct Summary {
     pub most_influential: Option<Influential>,
 }
 
-/// The metrics summarised, by their `results.csv` names.
-const METRICS: [(&str, fn(&ResultRow) -> Option<f64>); 9] = [
+/// A metric's `results.csv` name and how to read it from a row.
+type Metric = (&'static str, fn(&ResultRow) -> Option<f64>);
+
+/// The metrics summarised.
+const METRICS: [Metric; 9] = [
     ("rms_error", |r| r.rms_error),
     ("rms_error_after_5s", |r| r.rms_error_after_5s),
     ("max_abs_error_after_2s", |r| r.max_abs_error_after_2s),
@@ -165,16 +169,23 @@ pub fn summarise(
     samples: &[Sample],
     results: &[ResultRow],
 ) -> Summary {
-    let values: BTreeMap<usize, &[f64]> =
-        samples.iter().map(|s| (s.index, s.values.as_slice())).collect();
+    let values: BTreeMap<usize, &[f64]> = samples
+        .iter()
+        .map(|s| (s.index, s.values.as_slice()))
+        .collect();
     let controllers: Vec<ControllerSummary> = settings
         .controllers
         .iter()
         .map(|&controller| {
-            let rows: Vec<&ResultRow> =
-                results.iter().filter(|r| r.controller == controller).collect();
-            let ok: Vec<&ResultRow> =
-                rows.iter().copied().filter(|r| r.status == Status::Ok).collect();
+            let rows: Vec<&ResultRow> = results
+                .iter()
+                .filter(|r| r.controller == controller)
+                .collect();
+            let ok: Vec<&ResultRow> = rows
+                .iter()
+                .copied()
+                .filter(|r| r.status == Status::Ok)
+                .collect();
             let metrics = METRICS
                 .iter()
                 .filter_map(|&(name, get)| {
@@ -326,7 +337,12 @@ mod tests {
             ResultRow::failed(3, Controller::Adaptive, "refused"),
             ResultRow::ok(3, Controller::Pid, &metrics(0.5)),
         ];
-        let s = summarise(RunSettings::of(&Design::default()), &names, &samples, &results);
+        let s = summarise(
+            RunSettings::of(&Design::default()),
+            &names,
+            &samples,
+            &results,
+        );
         let adaptive = &s.controllers[0];
         assert_eq!((adaptive.runs, adaptive.failed), (4, 1));
         let rms = adaptive.metrics["rms_error"];
