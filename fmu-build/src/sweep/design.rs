@@ -792,10 +792,11 @@ impl Plan {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn design(method: Method, samples: usize, spread: &[&str]) -> Design {
+    /// The default design with another method, size and spreads (shared by the sweep's tests).
+    pub(crate) fn design(method: Method, samples: usize, spread: &[&str]) -> Design {
         Design {
             method,
             samples,

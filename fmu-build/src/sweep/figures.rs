@@ -5,6 +5,8 @@ use super::design::{Controller, Sample};
 use super::records::{ResultRow, Status};
 use super::stats::{Influential, Summary};
 use crate::plots::{register_fonts, tick, PlotError, ADAPTIVE, FAMILY, PID, SIZE};
+use plotters::coord::combinators::{BindKeyPoints, LogCoord, WithKeyPoints};
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use std::collections::BTreeMap;
@@ -36,18 +38,45 @@ fn errors(results: &[ResultRow], controller: Controller) -> BTreeMap<usize, f64>
         .collect()
 }
 
-/// A log-axis range a little wider than `values` (a decade around one value).
+/// A log-axis range from the decade below the smallest of `values` to the decade above the
+/// largest, so that plotters labels both ends (it labels only from the first whole decade on).
 fn log_range(values: impl Iterator<Item = f64>) -> Range<f64> {
     let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
     });
-    if lo.is_finite() && hi > lo {
-        lo / 1.25..hi * 1.25
-    } else if lo.is_finite() {
-        lo / 3.0..lo * 3.0
-    } else {
-        1e-3..1.0
+    if !lo.is_finite() {
+        return 1e-3..1.0;
     }
+    let decade = |v: f64, round: fn(f64) -> f64| 10f64.powf(round(v.log10()));
+    let (lo, hi) = (decade(lo, f64::floor), decade(hi, f64::ceil));
+    if hi > lo {
+        lo..hi
+    } else {
+        lo..lo * 10.0
+    }
+}
+
+/// A log axis over `range` labelled at 1, 2 and 5 of every decade (light lines at the other
+/// whole multiples): plotters' own log key points leave the decades below 0.1 unlabelled.
+fn log_axis(range: Range<f64>) -> WithKeyPoints<LogCoord<f64>> {
+    let first = range.start.log10().floor() as i32;
+    let last = range.end.log10().ceil() as i32;
+    let multiples = |keep: fn(u32) -> bool| {
+        let range = range.clone();
+        (first..=last)
+            .flat_map(move |e| {
+                (1..10)
+                    .filter(move |&m| keep(m))
+                    .map(move |m| f64::from(m) * 10f64.powi(e))
+            })
+            .filter(move |v| range.start <= *v && *v <= range.end)
+            .collect::<Vec<f64>>()
+    };
+    range
+        .clone()
+        .log_scale()
+        .with_key_points(multiples(|m| matches!(m, 1 | 2 | 5)))
+        .with_light_points(multiples(|m| !matches!(m, 1 | 2 | 5)))
 }
 
 /// `(x, F(x))` corners of the empirical CDF of `values` as a step line.
@@ -63,11 +92,62 @@ fn ecdf(values: &[f64]) -> Vec<(f64, f64)> {
     points
 }
 
-fn draw_error(path: &Path) -> impl FnOnce(DrawError) -> PlotError + '_ {
-    move |source| PlotError::Draw {
+/// The chart of one figure in the paper figures' style: bold caption, light mesh with their
+/// tick labels, `series` drawn by the caller, a boxed legend at `legend`.
+#[allow(clippy::too_many_arguments)]
+fn chart<'a, X, Y>(
+    path: &'a Path,
+    caption: &str,
+    axes: (X, Y),
+    descriptions: (&str, &str),
+    labels: (usize, usize),
+    legend: SeriesLabelPosition,
+    series: impl FnOnce(
+        &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X::CoordDescType, Y::CoordDescType>>,
+    ) -> Result<(), DrawError>,
+) -> Result<(), PlotError>
+where
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let draw = || -> Result<(), DrawError> {
+        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, (FAMILY, 28).into_font().style(FontStyle::Bold))
+            .margin(16)
+            .margin_right(40)
+            .x_label_area_size(56)
+            .y_label_area_size(80)
+            .build_cartesian_2d(axes.0, axes.1)?;
+        chart
+            .configure_mesh()
+            .x_desc(descriptions.0)
+            .y_desc(descriptions.1)
+            .x_labels(labels.0)
+            .y_labels(labels.1)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .label_style((FAMILY, 16))
+            .axis_desc_style((FAMILY, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        series(&mut chart)?;
+        chart
+            .configure_series_labels()
+            .position(legend)
+            .label_font((FAMILY, 18))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()
+    };
+    draw().map_err(|source| PlotError::Draw {
         figure: path.to_owned(),
         source,
-    }
+    })
 }
 
 /// Fig. S1: the distribution of the RMS error over the drives, one ECDF per controller.
@@ -81,48 +161,29 @@ fn draw_ecdf(
         .map(|&c| (c, errors(results, c).into_values().collect()))
         .collect();
     let x_range = log_range(curves.iter().flat_map(|(_, v)| v.iter().copied()));
-    let draw = || -> Result<(), DrawError> {
-        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "RMS tracking error across the sampled drives (ECDF)",
-                (FAMILY, 28).into_font().style(FontStyle::Bold),
-            )
-            .margin(16)
-            .margin_right(40)
-            .x_label_area_size(56)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x_range.log_scale(), 0.0..1.05)?;
-        chart
-            .configure_mesh()
-            .x_desc("RMS e over [0, t_end] [m] (log scale)")
-            // Enough key points that every decade on the log axis is labelled.
-            .x_labels(24)
-            .y_desc("fraction of drives with RMS e ≤ x")
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .label_style((FAMILY, 16))
-            .axis_desc_style((FAMILY, 18))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
-        for (controller, values) in &curves {
-            let c = color(*controller);
-            chart
-                .draw_series(LineSeries::new(ecdf(values), c.stroke_width(3)))?
-                .label(format!("{} ({} drives)", label(*controller), values.len()))
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], c.stroke_width(3)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FAMILY, 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        root.present()
-    };
-    draw().map_err(draw_error(path))
+    chart(
+        path,
+        "RMS tracking error across the sampled drives (ECDF)",
+        (log_axis(x_range), 0.0..1.05),
+        (
+            "RMS e over [0, t_end] [m] (log scale)",
+            "fraction of drives with RMS e ≤ x",
+        ),
+        (12, 12),
+        SeriesLabelPosition::LowerRight,
+        |chart| {
+            for (controller, values) in &curves {
+                let c = color(*controller);
+                chart
+                    .draw_series(LineSeries::new(ecdf(values), c.stroke_width(3)))?
+                    .label(format!("{} ({} drives)", label(*controller), values.len()))
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 24, y)], c.stroke_width(3))
+                    });
+            }
+            Ok(())
+        },
+    )
 }
 
 /// Fig. S2: RMS error of each drive against the value of `influential.parameter`.
@@ -165,56 +226,33 @@ fn draw_scatter(
         r.start..r.end * 4.0
     };
     let parameter = &influential.parameter;
-    let draw = || -> Result<(), DrawError> {
-        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("RMS tracking error against {parameter}, the most influential parameter"),
-                (FAMILY, 28).into_font().style(FontStyle::Bold),
-            )
-            .margin(16)
-            .margin_right(40)
-            .x_label_area_size(56)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x_range, y_range.log_scale())?;
-        chart
-            .configure_mesh()
-            .x_desc(parameter.as_str())
-            .y_desc("RMS e over [0, t_end] [m] (log scale)")
-            .y_labels(24)
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .label_style((FAMILY, 16))
-            .axis_desc_style((FAMILY, 18))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
-        for (controller, points) in &series {
-            let c = color(*controller);
-            let rho = rho
-                .get(controller)
-                .copied()
-                .flatten()
-                .map_or("undefined".to_owned(), |r| format!("{r:.3}"));
-            chart
-                .draw_series(
-                    points
-                        .iter()
-                        .map(|&p| Circle::new(p, 3, c.mix(0.6).filled())),
-                )?
-                .label(format!("{}, Spearman ρ = {rho}", label(*controller)))
-                .legend(move |(x, y)| Circle::new((x + 12, y), 5, c.filled()));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        root.present()
-    };
-    draw().map_err(draw_error(path))
+    chart(
+        path,
+        &format!("RMS tracking error against {parameter}, the most influential parameter"),
+        (x_range, log_axis(y_range)),
+        (parameter.as_str(), "RMS e over [0, t_end] [m] (log scale)"),
+        (12, 12),
+        SeriesLabelPosition::UpperRight,
+        |chart| {
+            for (controller, points) in &series {
+                let c = color(*controller);
+                let rho = rho
+                    .get(controller)
+                    .copied()
+                    .flatten()
+                    .map_or("undefined".to_owned(), |r| format!("{r:.3}"));
+                chart
+                    .draw_series(
+                        points
+                            .iter()
+                            .map(|&p| Circle::new(p, 3, c.mix(0.6).filled())),
+                    )?
+                    .label(format!("{}, Spearman ρ = {rho}", label(*controller)))
+                    .legend(move |(x, y)| Circle::new((x + 12, y), 5, c.filled()));
+            }
+            Ok(())
+        },
+    )
 }
 
 /// Draws the sweep's figures into `dir`; returns the files written (the scatter only when the

@@ -107,21 +107,19 @@ pub fn write_results(
 mod tests {
     //! The writers end to end on made-up results (the runs themselves come with the master).
 
-    use super::design::{Controller, Method, ParamSpread};
+    use super::design::tests::design;
+    use super::design::{Controller, Method};
     use super::*;
     use hdd_servo_fmu::closed_loop::Metrics;
 
     #[test]
     fn a_sweep_writes_its_files_and_figures_independent_of_the_run_order() {
         let dir = std::env::temp_dir().join(format!("sweep-files-{}", std::process::id()));
-        let design = Design {
-            method: Method::LatinHypercube,
-            samples: 40,
-            spread: ["m=±20%", "fc=±30%", "d_amp=0..0.3"]
-                .map(|s| ParamSpread::parse(s).unwrap())
-                .to_vec(),
-            ..Design::default()
-        };
+        let design = design(
+            Method::LatinHypercube,
+            40,
+            &["m=±20%", "fc=±30%", "d_amp=0..0.3"],
+        );
         let plan = design.plan().unwrap();
         let samples = plan.samples();
         write_samples(&dir, &design, &plan, &samples).unwrap();

@@ -230,7 +230,7 @@ pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, RecordError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sweep::design::ParamSpread;
+    use crate::sweep::design::tests::design;
 
     pub(crate) fn temp_dir(test: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("sweep-{test}-{}", std::process::id()));
@@ -241,13 +241,7 @@ mod tests {
     #[test]
     fn samples_and_results_read_back_as_written() {
         let dir = temp_dir("records");
-        let design = Design {
-            samples: 5,
-            spread: ["m=±20%", "d_amp=0..0.3"]
-                .map(|s| ParamSpread::parse(s).unwrap())
-                .to_vec(),
-            ..Design::default()
-        };
+        let design = design(Method::LatinHypercube, 5, &["m=±20%", "d_amp=0..0.3"]);
         let plan = design.plan().unwrap();
         let samples = plan.samples();
         write_samples(&dir, &design, &plan, &samples).unwrap();
