@@ -45,6 +45,9 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
     fmi2Error,
+    fmi2Real,
+    fmi2True,
+    fmi2ValueReference,
 )
 from fmpy.logging import addLoggerProxy
 
@@ -217,6 +220,11 @@ class Recorder:
         }
 
 
+def refs(value_references):
+    """A C array of value references for fmpy's low-level calls."""
+    return (fmi2ValueReference * len(value_references))(*value_references)
+
+
 def closed_loop(plant_fmu, controller_fmu, controller, parameters, settings, label):
     """One run; returns its metrics, or raises what the FMUs raised (after freeing them)."""
     h = settings["step"]
@@ -244,26 +252,32 @@ def closed_loop(plant_fmu, controller_fmu, controller, parameters, settings, lab
         plant.slave.exitInitializationMode()
         ctrl.slave.exitInitializationMode()
 
-        plant_out = plant_fmu.vr("x", "v")
-        plant_u = plant_fmu.vr("u")
-        ctrl_in = controller_fmu.vr("x", "v")
+        # fmpy's low-level calls on arrays made once (they still raise on an error status): the
+        # controller's inputs are set straight from the plant's output array, and the plant's u
+        # from the first element of the controller's.
         has_estimates = controller == "adaptive"
-        ctrl_out = controller_fmu.vr("u", "e", *(ESTIMATES if has_estimates else ()))
+        names = ("u", "e", *(ESTIMATES if has_estimates else ()))
+        plant_out, x_v = refs(plant_fmu.vr("x", "v")), (fmi2Real * 2)()
+        plant_u = refs(plant_fmu.vr("u"))
+        ctrl_in = refs(controller_fmu.vr("x", "v"))
+        ctrl_out, out = refs(controller_fmu.vr(*names)), (fmi2Real * len(names))()
+        p, c = plant.slave, ctrl.slave
+        pc, cc = p.component, c.component
         recorder = Recorder()
         for k in range(n + 1):
             t = k * h
-            x, v = plant.slave.getReal(plant_out)
-            ctrl.slave.setReal(ctrl_in, [x, v])
+            p.fmi2GetReal(pc, plant_out, 2, x_v)
+            c.fmi2SetReal(cc, ctrl_in, 2, x_v)
             if k < n:
-                ctrl.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-                u, e, *estimates = ctrl.slave.getReal(ctrl_out)
-                plant.slave.setReal(plant_u, [u])
-                plant.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                c.fmi2DoStep(cc, t, h, fmi2True)
+                c.fmi2GetReal(cc, ctrl_out, len(out), out)
+                p.fmi2SetReal(pc, plant_u, 1, out)  # out[0] is u
+                p.fmi2DoStep(pc, t, h, fmi2True)
             else:
                 # No step past the stop time: the last point reads the law at t_end right after
                 # setting x, v, which the FMUs allow (and give the same value as after a step).
-                u, e, *estimates = ctrl.slave.getReal(ctrl_out)
-            recorder.push(t, e, u, tuple(estimates) if has_estimates else None)
+                c.fmi2GetReal(cc, ctrl_out, len(out), out)
+            recorder.push(t, out[1], out[0], tuple(out[2:]) if has_estimates else None)
         return recorder.metrics()
     except Exception as error:
         error.reason = failure_reason(error, (plant, ctrl))
