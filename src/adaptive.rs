@@ -149,7 +149,7 @@ pub struct InitialEstimates {
 }
 
 /// Everything the law computes from one sample: its output and the signals the adaptation holds.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
     pub reference: ReferenceSample,
     /// Tracking error `e = x − x_d` (8).

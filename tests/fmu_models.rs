@@ -468,6 +468,10 @@ fn controllers_keep_time_from_initialization_and_steps() {
         model.initialize(0.3, None).unwrap();
         assert!((get(&model, "x_ref") - (5.0_f64 * 0.3).sin()).abs() < 1e-15);
         model.do_step(0.3, 0.1).unwrap();
+        // After the step: the sample at 0.3 that the held u was computed from ...
+        assert!((get(&model, "x_ref") - (5.0_f64 * 0.3).sin()).abs() < 1e-15);
+        // ... until an input is set: then the law at the FMU's time, 0.4.
+        set(&mut model, "x", 0.0).unwrap();
         assert!((get(&model, "x_ref") - (5.0_f64 * 0.4).sin()).abs() < 1e-15);
     }
     check::<AdaptiveFmu>();
@@ -731,4 +735,119 @@ fn computed_outputs_follow_every_setter_step_and_initialization() {
         check::<AdaptiveFmu>(external);
         check::<PidFmu>(external);
     }
+}
+
+/// The law outputs of a controller (`r` only for the adaptive one), bit for bit.
+fn law_outputs<M: Model>(model: &M) -> Vec<(&'static str, u64)> {
+    ["u", "e", "r", "x_ref"]
+        .into_iter()
+        .filter(|name| M::variables().iter().any(|v| v.name == *name))
+        .map(|name| (name, get(model, name).to_bits()))
+        .collect()
+}
+
+#[test]
+fn after_a_step_the_law_outputs_are_the_held_sample_and_the_estimates_are_current() {
+    use hdd_servo_fmu::adaptive::{AdaptiveController, Measurement};
+    use hdd_servo_fmu::pid::PidController;
+    use hdd_servo_fmu::reference::Reference;
+    let (t0, h) = (0.2, 1e-3);
+    let y = Measurement {
+        position: 0.1,
+        velocity: -0.2,
+    };
+    let y_next = Measurement {
+        position: 0.3,
+        velocity: 0.4,
+    };
+    fn at<M: Model>(t0: f64, y: Measurement) -> M {
+        let mut model = M::new();
+        model.initialize(t0, None).unwrap();
+        set(&mut model, "x", y.position).unwrap();
+        set(&mut model, "v", y.velocity).unwrap();
+        model
+    }
+    // The laws themselves, independent of the adapters.
+    let mut adaptive_law =
+        AdaptiveController::with_zero_estimates(AdaptiveParams::default(), Reference::default())
+            .unwrap();
+    let mut pid_law = PidController::new(PidParams::default(), Reference::default()).unwrap();
+    let adaptive_eval = adaptive_law.step(t0, y, h);
+    let pid_eval = pid_law.step(t0, y, h);
+
+    // Set-then-Get, then the step (the outputs read first), and set → step → get.
+    let mut read_first: AdaptiveFmu = at(t0, y);
+    let before = law_outputs(&read_first);
+    assert_eq!(get(&read_first, "u"), adaptive_eval.control);
+    assert_eq!(get(&read_first, "phi_hat"), 0.0);
+    read_first.do_step(t0, h).unwrap();
+    let mut conforming: AdaptiveFmu = at(t0, y);
+    conforming.do_step(t0, h).unwrap();
+    for model in [&read_first, &conforming] {
+        assert_eq!(law_outputs(model), before, "the held sample at t0");
+        assert_eq!(get(model, "u"), adaptive_eval.control);
+        assert_eq!(get(model, "r"), adaptive_eval.filtered_error);
+        assert_eq!(get(model, "x_ref"), adaptive_eval.reference.position);
+        // The estimates are those at t0 + h, already adapted over the step.
+        let est = adaptive_law.estimates();
+        assert_eq!(get(model, "phi_hat"), est.phi_hat);
+        assert_eq!(get(model, "sigma_hat"), est.sigma_hat);
+        assert_eq!(get(model, "m_hat"), est.m_hat);
+        assert_eq!(get(model, "W_norm"), adaptive_law.weight_norm());
+        assert!(est.phi_hat > 0.0, "the step adapted");
+        // An FMU state keeps the held sample: a decoded copy reads the same.
+        let copy: AdaptiveFmu =
+            postcard::from_bytes(&postcard::to_allocvec(model).unwrap()).unwrap();
+        assert_eq!(law_outputs(&copy), before);
+    }
+    // Setting an input ends the hold: the law at t0 + h with the adapted estimates.
+    set(&mut conforming, "x", y_next.position).unwrap();
+    set(&mut conforming, "v", y_next.velocity).unwrap();
+    let next = adaptive_law.evaluate(t0 + h, y_next);
+    assert_eq!(get(&conforming, "u"), next.control);
+    assert_eq!(get(&conforming, "e"), next.error);
+
+    let mut read_first: PidFmu = at(t0, y);
+    let before = law_outputs(&read_first);
+    read_first.do_step(t0, h).unwrap();
+    let mut conforming: PidFmu = at(t0, y);
+    conforming.do_step(t0, h).unwrap();
+    for model in [&read_first, &conforming] {
+        assert_eq!(law_outputs(model), before);
+        assert_eq!(get(model, "u"), pid_eval.control);
+        assert_eq!(get(model, "e"), pid_eval.error);
+        let copy: PidFmu = postcard::from_bytes(&postcard::to_allocvec(model).unwrap()).unwrap();
+        assert_eq!(law_outputs(&copy), before);
+    }
+    set(&mut conforming, "x", y_next.position).unwrap();
+    assert_eq!(
+        get(&conforming, "u"),
+        pid_law
+            .evaluate(
+                t0 + h,
+                Measurement {
+                    velocity: y.velocity,
+                    ..y_next
+                }
+            )
+            .control,
+        "the integral over the step is in the next law"
+    );
+}
+
+#[test]
+fn reinitialization_and_the_start_time_end_the_hold() {
+    fn check<M: Model>() {
+        let mut model = M::new();
+        model.initialize(0.0, None).unwrap();
+        set(&mut model, "x", 0.1).unwrap();
+        model.do_step(0.0, 0.1).unwrap();
+        model.start_at(0.5);
+        assert!((get(&model, "x_ref") - (5.0_f64 * 0.5).sin()).abs() < 1e-15);
+        model.do_step(0.5, 0.1).unwrap();
+        model.initialize(0.25, None).unwrap();
+        assert!((get(&model, "x_ref") - (5.0_f64 * 0.25).sin()).abs() < 1e-15);
+    }
+    check::<AdaptiveFmu>();
+    check::<PidFmu>();
 }

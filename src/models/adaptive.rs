@@ -1,7 +1,14 @@
 //! `HddAdaptiveController`: the robust adaptive RBFNN law (SPEC §2, §4) as a co-simulation FMU.
+//!
+//! `fmi2DoStep(t_k, h)` evaluates the law at `t_k` on the inputs set before it, holds that `u`
+//! over `[t_k, t_k + h]` and adapts the estimates to `t_k + h`. Afterwards `u`, `e`, `r`, `x_ref`
+//! describe the sample at `t_k` until an input is set; then (and before the first step) they
+//! are the law at the current time on the inputs. `W_norm` and the estimates are always those at
+//! the current time. [`LawOutputs`] keeps that record.
 
 use super::table::{
-    boolean_parameter, input, integer_parameter, output, parameter, set_checked, ReferenceInputs,
+    boolean_parameter, input, integer_parameter, output, parameter, set_checked, LawOutputs,
+    ReferenceInputs,
 };
 use crate::adaptive::{
     AdaptiveController, AdaptiveParams, Evaluation, InitialEstimates, Measurement,
@@ -21,16 +28,14 @@ pub struct AdaptiveFmu {
     initial: InitialEstimates,
     /// Inputs `x`, `v`.
     measurement: Measurement,
-    /// Time of the current communication point, where the outputs evaluate the law.
+    /// Time of the current communication point: the end of the last step.
     time: f64,
     /// Rebuilt from the parameters whenever one is set, so outputs before initialization
     /// already show the law as configured.
     controller: AdaptiveController,
-    /// The law at `time` for the inputs and estimates as they are, so the outputs a master
-    /// reads and the step that follows evaluate it once; every change clears it. Skipped by
-    /// serde because it is derived: a restored state recomputes it.
-    #[serde(skip)]
-    law: Option<Evaluation>,
+    /// What `u`, `e`, `r`, `x_ref` show: the law held over the last step until an input is
+    /// set, then the law at `time` on the inputs (see [`LawOutputs`]).
+    law: LawOutputs<Evaluation>,
 }
 
 impl AdaptiveFmu {
@@ -41,7 +46,7 @@ impl AdaptiveFmu {
         name: &'static str,
         value: f64,
     ) -> Result<(), ModelError> {
-        self.law = None;
+        self.law.changed();
         self.controller.reference = self.reference.set_input(slot, name, value)?;
         Ok(())
     }
@@ -56,7 +61,7 @@ impl AdaptiveFmu {
         let mut next = self.clone();
         change(&mut next);
         next.controller = next.build()?;
-        next.law = None;
+        next.law.changed();
         *self = next;
         Ok(())
     }
@@ -68,7 +73,7 @@ impl AdaptiveFmu {
         name: &'static str,
         value: f64,
     ) -> Result<(), ModelError> {
-        self.law = None;
+        self.law.changed();
         set_checked(slot(&mut self.measurement), name, value, Rule::Finite)
     }
 
@@ -77,12 +82,9 @@ impl AdaptiveFmu {
         self.controller.evaluate(self.time, self.measurement)
     }
 
-    /// One signal of the law: from `law` when computed, else evaluated afresh.
+    /// One signal of the law the outputs show (held over the last step, or current).
     fn read_law(&self, signal: fn(&Evaluation) -> f64) -> f64 {
-        match &self.law {
-            Some(law) => signal(law),
-            None => signal(&self.evaluation()),
-        }
+        signal(&self.law.get(|| self.evaluation()))
     }
 
     fn set_rbf_nodes(&mut self, nodes: i32) -> Result<(), ModelError> {
@@ -148,7 +150,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "u",
         5,
         Some("N"),
-        "Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max",
+        "Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs",
         |s| s.read_law(|law| law.control),
         &[X, V, XD, VD, AD],
     ),
@@ -156,7 +158,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "e",
         6,
         Some("m"),
-        "Tracking error e = x - xd (eq. 8)",
+        "Tracking error e = x - xd (eq. 8) of the sample u was computed from (see u)",
         |s| s.read_law(|law| law.error),
         &[X, XD],
     ),
@@ -164,7 +166,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "r",
         7,
         Some("m/s"),
-        "Filtered tracking error r = de/dt + lambda*e (eq. 8)",
+        "Filtered tracking error r = de/dt + lambda*e (eq. 8) of the sample u was computed from (see u)",
         |s| s.read_law(|law| law.filtered_error),
         &[X, V, XD, VD],
     ),
@@ -172,7 +174,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "x_ref",
         8,
         Some("m"),
-        "Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd",
+        "Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd",
         |s| s.read_law(|law| law.reference.position),
         &[XD],
     ),
@@ -180,7 +182,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "W_norm",
         9,
         Some("N"),
-        "Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3)",
+        "Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3) at the current time: after fmi2DoStep(t, h), adapted to t+h",
         |s| s.controller.weight_norm(),
         &[],
     ),
@@ -188,7 +190,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "sigma_hat",
         10,
         Some("N.s/m"),
-        "Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4)",
+        "Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4) at the current time",
         |s| s.controller.estimates().sigma_hat,
         &[],
     ),
@@ -196,7 +198,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "m_hat",
         11,
         Some("kg"),
-        "Estimate m_hat of the mass (eq. 19, paper Fig. 4)",
+        "Estimate m_hat of the mass (eq. 19, paper Fig. 4) at the current time",
         |s| s.controller.estimates().m_hat,
         &[],
     ),
@@ -204,7 +206,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "phi_hat",
         12,
         Some("N"),
-        "Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4)",
+        "Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4) at the current time",
         |s| s.controller.estimates().phi_hat,
         &[],
     ),
@@ -414,7 +416,7 @@ impl Model for AdaptiveFmu {
             // cannot fail for any input an importer gives.
             controller: AdaptiveController::with_zero_estimates(params, reference.selected())
                 .expect("the paper's parameters are valid"),
-            law: None,
+            law: LawOutputs::new(),
         }
     }
 
@@ -422,13 +424,13 @@ impl Model for AdaptiveFmu {
         check("startTime", start_time, Rule::Finite)?;
         self.controller = self.build()?;
         self.time = start_time;
-        self.law = None;
+        self.law.changed();
         Ok(())
     }
 
     fn start_at(&mut self, start_time: f64) {
         self.time = start_time;
-        self.law = None;
+        self.law.changed();
     }
 
     /// A decoded state must not carry a lattice the fixed-size network cannot hold.
@@ -438,24 +440,22 @@ impl Model for AdaptiveFmu {
         Ok(())
     }
 
-    /// Evaluates at `t` with the inputs as set, holds, and adapts the estimates to `t + h`.
+    /// Evaluates the law at `t` on the inputs as set, holds that `u` over `[t, t + h]`,
+    /// adapts the estimates to `t + h`; the law outputs then show the held evaluation.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        // The outputs read at this point are the law held over the step; the layer accepts
-        // a `t` a hair off `time`, and then only a fresh evaluation is exactly the law at `t`.
-        let law = match self.law.take() {
-            Some(law) if t == self.time => law,
-            _ => self.controller.evaluate(t, self.measurement),
-        };
+        let law = self.law.for_step(t == self.time, || {
+            self.controller.evaluate(t, self.measurement)
+        });
         self.controller.adapt(&law, self.measurement.velocity, h);
+        self.law.hold(law);
         self.time = t + h;
         Ok(())
     }
 
     fn update_outputs(&mut self) {
-        if self.law.is_none() {
-            self.law = Some(self.evaluation());
-        }
+        let (controller, time, measurement) = (&self.controller, self.time, self.measurement);
+        self.law.compute(|| controller.evaluate(time, measurement));
     }
 
     fn documentation() -> &'static str {
@@ -485,9 +485,21 @@ The reference is xd = A&middot;sin(&omega;&middot;t) (<code>ref_amplitude</code>
 <code>external_reference</code> is true. Off by default: a boundary layer replacing sgn(r) by
 tanh(r/&epsilon;) and an actuator limit |u| &le; u_max.</p>
 <h2>Co-simulation</h2>
-<p><code>u</code>, <code>e</code>, <code>r</code> and <code>x_ref</code> depend directly on the
-inputs: after <code>fmi2SetReal</code> of <code>x</code>, <code>v</code> at a communication point,
-<code>fmi2GetReal</code> returns the law evaluated there with the current estimates.
-<code>fmi2DoStep(t, h)</code> holds the sampled inputs over [t, t+h] and advances the estimates
-(18)&ndash;(21) over the step exactly for the held signals.</p>
+<p>A sampled-data controller under the standard's calling sequence: at each communication point
+t_k set <code>x</code>, <code>v</code>, call <code>fmi2DoStep(t_k, h)</code>, get <code>u</code>.
+The step evaluates the law (15) at t_k on the inputs set before it, holds that <code>u</code> over
+[t_k, t_k+h] and advances the estimates (18)&ndash;(21) over the step exactly for the held
+signals.</p>
+<ul>
+<li><code>u</code>, <code>e</code>, <code>r</code>, <code>x_ref</code>: after
+<code>fmi2DoStep(t_k, h)</code>, and until an input is set, they describe the sample at t_k:
+<code>u</code> is the value held over the step just taken. After <code>fmi2SetReal</code> of an
+input (and before the first step) they are the law at the current time on the inputs as set, so
+reading <code>u</code> right after setting <code>x</code>, <code>v</code> gives the same number
+as the step that follows holds.</li>
+<li><code>W_norm</code>, <code>sigma_hat</code>, <code>m_hat</code>, <code>phi_hat</code>: the
+estimates at the FMU's current time; after <code>fmi2DoStep(t_k, h)</code> that is t_k+h.</li>
+</ul>
+<p>An FMU state (<code>fmi2GetFMUstate</code>, serialized or not) includes the held evaluation,
+so a restored instance shows the same outputs.</p>
 "#;

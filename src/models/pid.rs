@@ -1,6 +1,13 @@
 //! `HddPidController`: the PID baseline (SPEC §3, §4) as a co-simulation FMU.
+//!
+//! `fmi2DoStep(t_k, h)` evaluates the law at `t_k` on the inputs set before it, holds that `u`
+//! over `[t_k, t_k + h]` and integrates `e` over the step. Afterwards `u`, `e`, `x_ref` describe
+//! the sample at `t_k` until an input is set; then (and before the first step) they are the law
+//! at the current time on the inputs, with the integral at the current time ([`LawOutputs`]).
 
-use super::table::{boolean_parameter, input, output, parameter, set_checked, ReferenceInputs};
+use super::table::{
+    boolean_parameter, input, output, parameter, set_checked, LawOutputs, ReferenceInputs,
+};
 use crate::adaptive::Measurement;
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, Rule};
@@ -16,11 +23,14 @@ pub struct PidFmu {
     reference: ReferenceInputs,
     /// Inputs `x`, `v`.
     measurement: Measurement,
-    /// Time of the current communication point, where the outputs evaluate the law.
+    /// Time of the current communication point: the end of the last step.
     time: f64,
     /// Rebuilt from the parameters whenever one is set, so outputs before initialization
     /// already show the law as configured.
     controller: PidController,
+    /// What `u`, `e`, `x_ref` show: the law held over the last step until an input is set,
+    /// then the law at `time` on the inputs (see [`LawOutputs`]).
+    law: LawOutputs<PidEvaluation>,
 }
 
 impl PidFmu {
@@ -31,8 +41,20 @@ impl PidFmu {
         name: &'static str,
         value: f64,
     ) -> Result<(), ModelError> {
+        self.law.changed();
         self.controller.reference = self.reference.set_input(slot, name, value)?;
         Ok(())
+    }
+
+    /// Stores a measured input.
+    fn set_measurement(
+        &mut self,
+        slot: fn(&mut Measurement) -> &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        self.law.changed();
+        set_checked(slot(&mut self.measurement), name, value, Rule::Finite)
     }
 
     /// Applies a parameter change only if the controller it gives is valid.
@@ -40,6 +62,7 @@ impl PidFmu {
         let mut next = self.clone();
         change(&mut next);
         next.controller = PidController::new(next.params, next.reference.selected())?;
+        next.law.changed();
         *self = next;
         Ok(())
     }
@@ -47,6 +70,11 @@ impl PidFmu {
     /// The law at the current time with the current inputs and integral.
     fn evaluation(&self) -> PidEvaluation {
         self.controller.evaluate(self.time, self.measurement)
+    }
+
+    /// One signal of the law the outputs show (held over the last step, or current).
+    fn read_law(&self, signal: fn(&PidEvaluation) -> f64) -> f64 {
+        signal(&self.law.get(|| self.evaluation()))
     }
 }
 
@@ -63,7 +91,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         Some("m"),
         "Measured actuator position x",
         |s| s.measurement.position,
-        |s, v| set_checked(&mut s.measurement.position, "x", v, Rule::Finite),
+        |s, v| s.set_measurement(|m| &mut m.position, "x", v),
     ),
     input(
         "v",
@@ -71,7 +99,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         Some("m/s"),
         "Measured actuator velocity dx/dt",
         |s| s.measurement.velocity,
-        |s, v| set_checked(&mut s.measurement.velocity, "v", v, Rule::Finite),
+        |s, v| s.set_measurement(|m| &mut m.velocity, "v", v),
     ),
     input(
         "xd",
@@ -93,24 +121,24 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         "u",
         4,
         Some("N"),
-        "Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max",
-        |s| s.evaluation().control,
+        "Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs",
+        |s| s.read_law(|law| law.control),
         &[X, V, XD, VD],
     ),
     output(
         "e",
         5,
         Some("m"),
-        "Tracking error e = x - xd",
-        |s| s.evaluation().error,
+        "Tracking error e = x - xd of the sample u was computed from (see u)",
+        |s| s.read_law(|law| law.error),
         &[X, XD],
     ),
     output(
         "x_ref",
         6,
         Some("m"),
-        "Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd",
-        |s| s.evaluation().reference.position,
+        "Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd",
+        |s| s.read_law(|law| law.reference.position),
         &[XD],
     ),
     parameter(
@@ -191,6 +219,7 @@ impl Model for PidFmu {
             // cannot fail for any input an importer gives.
             controller: PidController::new(params, reference.selected())
                 .expect("the default gains are valid"),
+            law: LawOutputs::new(),
         }
     }
 
@@ -198,19 +227,31 @@ impl Model for PidFmu {
         check("startTime", start_time, Rule::Finite)?;
         self.controller = PidController::new(self.params, self.reference.selected())?;
         self.time = start_time;
+        self.law.changed();
         Ok(())
     }
 
     fn start_at(&mut self, start_time: f64) {
         self.time = start_time;
+        self.law.changed();
     }
 
-    /// Evaluates at `t` with the inputs as set, holds, and integrates `e` to `t + h`.
+    /// Evaluates the law at `t` on the inputs as set, holds that `u` over `[t, t + h]` and
+    /// integrates `e` to `t + h`; the law outputs then show the held evaluation.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        self.controller.step(t, self.measurement, h);
+        let law = self.law.for_step(t == self.time, || {
+            self.controller.evaluate(t, self.measurement)
+        });
+        self.controller.advance(&law, h);
+        self.law.hold(law);
         self.time = t + h;
         Ok(())
+    }
+
+    fn update_outputs(&mut self) {
+        let (controller, time, measurement) = (&self.controller, self.time, self.measurement);
+        self.law.compute(|| controller.evaluate(time, measurement));
     }
 
     fn documentation() -> &'static str {
@@ -232,8 +273,13 @@ u = &minus;(Kp&middot;e + Ki&middot;&int;e dt + Kd&middot;e'),   |u| &le; u_max 
 <code>external_reference</code> is true. While the limit is active the integral is held in the
 direction that would wind it up further.</p>
 <h2>Co-simulation</h2>
-<p><code>u</code>, <code>e</code> and <code>x_ref</code> depend directly on the inputs: after
-<code>fmi2SetReal</code> of <code>x</code>, <code>v</code> at a communication point,
-<code>fmi2GetReal</code> returns the law evaluated there. <code>fmi2DoStep(t, h)</code> holds the
-error over [t, t+h] and integrates it exactly.</p>
+<p>A sampled-data controller under the standard's calling sequence: at each communication point
+t_k set <code>x</code>, <code>v</code>, call <code>fmi2DoStep(t_k, h)</code>, get <code>u</code>.
+The step evaluates the law at t_k on the inputs set before it, holds that <code>u</code> over
+[t_k, t_k+h] and integrates the held error exactly. After the step, and until an input is set,
+<code>u</code>, <code>e</code> and <code>x_ref</code> describe the sample at t_k (<code>u</code>
+is the value held over the step just taken). After <code>fmi2SetReal</code> of an input (and
+before the first step) they are the law at the current time on the inputs as set, so reading
+<code>u</code> right after setting <code>x</code>, <code>v</code> gives the same number as the
+step that follows holds. An FMU state includes the held evaluation.</p>
 "#;

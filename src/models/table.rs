@@ -185,3 +185,74 @@ impl ReferenceInputs {
         Ok(self.selected())
     }
 }
+
+/// What a sampled-data controller's law outputs (`u`, `e`, `r`, `x_ref`) show, and the law a
+/// step holds. `E` is one evaluation of the law.
+///
+/// - After `fmi2DoStep(t_k, h)` and until an input is set: the law at `t_k` on the inputs set
+///   before that step, i.e. the `u` held over `[t_k, t_k + h]` and the `e`, `r`, `x_ref` of the
+///   sample it was computed from ([`LawOutputs::held`]). This is the standard's calling sequence:
+///   set `x`, `v` → `fmi2DoStep` → get `u`.
+/// - Before the first step, and as soon as an input is set: the law at the FMU's current time
+///   on the current inputs and estimates, computed once on demand and cached. So set `x`, `v` →
+///   get `u` gives the same number as the sequence above, and the step after it holds that value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(bound(serialize = "E: Serialize", deserialize = "E: Deserialize<'de>"))]
+pub struct LawOutputs<E> {
+    /// The law held over the step just taken; part of the FMU state, so a restored or
+    /// deserialized state reads the same outputs.
+    held: Option<E>,
+    /// The law at the current time on the current inputs, once computed. Derived, so serde
+    /// skips it: a decoded state recomputes it.
+    #[serde(skip)]
+    current: Option<E>,
+}
+
+impl<E: Copy> LawOutputs<E> {
+    /// Nothing held or computed: the outputs are the law at the current time.
+    pub const fn new() -> Self {
+        Self {
+            held: None,
+            current: None,
+        }
+    }
+
+    /// An input, a parameter or the time changed: the outputs become the law at the current
+    /// time on the current inputs again.
+    pub fn changed(&mut self) {
+        *self = Self::new();
+    }
+
+    /// The evaluation the outputs show now; `evaluate` is the law at the current time.
+    pub fn get(&self, evaluate: impl FnOnce() -> E) -> E {
+        match (self.held, self.current) {
+            (Some(held), _) => held,
+            (None, Some(current)) => current,
+            (None, None) => evaluate(),
+        }
+    }
+
+    /// Computes the current law once, for several outputs read in one call.
+    pub fn compute(&mut self, evaluate: impl FnOnce() -> E) {
+        if self.held.is_none() && self.current.is_none() {
+            self.current = Some(evaluate());
+        }
+    }
+
+    /// The law a step from the current time holds: the one read already, if any, so the
+    /// outputs and the step use one evaluation. `at_current_time` is false when the step's
+    /// `t` is a hair off the FMU's time (the layer's tolerance), where only `evaluate` at `t`
+    /// is exactly the law there.
+    pub fn for_step(&self, at_current_time: bool, evaluate: impl FnOnce() -> E) -> E {
+        match self.current {
+            Some(current) if at_current_time => current,
+            _ => evaluate(),
+        }
+    }
+
+    /// After a step: the outputs show `law` until an input is set.
+    pub fn hold(&mut self, law: E) {
+        self.held = Some(law);
+        self.current = None;
+    }
+}
