@@ -3,9 +3,10 @@
 //!
 //! The FMUs are unpacked, their `modelDescription.xml` read ([`description`]) and their
 //! binaries loaded through the C ABI ([`importer`]); variables are found by name in the
-//! descriptions. Per communication point `t = k·h` the loop follows the standard's
-//! co-simulation pseudocode: plant outputs → controller inputs → controller outputs (direct
-//! feedthrough) → sample → plant input → `fmi2DoStep` of the controller, then of the plant.
+//! descriptions. Per communication point `t_k = k·h` the loop follows one [`Sequence`]; the
+//! default, [`Sequence::GaussSeidel`], is the standard's calling sequence (plant outputs →
+//! controller inputs → controller `fmi2DoStep(t_k, h)` → controller `u` → plant input → plant
+//! `fmi2DoStep(t_k, h)`) and runs the native loop exactly.
 
 pub mod description;
 pub mod importer;
@@ -146,6 +147,36 @@ fn start(name: &str, variable_type: VariableType, value: f64) -> Result<Start, M
     }
 }
 
+/// The order in which the master moves values between the FMUs and steps them at each
+/// communication point `t_k`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sequence {
+    /// The standard's calling sequence, controller first: get the plant's `x`, `v` → set them
+    /// on the controller → controller `fmi2DoStep(t_k, h)` → get `u` (the value held over
+    /// `[t_k, t_k + h]`) → set it on the plant → plant `fmi2DoStep(t_k, h)`. Exact.
+    #[default]
+    GaussSeidel,
+    /// Get the plant's `x`, `v` → set them on the controller → get `u` right away (the
+    /// controller's direct feedthrough; a get after a set without a step, outside the
+    /// standard's sequence) → set `u` on the plant → step both. Exact as well.
+    SetThenGet,
+    /// Both FMUs step in parallel on each other's outputs of the previous point: the plant
+    /// gets the `u` the controller computed at `t_{k−1}`, a one-step delay.
+    Jacobi,
+}
+
+impl Sequence {
+    pub const ALL: [Self; 3] = [Self::GaussSeidel, Self::SetThenGet, Self::Jacobi];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::GaussSeidel => "gauss-seidel",
+            Self::SetThenGet => "set-then-get",
+            Self::Jacobi => "jacobi",
+        }
+    }
+}
+
 /// The value references one run uses, found by name once before the loop.
 struct Ports {
     /// Plant outputs `x`, `v`, `z`.
@@ -202,6 +233,7 @@ pub struct FmuLoop {
     plant: Fmu,
     adaptive: Fmu,
     pid: Fmu,
+    sequence: Sequence,
 }
 
 impl FmuLoop {
@@ -217,7 +249,18 @@ impl FmuLoop {
             plant: load(PlantFmu::MODEL_IDENTIFIER)?,
             adaptive: load(AdaptiveFmu::MODEL_IDENTIFIER)?,
             pid: load(PidFmu::MODEL_IDENTIFIER)?,
+            sequence: Sequence::default(),
         })
+    }
+
+    /// The same FMUs, run with `sequence` from now on.
+    pub fn with_sequence(mut self, sequence: Sequence) -> Self {
+        self.set_sequence(sequence);
+        self
+    }
+
+    pub fn set_sequence(&mut self, sequence: Sequence) {
+        self.sequence = sequence;
     }
 
     fn controller(&self, kind: RunKind) -> &Fmu {
@@ -268,8 +311,11 @@ impl FmuLoop {
         Ok(values)
     }
 
-    /// Instantiates, applies the start values and initializes both FMUs for `[0, stop]`.
-    fn set_up(&self, experiment: &Experiment, stop: f64) -> Result<Pair<'_>, MasterError> {
+    /// Instantiates, applies the start values and initializes the plant for `[0, stop]` and
+    /// the controller for `[0, stop + h]`: the controller's `fmi2DoStep(t_n, h)` at the last
+    /// point `t_n = stop` computes the final sample's `u`, `e`, `x_ref` (the plant takes no
+    /// step there).
+    fn set_up(&self, experiment: &Experiment, stop: f64, h: f64) -> Result<Pair<'_>, MasterError> {
         let controller_fmu = self.controller(experiment.kind);
         let parameters = &experiment.parameters;
         let plant_starts = self.start_values(&self.plant, &[], parameters)?;
@@ -280,9 +326,9 @@ impl FmuLoop {
         let name = |fmu: &Fmu| format!("{label}/{}", fmu.description().model_identifier);
         let mut plant = self.plant.instantiate(&name(&self.plant))?;
         let mut controller = controller_fmu.instantiate(&name(controller_fmu))?;
-        for (instance, starts) in [
-            (&mut plant, &plant_starts),
-            (&mut controller, &controller_starts),
+        for (instance, starts, stop) in [
+            (&mut plant, &plant_starts, stop),
+            (&mut controller, &controller_starts, stop + h),
         ] {
             for &(vr, value) in starts {
                 match value {
@@ -348,11 +394,17 @@ impl LoopRunner for FmuLoop {
     /// Sets the run up as far as initialization, so bad start values surface before any run.
     fn check(&self, experiment: &Experiment) -> Result<(), MasterError> {
         let timing = experiment.base_config();
-        self.set_up(experiment, timing.step_count() as f64 * timing.step)
-            .map(drop)
+        self.set_up(
+            experiment,
+            timing.step_count() as f64 * timing.step,
+            timing.step,
+        )
+        .map(drop)
     }
 
-    /// Samples at `t = k·h`, `k = 0…n`, exactly as [`hdd_servo_fmu::closed_loop::run`] does.
+    /// Samples at `t = k·h`, `k = 0…n`, as [`hdd_servo_fmu::closed_loop::run`] does: the
+    /// plant's state at `t_k`, the controller's estimates at `t_k` and the law it computed from
+    /// that sample (`e`, `x_ref`); `u` is the force the plant is given over `[t_k, t_k + h]`.
     fn run(
         &self,
         experiment: &Experiment,
@@ -366,17 +418,44 @@ impl LoopRunner for FmuLoop {
             mut plant,
             mut controller,
             ports,
-        } = self.set_up(experiment, n as f64 * h)?;
+        } = self.set_up(experiment, n as f64 * h, h)?;
         let mut recorder = Recorder::new(timing.record_stride(), n + 1);
         let report_every = (n / 100).max(1);
         for k in 0..=n {
             let t = k as f64 * h;
-            let [x, v, z] = plant.get_real(&ports.plant_out)?;
-            controller.set_real(&ports.controller_in, &[x, v])?;
-            let [u, e, x_ref] = controller.get_real(&ports.controller_out)?;
+            // After the last step only the sample is taken: the plant is not stepped.
+            let last = k == n;
+            // Read before any input is set: the estimates at t_k (adapted up to t_k by the
+            // last step), and the u the controller holds from t_{k−1} (Jacobi's input).
             let [w_norm, sigma_hat, m_hat, phi_hat] = match &ports.estimates {
                 Some(vr) => controller.get_real(vr)?,
                 None => [0.0; 4],
+            };
+            let [x, v, z] = plant.get_real(&ports.plant_out)?;
+            let (u, e, x_ref) = match self.sequence {
+                Sequence::GaussSeidel => {
+                    controller.set_real(&ports.controller_in, &[x, v])?;
+                    controller.do_step(t, h)?;
+                    let [u, e, x_ref] = controller.get_real(&ports.controller_out)?;
+                    (u, e, x_ref)
+                }
+                Sequence::SetThenGet => {
+                    controller.set_real(&ports.controller_in, &[x, v])?;
+                    let [u, e, x_ref] = controller.get_real(&ports.controller_out)?;
+                    if !last {
+                        controller.do_step(t, h)?;
+                    }
+                    (u, e, x_ref)
+                }
+                Sequence::Jacobi => {
+                    let [delayed] = controller.get_real(&[ports.controller_out[0]])?;
+                    controller.set_real(&ports.controller_in, &[x, v])?;
+                    controller.do_step(t, h)?;
+                    // The sample at t_k the controller computed; its u reaches the plant
+                    // only over the next step.
+                    let [_, e, x_ref] = controller.get_real(&ports.controller_out)?;
+                    (delayed, e, x_ref)
+                }
             };
             recorder.push(Sample {
                 t,
@@ -390,10 +469,8 @@ impl LoopRunner for FmuLoop {
                 phi_hat,
                 z,
             });
-            // After the last step only the sample is taken.
-            if k < n {
+            if !last {
                 plant.set_real(&ports.plant_u, &[u])?;
-                controller.do_step(t, h)?;
                 plant.do_step(t, h)?;
             }
             if k % report_every == 0 {
@@ -449,6 +526,13 @@ mod tests {
 
         fn fmus(&self) -> &FmuLoop {
             self.fmus.as_ref().expect("present until drop")
+        }
+
+        /// The FMUs, run with `sequence`.
+        fn under(&mut self, sequence: Sequence) -> &FmuLoop {
+            let fmus = self.fmus.as_mut().expect("present until drop");
+            fmus.set_sequence(sequence);
+            fmus
         }
     }
 
@@ -520,20 +604,41 @@ mod tests {
         }
     }
 
+    /// Every communication step recorded, over the paper's full 10 s, at step `h`.
+    fn every_step_at(kind: RunKind, h: f64) -> Experiment {
+        Experiment {
+            step: h,
+            record_interval: h,
+            ..Experiment::paper(kind)
+        }
+    }
+
+    /// The standard's sequence and Set-then-Get both run the native loop, at 1e-4 and 1e-3.
+    fn exact_under_both_sequences(kind: RunKind, test: &str) {
+        let mut fixture = Fixture::new(test);
+        for h in [1e-4, 1e-3] {
+            let experiment = every_step_at(kind, h);
+            for sequence in [Sequence::GaussSeidel, Sequence::SetThenGet] {
+                let worst = compare(fixture.under(sequence), &experiment);
+                assert_agree(&worst, &format!("{}, {}, h = {h}", kind.label(), sequence.name()));
+            }
+        }
+    }
+
     #[test]
-    fn the_adaptive_loop_through_the_fmus_matches_the_native_loop() {
-        let fixture = Fixture::new("adaptive");
-        let experiment = every_step(RunKind::Adaptive { lambda: 1.0 });
-        let worst = compare(fixture.fmus(), &experiment);
-        assert_agree(&worst, "adaptive λ=1, 10 s");
+    fn the_adaptive_loop_through_the_fmus_matches_the_native_loop_under_both_exact_sequences() {
+        exact_under_both_sequences(RunKind::Adaptive { lambda: 1.0 }, "adaptive");
         // The estimates moved: the comparison is not between two idle traces.
+        let fixture = Fixture::new("adaptive-moved");
+        let experiment = every_step(RunKind::Adaptive { lambda: 1.0 });
         let fmu = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
         assert!(fmu.metrics.max_w_norm > 0.0 && fmu.metrics.max_abs_phi_hat > 0.0);
     }
 
     #[test]
-    fn the_pid_loop_through_the_fmus_matches_the_native_loop_at_low_and_high_gain() {
-        let fixture = Fixture::new("pid");
+    fn the_pid_loop_through_the_fmus_matches_the_native_loop_under_both_exact_sequences() {
+        exact_under_both_sequences(RunKind::PAPER_PID, "pid");
+        let fixture = Fixture::new("pid-gains");
         for kind in [RunKind::PAPER_PID, RunKind::Pid { gain: 1000.0 }] {
             let experiment = every_step(kind);
             assert_agree(&compare(fixture.fmus(), &experiment), &kind.label());
@@ -543,6 +648,60 @@ mod tests {
             assert!((fmu.trace[0].u - 5.0 * gain).abs() <= 1e-9 * gain);
         }
     }
+
+    /// A Jacobi master against the native loop over the paper's 10 s at 1e-4: the largest
+    /// |Δx| and the RMS error's relative change.
+    fn jacobi_delay(fixture: &mut Fixture, kind: RunKind) -> (f64, f64) {
+        let experiment = every_step(kind);
+        let native = NativeLoop.run(&experiment, &mut |_| {}).unwrap();
+        let jacobi = fixture
+            .under(Sequence::Jacobi)
+            .run(&experiment, &mut |_| {})
+            .unwrap();
+        let max_dx = native
+            .trace
+            .iter()
+            .zip(&jacobi.trace)
+            .map(|(a, b)| (a.x - b.x).abs())
+            .fold(0.0, f64::max);
+        let change = jacobi.metrics.rms_error / native.metrics.rms_error - 1.0;
+        println!(
+            "{} jacobi: max |dx| {max_dx:.3e} m, RMS e {:.6} m against {:.6} m ({:+.4} %)",
+            kind.label(),
+            jacobi.metrics.rms_error,
+            native.metrics.rms_error,
+            100.0 * change
+        );
+        (max_dx, change)
+    }
+
+    #[test]
+    fn a_jacobi_master_delays_the_loop_by_one_step_as_the_readme_states() {
+        let mut fixture = Fixture::new("jacobi");
+        // The README's table ("Using the FMUs in your tool"): max |Δx| and the relative change
+        // of the RMS error over 10 s at h = 1e-4, to the digits it gives.
+        for (kind, readme_dx, readme_change) in [
+            (RunKind::Adaptive { lambda: 1.0 }, JACOBI_ADAPTIVE_DX, JACOBI_ADAPTIVE_RMS),
+            (RunKind::PAPER_PID, JACOBI_PID_DX, JACOBI_PID_RMS),
+        ] {
+            let (dx, change) = jacobi_delay(&mut fixture, kind);
+            assert!(
+                (dx / readme_dx - 1.0).abs() < 0.01,
+                "{}: max |dx| {dx:e}, README {readme_dx:e}",
+                kind.label()
+            );
+            assert!(
+                (change - readme_change).abs() < 1e-5,
+                "{}: RMS change {change:e}, README {readme_change:e}",
+                kind.label()
+            );
+        }
+    }
+
+    const JACOBI_ADAPTIVE_DX: f64 = 2.66e-4;
+    const JACOBI_ADAPTIVE_RMS: f64 = -6.75e-4;
+    const JACOBI_PID_DX: f64 = 5.36e-4;
+    const JACOBI_PID_RMS: f64 = 2.31e-4;
 
     #[test]
     fn initial_estimates_reach_the_fmu_and_the_native_loop_alike() {

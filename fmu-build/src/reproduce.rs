@@ -9,7 +9,7 @@
 //! `adaptive_lambda<λ>.csv` (e.g. `adaptive_lambda1.csv`, `adaptive_lambda0.1.csv`), `pid.csv`
 //! (the paper's gains) or `pid_gain<G>.csv`; `fig1_tracking.png` … `fig5_lambda.png`.
 
-use crate::master::{self, FmuLoop};
+use crate::master::{self, FmuLoop, Sequence};
 use crate::overrides::{self, known_names, Override, OverrideError};
 use crate::package::{fmu_dir, package_fmus};
 use crate::plots;
@@ -55,6 +55,9 @@ Options:
                         internal reference A·sin(ω·t); the master feeds no xd, vd, ad)
   --no-figures          skip the PNGs
   --native              run the native loop instead of the FMUs
+  --sequence S          the master's calling sequence: gauss-seidel (the standard's, exact;
+                        default) | set-then-get (exact, outside the standard) | jacobi (both
+                        FMUs step on the previous outputs: a one-step delay)
   --bench N             time N runs of each planned run through both loops (one thread,
                         median and fastest) and write nothing
   --update-docs         run the README's fixed plan through the FMUs (the λ study, the PID at
@@ -88,6 +91,7 @@ struct Options {
     /// Repetitions of `--bench`.
     bench: Option<usize>,
     update_docs: bool,
+    sequence: Sequence,
 }
 
 /// Why the command line was refused.
@@ -104,6 +108,8 @@ enum OptionsError {
         value: f64,
     },
     Controller(String),
+    Sequence(String),
+    SequenceWithNative,
     LambdaWithoutAdaptive,
     PidGainWithoutPid,
     Override(OverrideError),
@@ -121,6 +127,13 @@ impl fmt::Display for OptionsError {
             Self::NotPositive { option, value } => write!(f, "`{option} {value}`: must be > 0"),
             Self::Controller(text) => {
                 write!(f, "`--controller {text}`: expected adaptive, pid or both")
+            }
+            Self::Sequence(text) => write!(
+                f,
+                "`--sequence {text}`: expected gauss-seidel, set-then-get or jacobi"
+            ),
+            Self::SequenceWithNative => {
+                write!(f, "`--sequence` is the FMU master's; `--native` has none")
             }
             Self::LambdaWithoutAdaptive => {
                 write!(
@@ -185,6 +198,7 @@ impl Options {
             native: false,
             bench: None,
             update_docs: false,
+            sequence: Sequence::default(),
         };
         // The first option given that changes what runs, for `--update-docs` to refuse.
         let mut changes_the_plan: Option<&'static str> = None;
@@ -254,6 +268,14 @@ impl Options {
                     options.native = true;
                     Some("--native")
                 }
+                "--sequence" => {
+                    let text = value("--sequence")?;
+                    options.sequence = Sequence::ALL
+                        .into_iter()
+                        .find(|s| s.name() == text)
+                        .ok_or(OptionsError::Sequence(text))?;
+                    Some("--sequence")
+                }
                 "--bench" => {
                     let text = value("--bench")?;
                     match text.trim().parse::<usize>() {
@@ -270,6 +292,9 @@ impl Options {
             if let Some(option) = changes_the_plan {
                 return Err(OptionsError::NotWithUpdateDocs(option));
             }
+        }
+        if options.native && options.sequence != Sequence::default() {
+            return Err(OptionsError::SequenceWithNative);
         }
         if options.controllers == Controllers::Pid && !options.lambdas.is_empty() {
             return Err(OptionsError::LambdaWithoutAdaptive);
@@ -585,7 +610,8 @@ pub fn run(args: &[String]) -> Result<(), Box<dyn Error>> {
         return reproduce(&NativeLoop, &options);
     }
     package_fmus()?;
-    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?;
+    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?
+        .with_sequence(options.sequence);
     match options.bench {
         Some(repetitions) => bench(&fmus, &options.plan(), repetitions),
         None => reproduce(&fmus, &options),
