@@ -8,11 +8,18 @@ rate by default):
               ^                                            |
               +-------------------- x, v ------------------+
 
-At every communication point t_k = k*h the master reads the plant's position x and velocity v,
-hands them to the controller, reads the controller's force u (u depends directly on x and v,
-so it is the control law evaluated at t_k) and hands it to the plant. Then both FMUs step to
-t_k + h: the plant holds u and integrates its stiff friction dynamics, the controller holds x, v
-and advances its adaptation laws. This is the sampled-data loop of the paper's experiment.
+At every communication point t_k = k*h the master follows FMI 2.0's co-simulation calling
+sequence, controller first (Gauss-Seidel):
+
+    get the plant's x, v -> set them on the controller -> controller doStep(t_k, h)
+    -> get the controller's u -> set it on the plant -> plant doStep(t_k, h)
+
+The controller's doStep(t_k, h) evaluates its law at t_k on the x, v just set and holds that u
+over [t_k, t_k + h] (advancing its adaptation for the held signals), so the u read after it is
+the force for the step just started; e and x_ref read with it belong to the same sample at t_k.
+The plant then holds u and integrates its stiff friction dynamics to t_k + h. This is exactly the
+sampled-data loop of the paper's experiment. (Stepping both FMUs in parallel on the previous
+outputs, a Jacobi master, would give the plant u one step late; see the README.)
 
 Build the FMUs first (`cargo xtask package-fmu` writes them to target/fmu/), then e.g.
 
@@ -70,7 +77,11 @@ class Fmu:
 
 
 def run_closed_loop(plant, controller, step, t_end):
-    """The master loop of the module docstring; returns the signals at every t_k."""
+    """The master loop of the module docstring; returns the signals at every t_k.
+
+    The controller also steps at the last point t_n (to compute u there), so it is initialized
+    with a stop time one step past t_end; the plant is not stepped there.
+    """
     steps = round(t_end / step)
     # Value references are looked up once; the loop then only moves numbers.
     plant_outputs = plant.vr("x", "v")
@@ -82,12 +93,12 @@ def run_closed_loop(plant, controller, step, t_end):
         t = k * step
         x, v = plant.slave.getReal(plant_outputs)
         controller.slave.setReal(controller_inputs, [x, v])
-        u, e, xd = controller.slave.getReal(controller_outputs)
-        plant.slave.setReal(plant_input, [u])
+        controller.slave.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+        u, e, xd = controller.slave.getReal(controller_outputs)  # the law at t_k, held over the step
         for name, value in zip(trace, (t, x, xd, e, u)):
             trace[name].append(value)
         if k < steps:  # the last point is only sampled
-            controller.slave.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+            plant.slave.setReal(plant_input, [u])
             plant.slave.doStep(currentCommunicationPoint=t, communicationStepSize=step)
     return trace
 
@@ -149,7 +160,8 @@ def main(argv=None):
     try:
         plant.initialize(args.t_end)  # the paper's plant: every parameter at its start value
         parameters = {} if args.lam is None else {"lambda": args.lam}
-        controller.initialize(args.t_end, **parameters)
+        # One step past t_end: the controller's doStep at the last point computes u there.
+        controller.initialize(args.t_end + args.step, **parameters)
         trace = run_closed_loop(plant, controller, args.step, args.t_end)
     finally:
         controller.close()

@@ -266,43 +266,63 @@ def make_slave():
 # --- the co-simulation master -----------------------------------------------------------
 
 
-ADAPTIVE_SIGNALS = ("u", "e", "x_ref", "W_norm", "sigma_hat", "m_hat", "phi_hat")
-PID_SIGNALS = ("u", "e", "x_ref")
+LAW_SIGNALS = ("u", "e", "x_ref")
+ESTIMATES = ("W_norm", "sigma_hat", "m_hat", "phi_hat")
+# The calling sequences a master can follow at each communication point t_k (README table).
+GAUSS_SEIDEL = "gauss-seidel"  # set x, v -> controller doStep -> get u -> set u -> plant doStep
+SET_THEN_GET = "set-then-get"  # set x, v -> get u (no step between: outside FMI 2.0 CS) -> steps
+SEQUENCES = (GAUSS_SEIDEL, SET_THEN_GET)
 
 
-def run_closed_loop(plant, plant_slave, controller, controller_slave, step, steps, stride=1):
+def run_closed_loop(
+    plant, plant_slave, controller, controller_slave, step, steps, stride=1,
+    sequence=GAUSS_SEIDEL,
+):  # fmt: skip
     """Plant ↔ controller at a fixed communication step, as SPEC §4 describes the master.
 
-    Per point t_k = k·step: plant x, v → controller; controller u → plant; record; then step
-    both. Returns {name: array} at every `stride`-th point (t, the plant's x, v, z and the
-    controller's outputs) plus `e_all`, the error at every point, for RMS values.
+    Per point t_k = k·step, by default the standard's sequence: the controller's estimates (at
+    t_k) and the plant's x, v, z; x, v → controller; controller doStep(t_k) (also at the last
+    point, so the controller needs no stop time there); its u, e, x_ref, the law at t_k held
+    over the step; u → plant; plant doStep(t_k). `SET_THEN_GET` reads u right after setting x, v
+    and steps the controller after. Returns {name: array} at every `stride`-th point plus
+    `e_all`, the error at every point, for RMS values.
     """
-    signals = ADAPTIVE_SIGNALS if "W_norm" in controller.variables else PID_SIGNALS
+    assert sequence in SEQUENCES, sequence
+    estimates = ESTIMATES if "W_norm" in controller.variables else ()
     p_vr = (ctypes.c_uint * 3)(*plant.vr("x", "v", "z"))
     p_val = (ctypes.c_double * 3)()
     u_vr = (ctypes.c_uint * 1)(*plant.vr("u"))
     u_val = (ctypes.c_double * 1)()
     c_in_vr = (ctypes.c_uint * 2)(*controller.vr("x", "v"))
     c_in_val = (ctypes.c_double * 2)()
-    c_out_vr = (ctypes.c_uint * len(signals))(*controller.vr(*signals))
-    c_out_val = (ctypes.c_double * len(signals))()
+    law_vr = (ctypes.c_uint * 3)(*controller.vr(*LAW_SIGNALS))
+    law_val = (ctypes.c_double * 3)()
+    est_vr = (ctypes.c_uint * len(estimates))(*controller.vr(*estimates))
+    est_val = (ctypes.c_double * len(estimates))()
     pc, cc = plant_slave.component, controller_slave.component
     rows, e_all = [], []
     for k in range(steps + 1):
         t = k * step
+        if estimates:
+            controller_slave.fmi2GetReal(cc, est_vr, len(estimates), est_val)
         plant_slave.fmi2GetReal(pc, p_vr, 3, p_val)
         c_in_val[0], c_in_val[1] = p_val[0], p_val[1]
         controller_slave.fmi2SetReal(cc, c_in_vr, 2, c_in_val)
-        controller_slave.fmi2GetReal(cc, c_out_vr, len(signals), c_out_val)
-        u_val[0] = c_out_val[0]
-        plant_slave.fmi2SetReal(pc, u_vr, 1, u_val)
-        e_all.append(c_out_val[1])
-        if k % stride == 0:
-            rows.append((t, p_val[0], p_val[1], p_val[2], *c_out_val))
-        if k < steps:
+        if sequence == GAUSS_SEIDEL:
             controller_slave.fmi2DoStep(cc, t, step, 1)
+            controller_slave.fmi2GetReal(cc, law_vr, 3, law_val)
+        else:
+            controller_slave.fmi2GetReal(cc, law_vr, 3, law_val)
+            if k < steps:
+                controller_slave.fmi2DoStep(cc, t, step, 1)
+        e_all.append(law_val[1])
+        if k % stride == 0:
+            rows.append((t, p_val[0], p_val[1], p_val[2], *law_val, *est_val))
+        if k < steps:  # the last point is only sampled
+            u_val[0] = law_val[0]
+            plant_slave.fmi2SetReal(pc, u_vr, 1, u_val)
             plant_slave.fmi2DoStep(pc, t, step, 1)
-    names = ("t", "x", "v", "z", *signals)
+    names = ("t", "x", "v", "z", *LAW_SIGNALS, *estimates)
     trace = {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
     trace["e_all"] = np.array(e_all)
     return trace
@@ -310,9 +330,12 @@ def run_closed_loop(plant, plant_slave, controller, controller_slave, step, step
 
 @pytest.fixture
 def closed_loop(fmus, make_slave):
-    """`closed_loop(controller_id, log, step, steps, stride, **controller_values)`."""
+    """`closed_loop(controller_id, log, step, steps, stride, name, sequence, **values)`."""
 
-    def run(controller_id, log, step=1e-4, steps=10000, stride=10, name="", **values):
+    def run(
+        controller_id, log, step=1e-4, steps=10000, stride=10, name="", sequence=GAUSS_SEIDEL,
+        **values,
+    ):  # fmt: skip
         plant = fmus["HddPlant"]
         controller = fmus[controller_id]
         plant_slave = make_slave(plant, log, name=f"plant{name}")
@@ -320,7 +343,7 @@ def closed_loop(fmus, make_slave):
         plant.initialize(plant_slave)
         controller.initialize(controller_slave, **values)
         return run_closed_loop(
-            plant, plant_slave, controller, controller_slave, step, steps, stride
+            plant, plant_slave, controller, controller_slave, step, steps, stride, sequence
         )
 
     return run

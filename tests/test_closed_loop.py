@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import SEQUENCES
 
 STEP = 1e-4
 STEPS = 10000  # 1 s, the span of the native reference runs
@@ -24,15 +25,18 @@ def assert_matches_native(fmu_trace, native, columns):
         )
 
 
-def test_adaptive_loop_through_fmus_equals_native(closed_loop, native_traces, log):
-    trace = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE)
+@pytest.mark.parametrize("sequence", SEQUENCES)
+def test_adaptive_loop_through_fmus_equals_native(closed_loop, native_traces, log, sequence):
+    # The standard's sequence (set x, v -> doStep -> get u) and Set-then-Get alike.
+    trace = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE, sequence=sequence)
     assert_matches_native(trace, native_traces[1.0], ADAPTIVE)
     assert trace["u"][0] == 50.0  # SPEC §6
     assert log.problems() == [], log.dump()
 
 
-def test_pid_loop_through_fmus_equals_native(closed_loop, native_traces, log):
-    trace = closed_loop("HddPidController", log, STEP, STEPS, STRIDE)
+@pytest.mark.parametrize("sequence", SEQUENCES)
+def test_pid_loop_through_fmus_equals_native(closed_loop, native_traces, log, sequence):
+    trace = closed_loop("HddPidController", log, STEP, STEPS, STRIDE, sequence=sequence)
     assert_matches_native(trace, native_traces["pid"], COMMON)
     assert trace["u"][0] == 50.0  # SPEC §6: −Kd·ė(0) = 50 as well
     assert log.problems() == [], log.dump()

@@ -2,7 +2,9 @@
 
 The plant is checked against scipy's Radau on the LuGre ODE (SPEC §1); the controllers against a
 numpy transcription of SPEC §2–§4. fmpy's co-simulation loop sets the inputs at t_k, steps to
-t_k+1, then records, so row k ≥ 1 holds the outputs at t_k with the inputs of t_(k−1) still set.
+t_k+1, then records. So row 0 is the law at t_0 on the inputs of t_0 (read before any step), and
+row k ≥ 1 is what a controller shows after its step from t_(k−1): the law outputs (u, e, r,
+x_ref) of the sample at t_(k−1), i.e. the u held over that step, and the estimates at t_k.
 """
 
 import math
@@ -232,9 +234,8 @@ def adaptive_reference(p, t, x, v, external=None):
     sigma_hat = m_hat = phi_hat = 0.0
     w = np.zeros(p["rbf_nodes"] ** 2)
     h = t[1] - t[0]
-    rows = []
+    laws, estimates = [], []
     for k, tk in enumerate(t):
-        j = max(k - 1, 0)
         if external is None:
             a, om = p["ref_amplitude"], p["ref_omega"]
             ref = (
@@ -243,19 +244,16 @@ def adaptive_reference(p, t, x, v, external=None):
                 -a * om * om * math.sin(om * tk),
             )
         else:
-            ref = tuple(col[j] for col in external)
-        e, r, xr_ddot, s, sw = adaptive_law(p, tk, x[j], v[j], ref)
-        u = -p["k"] * r + sigma_hat * v[j] + m_hat * xr_ddot - w @ s * sw - phi_hat * sw
+            ref = tuple(col[k] for col in external)
+        # The law at t_k on the inputs set at t_k, with the estimates at t_k.
+        e, r, xr_ddot, s, sw = adaptive_law(p, tk, x[k], v[k], ref)
+        u = -p["k"] * r + sigma_hat * v[k] + m_hat * xr_ddot - w @ s * sw - phi_hat * sw
         if p["u_max"] > 0:
             u = min(max(u, -p["u_max"]), p["u_max"])
-        rows.append((u, e, r, ref[0], np.linalg.norm(w), sigma_hat, m_hat, phi_hat))
+        laws.append((u, e, r, ref[0]))
+        estimates.append((np.linalg.norm(w), sigma_hat, m_hat, phi_hat))
         if k + 1 < len(t):
-            # The step from t_k uses the inputs set at t_k.
-            if external is None:
-                ref_k = ref
-            else:
-                ref_k = tuple(col[k] for col in external)
-            e, r, xr_ddot, s, sw = adaptive_law(p, tk, x[k], v[k], ref_k)
+            # The step from t_k holds that sample's signals.
             abs_r = r * sw
             sigma_hat = relax(
                 sigma_hat, p["k_sigma"] * p["sigma_sigma"], -p["k_sigma"] * v[k] * r, h
@@ -266,6 +264,7 @@ def adaptive_reference(p, t, x, v, external=None):
             w = np.array(
                 [relax(wi, a_w, p["gamma"] * si * abs_r, h) for wi, si in zip(w, s, strict=True)]
             )
+    rows = [laws[max(k - 1, 0)] + estimates[k] for k in range(len(t))]
     names = ("u", "e", "r", "x_ref", "W_norm", "sigma_hat", "m_hat", "phi_hat")
     return {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
 
@@ -343,9 +342,9 @@ def test_pid_law_matches_numpy(pid, make_slave, log):
         start_values=dict(kp=kp, ki=ki, kd=kd, external_reference=True),
         outputs=["u", "e", "x_ref"],
     )  # fmt: skip
-    held = np.concatenate([[0], np.arange(len(t) - 1)])  # inputs of t_(k−1), see module doc
-    integral = np.concatenate([[0.0], np.cumsum(e[:-1]) * step])
-    expected_u = -(kp * e[held] + kd * e_dot[held] + ki * integral)
+    held = np.concatenate([[0], np.arange(len(t) - 1)])  # the sample at t_(k−1), see module doc
+    integral = np.concatenate([[0.0], np.cumsum(e[:-1]) * step])  # ∫e dt at t_k
+    expected_u = -(kp * e[held] + kd * e_dot[held] + ki * integral[held])
     np.testing.assert_allclose(result["e"], e[held], rtol=1e-15, atol=0)
     np.testing.assert_allclose(result["x_ref"], 0.0, atol=0)
     np.testing.assert_allclose(result["u"], expected_u, rtol=1e-12, atol=1e-12)
@@ -363,7 +362,7 @@ def test_pid_internal_reference_follows_the_sine(pid, make_slave, log):
         outputs=["u", "e", "x_ref"],
     )  # fmt: skip
     held = np.concatenate([[0], np.arange(len(t) - 1)])
-    x_ref = amplitude * np.sin(omega * t)
+    x_ref = amplitude * np.sin(omega * t[held])  # of the sample the held u came from
     np.testing.assert_allclose(result["x_ref"], x_ref, rtol=0, atol=1e-15)
     np.testing.assert_allclose(result["e"], x[held] - x_ref, rtol=0, atol=1e-15)
     # u(0) = −(Kp·e + Kd·ė) with the defaults Kp = Kd = 10 and ė = 0.2 − A·ω.

@@ -13,9 +13,9 @@ What fmpy 0.3.32 does with an SSP (read from `fmpy/ssp/simulation.py` and `ssd.p
 - Every connector starts at 0.0. Each step, every component takes its inputs from the previous
   step's connection pass, steps, and writes its outputs; then the connections copy outputs to
   inputs (a Jacobi schedule). So the plant's `u` over [0, h] is 0.0 instead of u(0) = 50, and
-  from then on u over [t_k, t_k+1] is the law at t_k with the measurement of t_k-1: the loop
-  has one extra step of dead time h compared with the native loop (and a master that honours
-  the controller's direct feedthrough).
+  from then on the plant gets over [t_k+1, t_k+2] the u the controller computed at t_k from
+  x(t_k): the loop has one step of dead time h compared with the native loop (and with a master
+  that follows the standard's Gauss-Seidel sequence or reads the direct feedthrough).
 - The result row labelled t_k holds the outputs read after the step, i.e. the values at t_k+1;
   time is accumulated (`time += step`) and the loop runs `while time < stop`, so 1 s at 1e-4
   takes 10001 steps.
@@ -244,8 +244,8 @@ def test_parameter_set_reaches_the_controller(ssp_path, paper_set, ssp_run, run_
 
 
 def tracking_error(result):
-    """e = x − xd at t_k+1 from row k; the controller's own `e` pairs x(t_k) with xd(t_k+1)."""
-    return result["plant.x"] - result["controller.x_ref"]
+    """e = x − xd at t_k from row k: the sample the controller's step at t_k computed from."""
+    return result["controller.e"]
 
 
 def on_native_grid(result, column, initial):
@@ -262,13 +262,13 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
 
     Both perturbations are O(h). (1) The first step misses the impulse u(0)·h = 5e-3 N·s. Its
     effect on x, through the linearised error loop m·s² + k·s + k·λ (poles −1.13 and −8.87 s⁻¹
-    for the paper's gains), peaks at 0.0835 s · u(0)·h/m ≈ 4.2e-4 m. (2) The measurement lags
-    by h, which perturbs u by at most k·h·(|ẍ| + λ·|ẋ|) ≈ 10·1e-4·(25 + 5) = 0.03 N at
+    for the paper's gains), peaks at 0.0835 s · u(0)·h/m ≈ 4.2e-4 m. (2) u reaches the plant
+    one step late, which perturbs it by at most h·|u̇| ≈ k·h·(|ẍ| + λ·|ẋ|) ≈ 10·1e-4·(25 + 5) = 0.03 N at
     ω = 5 rad/s; through |m·(jω)² + k·jω + k·λ| ≈ 52 N/m that is ≤ 5.8e-4 m. Hence
     max |Δx| ≤ MAX_DX = 1e-3 m, and |RMS(e_ssp) − RMS(e_native)| ≤ RMS(Δx) ≤ max |Δx| (the RMS
-    is a norm and xd is the same). Measured at h = 1e-4 over 1 s: max |Δx| ≈ 3.0e-4 m,
-    RMS(Δx) ≈ 1.8e-4 m, RMS error 0.16839 against 0.16824 native (+0.09 %). Halving the rate
-    doubles the gap (measured ratio 1.93), as O(h) terms must.
+    is a norm and xd is the same). Measured at h = 1e-4 over 1 s: max |Δx| ≈ 3.2e-4 m,
+    RMS(Δx) ≈ 1.6e-4 m, RMS error 0.16838 against 0.16824 native (+0.08 %). Halving the rate
+    doubles the gap (measured ratio 1.98), as O(h) terms must.
     """
     native = native_traces[1.0]
     x_ssp = on_native_grid(ssp_run, "plant.x", initial=native["x"][0])
@@ -278,7 +278,8 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
     d_rms = abs(rms(e_ssp) - rms(native["e"]))
     print(f"h = {STEP}: max|Δx| = {max_dx:.3e} m, RMS(Δx) = {rms_dx:.3e} m, "
           f"RMS e {rms(e_ssp):.6f} (SSP) vs {rms(native['e']):.6f} (native)")  # fmt: skip
-    assert np.allclose(on_native_grid(ssp_run, "controller.x_ref", 0.0), native["xd"], atol=1e-12)
+    # Row k's x_ref is the reference of the sample at t_k the controller's step computed from.
+    assert np.allclose(ssp_run["controller.x_ref"][::STRIDE], native["xd"], atol=1e-12)
     assert 1e-5 < max_dx <= MAX_DX, "the delay must show, and stay O(h)"
     assert d_rms <= rms_dx <= max_dx
 

@@ -1,6 +1,12 @@
 /* The paper's closed loop (SPEC section 5) through the packaged FMUs, loaded the way an
  * importer loads them, compared point by point with the native Rust loop's trace.
  *
+ * At each communication point t_k the loop follows FMI 2.0's co-simulation calling sequence,
+ * controller first: get the plant's x, v -> set them on the controller -> controller
+ * fmi2DoStep(t_k, h) -> get u (the law at t_k, held over the step) -> set u on the plant ->
+ * plant fmi2DoStep(t_k, h). The controller's estimates are read before its inputs are set,
+ * i.e. at t_k.
+ *
  * usage: closed_loop PLANT_DIR CONTROLLER_DIR NATIVE_CSV [OUT_CSV]
  * where *_DIR are unpacked FMUs and NATIVE_CSV is the native trace (t,x,xd,e,u,W_norm,...)
  * of the same experiment, recorded every 10 steps. Exits non-zero on any mismatch. */
@@ -322,7 +328,7 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
                                {"e", 0, 0},      {"u", 0, 0},         {"W_norm", 0, 0},
                                {"sigma_hat", 0, 0}, {"m_hat", 0, 0},  {"phi_hat", 0, 0},
                                {"z", 0, 0}};
-    fmi2ValueReference plant_out[3], plant_in[1], controller_in[2], controller_out[7];
+    fmi2ValueReference plant_out[3], plant_in[1], controller_in[2], law_out[3], estimates_out[4];
     fmi2Component plant, controller;
     FILE *native_csv, *out = NULL;
     char line[4096];
@@ -334,13 +340,13 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
     plant_in[0] = value_reference(plant_fmu, "u");
     controller_in[0] = value_reference(controller_fmu, "x");
     controller_in[1] = value_reference(controller_fmu, "v");
-    controller_out[0] = value_reference(controller_fmu, "u");
-    controller_out[1] = value_reference(controller_fmu, "x_ref");
-    controller_out[2] = value_reference(controller_fmu, "e");
-    controller_out[3] = value_reference(controller_fmu, "W_norm");
-    controller_out[4] = value_reference(controller_fmu, "sigma_hat");
-    controller_out[5] = value_reference(controller_fmu, "m_hat");
-    controller_out[6] = value_reference(controller_fmu, "phi_hat");
+    law_out[0] = value_reference(controller_fmu, "u");
+    law_out[1] = value_reference(controller_fmu, "x_ref");
+    law_out[2] = value_reference(controller_fmu, "e");
+    estimates_out[0] = value_reference(controller_fmu, "W_norm");
+    estimates_out[1] = value_reference(controller_fmu, "sigma_hat");
+    estimates_out[2] = value_reference(controller_fmu, "m_hat");
+    estimates_out[3] = value_reference(controller_fmu, "phi_hat");
 
     native_csv = fopen(native_path, "r");
     if (!native_csv || !fgets(line, sizeof line, native_csv) ||
@@ -362,7 +368,8 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
         exit(1);
     }
     if (!check(plant_fmu->setupExperiment(plant, fmi2False, 0.0, 0.0, fmi2True, STEPS * STEP), "plant fmi2SetupExperiment", 0) ||
-        !check(controller_fmu->setupExperiment(controller, fmi2False, 0.0, 0.0, fmi2True, STEPS * STEP), "controller fmi2SetupExperiment", 0) ||
+        /* One step past the end: the controller's fmi2DoStep at the last point computes u there. */
+        !check(controller_fmu->setupExperiment(controller, fmi2False, 0.0, 0.0, fmi2True, (STEPS + 1) * STEP), "controller fmi2SetupExperiment", 0) ||
         !check(plant_fmu->enterInitializationMode(plant), "plant fmi2EnterInitializationMode", 0) ||
         !check(controller_fmu->enterInitializationMode(controller), "controller fmi2EnterInitializationMode", 0) ||
         !check(plant_fmu->exitInitializationMode(plant), "plant fmi2ExitInitializationMode", 0) ||
@@ -372,10 +379,12 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
 
     for (k = 0; k <= STEPS; k++) {
         double t = k * STEP;
-        double y[3], u[7], fmu[SIGNALS], native[SIGNALS];
-        if (!check(plant_fmu->getReal(plant, plant_out, 3, y), "plant fmi2GetReal", t) ||
+        double y[3], u[3], estimates[4], fmu[SIGNALS], native[SIGNALS];
+        if (!check(controller_fmu->getReal(controller, estimates_out, 4, estimates), "controller fmi2GetReal", t) ||
+            !check(plant_fmu->getReal(plant, plant_out, 3, y), "plant fmi2GetReal", t) ||
             !check(controller_fmu->setReal(controller, controller_in, 2, y), "controller fmi2SetReal", t) ||
-            !check(controller_fmu->getReal(controller, controller_out, 7, u), "controller fmi2GetReal", t)) {
+            !check(controller_fmu->doStep(controller, t, STEP, fmi2True), "controller fmi2DoStep", t) ||
+            !check(controller_fmu->getReal(controller, law_out, 3, u), "controller fmi2GetReal", t)) {
             break;
         }
         if (k % RECORD_EVERY == 0) {
@@ -385,10 +394,10 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
             fmu[U] = u[0];
             fmu[XD] = u[1];
             fmu[E] = u[2];
-            fmu[W_NORM] = u[3];
-            fmu[SIGMA_HAT] = u[4];
-            fmu[M_HAT] = u[5];
-            fmu[PHI_HAT] = u[6];
+            fmu[W_NORM] = estimates[0];
+            fmu[SIGMA_HAT] = estimates[1];
+            fmu[M_HAT] = estimates[2];
+            fmu[PHI_HAT] = estimates[3];
             if (out) {
                 for (i = 0; i < SIGNALS; i++) {
                     fprintf(out, i ? ",%.17g" : "%.17g", fmu[i]);
@@ -412,7 +421,6 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
             break;
         }
         if (!check(plant_fmu->setReal(plant, plant_in, 1, u), "plant fmi2SetReal", t) ||
-            !check(controller_fmu->doStep(controller, t, STEP, fmi2True), "controller fmi2DoStep", t) ||
             !check(plant_fmu->doStep(plant, t, STEP, fmi2True), "plant fmi2DoStep", t)) {
             break;
         }
