@@ -53,28 +53,28 @@
     <ScalarVariable name="ad" valueReference="4" description="Desired acceleration d2xd/dt2, used when external_reference = true (eq. 10)" causality="input" variability="continuous">
       <Real unit="m/s2" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u" valueReference="5" description="Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="u" valueReference="5" description="Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="e" valueReference="6" description="Tracking error e = x - xd (eq. 8)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="e" valueReference="6" description="Tracking error e = x - xd (eq. 8) of the sample u was computed from (see u)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="r" valueReference="7" description="Filtered tracking error r = de/dt + lambda*e (eq. 8)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="r" valueReference="7" description="Filtered tracking error r = de/dt + lambda*e (eq. 8) of the sample u was computed from (see u)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <ScalarVariable name="x_ref" valueReference="8" description="Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_ref" valueReference="8" description="Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="W_norm" valueReference="9" description="Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="W_norm" valueReference="9" description="Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3) at the current time: after fmi2DoStep(t, h), adapted to t+h" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_hat" valueReference="10" description="Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="sigma_hat" valueReference="10" description="Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated">
       <Real unit="N.s/m"/>
     </ScalarVariable>
-    <ScalarVariable name="m_hat" valueReference="11" description="Estimate m_hat of the mass (eq. 19, paper Fig. 4)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="m_hat" valueReference="11" description="Estimate m_hat of the mass (eq. 19, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated">
       <Real unit="kg"/>
     </ScalarVariable>
-    <ScalarVariable name="phi_hat" valueReference="12" description="Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="phi_hat" valueReference="12" description="Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
     <ScalarVariable name="lambda" valueReference="13" description="Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">

@@ -47,13 +47,13 @@
     <ScalarVariable name="vd" valueReference="3" description="Desired velocity dxd/dt, used when external_reference = true" causality="input" variability="continuous">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u" valueReference="4" description="Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="u" valueReference="4" description="Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="e" valueReference="5" description="Tracking error e = x - xd" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="e" valueReference="5" description="Tracking error e = x - xd of the sample u was computed from (see u)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="x_ref" valueReference="6" description="Desired position xd the law tracks: ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_ref" valueReference="6" description="Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
     <ScalarVariable name="kp" valueReference="7" description="Proportional gain Kp" causality="parameter" variability="fixed" initial="exact">
