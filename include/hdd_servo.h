@@ -20,7 +20,7 @@ const char *fmi2GetTypesPlatform(void);
 const char *fmi2GetVersion(void);
 
 /**
- * `fmi2SetDebugLogging`: no categories means all of them.
+ * `fmi2SetDebugLogging`: no categories means all of them, except `logCalls` when switching on.
  *
  * # Safety
  * `c` is NULL or a live instance; `categories` holds `nCategories` C strings.

@@ -33,7 +33,7 @@
     <Category name="logStatusDiscard" description="Calls that return fmi2Discard"/>
     <Category name="logStatusError" description="Calls that return fmi2Error (always logged)"/>
     <Category name="logStatusFatal" description="Calls that return fmi2Fatal (always logged)"/>
-    <Category name="logCalls" description="Every FMI function call on an instance"/>
+    <Category name="logCalls" description="Every FMI function call on an instance (only when fmi2SetDebugLogging names it)"/>
     <Category name="logAll" description="Everything"/>
   </LogCategories>
   <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.0001"/>

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{vr, Counter, Fmu, Log, Ramp, TEST_REGISTRY};
+use common::{unescape, vr, Counter, Fmu, Log, Ramp, TEST_REGISTRY};
 use hdd_servo_fmu::fmi::exports::*;
 use hdd_servo_fmu::fmi::model::guid;
 use hdd_servo_fmu::fmi::types::*;
@@ -939,20 +939,45 @@ fn reset_restores_exactly_the_state_after_instantiation() {
 }
 
 #[test]
-fn the_logger_gets_a_percent_s_format_the_instance_name_and_its_environment() {
-    let fmu = Fmu::test::<Ramp>("ramp 100% %s");
-    let names = [c"log%s%n%x".as_ptr()];
+fn the_logger_gets_the_escaped_text_as_its_message_the_instance_name_and_its_environment() {
+    let fmu = Fmu::test::<Ramp>("ramp 100% %s #1#");
+    let names = [c"log%s%n%x#r0#".as_ptr()];
     // SAFETY: a live instance and one valid category name.
     let status = unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 1, names.as_ptr()) };
     assert_eq!(status, fmi2Error);
     let entry = fmu.log.last().expect("logged into this test's own buffer");
-    assert_eq!(entry.format, "%s");
-    assert_eq!(entry.instance, "ramp 100% %s");
-    assert_eq!(entry.category, "logStatusError");
+    // The text itself is the message: every `%` doubled (no printf conversion is left for a
+    // formatting logger to read a missing argument for), every `#` doubled (the standard's
+    // escape for a literal `#`).
+    assert_eq!(
+        entry.raw,
+        "fmi2SetDebugLogging: unknown log category \"log%%s%%n%%x##r0##\""
+    );
     assert_eq!(
         entry.message,
-        "fmi2SetDebugLogging: unknown log category \"log%s%n%x\""
+        "fmi2SetDebugLogging: unknown log category \"log%s%n%x#r0#\""
     );
+    assert_eq!(entry.instance, "ramp 100% %s #1#");
+    assert_eq!(entry.category, "logStatusError");
+}
+
+#[test]
+fn every_message_of_a_session_is_escaped() {
+    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "escaped", true).expect("instantiates");
+    let calls = [c"logCalls".as_ptr()];
+    // SAFETY: a live instance and a valid category list.
+    assert_eq!(
+        unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 1, calls.as_ptr()) },
+        fmi2OK
+    );
+    let fmu = fmu.initialized(0.0, None);
+    assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
+    assert_eq!(fmu.step(5.0, 0.1), fmi2Error);
+    let entries = fmu.log.entries();
+    assert!(entries.len() > 4, "{entries:?}");
+    for e in entries {
+        assert_eq!(unescape(&e.raw).as_deref(), Some(e.message.as_str()), "{e:?}");
+    }
 }
 
 #[test]
@@ -1012,8 +1037,41 @@ fn set_debug_logging_switches_call_traces_while_errors_are_always_logged() {
 }
 
 #[test]
-fn logging_on_at_instantiation_traces_every_call_including_free() {
+fn logging_on_at_instantiation_logs_statuses_but_traces_no_calls() {
+    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "quiet", true).expect("instantiates");
+    let fmu = fmu.initialized(0.0, None);
+    for k in 0..100 {
+        assert_eq!(fmu.step(f64::from(k) * 0.1, 0.1), fmi2OK);
+    }
+    assert!(fmu.log.entries().is_empty(), "{:?}", fmu.log.entries());
+    assert_eq!(fmu.step(50.0, 0.1), fmi2Error);
+    let entries = fmu.log.entries();
+    assert_eq!(entries.len(), 1, "{entries:?}");
+    assert_eq!(entries[0].category, "logStatusError");
+    // fmi2SetDebugLogging(on) without names: the status categories again, still no traces.
+    // SAFETY: a live instance; no category list.
+    assert_eq!(
+        unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 0, ptr::null()) },
+        fmi2OK
+    );
+    fmu.log.clear();
+    let _ = fmu.step(60.0, 0.1);
+    let entries = fmu.log.entries();
+    assert!(
+        entries.iter().all(|e| e.category != "logCalls") && entries.len() == 1,
+        "{entries:?}"
+    );
+}
+
+#[test]
+fn naming_log_calls_traces_every_call_including_free() {
     let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "traced", true).expect("instantiates");
+    let calls = [c"logCalls".as_ptr()];
+    // SAFETY: a live instance and a valid category list.
+    assert_eq!(
+        unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 1, calls.as_ptr()) },
+        fmi2OK
+    );
     let fmu = fmu.initialized(0.0, None);
     assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
     let log = fmu.free();
@@ -1026,7 +1084,6 @@ fn logging_on_at_instantiation_traces_every_call_including_free() {
     assert_eq!(
         traces,
         [
-            "fmi2Instantiate",
             "fmi2SetupExperiment",
             "fmi2EnterInitializationMode",
             "fmi2ExitInitializationMode",

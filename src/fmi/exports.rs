@@ -30,7 +30,7 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
-/// `fmi2SetDebugLogging`: no categories means all of them.
+/// `fmi2SetDebugLogging`: no categories means all of them, except `logCalls` when switching on.
 ///
 /// # Safety
 /// `c` is NULL or a live instance; `categories` holds `nCategories` C strings.
@@ -48,10 +48,12 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     handle.call(Call::SetDebugLogging, |_, logger| {
         // SAFETY: the standard has `categories` point to `nCategories` strings.
         let names = unsafe { array(categories, nCategories, "categories") }?;
-        let mut selected = if names.is_empty() {
-            Categories::EVERY
-        } else {
-            Categories::NONE
+        // No names means every category, except that switching on enables the status
+        // categories only: a trace line per call (`logCalls`) must be asked for by name.
+        let mut selected = match (names.is_empty(), loggingOn != fmi2False) {
+            (true, true) => Categories::STATUS,
+            (true, false) => Categories::EVERY,
+            (false, _) => Categories::NONE,
         };
         for &name in names {
             // SAFETY: each entry is a NUL-terminated string, as the standard requires.

@@ -1,5 +1,11 @@
 //! Messages to the importer's logger: the declared log categories, their filter, and a
 //! message buffer that never allocates.
+//!
+//! The text is passed as the logger's `message` argument itself, with no variadic arguments,
+//! so a logger that prints `message` as it is (FMI.jl's reads only that pointer) and one that
+//! formats it printf-style both show it. For the second, every `%` is written `%%`; and since
+//! the standard reserves `#<type><value reference>#` in messages for variable names, every `#`
+//! is written `##`, its escape for a literal `#`.
 
 use crate::fmi::error::FmiError;
 use crate::fmi::types::{
@@ -56,7 +62,7 @@ impl Category {
             Self::StatusDiscard => "Calls that return fmi2Discard",
             Self::StatusError => "Calls that return fmi2Error (always logged)",
             Self::StatusFatal => "Calls that return fmi2Fatal (always logged)",
-            Self::Calls => "Every FMI function call on an instance",
+            Self::Calls => "Every FMI function call on an instance (only when fmi2SetDebugLogging names it)",
             Self::All => "Everything",
         }
     }
@@ -102,6 +108,13 @@ pub struct Categories(u8);
 impl Categories {
     pub const NONE: Self = Self(0);
     pub const EVERY: Self = Self((1 << Category::ALL.len()) - 1);
+    /// `logStatusWarning`, `logStatusDiscard`, `logStatusError`, `logStatusFatal`.
+    pub const STATUS: Self = Self(
+        Category::StatusWarning.bit()
+            | Category::StatusDiscard.bit()
+            | Category::StatusError.bit()
+            | Category::StatusFatal.bit(),
+    );
 
     pub fn with(self, category: Category) -> Self {
         Self(self.0 | category.bit())
@@ -121,7 +134,8 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// `logging_on` enables every category, as `fmi2Instantiate`'s `loggingOn` does.
+    /// `logging_on` (`fmi2Instantiate`'s `loggingOn`) enables the status categories; call
+    /// traces (`logCalls`, a line per FMI call) only `fmi2SetDebugLogging` naming them enables.
     pub fn new(
         functions: &fmi2CallbackFunctions,
         instance_name: CString,
@@ -132,7 +146,7 @@ impl Logger {
             environment: functions.componentEnvironment,
             instance_name,
             enabled: if logging_on {
-                Categories::EVERY
+                Categories::STATUS
             } else {
                 Categories::NONE
             },
@@ -182,25 +196,26 @@ impl Logger {
         // A message that does not fit is truncated by `Message` itself, so this cannot fail.
         let _ = text.write_fmt(message);
         // SAFETY: `callback` is the importer's `fmi2CallbackLogger`, called with the
-        // arguments the standard defines. The format "%s" consumes exactly one variadic
-        // argument, a NUL-terminated string, which `text.as_ptr()` is. Every pointer passed
-        // (environment as given by the importer, our CStrings, our stack buffer) is valid
-        // for the duration of the call, and the importer must not keep them.
+        // arguments the standard defines and no variadic ones. The message holds no printf
+        // conversion (`Message` writes every `%` as `%%`), so a logger that formats it reads
+        // no variadic argument. Every pointer passed (environment as given by the importer,
+        // our CStrings, our stack buffer) is valid for the duration of the call, and the
+        // importer must not keep them.
         unsafe {
             callback(
                 self.environment,
                 self.instance_name.as_ptr(),
                 status,
                 category.c_name().as_ptr(),
-                c"%s".as_ptr(),
                 text.as_ptr(),
             );
         }
     }
 }
 
-/// A NUL-terminated message on the stack: interior NULs are written as `\0`, and an
-/// over-long message ends in `...` at a character boundary.
+/// A NUL-terminated message on the stack, escaped for the logger's `message` argument (`%` as
+/// `%%`, `#` as `##`, interior NULs as `\0`); an over-long message ends in `...` at a
+/// character boundary, never inside an escape.
 struct Message {
     bytes: [u8; Self::CAPACITY],
     len: usize,
@@ -258,10 +273,11 @@ impl fmt::Write for Message {
                 break;
             }
             let mut utf8 = [0; 4];
-            let piece = if c == '\0' {
-                b"\\0".as_slice()
-            } else {
-                c.encode_utf8(&mut utf8).as_bytes()
+            let piece = match c {
+                '\0' => b"\\0".as_slice(),
+                '%' => b"%%".as_slice(),
+                '#' => b"##".as_slice(),
+                _ => c.encode_utf8(&mut utf8).as_bytes(),
             };
             self.push(piece);
         }
@@ -306,10 +322,38 @@ mod tests {
     }
 
     #[test]
-    fn message_escapes_interior_nul_and_keeps_percent_signs() {
+    fn message_escapes_percent_hash_and_interior_nul() {
         let mut m = Message::new();
-        write!(m, "a\0b 100% %s %n").unwrap();
-        assert_eq!(m.text(), "a\\0b 100% %s %n");
+        write!(m, "a\0b 100% %s %n #r5# ok").unwrap();
+        assert_eq!(m.text(), "a\\0b 100%% %%s %%n ##r5## ok");
+    }
+
+    #[test]
+    fn truncation_never_splits_an_escape() {
+        // Odd lengths of `%` put the cut at every position relative to a pair.
+        for prefix in 0..3 {
+            let mut m = Message::new();
+            let text = format!("{}{}", "x".repeat(prefix), "%".repeat(Message::CAPACITY));
+            write!(m, "{text}").unwrap();
+            let text = m.text();
+            let body = text.trim_start_matches('x').trim_end_matches("...");
+            assert!(text.ends_with("..."));
+            assert!(body.len() % 2 == 0 && body.chars().all(|c| c == '%'), "{text}");
+        }
+    }
+
+    #[test]
+    fn logging_on_enables_the_status_categories_but_not_the_call_traces() {
+        let status = Categories::STATUS;
+        for category in [
+            Category::StatusWarning,
+            Category::StatusDiscard,
+            Category::StatusError,
+            Category::StatusFatal,
+        ] {
+            assert!(status.contains(category), "{category:?}");
+        }
+        assert!(!status.contains(Category::Calls));
     }
 
     #[test]

@@ -22,8 +22,26 @@ pub struct Entry {
     pub instance: String,
     pub status: fmi2Status,
     pub category: String,
-    pub format: String,
+    /// The `message` argument as passed: the text with `%` as `%%` and `#` as `##`.
+    pub raw: String,
+    /// The text a logger shows, the escapes undone.
     pub message: String,
+}
+
+/// Undoes the FMU's message escapes (`%%` → `%`, `##` → `#`), as a printf-style logger and
+/// the standard's `#` rule read them; `None` if a `%` or `#` stands alone.
+pub fn unescape(raw: &str) -> Option<String> {
+    let mut text = String::with_capacity(raw.len());
+    let mut chars = raw.chars();
+    while let Some(c) = chars.next() {
+        if c == '%' || c == '#' {
+            if chars.next() != Some(c) {
+                return None;
+            }
+        }
+        text.push(c);
+    }
+    Some(text)
 }
 
 /// The messages of one test's instances (reached through `componentEnvironment`).
@@ -60,16 +78,14 @@ impl Log {
             fmi2Status,
             fmi2String,
             fmi2String,
-            fmi2String,
         ) = record;
         fmi2CallbackFunctions {
-            // SAFETY: the FMU calls the logger with exactly one variadic argument, a
-            // `const char*` (its format is always "%s"). On the System V x86-64 and AAPCS64
-            // (non-Apple) ABIs a variadic call passes its first six integer/pointer
-            // arguments in the same registers as a non-variadic call, so a non-variadic
-            // callee with a sixth pointer parameter reads that argument (Rust cannot define
-            // a variadic function on stable). The test crates are only built for such
-            // targets, see the `cfg` at the top of each.
+            // SAFETY: this logger reads only the five fixed arguments, as a logger that
+            // ignores the variadic part does (FMI.jl's, for one), and the FMU passes none. On
+            // the System V x86-64 and AAPCS64 (non-Apple) ABIs a variadic call passes its
+            // fixed arguments in the same registers as a non-variadic call, so a non-variadic
+            // callee reads them (Rust cannot define a variadic function on stable). The test
+            // crates are only built for such targets, see the `cfg` at the top of each.
             logger: with_logger.then(|| unsafe { std::mem::transmute(record) }),
             allocateMemory: None,
             freeMemory: None,
@@ -84,7 +100,6 @@ extern "C" fn record(
     instance: fmi2String,
     status: fmi2Status,
     category: fmi2String,
-    format: fmi2String,
     message: fmi2String,
 ) {
     let text = |p: *const c_char| {
@@ -98,12 +113,15 @@ extern "C" fn record(
     // SAFETY: the environment is the `Log` the test put into the callbacks; it outlives
     // every instance made with them.
     let log = unsafe { &*environment.cast::<Log>() };
+    let raw = text(message);
     let entry = Entry {
         instance: text(instance),
         status,
         category: text(category),
-        format: text(format),
-        message: text(message),
+        // A lone `%` or `#` would be a bug in the FMU's escaping: kept visible, and the
+        // logging test checks that it never happens.
+        message: unescape(&raw).unwrap_or_else(|| format!("<unescaped> {raw}")),
+        raw,
     };
     log.entries.lock().unwrap().push(entry);
 }
