@@ -164,7 +164,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate);
 
 /**
- * `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; NULL is a no-op.
+ * `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; `FMUstate` or `*FMUstate`
+ * NULL is ignored (`fmi2OK`), as the standard says.
  *
  * # Safety
  * `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.

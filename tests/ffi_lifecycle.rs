@@ -175,10 +175,10 @@ fn in_state(state: &str) -> Fmu {
             assert_eq!(fmu.step(0.0, 0.1), fmi2Error);
             return fmu;
         }
-        "Fatal" => {
+        "Poisoned" => {
             let fmu = fmu.initialized(0.0, None);
             assert_eq!(fmu.set_integer(vr::PANIC_AT, 0), fmi2OK);
-            assert_eq!(fmu.step(0.0, 0.1), fmi2Fatal);
+            assert_eq!(fmu.step(0.0, 0.1), fmi2Error);
             return fmu;
         }
         other => panic!("no state {other}"),
@@ -201,10 +201,10 @@ const STATES: [&str; 6] = [
     "StepComplete",
     "Terminated",
     "Error",
-    "Fatal",
+    "Poisoned",
 ];
 
-/// `(function, states it is allowed in (initials I N S T E F), its status there, the call)`.
+/// `(function, states it is allowed in (initials I N S T E P), its status there, the call)`.
 /// Written from the FMI 2.0 co-simulation state table, with this FMU's leniencies.
 fn calls() -> Vec<(&'static str, &'static str, fmi2Status, Invoke)> {
     // SAFETY (all closures): `f.c` is a live instance and every pointer is valid.
@@ -221,8 +221,8 @@ fn calls() -> Vec<(&'static str, &'static str, fmi2Status, Invoke)> {
         ("fmi2ExitInitializationMode", "N", fmi2OK, |f, _| {
             f.exit_init()
         }),
-        ("fmi2Terminate", "SE", fmi2OK, |f, _| f.terminate()),
-        ("fmi2Reset", "INSTE", fmi2OK, |f, _| f.reset()),
+        ("fmi2Terminate", "S", fmi2OK, |f, _| f.terminate()),
+        ("fmi2Reset", "INSTEP", fmi2OK, |f, _| f.reset()),
         ("fmi2GetReal", "INSTE", fmi2OK, |f, _| {
             let mut v = 0.0;
             unsafe { fmi2GetReal(f.c, &vr::X, 1, &mut v) }
@@ -254,10 +254,10 @@ fn calls() -> Vec<(&'static str, &'static str, fmi2Status, Invoke)> {
             unsafe { fmi2FreeFMUstate(f.c, &mut s) };
             status
         }),
-        ("fmi2SetFMUstate", "INSTE", fmi2OK, |f, a| {
+        ("fmi2SetFMUstate", "INSTEP", fmi2OK, |f, a| {
             f.set_state(a.state)
         }),
-        ("fmi2FreeFMUstate", "INSTEF", fmi2OK, |f, a| {
+        ("fmi2FreeFMUstate", "INSTEP", fmi2OK, |f, a| {
             let mut s = a.fmu.get_state();
             f.free_state(&mut s)
         }),
@@ -333,7 +333,7 @@ fn every_call_outside_its_states_is_an_illegal_call_sequence() {
     let aux = Aux { fmu, state, bytes };
     let mut checked = 0;
     for (name, allowed, status_there, invoke) in calls() {
-        for (state, initial) in STATES.iter().zip("INSTEF".chars()) {
+        for (state, initial) in STATES.iter().zip("INSTEP".chars()) {
             let fmu = in_state(state);
             fmu.log.clear();
             let status = invoke(&fmu, &aux);
@@ -507,11 +507,8 @@ fn null_pointers_are_refused_for_every_pointer_argument() {
                 "FMUstate",
                 fmi2SetFMUstate(fmu.c, ptr::null_mut()),
             ),
-            (
-                "fmi2FreeFMUstate",
-                "FMUstate",
-                fmi2FreeFMUstate(fmu.c, ptr::null_mut()),
-            ),
+            // fmi2FreeFMUstate(c, NULL) is ignored, as the standard says: see
+            // `freeing_a_null_fmu_state_is_ignored`.
             (
                 "fmi2SerializedFMUstateSize",
                 "FMUstate",
@@ -976,7 +973,11 @@ fn every_message_of_a_session_is_escaped() {
     let entries = fmu.log.entries();
     assert!(entries.len() > 4, "{entries:?}");
     for e in entries {
-        assert_eq!(unescape(&e.raw).as_deref(), Some(e.message.as_str()), "{e:?}");
+        assert_eq!(
+            unescape(&e.raw).as_deref(),
+            Some(e.message.as_str()),
+            "{e:?}"
+        );
     }
 }
 
@@ -1153,4 +1154,58 @@ fn status_queries_answer_last_successful_time_and_terminated_and_discard_the_res
     assert!(entry
         .message
         .starts_with("fmi2GetStatus: status kind 1 is not available"));
+}
+
+#[test]
+fn a_blank_instance_name_is_refused_with_the_reason() {
+    for name in ["", " ", " \t\n"] {
+        let log = match Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), name, false) {
+            Ok(_) => panic!("instance name {name:?} accepted"),
+            Err(log) => log,
+        };
+        let entries = log.entries();
+        assert_eq!(entries.len(), 1, "{entries:?}");
+        assert_eq!(entries[0].status, fmi2Error);
+        assert_eq!(
+            entries[0].message,
+            "fmi2Instantiate: instanceName is empty or white space; the standard requires a \
+             non-empty name"
+        );
+    }
+    // One visible character is enough.
+    assert!(Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), " a ", false).is_ok());
+}
+
+#[test]
+fn freeing_a_null_fmu_state_is_ignored() {
+    let fmu = Fmu::ramp().initialized(0.0, None);
+    let mut empty: fmi2FMUstate = ptr::null_mut();
+    // SAFETY: a live instance; NULL and a slot holding NULL, both of which the standard allows.
+    unsafe {
+        assert_eq!(fmi2FreeFMUstate(fmu.c, ptr::null_mut()), fmi2OK);
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut empty), fmi2OK);
+    }
+    assert!(fmu.log.entries().is_empty(), "{:?}", fmu.log.entries());
+    assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
+}
+
+#[test]
+fn terminate_after_an_error_is_refused_and_says_what_may_follow() {
+    let fmu = Fmu::ramp().initialized(0.0, None);
+    assert_eq!(fmu.set_boolean(vr::FAIL, true), fmi2OK);
+    assert_eq!(fmu.step(0.0, 0.1), fmi2Error);
+    assert_eq!(fmu.terminate(), fmi2Error);
+    assert!(fmu.logged_error("fmi2Terminate", "illegal call sequence (state Error)"));
+    // Not terminated: a reset (or a saved state) is the way on.
+    let mut terminated = fmi2True;
+    // SAFETY: a live instance and a writable value.
+    assert_eq!(
+        unsafe { fmi2GetBooleanStatus(fmu.c, fmi2Terminated, &mut terminated) },
+        fmi2OK
+    );
+    assert_eq!(terminated, fmi2False);
+    assert_eq!(fmu.reset(), fmi2OK);
+    let fmu = fmu.initialized(0.0, None);
+    assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
+    assert_eq!(fmu.terminate(), fmi2OK);
 }

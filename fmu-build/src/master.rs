@@ -620,7 +620,10 @@ mod tests {
             let experiment = every_step_at(kind, h);
             for sequence in [Sequence::GaussSeidel, Sequence::SetThenGet] {
                 let worst = compare(fixture.under(sequence), &experiment);
-                assert_agree(&worst, &format!("{}, {}, h = {h}", kind.label(), sequence.name()));
+                assert_agree(
+                    &worst,
+                    &format!("{}, {}, h = {h}", kind.label(), sequence.name()),
+                );
             }
         }
     }
@@ -681,7 +684,11 @@ mod tests {
         // The README's table ("Using the FMUs in your tool"): max |Δx| and the relative change
         // of the RMS error over 10 s at h = 1e-4, to the digits it gives.
         for (kind, readme_dx, readme_change) in [
-            (RunKind::Adaptive { lambda: 1.0 }, JACOBI_ADAPTIVE_DX, JACOBI_ADAPTIVE_RMS),
+            (
+                RunKind::Adaptive { lambda: 1.0 },
+                JACOBI_ADAPTIVE_DX,
+                JACOBI_ADAPTIVE_RMS,
+            ),
             (RunKind::PAPER_PID, JACOBI_PID_DX, JACOBI_PID_RMS),
         ] {
             let (dx, change) = jacobi_delay(&mut fixture, kind);

@@ -3,7 +3,7 @@
 use crate::fmi::model::{Causality, ModelError, ValueReference};
 use crate::fmi::snapshot::SnapshotError;
 use crate::fmi::state::State;
-use crate::fmi::types::{fmi2Discard, fmi2Error, fmi2Fatal, fmi2Status, fmi2StatusKind, fmi2Type};
+use crate::fmi::types::{fmi2Discard, fmi2Error, fmi2Status, fmi2StatusKind, fmi2Type};
 use std::fmt;
 
 /// Why an FMI call failed. Logged once, prefixed with the function's name.
@@ -92,7 +92,9 @@ pub enum FmiError {
     DuplicateValueReference {
         vr: ValueReference,
     },
-    /// The call panicked; the instance can only be freed.
+    /// `fmi2Instantiate` got an instance name that is empty or only white space.
+    BlankInstanceName,
+    /// The call panicked; the instance is poisoned until it is reset or given a saved state.
     Panic {
         message: String,
     },
@@ -114,7 +116,10 @@ impl FmiError {
     pub fn status(&self) -> fmi2Status {
         match self {
             Self::StatusUnavailable { .. } => fmi2Discard,
-            Self::Panic { .. } => fmi2Fatal,
+            // A panic is `fmi2Error`, not `fmi2Fatal`: the standard's fmi2Fatal says every
+            // instance is corrupted and none may be called again, but a caught panic poisons
+            // only its own instance (there is no shared state), and `fmi2Reset` or
+            // `fmi2SetFMUstate` replace its data wholesale: fmi2Error's recovery paths.
             _ => fmi2Error,
         }
     }
@@ -191,9 +196,14 @@ impl fmt::Display for FmiError {
             Self::DuplicateValueReference { vr } => {
                 write!(f, "the model's variable table repeats value reference {vr}")
             }
+            Self::BlankInstanceName => write!(
+                f,
+                "instanceName is empty or white space; the standard requires a non-empty name"
+            ),
             Self::Panic { message } => write!(
                 f,
-                "internal error (panic: {message}); the instance is unusable and must be freed"
+                "internal error (panic: {message}); this instance is unusable until \
+                 fmi2Reset or fmi2SetFMUstate (other instances are unaffected)"
             ),
         }
     }

@@ -127,7 +127,10 @@ pub unsafe fn instantiate_from(
     );
     logger.trace(Call::Instantiate.name());
     let built = catch_unwind(AssertUnwindSafe(|| -> Result<_, FmiError> {
-        name?;
+        // The standard requires a name with at least one character that is not white space.
+        if name?.to_bytes().iter().all(u8::is_ascii_whitespace) {
+            return Err(FmiError::BlankInstanceName);
+        }
         if fmuType != fmi2CoSimulation {
             return Err(FmiError::UnsupportedFmuType { fmu_type: fmuType });
         }
@@ -454,7 +457,8 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
     })
 }
 
-/// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; NULL is a no-op.
+/// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; `FMUstate` or `*FMUstate`
+/// NULL is ignored (`fmi2OK`), as the standard says.
 ///
 /// # Safety
 /// `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
@@ -468,6 +472,10 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
         return fmi2Error;
     };
     handle.call(Call::FreeFmuState, |_, _| {
+        // The standard: a NULL pointer is ignored.
+        if FMUstate.is_null() {
+            return Ok(());
+        }
         // SAFETY: a non-NULL `FMUstate` is the importer's writable slot.
         let slot = unsafe { target(FMUstate, "FMUstate") }?;
         // SAFETY: `*slot` is NULL or a live state this FMU returned; it is cleared right

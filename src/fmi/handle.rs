@@ -56,9 +56,10 @@ impl Handle {
         &self.logger
     }
 
-    /// Runs `body` as `call`: refused after a panic or in a state the call is not allowed
-    /// in, traced under `logCalls`, panics caught (and the instance poisoned), and the
-    /// outcome logged once and mapped to its status.
+    /// Runs `body` as `call`: refused in a state the call is not allowed in (a poisoned
+    /// instance is in [`State::Poisoned`]), traced under `logCalls`, panics caught (and the
+    /// instance poisoned until a reset or a restored state), and the outcome logged once and
+    /// mapped to its status.
     pub fn call(
         &mut self,
         call: Call,
@@ -66,7 +67,7 @@ impl Handle {
     ) -> fmi2Status {
         self.logger.trace(call.name());
         let state = if self.poisoned {
-            State::Fatal
+            State::Poisoned
         } else {
             self.component.state()
         };
@@ -78,7 +79,13 @@ impl Handle {
         let component = &mut *self.component;
         let logger = &mut self.logger;
         match catch_unwind(AssertUnwindSafe(|| body(component, logger))) {
-            Ok(Ok(())) => fmi2OK,
+            Ok(Ok(())) => {
+                // Both replace the instance data as a whole: nothing half-updated is left.
+                if matches!(call, Call::Reset | Call::SetFmuState) {
+                    self.poisoned = false;
+                }
+                fmi2OK
+            }
             Ok(Err(error)) => self.logger.report(call.name(), &error),
             Err(payload) => {
                 self.poisoned = true;

@@ -62,7 +62,9 @@ impl Category {
             Self::StatusDiscard => "Calls that return fmi2Discard",
             Self::StatusError => "Calls that return fmi2Error (always logged)",
             Self::StatusFatal => "Calls that return fmi2Fatal (always logged)",
-            Self::Calls => "Every FMI function call on an instance (only when fmi2SetDebugLogging names it)",
+            Self::Calls => {
+                "Every FMI function call on an instance (only when fmi2SetDebugLogging names it)"
+            }
             Self::All => "Everything",
         }
     }
@@ -338,7 +340,10 @@ mod tests {
             let text = m.text();
             let body = text.trim_start_matches('x').trim_end_matches("...");
             assert!(text.ends_with("..."));
-            assert!(body.len() % 2 == 0 && body.chars().all(|c| c == '%'), "{text}");
+            assert!(
+                body.len() % 2 == 0 && body.chars().all(|c| c == '%'),
+                "{text}"
+            );
         }
     }
 

@@ -15,7 +15,8 @@
 //! On the way back, `Ok` sets the instance's time to `t + h` and returns `fmi2OK`; an
 //! error becomes an [`error::FmiError`], is logged once through [`logging::Logger::report`]
 //! as `"fmi2DoStep: <reason>"` and mapped to its `fmi2Status` by [`error::FmiError::status`];
-//! a model error also puts the instance in the `Error` state, a panic poisons it (`fmi2Fatal`).
+//! a model error also puts the instance in the `Error` state, a panic poisons it
+//! (`fmi2Error`; only `fmi2Reset`, `fmi2SetFMUstate` or `fmi2FreeInstance` may follow).
 //! Nothing on the successful path allocates (log messages are formatted into a stack buffer);
 //! `tests/ffi_alloc.rs` counts it.
 

@@ -16,8 +16,10 @@ pub enum State {
     Terminated,
     /// A call failed in the model; only inspection, restoring a state or a reset may follow.
     Error,
-    /// A call panicked; only `fmi2FreeInstance` (and freeing FMU states) may follow.
-    Fatal,
+    /// A call panicked (it returned `fmi2Error`): its data may be half-updated, so nothing
+    /// may read it; only `fmi2Reset`, `fmi2SetFMUstate` (both replace the data and end the
+    /// poisoning), freeing FMU states and `fmi2FreeInstance` may follow.
+    Poisoned,
 }
 
 impl fmt::Display for State {
@@ -103,8 +105,9 @@ impl Call {
     }
 
     /// Whether the call is allowed in `state`: the standard's table, made lenient where
-    /// importers commonly deviate (getters before initialisation, `fmi2Reset` and
-    /// `fmi2Terminate` after an error).
+    /// importers commonly deviate (getters before initialisation). `fmi2Terminate` is not
+    /// allowed after an error: the standard's fmi2Error leaves `fmi2SetFMUstate`,
+    /// `fmi2Reset` and `fmi2FreeInstance`, and terminating would claim a clean end.
     pub const fn allowed_in(self, state: State) -> bool {
         use State::*;
         match self {
@@ -122,26 +125,25 @@ impl Call {
                 )
             }
             Self::DoStep => matches!(state, StepComplete),
-            Self::Terminate => matches!(state, StepComplete | Error),
+            Self::Terminate => matches!(state, StepComplete),
+            Self::Reset | Self::SetFmuState => true,
             Self::GetStatus
             | Self::GetRealStatus
             | Self::GetIntegerStatus
             | Self::GetBooleanStatus
             | Self::GetStringStatus => matches!(state, StepComplete | Terminated | Error),
             Self::SetDebugLogging
-            | Self::Reset
             | Self::GetReal
             | Self::GetInteger
             | Self::GetBoolean
             | Self::GetString
-            | Self::SetFmuState
             | Self::SerializedFmuStateSize
             | Self::SerializeFmuState
             | Self::DeserializeFmuState
             | Self::GetDirectionalDerivative
             | Self::SetRealInputDerivatives
             | Self::GetRealOutputDerivatives
-            | Self::CancelStep => !matches!(state, Fatal),
+            | Self::CancelStep => !matches!(state, Poisoned),
         }
     }
 }
