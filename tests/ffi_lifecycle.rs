@@ -958,16 +958,21 @@ fn the_logger_gets_the_escaped_text_as_its_message_the_instance_name_and_its_env
     assert_eq!(entry.category, "logStatusError");
 }
 
-#[test]
-fn every_message_of_a_session_is_escaped() {
-    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "escaped", true).expect("instantiates");
+/// A ramp instantiated with `loggingOn`, `logCalls` switched on by name, initialized at 0.
+fn traced_ramp(name: &str) -> Fmu {
+    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), name, true).expect("instantiates");
     let calls = [c"logCalls".as_ptr()];
     // SAFETY: a live instance and a valid category list.
     assert_eq!(
         unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 1, calls.as_ptr()) },
         fmi2OK
     );
-    let fmu = fmu.initialized(0.0, None);
+    fmu.initialized(0.0, None)
+}
+
+#[test]
+fn every_message_of_a_session_is_escaped() {
+    let fmu = traced_ramp("escaped");
     assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
     assert_eq!(fmu.step(5.0, 0.1), fmi2Error);
     let entries = fmu.log.entries();
@@ -1066,14 +1071,7 @@ fn logging_on_at_instantiation_logs_statuses_but_traces_no_calls() {
 
 #[test]
 fn naming_log_calls_traces_every_call_including_free() {
-    let fmu = Fmu::try_new(TEST_REGISTRY, &guid::<Ramp>(), "traced", true).expect("instantiates");
-    let calls = [c"logCalls".as_ptr()];
-    // SAFETY: a live instance and a valid category list.
-    assert_eq!(
-        unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 1, calls.as_ptr()) },
-        fmi2OK
-    );
-    let fmu = fmu.initialized(0.0, None);
+    let fmu = traced_ramp("traced");
     assert_eq!(fmu.step(0.0, 0.1), fmi2OK);
     let log = fmu.free();
     let traces: Vec<String> = log

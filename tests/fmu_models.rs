@@ -800,6 +800,9 @@ fn after_a_step_the_law_outputs_are_the_held_sample_and_the_estimates_are_curren
             postcard::from_bytes(&postcard::to_allocvec(model).unwrap()).unwrap();
         assert_eq!(law_outputs(&copy), before);
     }
+    // A refused input changes nothing, the hold included.
+    assert!(set(&mut conforming, "x", f64::NAN).is_err());
+    assert_eq!(law_outputs(&conforming), before);
     // Setting an input ends the hold: the law at t0 + h with the adapted estimates.
     set(&mut conforming, "x", y_next.position).unwrap();
     set(&mut conforming, "v", y_next.velocity).unwrap();

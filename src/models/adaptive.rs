@@ -7,8 +7,7 @@
 //! the current time. [`LawOutputs`] keeps that record.
 
 use super::table::{
-    boolean_parameter, input, integer_parameter, output, parameter, set_checked, LawOutputs,
-    ReferenceInputs,
+    boolean_parameter, input, integer_parameter, output, parameter, LawOutputs, ReferenceInputs,
 };
 use crate::adaptive::{
     AdaptiveController, AdaptiveParams, Evaluation, InitialEstimates, Measurement,
@@ -46,8 +45,8 @@ impl AdaptiveFmu {
         name: &'static str,
         value: f64,
     ) -> Result<(), ModelError> {
-        self.law.changed();
         self.controller.reference = self.reference.set_input(slot, name, value)?;
+        self.law.changed();
         Ok(())
     }
 
@@ -64,17 +63,6 @@ impl AdaptiveFmu {
         next.law.changed();
         *self = next;
         Ok(())
-    }
-
-    /// Stores a measured input.
-    fn set_measurement(
-        &mut self,
-        slot: fn(&mut Measurement) -> &mut f64,
-        name: &'static str,
-        value: f64,
-    ) -> Result<(), ModelError> {
-        self.law.changed();
-        set_checked(slot(&mut self.measurement), name, value, Rule::Finite)
     }
 
     /// The law at the current time with the current inputs and estimates.
@@ -112,7 +100,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         Some("m"),
         "Measured actuator position x (eq. 8)",
         |s| s.measurement.position,
-        |s, v| s.set_measurement(|m| &mut m.position, "x", v),
+        |s, v| s.law.set_input(&mut s.measurement.position, "x", v),
     ),
     input(
         "v",
@@ -120,7 +108,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         Some("m/s"),
         "Measured actuator velocity dx/dt (eq. 8, 15)",
         |s| s.measurement.velocity,
-        |s, v| s.set_measurement(|m| &mut m.velocity, "v", v),
+        |s, v| s.law.set_input(&mut s.measurement.velocity, "v", v),
     ),
     input(
         "xd",

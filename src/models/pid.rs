@@ -5,9 +5,7 @@
 //! the sample at `t_k` until an input is set; then (and before the first step) they are the law
 //! at the current time on the inputs, with the integral at the current time ([`LawOutputs`]).
 
-use super::table::{
-    boolean_parameter, input, output, parameter, set_checked, LawOutputs, ReferenceInputs,
-};
+use super::table::{boolean_parameter, input, output, parameter, LawOutputs, ReferenceInputs};
 use crate::adaptive::Measurement;
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, Rule};
@@ -41,20 +39,9 @@ impl PidFmu {
         name: &'static str,
         value: f64,
     ) -> Result<(), ModelError> {
-        self.law.changed();
         self.controller.reference = self.reference.set_input(slot, name, value)?;
-        Ok(())
-    }
-
-    /// Stores a measured input.
-    fn set_measurement(
-        &mut self,
-        slot: fn(&mut Measurement) -> &mut f64,
-        name: &'static str,
-        value: f64,
-    ) -> Result<(), ModelError> {
         self.law.changed();
-        set_checked(slot(&mut self.measurement), name, value, Rule::Finite)
+        Ok(())
     }
 
     /// Applies a parameter change only if the controller it gives is valid.
@@ -91,7 +78,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         Some("m"),
         "Measured actuator position x",
         |s| s.measurement.position,
-        |s, v| s.set_measurement(|m| &mut m.position, "x", v),
+        |s, v| s.law.set_input(&mut s.measurement.position, "x", v),
     ),
     input(
         "v",
@@ -99,7 +86,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         Some("m/s"),
         "Measured actuator velocity dx/dt",
         |s| s.measurement.velocity,
-        |s, v| s.set_measurement(|m| &mut m.velocity, "v", v),
+        |s, v| s.law.set_input(&mut s.measurement.velocity, "v", v),
     ),
     input(
         "xd",

@@ -223,6 +223,19 @@ impl<E: Copy> LawOutputs<E> {
         *self = Self::new();
     }
 
+    /// Stores a measured input of the law (finite only); a refused value changes nothing,
+    /// an accepted one ends the hold.
+    pub fn set_input(
+        &mut self,
+        slot: &mut f64,
+        name: &'static str,
+        value: f64,
+    ) -> Result<(), ModelError> {
+        set_checked(slot, name, value, Rule::Finite)?;
+        self.changed();
+        Ok(())
+    }
+
     /// The evaluation the outputs show now; `evaluate` is the law at the current time.
     pub fn get(&self, evaluate: impl FnOnce() -> E) -> E {
         match (self.held, self.current) {

@@ -34,10 +34,8 @@ pub fn unescape(raw: &str) -> Option<String> {
     let mut text = String::with_capacity(raw.len());
     let mut chars = raw.chars();
     while let Some(c) = chars.next() {
-        if c == '%' || c == '#' {
-            if chars.next() != Some(c) {
-                return None;
-            }
+        if (c == '%' || c == '#') && chars.next() != Some(c) {
+            return None;
         }
         text.push(c);
     }
