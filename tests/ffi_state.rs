@@ -383,3 +383,31 @@ fn vr_of(name: &str) -> u32 {
         .unwrap_or_else(|| panic!("the controller has no `{name}`"))
         .value_reference
 }
+
+#[test]
+fn a_restored_controller_shows_the_sample_held_over_its_last_step() {
+    // Set x, v → step → the held u; save; set new inputs (the outputs move to the current
+    // law); restoring the state, directly or through bytes, shows the held sample again.
+    let law = ["u", "e", "r", "x_ref"].map(vr_of);
+    let read = |fmu: &Fmu| law.map(|vr| fmu.real(vr).to_bits());
+    let fmu = Fmu::product::<AdaptiveFmu>("held").initialized(0.0, None);
+    assert_eq!(
+        fmu.set_reals(&[vr_of("x"), vr_of("v")], &[0.1, -0.2]),
+        fmi2OK
+    );
+    assert_eq!(fmu.step(0.0, 1e-3), fmi2OK);
+    let held = read(&fmu);
+    let mut state = fmu.get_state();
+    let bytes = fmu.serialize(state);
+    assert_eq!(fmu.set_reals(&[vr_of("x")], &[0.3]), fmi2OK);
+    assert_ne!(read(&fmu), held, "a new input ends the hold");
+    assert_eq!(fmu.set_state(state), fmi2OK);
+    assert_eq!(read(&fmu), held);
+    let other = Fmu::product::<AdaptiveFmu>("other").initialized(0.0, None);
+    let (status, mut decoded) = other.deserialize(&bytes);
+    assert_eq!(status, fmi2OK);
+    assert_eq!(other.set_state(decoded), fmi2OK);
+    assert_eq!(read(&other), held);
+    assert_eq!(other.free_state(&mut decoded), fmi2OK);
+    assert_eq!(fmu.free_state(&mut state), fmi2OK);
+}

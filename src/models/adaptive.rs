@@ -4,7 +4,7 @@
 //! over `[t_k, t_k + h]` and adapts the estimates to `t_k + h`. Afterwards `u`, `e`, `r`, `x_ref`
 //! describe the sample at `t_k` until an input is set; then (and before the first step) they
 //! are the law at the current time on the inputs. `W_norm` and the estimates are always those at
-//! the current time. [`LawOutputs`] keeps that record.
+//! the current time. `table::LawOutputs` keeps that record.
 
 use super::table::{
     boolean_parameter, input, integer_parameter, output, parameter, LawOutputs, ReferenceInputs,

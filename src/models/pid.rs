@@ -3,7 +3,7 @@
 //! `fmi2DoStep(t_k, h)` evaluates the law at `t_k` on the inputs set before it, holds that `u`
 //! over `[t_k, t_k + h]` and integrates `e` over the step. Afterwards `u`, `e`, `x_ref` describe
 //! the sample at `t_k` until an input is set; then (and before the first step) they are the law
-//! at the current time on the inputs, with the integral at the current time ([`LawOutputs`]).
+//! at the current time on the inputs, with the integral at the current time (`table::LawOutputs`).
 
 use super::table::{boolean_parameter, input, output, parameter, LawOutputs, ReferenceInputs};
 use crate::adaptive::Measurement;
