@@ -145,7 +145,7 @@ const char *fmi2GetTypesPlatform(void);
 const char *fmi2GetVersion(void);
 
 /**
- * `fmi2SetDebugLogging`: no categories means all of them.
+ * `fmi2SetDebugLogging`: no categories means all of them, except `logCalls` when switching on.
  *
  * @pre `c` is NULL or a live instance; `categories` holds `nCategories` C strings.
  */
@@ -272,7 +272,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate);
 
 /**
- * `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; NULL is a no-op.
+ * `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; `FMUstate` or `*FMUstate`
+ * NULL is ignored (`fmi2OK`), as the standard says.
  *
  * @pre `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
  */

@@ -30,7 +30,7 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
-/// `fmi2SetDebugLogging`: no categories means all of them.
+/// `fmi2SetDebugLogging`: no categories means all of them, except `logCalls` when switching on.
 ///
 /// # Safety
 /// `c` is NULL or a live instance; `categories` holds `nCategories` C strings.
@@ -48,10 +48,12 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     handle.call(Call::SetDebugLogging, |_, logger| {
         // SAFETY: the standard has `categories` point to `nCategories` strings.
         let names = unsafe { array(categories, nCategories, "categories") }?;
-        let mut selected = if names.is_empty() {
-            Categories::EVERY
-        } else {
-            Categories::NONE
+        // No names means every category, except that switching on enables the status
+        // categories only: a trace line per call (`logCalls`) must be asked for by name.
+        let mut selected = match (names.is_empty(), loggingOn != fmi2False) {
+            (true, true) => Categories::STATUS,
+            (true, false) => Categories::EVERY,
+            (false, _) => Categories::NONE,
         };
         for &name in names {
             // SAFETY: each entry is a NUL-terminated string, as the standard requires.
@@ -126,7 +128,10 @@ pub unsafe fn instantiate_from(
     );
     logger.trace(Call::Instantiate.name());
     let built = catch_unwind(AssertUnwindSafe(|| -> Result<_, FmiError> {
-        name?;
+        // The standard requires a name with at least one character that is not white space.
+        if name?.to_bytes().iter().all(u8::is_ascii_whitespace) {
+            return Err(FmiError::BlankInstanceName);
+        }
         if fmuType != fmi2CoSimulation {
             return Err(FmiError::UnsupportedFmuType { fmu_type: fmuType });
         }
@@ -453,7 +458,8 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
     })
 }
 
-/// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; NULL is a no-op.
+/// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; `FMUstate` or `*FMUstate`
+/// NULL is ignored (`fmi2OK`), as the standard says.
 ///
 /// # Safety
 /// `c` is NULL or a live instance; `FMUstate` is NULL or points to NULL or to a live state.
@@ -467,6 +473,10 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
         return fmi2Error;
     };
     handle.call(Call::FreeFmuState, |_, _| {
+        // The standard: a NULL pointer is ignored.
+        if FMUstate.is_null() {
+            return Ok(());
+        }
         // SAFETY: a non-NULL `FMUstate` is the importer's writable slot.
         let slot = unsafe { target(FMUstate, "FMUstate") }?;
         // SAFETY: `*slot` is NULL or a live state this FMU returned; it is cleared right
