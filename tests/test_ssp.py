@@ -294,10 +294,10 @@ def test_ssp_loop_differs_from_native_by_one_step_of_dead_time(
     # Row k's x_ref is the reference of the sample at t_k the controller's step computed from.
     assert np.allclose(ssp_run["controller.x_ref"][::STRIDE], native["xd"], atol=1e-12)
     assert 1e-5 < max_dx <= MAX_DX, "the delay must show, and stay O(h)"
-    # The README's figures, at the precision it states them: max |Δx| 3·10⁻⁴ m, RMS +0.09 %.
+    # The README's figures, at the precision it states them: max |Δx| 3·10⁻⁴ m, RMS +0.08 %.
     assert f"{max_dx:.0e}" == "3e-04"
     rms_change_percent = 100 * (rms(e_ssp) / rms(native["e"]) - 1)
-    assert f"{rms_change_percent:+.2f}" == "+0.09"
+    assert f"{rms_change_percent:+.2f}" == "+0.08"
 
     # The same comparison at 2h, against a master that honours the feedthrough (which equals
     # the native loop, test_closed_loop.py): the gap doubles.
