@@ -1,0 +1,253 @@
+//! Cost of the co-simulation hot path through the exported C functions, per communication step.
+//!
+//! `cargo bench --bench hot_path` prints, as medians of several timed runs:
+//! - the paper's closed loop (plant + adaptive controller, 10 s at h = 1e-4) through `fmi2GetReal`,
+//!   `fmi2SetReal` and `fmi2DoStep`, as ns per step and as a real-time factor, next to the same
+//!   loop run natively (`closed_loop::run`);
+//! - the plant alone: one `fmi2DoStep` (with `fmi2SetReal(u)`) replaying that loop's `u(t)`;
+//! - the controller alone: set x, v; get u; `fmi2DoStep`, for 3×3 … 10×10 RBF nodes, with the
+//!   cost per node so linearity in the node count can be read off.
+//!
+//! `--case loop|plant|controller5|native` runs only that case, once, without timing: for
+//! `valgrind --tool=callgrind --toggle-collect='*measured*'`, which then counts exactly the
+//! instructions of the hot path. Without `--bench` (as under `cargo test --benches`) every
+//! case runs once over 0.1 s as a smoke test.
+
+use hdd_servo_fmu::adaptive::AdaptiveParams;
+use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig};
+use hdd_servo_fmu::fmi::exports::*;
+use hdd_servo_fmu::fmi::model::{guid, Model};
+use hdd_servo_fmu::fmi::types::*;
+use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
+use hdd_servo_fmu::models::plant::PlantFmu;
+use std::ffi::CString;
+use std::hint::black_box;
+use std::ptr;
+use std::time::{Duration, Instant};
+
+/// Repetitions per case in bench mode.
+const REPETITIONS: usize = 9;
+/// Communication step of the paper's loop (s).
+const H: f64 = 1e-4;
+
+/// One instance of `M`, instantiated, set up at t = 0 and initialized; freed on drop.
+struct Instance(fmi2Component);
+
+impl Instance {
+    fn new<M: Model>(integers: &[(&str, i32)]) -> Self {
+        let functions = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: ptr::null_mut(),
+        };
+        let name = CString::new(M::MODEL_IDENTIFIER).unwrap();
+        let guid = CString::new(guid::<M>()).unwrap();
+        // SAFETY: valid strings and callbacks for the duration of each call; `c` is live.
+        unsafe {
+            let c = fmi2Instantiate(
+                name.as_ptr(),
+                fmi2CoSimulation,
+                guid.as_ptr(),
+                ptr::null(),
+                &functions,
+                fmi2False,
+                fmi2False,
+            );
+            assert!(!c.is_null(), "{} instantiates", M::MODEL_IDENTIFIER);
+            let instance = Self(c);
+            assert_eq!(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+            assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+            for &(variable, value) in integers {
+                let r = [vr::<M>(variable)];
+                assert_eq!(fmi2SetInteger(c, r.as_ptr(), 1, &value), fmi2OK);
+            }
+            assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+            instance
+        }
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        // SAFETY: `self.0` is live and not used afterwards.
+        unsafe { fmi2FreeInstance(self.0) }
+    }
+}
+
+fn vr<M: Model>(name: &str) -> fmi2ValueReference {
+    M::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("{} has {name}", M::MODEL_IDENTIFIER))
+        .value_reference
+}
+
+/// The measured region: callgrind's `--toggle-collect='*measured*'` counts only this.
+#[inline(never)]
+fn measured<T>(f: impl FnOnce() -> T) -> T {
+    f()
+}
+
+/// The paper's loop through the C functions, as an FMI master runs it; returns the `u` sequence.
+fn ffi_loop(steps: usize) -> Vec<f64> {
+    let plant = Instance::new::<PlantFmu>(&[]);
+    let controller = Instance::new::<AdaptiveFmu>(&[]);
+    let plant_out = [vr::<PlantFmu>("x"), vr::<PlantFmu>("v")];
+    let plant_u = [vr::<PlantFmu>("u")];
+    let controller_in = [vr::<AdaptiveFmu>("x"), vr::<AdaptiveFmu>("v")];
+    let controller_u = [vr::<AdaptiveFmu>("u")];
+    let mut controls = Vec::with_capacity(steps);
+    let (mut y, mut u) = ([0.0; 2], [0.0; 1]);
+    measured(|| {
+        for k in 0..steps {
+            let t = k as f64 * H;
+            // SAFETY: live instances and arrays of the given lengths.
+            let ok = unsafe {
+                let mut ok = fmi2GetReal(plant.0, plant_out.as_ptr(), 2, y.as_mut_ptr()) == fmi2OK;
+                ok &= fmi2SetReal(controller.0, controller_in.as_ptr(), 2, y.as_ptr()) == fmi2OK;
+                ok &= fmi2GetReal(controller.0, controller_u.as_ptr(), 1, u.as_mut_ptr()) == fmi2OK;
+                ok &= fmi2SetReal(plant.0, plant_u.as_ptr(), 1, u.as_ptr()) == fmi2OK;
+                ok &= fmi2DoStep(controller.0, t, H, fmi2True) == fmi2OK;
+                ok &= fmi2DoStep(plant.0, t, H, fmi2True) == fmi2OK;
+                ok
+            };
+            assert!(ok, "step {k}");
+            controls.push(u[0]);
+        }
+    });
+    black_box(y);
+    controls
+}
+
+/// The plant alone, replaying `controls` one communication step each.
+fn ffi_plant(controls: &[f64]) {
+    let plant = Instance::new::<PlantFmu>(&[]);
+    let plant_u = [vr::<PlantFmu>("u")];
+    measured(|| {
+        for (k, u) in controls.iter().enumerate() {
+            // SAFETY: a live instance and arrays of the given lengths.
+            let ok = unsafe {
+                fmi2SetReal(plant.0, plant_u.as_ptr(), 1, u) == fmi2OK
+                    && fmi2DoStep(plant.0, k as f64 * H, H, fmi2True) == fmi2OK
+            };
+            assert!(ok, "step {k}");
+        }
+    });
+}
+
+/// The controller alone with `n`×`n` nodes, fed a measurement near the reference.
+fn ffi_controller(n: i32, steps: usize) {
+    let controller = Instance::new::<AdaptiveFmu>(&[("rbf_nodes", n)]);
+    let inputs = [vr::<AdaptiveFmu>("x"), vr::<AdaptiveFmu>("v")];
+    let output = [vr::<AdaptiveFmu>("u")];
+    let mut u = 0.0;
+    measured(|| {
+        for k in 0..steps {
+            let t = k as f64 * H;
+            let (sin, cos) = (5.0 * t).sin_cos();
+            let y = [0.9 * sin, 4.5 * cos];
+            // SAFETY: a live instance and arrays of the given lengths.
+            let ok = unsafe {
+                fmi2SetReal(controller.0, inputs.as_ptr(), 2, y.as_ptr()) == fmi2OK
+                    && fmi2GetReal(controller.0, output.as_ptr(), 1, &mut u) == fmi2OK
+                    && fmi2DoStep(controller.0, t, H, fmi2True) == fmi2OK
+            };
+            assert!(ok, "step {k}");
+        }
+    });
+    black_box(u);
+}
+
+/// The same loop natively.
+fn native_loop(t_end: f64) {
+    let config = LoopConfig {
+        t_end,
+        ..LoopConfig::paper(ControllerConfig::Adaptive(AdaptiveParams::default()))
+    };
+    black_box(measured(|| run(&config, |_| {})).expect("the paper's loop runs"));
+}
+
+/// Median of `repetitions` timed calls of `f`.
+fn median(repetitions: usize, mut f: impl FnMut()) -> Duration {
+    let mut times: Vec<Duration> = (0..repetitions)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed()
+        })
+        .collect();
+    times.sort();
+    times[times.len() / 2]
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let bench_mode = args.iter().any(|a| a == "--bench");
+    let case = args
+        .iter()
+        .position(|a| a == "--case")
+        .map(|i| args.get(i + 1).expect("--case NAME").as_str());
+    let t_end = if bench_mode || case.is_some() { 10.0 } else { 0.1 };
+    let steps = (t_end / H).round() as usize;
+    match case {
+        Some("loop") => drop(ffi_loop(steps)),
+        Some("plant") => {
+            let controls = ffi_loop(steps);
+            ffi_plant(&controls);
+        }
+        Some("controller5") => ffi_controller(5, steps),
+        Some("native") => native_loop(t_end),
+        Some(other) => panic!("unknown case {other}: loop, plant, controller5, native"),
+        None => {
+            let repetitions = if bench_mode { REPETITIONS } else { 1 };
+            let per_step = |d: Duration| d.as_secs_f64() * 1e9 / steps as f64;
+            println!(
+                "hot_path: {t_end} s at h = {H} ({steps} steps) through the C functions, \
+                 median of {repetitions}"
+            );
+            let mut controls = Vec::new();
+            let ffi = median(repetitions, || controls = ffi_loop(steps));
+            let native = median(repetitions, || native_loop(t_end));
+            println!(
+                "loop (plant + adaptive 5x5): C ABI {:7.1} ns/step ({:6.0}x real time)   \
+                 native {:7.1} ns/step ({:6.0}x real time)",
+                per_step(ffi),
+                t_end / ffi.as_secs_f64(),
+                per_step(native),
+                t_end / native.as_secs_f64()
+            );
+            let plant = median(repetitions, || ffi_plant(&controls));
+            println!(
+                "plant SetReal(u) + DoStep:    {:7.1} ns/step",
+                per_step(plant)
+            );
+            let mut per_node = Vec::new();
+            for n in [3, 5, 7, 10] {
+                let controller = median(repetitions, || ffi_controller(n, steps));
+                let nodes = (n * n) as f64;
+                println!(
+                    "controller {n:>2}x{n:<2} SetReal(x, v) + GetReal(u) + DoStep: {:7.1} ns/step",
+                    per_step(controller)
+                );
+                per_node.push((nodes, per_step(controller)));
+            }
+            // Least-squares line through (nodes, ns): fixed cost and cost per node.
+            let count = per_node.len() as f64;
+            let (sx, sy) = per_node
+                .iter()
+                .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+            let (mx, my) = (sx / count, sy / count);
+            let (sxy, sxx) = per_node.iter().fold((0.0, 0.0), |(a, b), (x, y)| {
+                (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
+            });
+            let slope = sxy / sxx;
+            println!(
+                "controller cost ≈ {:.1} ns + {:.2} ns per node",
+                my - slope * mx,
+                slope
+            );
+        }
+    }
+}
