@@ -13,13 +13,14 @@
 //! instructions of the hot path. Without `--bench` (as under `cargo test --benches`) every
 //! case runs once over 0.1 s as a smoke test.
 
-use hdd_servo_fmu::adaptive::AdaptiveParams;
+use hdd_servo_fmu::adaptive::{AdaptiveController, AdaptiveParams, Measurement};
 use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig};
 use hdd_servo_fmu::fmi::exports::*;
 use hdd_servo_fmu::fmi::model::{guid, Model};
 use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
+use hdd_servo_fmu::plant::Plant;
 use std::ffi::CString;
 use std::hint::black_box;
 use std::ptr;
@@ -57,7 +58,10 @@ impl Instance {
             );
             assert!(!c.is_null(), "{} instantiates", M::MODEL_IDENTIFIER);
             let instance = Self(c);
-            assert_eq!(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+            assert_eq!(
+                fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
+                fmi2OK
+            );
             assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
             for &(variable, value) in integers {
                 let r = [vr::<M>(variable)];
@@ -169,8 +173,35 @@ fn native_loop(t_end: f64) {
     black_box(measured(|| run(&config, |_| {})).expect("the paper's loop runs"));
 }
 
-/// Median of `repetitions` timed calls of `f`.
-fn median(repetitions: usize, mut f: impl FnMut()) -> Duration {
+/// The paper's loop natively, step by step, for the integrator's accepted and rejected steps.
+fn native_statistics(t_end: f64) -> (u64, u64) {
+    let config = LoopConfig {
+        t_end,
+        ..LoopConfig::paper(ControllerConfig::Adaptive(AdaptiveParams::default()))
+    };
+    let mut plant = Plant::new(config.plant, config.initial_state).expect("valid plant");
+    let mut controller =
+        AdaptiveController::with_zero_estimates(AdaptiveParams::default(), config.reference)
+            .expect("valid controller");
+    for k in 0..config.step_count() {
+        let t = k as f64 * H;
+        let state = *plant.state();
+        let y = Measurement {
+            position: state.position,
+            velocity: state.velocity,
+        };
+        let eval = controller.step(t, y, H);
+        plant
+            .advance(t, H, eval.control, 0.0)
+            .expect("the plant integrates");
+    }
+    let s = plant.integrator().statistics;
+    (s.accepted, s.rejected)
+}
+
+/// Median and fastest of `repetitions` timed calls of `f`: on a shared machine the fastest is
+/// the least disturbed.
+fn median(repetitions: usize, mut f: impl FnMut()) -> (Duration, Duration) {
     let mut times: Vec<Duration> = (0..repetitions)
         .map(|_| {
             let start = Instant::now();
@@ -179,7 +210,7 @@ fn median(repetitions: usize, mut f: impl FnMut()) -> Duration {
         })
         .collect();
     times.sort();
-    times[times.len() / 2]
+    (times[times.len() / 2], times[0])
 }
 
 fn main() {
@@ -189,7 +220,11 @@ fn main() {
         .iter()
         .position(|a| a == "--case")
         .map(|i| args.get(i + 1).expect("--case NAME").as_str());
-    let t_end = if bench_mode || case.is_some() { 10.0 } else { 0.1 };
+    let t_end = if bench_mode || case.is_some() {
+        10.0
+    } else {
+        0.1
+    };
     let steps = (t_end / H).round() as usize;
     match case {
         Some("loop") => drop(ffi_loop(steps)),
@@ -203,37 +238,52 @@ fn main() {
         None => {
             let repetitions = if bench_mode { REPETITIONS } else { 1 };
             let per_step = |d: Duration| d.as_secs_f64() * 1e9 / steps as f64;
+            let ns = |(median, best): (Duration, Duration)| {
+                format!(
+                    "{:7.1} ns/step (best {:7.1})",
+                    per_step(median),
+                    per_step(best)
+                )
+            };
+            let real_time = |(median, best): (Duration, Duration)| {
+                format!(
+                    "{:5.0}x real time (best {:5.0}x)",
+                    t_end / median.as_secs_f64(),
+                    t_end / best.as_secs_f64()
+                )
+            };
             println!(
                 "hot_path: {t_end} s at h = {H} ({steps} steps) through the C functions, \
                  median of {repetitions}"
             );
+            let (accepted, rejected) = native_statistics(t_end);
+            println!("integrator: {accepted} accepted, {rejected} rejected internal steps");
             let mut controls = Vec::new();
             let ffi = median(repetitions, || controls = ffi_loop(steps));
             let native = median(repetitions, || native_loop(t_end));
             println!(
-                "loop (plant + adaptive 5x5): C ABI {:7.1} ns/step ({:6.0}x real time)   \
-                 native {:7.1} ns/step ({:6.0}x real time)",
-                per_step(ffi),
-                t_end / ffi.as_secs_f64(),
-                per_step(native),
-                t_end / native.as_secs_f64()
+                "loop (plant + adaptive 5x5), C ABI: {}, {}",
+                ns(ffi),
+                real_time(ffi)
+            );
+            println!(
+                "loop (plant + adaptive 5x5), native: {}, {}",
+                ns(native),
+                real_time(native)
             );
             let plant = median(repetitions, || ffi_plant(&controls));
-            println!(
-                "plant SetReal(u) + DoStep:    {:7.1} ns/step",
-                per_step(plant)
-            );
+            println!("plant SetReal(u) + DoStep: {}", ns(plant));
             let mut per_node = Vec::new();
             for n in [3, 5, 7, 10] {
                 let controller = median(repetitions, || ffi_controller(n, steps));
                 let nodes = (n * n) as f64;
                 println!(
-                    "controller {n:>2}x{n:<2} SetReal(x, v) + GetReal(u) + DoStep: {:7.1} ns/step",
-                    per_step(controller)
+                    "controller {n:>2}x{n:<2} SetReal(x, v) + GetReal(u) + DoStep: {}",
+                    ns(controller)
                 );
-                per_node.push((nodes, per_step(controller)));
+                per_node.push((nodes, per_step(controller.1)));
             }
-            // Least-squares line through (nodes, ns): fixed cost and cost per node.
+            // Least-squares line through (nodes, fastest ns): fixed cost and cost per node.
             let count = per_node.len() as f64;
             let (sx, sy) = per_node
                 .iter()
