@@ -164,6 +164,18 @@ fn ffi_controller(n: i32, steps: usize) {
     black_box(u);
 }
 
+/// The control force at every step of the paper's loop, from the native loop (not measured).
+fn controls(t_end: f64) -> Vec<f64> {
+    let config = LoopConfig {
+        t_end,
+        record_interval: H,
+        ..LoopConfig::paper(ControllerConfig::Adaptive(AdaptiveParams::default()))
+    };
+    let result = run(&config, |_| {}).expect("the paper's loop runs");
+    let steps = config.step_count();
+    result.trace.iter().take(steps).map(|s| s.u).collect()
+}
+
 /// The same loop natively.
 fn native_loop(t_end: f64) {
     let config = LoopConfig {
@@ -228,10 +240,7 @@ fn main() {
     let steps = (t_end / H).round() as usize;
     match case {
         Some("loop") => drop(ffi_loop(steps)),
-        Some("plant") => {
-            let controls = ffi_loop(steps);
-            ffi_plant(&controls);
-        }
+        Some("plant") => ffi_plant(&controls(t_end)),
         Some("controller5") => ffi_controller(5, steps),
         Some("native") => native_loop(t_end),
         Some(other) => panic!("unknown case {other}: loop, plant, controller5, native"),

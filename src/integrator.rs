@@ -14,13 +14,57 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// An ODE `ẏ = f(t, y)` with its Jacobian, as the integrator needs it.
+///
+/// `f` and `J` at one state share work (for the plant: the Stribeck exponential and the
+/// friction terms), so a system first evaluates a [`StiffSystem::Point`] at `y`, from which
+/// both follow. It depends on `y` alone, not on `t` or on inputs held over a step, so the
+/// last stage of one step serves the next step and the next communication step too.
 pub trait StiffSystem<const N: usize> {
-    /// `f(t, y)`.
-    fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
-    /// `∂f/∂y` at `(t, y)`.
-    fn jacobian(&self, t: f64, y: &SVector<f64, N>) -> SMatrix<f64, N, N>;
-    /// `∂f/∂t` at `(t, y)`.
-    fn time_derivative(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
+    /// What `f(t, y)` and `∂f/∂y` at `y` have in common.
+    type Point: Copy;
+    /// Solves with `W = I − γ·h·J`; [`Lu`] for a system without structure to exploit.
+    type Factors: Solve<N>;
+    /// The shared part at `y`.
+    fn point(&self, y: &SVector<f64, N>) -> Self::Point;
+    /// `f(t, y)`, with `point` evaluated at `y`.
+    fn rhs(&self, t: f64, y: &SVector<f64, N>, point: &Self::Point) -> SVector<f64, N>;
+    /// `∂f/∂y` at `y`, with `point` evaluated at `y`.
+    fn jacobian(&self, y: &SVector<f64, N>, point: &Self::Point) -> SMatrix<f64, N, N>;
+    /// `∂f/∂t` at `t` (the systems here are affine in a forcing of `t` alone).
+    fn time_derivative(&self, t: f64) -> SVector<f64, N>;
+    /// Factors `W = I − gamma_h·J`; `None` if it is singular.
+    fn factor(&self, jac: &SMatrix<f64, N, N>, gamma_h: f64) -> Option<Self::Factors>;
+}
+
+/// A factored `W` that solves `W·k = b`.
+pub trait Solve<const N: usize> {
+    fn solve(&self, b: &SVector<f64, N>) -> SVector<f64, N>;
+}
+
+/// `W` by nalgebra's LU with partial pivoting, for any system.
+pub struct Lu<const N: usize>(nalgebra::linalg::LU<f64, Const<N>, Const<N>>)
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>;
+
+impl<const N: usize> Lu<N>
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
+    /// `I − gamma_h·jac` factored; `None` if it is singular.
+    pub fn of(jac: &SMatrix<f64, N, N>, gamma_h: f64) -> Option<Self> {
+        let lu = (SMatrix::<f64, N, N>::identity() - jac * gamma_h).lu();
+        lu.is_invertible().then_some(Self(lu))
+    }
+}
+
+impl<const N: usize> Solve<N> for Lu<N>
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
+    fn solve(&self, b: &SVector<f64, N>) -> SVector<f64, N> {
+        // An invertible LU always solves (`of` checks it).
+        self.0.solve(b).unwrap_or_else(|| SVector::repeat(f64::NAN))
+    }
 }
 
 /// Mixed absolute/relative error tolerances, per component.
@@ -97,37 +141,71 @@ const E32: f64 = 7.414_213_562_373_095;
 /// Per-call budget of internal steps; far above what any communication step needs.
 const MAX_STEPS_PER_CALL: u32 = 200_000;
 
-/// Result of one trial step: the new state and its error estimate.
-pub struct TrialStep<const N: usize> {
+/// `y` at `t` with what the next step needs of it: `f(t, y)` and the point it was evaluated from.
+#[derive(Debug, Clone, Copy)]
+pub struct Stage<const N: usize, P> {
+    pub t: f64,
     pub y: SVector<f64, N>,
+    pub f: SVector<f64, N>,
+    pub point: P,
+}
+
+impl<const N: usize, P: Copy> Stage<N, P> {
+    /// The stage at `(t, y)`, reusing `point` when it was evaluated at exactly this `y`.
+    pub fn at<S: StiffSystem<N, Point = P>>(
+        system: &S,
+        t: f64,
+        y: SVector<f64, N>,
+        point: Option<P>,
+    ) -> Self {
+        let point = point.unwrap_or_else(|| system.point(&y));
+        Self {
+            t,
+            y,
+            f: system.rhs(t, &y, &point),
+            point,
+        }
+    }
+}
+
+/// Result of one trial step: the new stage (`f` at the step's end, for FSAL) and the error estimate.
+pub struct TrialStep<const N: usize, P> {
+    pub end: Stage<N, P>,
     pub error: SVector<f64, N>,
 }
 
-/// One step of size `h` from `(t, y)`, without error control.
+/// One step of size `h` from `start`, without error control.
 pub fn trial_step<const N: usize, S: StiffSystem<N>>(
     system: &S,
-    t: f64,
-    y: &SVector<f64, N>,
+    start: &Stage<N, S::Point>,
     h: f64,
-) -> Result<TrialStep<N>, IntegrationError>
-where
-    Const<N>: DimMin<Const<N>, Output = Const<N>>,
-{
-    let f0 = system.rhs(t, y);
-    let jac = system.jacobian(t, y);
-    let dfdt = system.time_derivative(t, y);
-    let w = SMatrix::<f64, N, N>::identity() - jac * (h * D);
-    let lu = w.lu();
-    let solve = |b: SVector<f64, N>| lu.solve(&b).ok_or(IntegrationError::SingularMatrix { t });
+) -> Result<TrialStep<N, S::Point>, IntegrationError> {
+    let Stage { t, y, f: f0, point } = *start;
+    let jac = system.jacobian(&y, &point);
+    let dfdt = system.time_derivative(t);
+    let w = system
+        .factor(&jac, h * D)
+        .ok_or(IntegrationError::SingularMatrix { t })?;
 
-    let k1 = solve(f0 + dfdt * (h * D))?;
-    let f1 = system.rhs(t + 0.5 * h, &(y + k1 * (0.5 * h)));
-    let k2 = solve(f1 - k1)? + k1;
+    let k1 = w.solve(&(f0 + dfdt * (h * D)));
+    let y1 = y + k1 * (0.5 * h);
+    let f1 = system.rhs(t + 0.5 * h, &y1, &system.point(&y1));
+    let k2 = w.solve(&(f1 - k1)) + k1;
     let y_new = y + k2 * h;
-    let f2 = system.rhs(t + h, &y_new);
-    let k3 = solve(f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0 + dfdt * (h * D))?;
+    let point_new = system.point(&y_new);
+    let t_new = t + h;
+    let f2 = system.rhs(t_new, &y_new, &point_new);
+    let k3 = w.solve(&(f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0 + dfdt * (h * D)));
     let error = (k1 - k2 * 2.0 + k3) * (h / 6.0);
-    Ok(TrialStep { y: y_new, error })
+    Ok(TrialStep {
+        end: Stage {
+            t: t_new,
+            y: y_new,
+            f: f2,
+            point: point_new,
+        },
+        error,
+    })
 }
 
 impl<const N: usize> Rosenbrock23<N> {
@@ -160,23 +238,21 @@ impl<const N: usize> Rosenbrock23<N> {
         (sum / N as f64).sqrt()
     }
 
-    /// Advances `y` from `t` to `t_end` (> t) with error control, landing exactly on `t_end`.
+    /// Advances from `start` to `t_end` (> `start.t`) with error control, landing exactly on
+    /// `t_end`. Returns the state there with the point it was evaluated at, which a caller may
+    /// hand to [`Stage::at`] for the next call (first same as last).
     pub fn advance<S: StiffSystem<N>>(
         &mut self,
         system: &S,
-        t: f64,
-        y: SVector<f64, N>,
+        start: Stage<N, S::Point>,
         t_end: f64,
-    ) -> Result<SVector<f64, N>, IntegrationError>
-    where
-        Const<N>: DimMin<Const<N>, Output = Const<N>>,
-    {
-        let span = t_end - t;
-        let mut t = t;
-        let mut y = y;
+    ) -> Result<(SVector<f64, N>, S::Point), IntegrationError> {
+        let span = t_end - start.t;
+        let mut stage = start;
         let mut h = self.next_step.unwrap_or(span).min(span);
         let mut steps = 0;
-        while t < t_end {
+        while stage.t < t_end {
+            let t = stage.t;
             steps += 1;
             if steps > MAX_STEPS_PER_CALL {
                 return Err(IntegrationError::TooManySteps {
@@ -191,9 +267,9 @@ impl<const N: usize> Rosenbrock23<N> {
             if h_try <= 8.0 * f64::EPSILON * t.abs().max(span) {
                 return Err(IntegrationError::StepSizeUnderflow { t, h: h_try });
             }
-            let trial = trial_step(system, t, &y, h_try)?;
-            let err = self.error_norm(&trial.error, &y, &trial.y);
-            if !err.is_finite() || !trial.y.iter().all(|v| v.is_finite()) {
+            let trial = trial_step(system, &stage, h_try)?;
+            let err = self.error_norm(&trial.error, &stage.y, &trial.end.y);
+            if !err.is_finite() || !trial.end.y.iter().all(|v| v.is_finite()) {
                 // A blown-up trial is treated as a very large error: shrink hard and retry.
                 self.statistics.rejected += 1;
                 h = h_try * 0.1;
@@ -203,8 +279,12 @@ impl<const N: usize> Rosenbrock23<N> {
             let factor = (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0);
             if err <= 1.0 {
                 self.statistics.accepted += 1;
-                t = if last { t_end } else { t + h_try };
-                y = trial.y;
+                // FSAL: the trial's last stage is the next step's first, `f` included, as
+                // `t + h_try` is the next step's `t`; the last step lands on `t_end` instead.
+                stage = trial.end;
+                if last {
+                    stage.t = t_end;
+                }
                 // Remember the controller's proposal, not the shortened last step.
                 h = if last {
                     h.max(h_try) * factor
@@ -216,11 +296,11 @@ impl<const N: usize> Rosenbrock23<N> {
                 h = h_try * factor.min(0.9);
             }
         }
-        if !y.iter().all(|v| v.is_finite()) {
-            return Err(IntegrationError::NonFinite { t });
+        if !stage.y.iter().all(|v| v.is_finite()) {
+            return Err(IntegrationError::NonFinite { t: stage.t });
         }
         self.next_step = Some(h);
-        Ok(y)
+        Ok((stage.y, stage.point))
     }
 }
 
@@ -236,14 +316,20 @@ mod tests {
     }
 
     impl StiffSystem<2> for Linear {
-        fn rhs(&self, t: f64, y: &Vector2<f64>) -> Vector2<f64> {
+        type Point = ();
+        type Factors = Lu<2>;
+        fn point(&self, _y: &Vector2<f64>) {}
+        fn rhs(&self, t: f64, y: &Vector2<f64>, _: &()) -> Vector2<f64> {
             self.a * y + self.b * t.cos()
         }
-        fn jacobian(&self, _t: f64, _y: &Vector2<f64>) -> Matrix2<f64> {
+        fn jacobian(&self, _y: &Vector2<f64>, _: &()) -> Matrix2<f64> {
             self.a
         }
-        fn time_derivative(&self, t: f64, _y: &Vector2<f64>) -> Vector2<f64> {
+        fn time_derivative(&self, t: f64) -> Vector2<f64> {
             -self.b * t.sin()
+        }
+        fn factor(&self, jac: &Matrix2<f64>, gamma_h: f64) -> Option<Lu<2>> {
+            Lu::of(jac, gamma_h)
         }
     }
 
@@ -276,7 +362,10 @@ mod tests {
         // Communication steps of 0.1 s are 5·10⁴ times the stiff time constant.
         for k in 0..20 {
             let t = k as f64 * 0.1;
-            y = integ.advance(&sys, t, y, t + 0.1).unwrap();
+            y = integ
+                .advance(&sys, Stage::at(&sys, t, y, None), t + 0.1)
+                .unwrap()
+                .0;
         }
         let t = 2.0;
         let e1 = (y[0] - exact(-1.0, 1.0, 1.0, t)).abs();
@@ -297,7 +386,8 @@ mod tests {
             let h = 1.0 / n as f64;
             let mut y = y0;
             for k in 0..n {
-                y = trial_step(&sys, k as f64 * h, &y, h).unwrap().y;
+                let start = Stage::at(&sys, k as f64 * h, y, None);
+                y = trial_step(&sys, &start, h).unwrap().end.y;
             }
             y
         };
@@ -317,8 +407,8 @@ mod tests {
         let sys = stiff_problem();
         let y0 = Vector2::new(1.0, 2.0);
         let h = 1e-3;
-        let step = trial_step(&sys, 0.0, &y0, h).unwrap();
-        let true_err = (step.y[0] - exact(-1.0, 1.0, 1.0, h)).abs();
+        let step = trial_step(&sys, &Stage::at(&sys, 0.0, y0, None), h).unwrap();
+        let true_err = (step.end.y[0] - exact(-1.0, 1.0, 1.0, h)).abs();
         let est = step.error[0].abs();
         assert!(
             est > 0.1 * true_err && est < 10.0 * true_err,

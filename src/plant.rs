@@ -1,8 +1,8 @@
 //! The VCM actuator with LuGre pivot friction (paper eq. 1–4, SPEC §1).
 
-use crate::integrator::{IntegrationError, Rosenbrock23, StiffSystem, Tolerances};
+use crate::integrator::{IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, Tolerances};
 use crate::params::{check, ParameterError, Rule};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Physical parameters of the actuator and its pivot bearing.
@@ -70,10 +70,22 @@ impl PlantParams {
         Ok(())
     }
 
+    /// `exp(−(ẋ/vs)²)`, the shape of the Stribeck curve.
+    fn stribeck_shape(&self, velocity: f64) -> f64 {
+        let ratio = velocity / self.stribeck_velocity;
+        let exponent = ratio * ratio;
+        // Past this the exponential rounds to exactly 0 (below half the smallest subnormal),
+        // which is every sliding state faster than ~27·vs: no need to compute it.
+        if exponent > EXP_UNDERFLOW {
+            0.0
+        } else {
+            (-exponent).exp()
+        }
+    }
+
     /// Stribeck curve `g(ẋ) = fc + (fs − fc)·exp(−(ẋ/vs)²)`.
     pub fn stribeck(&self, velocity: f64) -> f64 {
-        let ratio = velocity / self.stribeck_velocity;
-        self.coulomb + (self.stiction - self.coulomb) * (-ratio * ratio).exp()
+        self.coulomb + (self.stiction - self.coulomb) * self.stribeck_shape(velocity)
     }
 
     /// Position factor `1 + κ·x²/(1 + x²)` of α (Remark 1).
@@ -103,6 +115,10 @@ impl PlantParams {
     }
 }
 
+/// `exp(−x)` is exactly 0 for every `x` above this: `e^−746 ≈ 1.8·10⁻³²⁴` is less than half the
+/// smallest subnormal `2⁻¹⁰⁷⁴ ≈ 4.9·10⁻³²⁴`.
+const EXP_UNDERFLOW: f64 = 746.0;
+
 /// State `(x, ẋ, z)` of the plant.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PlantState {
@@ -126,21 +142,56 @@ impl PlantState {
     }
 }
 
+/// The friction terms at one state (eq. 2–4), from which both the ODE's right-hand side and its
+/// Jacobian follow: one Stribeck exponential per state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friction {
+    /// `exp(−(ẋ/vs)²)`.
+    stribeck_shape: f64,
+    /// `g(ẋ)`.
+    stribeck: f64,
+    /// `1 + κ·x²/(1 + x²)`.
+    position_factor: f64,
+    /// `α(x, ẋ)`.
+    alpha: f64,
+    /// `ż` (4).
+    bristle_rate: f64,
+    /// `h` (3).
+    force: f64,
+}
+
+impl Friction {
+    pub fn at(params: &PlantParams, state: &PlantState) -> Self {
+        let p = params;
+        let PlantState {
+            position: x,
+            velocity: v,
+            bristle_deflection: z,
+        } = *state;
+        let stribeck_shape = p.stribeck_shape(v);
+        let stribeck = p.coulomb + (p.stiction - p.coulomb) * stribeck_shape;
+        let position_factor = p.position_factor(x);
+        let alpha = p.sigma0 / stribeck * position_factor;
+        let bristle_rate = v - alpha * v.abs() * z;
+        Self {
+            stribeck_shape,
+            stribeck,
+            position_factor,
+            alpha,
+            bristle_rate,
+            force: p.sigma0 * z + p.sigma1 * bristle_rate + p.sigma2 * v,
+        }
+    }
+}
+
 /// Bristle rate `ż = ẋ − α(x, ẋ)·|ẋ|·z` (eq. 4).
 pub fn bristle_rate(params: &PlantParams, state: &PlantState) -> f64 {
-    let PlantState {
-        position: x,
-        velocity: v,
-        bristle_deflection: z,
-    } = *state;
-    v - params.alpha(x, v) * v.abs() * z
+    Friction::at(params, state).bristle_rate
 }
 
 /// Friction force `h = σ0·z + σ1·ż + σ2·ẋ` (eq. 3).
 pub fn friction_force(params: &PlantParams, state: &PlantState) -> f64 {
-    params.sigma0 * state.bristle_deflection
-        + params.sigma1 * bristle_rate(params, state)
-        + params.sigma2 * state.velocity
+    Friction::at(params, state).force
 }
 
 /// The plant ODE with its inputs held: what the integrator sees over one step.
@@ -150,25 +201,73 @@ struct HeldInputs<'a> {
     net_input: f64,
 }
 
+/// `W = I − c·J` factored for the plant's Jacobian, whose first row is `(0, 1, 0)` (`ẋ = v`
+/// whatever the parameters), so `W`'s is `(1, −c, 0)`: the first equation gives
+/// `k0 = b0 + c·k1`, and substituting it leaves a 2×2 system in `(k1, k2)`.
+pub struct ReducedW {
+    c: f64,
+    /// `J10`, `J20`: how `k0` enters the two remaining equations.
+    j10: f64,
+    j20: f64,
+    /// Inverse of the 2×2 system. Cramer's rule (nalgebra's closed-form 2×2 inverse) is
+    /// forward stable for 2×2 systems, so it needs neither pivoting nor a loop.
+    inverse: Matrix2<f64>,
+}
+
+impl ReducedW {
+    /// `None` if `W` is singular.
+    fn of(jac: &Matrix3<f64>, c: f64) -> Option<Self> {
+        let (j10, j20) = (jac[(1, 0)], jac[(2, 0)]);
+        let reduced = Matrix2::new(
+            1.0 - c * jac[(1, 1)] - c * c * j10,
+            -c * jac[(1, 2)],
+            -c * jac[(2, 1)] - c * c * j20,
+            1.0 - c * jac[(2, 2)],
+        );
+        let inverse = reduced.try_inverse()?;
+        Some(Self {
+            c,
+            j10,
+            j20,
+            inverse,
+        })
+    }
+}
+
+impl Solve<3> for ReducedW {
+    fn solve(&self, b: &Vector3<f64>) -> Vector3<f64> {
+        let c = self.c;
+        let rest =
+            self.inverse * Vector2::new(b[1] + c * self.j10 * b[0], b[2] + c * self.j20 * b[0]);
+        Vector3::new(b[0] + c * rest[0], rest[0], rest[1])
+    }
+}
+
 impl StiffSystem<3> for HeldInputs<'_> {
-    fn rhs(&self, t: f64, y: &Vector3<f64>) -> Vector3<f64> {
-        let p = self.params;
-        let state = PlantState::from_vector(y);
-        let z_dot = bristle_rate(p, &state);
-        let h = p.sigma0 * y[2] + p.sigma1 * z_dot + p.sigma2 * y[1];
-        let accel = (self.net_input - h - p.disturbance(t)) / p.mass;
-        Vector3::new(y[1], accel, z_dot)
+    type Point = Friction;
+    type Factors = ReducedW;
+
+    fn point(&self, y: &Vector3<f64>) -> Friction {
+        Friction::at(self.params, &PlantState::from_vector(y))
     }
 
-    fn jacobian(&self, _t: f64, y: &Vector3<f64>) -> Matrix3<f64> {
+    fn rhs(&self, t: f64, y: &Vector3<f64>, friction: &Friction) -> Vector3<f64> {
+        let p = self.params;
+        let accel = (self.net_input - friction.force - p.disturbance(t)) / p.mass;
+        Vector3::new(y[1], accel, friction.bristle_rate)
+    }
+
+    fn jacobian(&self, y: &Vector3<f64>, friction: &Friction) -> Matrix3<f64> {
         let p = self.params;
         let (x, v, z) = (y[0], y[1], y[2]);
-        let g = p.stribeck(v);
-        let pos = p.position_factor(x);
-        let alpha = p.sigma0 / g * pos;
-        let ratio = v / p.stribeck_velocity;
+        let Friction {
+            stribeck_shape,
+            stribeck: g,
+            alpha,
+            ..
+        } = *friction;
         let dg_dv = (p.stiction - p.coulomb)
-            * (-ratio * ratio).exp()
+            * stribeck_shape
             * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
         let dalpha_dv = -alpha / g * dg_dv;
         let dalpha_dx = p.sigma0 / g * p.kappa * 2.0 * x / (1.0 + x * x).powi(2);
@@ -195,10 +294,14 @@ impl StiffSystem<3> for HeldInputs<'_> {
         )
     }
 
-    fn time_derivative(&self, t: f64, _y: &Vector3<f64>) -> Vector3<f64> {
+    fn time_derivative(&self, t: f64) -> Vector3<f64> {
         let p = self.params;
         let d_dot = p.disturbance_amplitude * p.disturbance_omega * (p.disturbance_omega * t).cos();
         Vector3::new(0.0, -d_dot / p.mass, 0.0)
+    }
+
+    fn factor(&self, jac: &Matrix3<f64>, gamma_h: f64) -> Option<ReducedW> {
+        ReducedW::of(jac, gamma_h)
     }
 }
 
@@ -217,6 +320,11 @@ pub struct Plant {
     params: PlantParams,
     state: PlantState,
     integrator: Rosenbrock23<3>,
+    /// The friction terms at the end of the last step, with the state they were evaluated at:
+    /// the next step starts from them (they depend on neither `u` nor `t`). Derived, so not
+    /// serialised; a restored plant evaluates them afresh, to the same bits.
+    #[serde(skip)]
+    last_friction: Option<(PlantState, Friction)>,
 }
 
 impl Plant {
@@ -238,6 +346,7 @@ impl Plant {
             params,
             state: initial,
             integrator: Rosenbrock23::new(tolerances),
+            last_friction: None,
         })
     }
 
@@ -270,10 +379,17 @@ impl Plant {
             params: &self.params,
             net_input: control - external_disturbance,
         };
-        let y = self
-            .integrator
-            .advance(&system, t, self.state.to_vector(), t + h)?;
+        // Bit for bit the state the friction was evaluated at (so also −0.0 ≠ 0.0).
+        let bits =
+            |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
+        let friction = self
+            .last_friction
+            .filter(|(at, _)| bits(at) == bits(&self.state))
+            .map(|(_, friction)| friction);
+        let start = Stage::at(&system, t, self.state.to_vector(), friction);
+        let (y, friction) = self.integrator.advance(&system, start, t + h)?;
         self.state = PlantState::from_vector(&y);
+        self.last_friction = Some((self.state, friction));
         Ok(())
     }
 }
@@ -372,14 +488,15 @@ mod tests {
             Vector3::new(-0.8, -2.0, -1.1e-5),
             Vector3::new(0.1, 0.002, 1.2e-5),
         ] {
-            let jac = sys.jacobian(0.2, &y);
+            let jac = sys.jacobian(&y, &sys.point(&y));
             for j in 0..3 {
                 let step = 1e-7 * y[j].abs().max(1e-9);
                 let mut yp = y;
                 let mut ym = y;
                 yp[j] += step;
                 ym[j] -= step;
-                let fd = (sys.rhs(0.2, &yp) - sys.rhs(0.2, &ym)) / (2.0 * step);
+                let f = |y: &Vector3<f64>| sys.rhs(0.2, y, &sys.point(y));
+                let fd = (f(&yp) - f(&ym)) / (2.0 * step);
                 for i in 0..3 {
                     let scale = jac[(i, j)].abs().max(1.0);
                     assert!(
@@ -387,6 +504,58 @@ mod tests {
                         "J[{i},{j}] = {} vs fd {}",
                         jac[(i, j)],
                         fd[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_skipped_stribeck_exponential_is_exactly_zero() {
+        let params = PlantParams::default();
+        // Just below the threshold the exponential is still computed, and is subnormal.
+        let below = params.stribeck_velocity * (EXP_UNDERFLOW - 1.0).sqrt();
+        assert!(params.stribeck_shape(below) > 0.0);
+        for exponent in [EXP_UNDERFLOW, EXP_UNDERFLOW + 1e-9, 800.0, 1e6, 1e300] {
+            assert_eq!((-exponent).exp().to_bits(), 0.0f64.to_bits(), "{exponent}");
+            let v = params.stribeck_velocity * exponent.sqrt();
+            for v in [v, -v] {
+                let ratio = v / params.stribeck_velocity;
+                assert_eq!(params.stribeck_shape(v), (-ratio * ratio).exp());
+            }
+        }
+    }
+
+    #[test]
+    fn reduced_solve_agrees_with_a_full_lu_of_w() {
+        // The plant's Jacobians in presliding, near the Stribeck velocity and sliding, with
+        // κ > 0 so that the first column is not zero either.
+        let params = PlantParams {
+            kappa: 0.7,
+            ..PlantParams::default()
+        };
+        let sys = HeldInputs {
+            params: &params,
+            net_input: 1.3,
+        };
+        for y in [
+            Vector3::new(0.3, 1e-6, 4e-6),
+            Vector3::new(0.1, 0.002, 1.2e-5),
+            Vector3::new(-0.8, -2.0, -1.1e-5),
+        ] {
+            let jac = sys.jacobian(&y, &sys.point(&y));
+            assert_eq!(jac.row(0), Matrix3::<f64>::identity().row(1));
+            for c in [1e-8, 3e-5, 3e-3, 3e-2] {
+                let w = Matrix3::identity() - jac * c;
+                let reduced = ReducedW::of(&jac, c).unwrap();
+                for b in [Vector3::new(1.0, -2.0, 3e-3), Vector3::new(-0.4, 7.0, 0.0)] {
+                    let k = reduced.solve(&b);
+                    let lu = w.lu().solve(&b).unwrap();
+                    let residual = (w * k - b).norm() / b.norm();
+                    assert!(residual < 1e-12, "c = {c}: residual {residual:e}");
+                    assert!(
+                        (k - lu).norm() <= 1e-9 * lu.norm(),
+                        "c = {c}: {k} vs LU {lu}"
                     );
                 }
             }
