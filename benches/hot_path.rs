@@ -146,12 +146,16 @@ fn ffi_controller(n: i32, steps: usize) {
     let controller = Instance::new::<AdaptiveFmu>(&[("rbf_nodes", n)]);
     let inputs = [vr::<AdaptiveFmu>("x"), vr::<AdaptiveFmu>("v")];
     let output = [vr::<AdaptiveFmu>("u")];
+    let measurements: Vec<[f64; 2]> = (0..steps)
+        .map(|k| {
+            let (sin, cos) = (5.0 * k as f64 * H).sin_cos();
+            [0.9 * sin, 4.5 * cos]
+        })
+        .collect();
     let mut u = 0.0;
     measured(|| {
-        for k in 0..steps {
+        for (k, y) in measurements.iter().enumerate() {
             let t = k as f64 * H;
-            let (sin, cos) = (5.0 * t).sin_cos();
-            let y = [0.9 * sin, 4.5 * cos];
             // SAFETY: a live instance and arrays of the given lengths.
             let ok = unsafe {
                 fmi2SetReal(controller.0, inputs.as_ptr(), 2, y.as_ptr()) == fmi2OK

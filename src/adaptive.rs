@@ -1,7 +1,7 @@
 //! The robust adaptive RBFNN control law (paper eq. 8–21, SPEC §2), as a sampled-data controller.
 
 use crate::params::{check, ParameterError, Rule};
-use crate::rbf::{NodeVector, RbfLattice, MAX_NODES};
+use crate::rbf::{Basis, NodeVector, RbfLattice, RbfNetwork, MAX_NODES};
 use crate::reference::{Reference, ReferenceSample};
 use serde::{Deserialize, Serialize};
 
@@ -161,29 +161,105 @@ pub struct Evaluation {
     /// `ẍ_r = ẍ_d − λ·ė` (10).
     pub reference_acceleration: f64,
     /// `S(x, ẋ)` (6).
-    pub basis: NodeVector,
+    pub basis: Basis,
     /// Control force `u` (15), after the actuator limit.
     pub control: f64,
 }
 
 /// The adaptive controller: design parameters, reference and current estimates.
+///
+/// Only those three are serialised; a deserialised controller derives the rest again, and
+/// whoever decodes one validates it (the FMU does, with the model's own message).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "ControllerData")]
 pub struct AdaptiveController {
     params: AdaptiveParams,
     pub reference: Reference,
     estimates: Estimates,
+    /// The lattice's constants, derived from `params`.
+    #[serde(skip)]
+    network: RbfNetwork,
+    /// The decay factors of the last step size, derived from `params` and that `h`.
+    #[serde(skip)]
+    relaxations: Option<Relaxations>,
+}
+
+/// What is serialised of an [`AdaptiveController`].
+#[derive(Deserialize)]
+struct ControllerData {
+    params: AdaptiveParams,
+    reference: Reference,
+    estimates: Estimates,
+}
+
+impl From<ControllerData> for AdaptiveController {
+    fn from(data: ControllerData) -> Self {
+        Self::unchecked(data.params, data.reference, data.estimates)
+    }
 }
 
 /// Exact solution over `h` of `p' = −a·p + c` with `a ≥ 0`, `c` held: the zero-order-hold
-/// discretisation of each adaptation law.
-fn relax(p: f64, a: f64, c: f64, h: f64) -> f64 {
-    let ah = a * h;
-    if ah == 0.0 {
-        p + c * h
-    } else {
+/// discretisation of each adaptation law, as `p + (c/a − p)·(1 − e^{−a·h})`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Relaxation {
+    a: f64,
+    h: f64,
+    /// `1 − e^{−a·h}`; `None` when `a·h = 0`, where the law integrates `c` instead.
+    decay: Option<f64>,
+}
+
+impl Relaxation {
+    fn new(a: f64, h: f64) -> Self {
+        let ah = a * h;
         // expm1 keeps full precision when a·h is tiny (h = 1e-6 s).
-        let decay = -(-ah).exp_m1();
-        p + (c / a - p) * decay
+        let decay = (ah != 0.0).then(|| -(-ah).exp_m1());
+        Self { a, h, decay }
+    }
+
+    /// `p` after `h` with `c` held.
+    fn apply(&self, p: f64, c: f64) -> f64 {
+        match self.decay {
+            None => p + c * self.h,
+            Some(decay) => p + (c / self.a - p) * decay,
+        }
+    }
+}
+
+impl Relaxation {
+    /// [`Relaxation::apply`] to every weight `ŵ_i` with `c_i = drive·s_i`: `c_i/a` is
+    /// `s_i·(drive/a)`, one division per step instead of one per node.
+    fn apply_each(&self, basis: &Basis, weights: &mut NodeVector, drive: f64) {
+        match self.decay {
+            None => {
+                let rate = drive * self.h;
+                basis.update_weights(weights, |w, s| *w += s * rate);
+            }
+            Some(decay) => {
+                let target = drive / self.a;
+                basis.update_weights(weights, |w, s| *w += (s * target - *w) * decay);
+            }
+        }
+    }
+}
+
+/// The relaxations of (18)–(21) for one step size: `a·h` is the same every step, so the
+/// exponentials are computed once per `h`, not once per estimate and step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Relaxations {
+    sigma: Relaxation,
+    m: Relaxation,
+    phi: Relaxation,
+    weights: Relaxation,
+}
+
+impl Relaxations {
+    fn new(p: &AdaptiveParams, h: f64) -> Self {
+        Self {
+            sigma: Relaxation::new(p.k_sigma * p.sigma_sigma, h),
+            m: Relaxation::new(p.k_m * p.sigma_m, h),
+            phi: Relaxation::new(p.k_phi * p.sigma_phi, h),
+            weights: Relaxation::new(p.gamma * p.sigma_w, h),
+        }
     }
 }
 
@@ -196,11 +272,19 @@ impl AdaptiveController {
         params.validate()?;
         reference.validate()?;
         estimates.validate()?;
-        Ok(Self {
+        Ok(Self::unchecked(params, reference, estimates))
+    }
+
+    /// A controller from parts that may not be valid; the network caps an oversized lattice
+    /// at its capacity, so nothing panics before the parts are validated.
+    fn unchecked(params: AdaptiveParams, reference: Reference, estimates: Estimates) -> Self {
+        Self {
             params,
             reference,
             estimates,
-        })
+            network: params.lattice.network(),
+            relaxations: None,
+        }
     }
 
     /// A controller whose estimates start at `initial`.
@@ -233,9 +317,10 @@ impl AdaptiveController {
         &self.estimates
     }
 
-    /// `‖Ŵ‖`.
+    /// `‖Ŵ‖` (the weights past the lattice's nodes are zero and stay so).
     pub fn weight_norm(&self) -> f64 {
-        self.estimates.weights.norm()
+        let used = self.params.lattice.node_count().min(MAX_NODES);
+        self.estimates.weights.rows(0, used).norm()
     }
 
     /// Evaluates the law (15) at time `t` for measurement `y`, with the current estimates.
@@ -247,11 +332,11 @@ impl AdaptiveController {
         let error_rate = y.velocity - reference.velocity;
         let filtered_error = error_rate + p.lambda * error;
         let reference_acceleration = reference.acceleration - p.lambda * error_rate;
-        let basis = p.lattice.basis(y.position, y.velocity);
+        let basis = self.network.basis(y.position, y.velocity);
         let switch = p.switch(filtered_error);
         let u =
             -p.k * filtered_error + est.sigma_hat * y.velocity + est.m_hat * reference_acceleration
-                - est.weights.dot(&basis) * switch
+                - basis.dot(&est.weights) * switch
                 - est.phi_hat * switch;
         Evaluation {
             reference,
@@ -272,24 +357,20 @@ impl AdaptiveController {
         // |r| = r·sgn(r); with a boundary layer the same substitution keeps the Lyapunov
         // cancellation of the switching terms.
         let abs_r = r * p.switch(r);
+        let relax = match self.relaxations {
+            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => cached,
+            _ => *self.relaxations.insert(Relaxations::new(&p, h)),
+        };
         let est = &mut self.estimates;
-        est.sigma_hat = relax(
-            est.sigma_hat,
-            p.k_sigma * p.sigma_sigma,
-            -p.k_sigma * velocity * r,
-            h,
-        );
-        est.m_hat = relax(
-            est.m_hat,
-            p.k_m * p.sigma_m,
-            -p.k_m * eval.reference_acceleration * r,
-            h,
-        );
-        est.phi_hat = relax(est.phi_hat, p.k_phi * p.sigma_phi, p.k_phi * abs_r, h);
-        let a = p.gamma * p.sigma_w;
-        for i in 0..p.lattice.node_count() {
-            est.weights[i] = relax(est.weights[i], a, p.gamma * eval.basis[i] * abs_r, h);
-        }
+        est.sigma_hat = relax.sigma.apply(est.sigma_hat, -p.k_sigma * velocity * r);
+        est.m_hat = relax
+            .m
+            .apply(est.m_hat, -p.k_m * eval.reference_acceleration * r);
+        est.phi_hat = relax.phi.apply(est.phi_hat, p.k_phi * abs_r);
+        // (21) node by node over the lattice's nodes only, c_i = γ·|r|·s_i.
+        relax
+            .weights
+            .apply_each(&eval.basis, &mut est.weights, p.gamma * abs_r);
     }
 
     /// One sampled-data period: evaluate at `t`, hold, adapt to `t + h`. Returns the evaluation at `t`.
@@ -321,8 +402,8 @@ mod tests {
     fn relax_is_the_exact_solution_of_the_linear_law() {
         let (p0, a, c, h): (f64, f64, f64, f64) = (0.3, 2.0, -1.5, 0.25);
         let exact = c / a + (p0 - c / a) * (-a * h).exp();
-        assert!((relax(p0, a, c, h) - exact).abs() < 1e-15);
-        assert_eq!(relax(p0, 0.0, c, h), p0 + c * h);
+        assert!((Relaxation::new(a, h).apply(p0, c) - exact).abs() < 1e-15);
+        assert_eq!(Relaxation::new(0.0, h).apply(p0, c), p0 + c * h);
     }
 
     #[test]

@@ -99,11 +99,21 @@ impl<M: Model> Instance<M> {
     }
 
     fn variable(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
+        // Tables number their variables in row order, so row `vr` is tried first; value
+        // references are unique (checked in `new`), so a match there is the variable.
+        let variables = M::variables();
+        if let Some(variable) = usize::try_from(vr)
+            .ok()
+            .and_then(|row| variables.get(row))
+            .filter(|v| v.value_reference == vr)
+        {
+            return Ok(variable);
+        }
         let at = self
             .index
             .binary_search_by_key(&vr, |&(v, _)| v)
             .map_err(|_| FmiError::UnknownValueReference { vr })?;
-        Ok(&M::variables()[self.index[at].1])
+        Ok(&variables[self.index[at].1])
     }
 
     fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
