@@ -208,6 +208,24 @@ pub fn trial_step<const N: usize, S: StiffSystem<N>>(
     })
 }
 
+/// Below this error norm the step grows by the maximum factor 5, above the next it shrinks by
+/// the minimum 0.2, so `powf` is not needed there: `0.9·e^(−1/3)` is 5.2 at `e = 0.005` and
+/// 0.19 at `e = 100`, far enough from the limits for any rounding of `powf`.
+const ERR_MAX_GROWTH: f64 = 0.005;
+const ERR_MAX_SHRINK: f64 = 100.0;
+
+/// Step-size factor for error norm `err`: a third-order estimate of a second-order solution,
+/// exponent 1/3, with safety 0.9, limited to [0.2, 5].
+fn step_factor(err: f64) -> f64 {
+    if err < ERR_MAX_GROWTH {
+        5.0
+    } else if err > ERR_MAX_SHRINK {
+        0.2
+    } else {
+        (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+    }
+}
+
 impl<const N: usize> Rosenbrock23<N> {
     pub fn new(tolerances: Tolerances<N>) -> Self {
         Self {
@@ -275,8 +293,7 @@ impl<const N: usize> Rosenbrock23<N> {
                 h = h_try * 0.1;
                 continue;
             }
-            // Third-order estimate of a second-order solution: exponent 1/3.
-            let factor = (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0);
+            let factor = step_factor(err);
             if err <= 1.0 {
                 self.statistics.accepted += 1;
                 // FSAL: the trial's last stage is the next step's first, `f` included, as
@@ -372,6 +389,34 @@ mod tests {
         let e2 = (y[1] - exact(-5.0e5, 5.0e5, 2.0, t)).abs();
         assert!(e1 < 1e-6, "slow mode error {e1:e}");
         assert!(e2 < 1e-6, "stiff mode error {e2:e}");
+    }
+
+    #[test]
+    fn step_factor_skips_powf_only_where_it_is_clamped() {
+        let full = |err: f64| (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0);
+        for err in [
+            0.0,
+            1e-300,
+            1e-9,
+            0.0049,
+            0.005,
+            0.0058,
+            0.01,
+            0.5,
+            1.0,
+            2.0,
+            90.0,
+            100.0,
+            1e3,
+            1e300,
+            f64::INFINITY,
+        ] {
+            assert_eq!(
+                step_factor(err).to_bits(),
+                full(err).to_bits(),
+                "err = {err}"
+            );
+        }
     }
 
     #[test]
