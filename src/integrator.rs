@@ -7,7 +7,9 @@
 //! Jacobian, which is what the Jacobian is at the |ẋ| kink of a velocity reversal. Error control
 //! rejects and shrinks any step that straddles such a kink.
 //!
-//! Everything is on nalgebra's fixed-size types: a step allocates nothing.
+//! The last stage of a step, `f(t + h, y_new)`, is the first of the next (FSAL), and what `f`
+//! and `J` share at a state is computed once ([`StiffSystem::Point`]). Everything is on
+//! nalgebra's fixed-size types: a step allocates nothing.
 
 use nalgebra::{Const, DimMin, SMatrix, SVector};
 use serde::{Deserialize, Serialize};

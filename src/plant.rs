@@ -473,16 +473,26 @@ mod tests {
         }
     }
 
-    #[test]
-    fn analytic_jacobian_matches_finite_differences() {
-        let params = PlantParams {
+    /// Parameters with κ > 0, so that every entry of the Jacobian is exercised.
+    fn params_with_kappa() -> PlantParams {
+        PlantParams {
             kappa: 0.7,
             ..PlantParams::default()
-        };
-        let sys = HeldInputs {
-            params: &params,
+        }
+    }
+
+    /// The ODE of `params` under a constant net input.
+    fn held(params: &PlantParams) -> HeldInputs<'_> {
+        HeldInputs {
+            params,
             net_input: 1.3,
-        };
+        }
+    }
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let params = params_with_kappa();
+        let sys = held(&params);
         for y in [
             Vector3::new(0.3, 0.0007, 4e-6),
             Vector3::new(-0.8, -2.0, -1.1e-5),
@@ -530,14 +540,8 @@ mod tests {
     fn reduced_solve_agrees_with_a_full_lu_of_w() {
         // The plant's Jacobians in presliding, near the Stribeck velocity and sliding, with
         // κ > 0 so that the first column is not zero either.
-        let params = PlantParams {
-            kappa: 0.7,
-            ..PlantParams::default()
-        };
-        let sys = HeldInputs {
-            params: &params,
-            net_input: 1.3,
-        };
+        let params = params_with_kappa();
+        let sys = held(&params);
         for y in [
             Vector3::new(0.3, 1e-6, 4e-6),
             Vector3::new(0.1, 0.002, 1.2e-5),
