@@ -198,10 +198,12 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte *serializedState, size_t size, fmi2FMUstate *FMUstate);
 
 /**
- * `fmi2GetDirectionalDerivative`: not provided (`providesDirectionalDerivative="false"`).
+ * `fmi2GetDirectionalDerivative`: the model's analytic Jacobian, for models that opt in to
+ * Model Exchange (`providesDirectionalDerivative="true"`); refused by the others.
  *
  * # Safety
- * `c` is NULL or a live instance.
+ * `c` is NULL or a live instance; `vUnknown_ref` and `dvUnknown` hold `nUnknown`
+ * elements, `vKnown_ref` and `dvKnown` hold `nKnown`.
  */
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference *vUnknown_ref, size_t nUnknown, const fmi2ValueReference *vKnown_ref, size_t nKnown, const fmi2Real *dvKnown, fmi2Real *dvUnknown);
 
@@ -277,6 +279,88 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, fmi2StatusKind s, fmi2Boolean *
  * `c` is NULL or a live instance; `value` is writable.
  */
 fmi2Status fmi2GetStringStatus(fmi2Component c, fmi2StatusKind s, fmi2String *value);
+
+/**
+ * `fmi2EnterEventMode`.
+ *
+ * # Safety
+ * `c` is NULL or a live instance.
+ */
+fmi2Status fmi2EnterEventMode(fmi2Component c);
+
+/**
+ * `fmi2NewDiscreteStates`: the models have no discrete states and no time events, so one
+ * call always completes the event iteration.
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `fmi2eventInfo` is writable.
+ */
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo);
+
+/**
+ * `fmi2EnterContinuousTimeMode`.
+ *
+ * # Safety
+ * `c` is NULL or a live instance.
+ */
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c);
+
+/**
+ * `fmi2CompletedIntegratorStep`: never asks for an event or to terminate
+ * (`completedIntegratorStepNotNeeded="true"`).
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `enterEventMode` and `terminateSimulation` are writable.
+ */
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint, fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation);
+
+/**
+ * `fmi2SetTime`.
+ *
+ * # Safety
+ * `c` is NULL or a live instance.
+ */
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time);
+
+/**
+ * `fmi2SetContinuousStates`: `nx` must be the model's number of states.
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `x` holds `nx` elements.
+ */
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real *x, size_t nx);
+
+/**
+ * `fmi2GetDerivatives`: `nx` must be the model's number of states.
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `derivatives` holds `nx` writable elements.
+ */
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real *derivatives, size_t nx);
+
+/**
+ * `fmi2GetEventIndicators`: `ni` must be the model's number of event indicators.
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `eventIndicators` holds `ni` writable elements.
+ */
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real *eventIndicators, size_t ni);
+
+/**
+ * `fmi2GetContinuousStates`: `nx` must be the model's number of states.
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `x` holds `nx` writable elements.
+ */
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real *x, size_t nx);
+
+/**
+ * `fmi2GetNominalsOfContinuousStates`: `nx` must be the model's number of states.
+ *
+ * # Safety
+ * `c` is NULL or a live instance; `x_nominal` holds `nx` writable elements.
+ */
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real *x_nominal, size_t nx);
 
 #ifdef __cplusplus
 }  // extern "C"

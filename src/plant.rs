@@ -278,6 +278,34 @@ impl Plant {
     }
 }
 
+/// The plant ODE `ẏ = f(t, y)` of eq. 1 and 4, `y = (x, ẋ, z)`, for an importer that
+/// integrates it itself (FMI Model Exchange); `net_input` is `u − d_ext`.
+pub fn state_derivative(
+    params: &PlantParams,
+    state: &PlantState,
+    t: f64,
+    net_input: f64,
+) -> Vector3<f64> {
+    HeldInputs { params, net_input }.rhs(t, &state.to_vector())
+}
+
+/// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
+/// the input; `∂f/∂u = (0, 1/m, 0)`). At `ẋ = 0` it takes `d|ẋ|/dẋ = 0`.
+pub fn state_jacobian(params: &PlantParams, state: &PlantState) -> Matrix3<f64> {
+    HeldInputs {
+        params,
+        net_input: 0.0,
+    }
+    .jacobian(0.0, &state.to_vector())
+}
+
+impl Plant {
+    /// Puts the plant at `state`, as an importer's solver does between its own steps.
+    pub fn set_state(&mut self, state: PlantState) {
+        self.state = state;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

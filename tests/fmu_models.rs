@@ -50,7 +50,7 @@ fn set_boolean<M: Model>(model: &mut M, name: &str, value: bool) -> Result<(), M
 fn settable_values<M: Model>(model: &M) -> Vec<(&'static str, f64)> {
     M::variables()
         .iter()
-        .filter(|v| v.causality != Causality::Output)
+        .filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input))
         .map(|v| (v.name, get(model, v.name)))
         .collect()
 }

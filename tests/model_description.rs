@@ -200,7 +200,8 @@ fn check_initial_and_start<M: Model>() {
                 assert_eq!(sv.attr("initial"), None, "{name}: inputs take no initial");
                 assert!(start.is_some(), "{name}: input without start");
             }
-            "output" => {
+            // Outputs, and the state derivatives of a Model Exchange model.
+            "output" | "local" => {
                 assert_eq!(sv.attr("initial"), Some("calculated"), "{name}");
                 assert_eq!(start, None, "{name}: calculated with a start value");
                 assert_eq!(sv.expect_attr("variability"), "continuous", "{name}");

@@ -130,7 +130,7 @@ pub fn standard_type_names() -> Result<Vec<String>, Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::CS_FUNCTIONS;
+    use crate::fmi2::all_functions;
     use std::collections::BTreeSet;
 
     /// The first line (in XML the line after the declaration) of every generated file.
@@ -209,12 +209,12 @@ mod tests {
     }
 
     #[test]
-    fn header_declares_exactly_the_34_functions() {
+    fn header_declares_exactly_the_44_functions() {
         let header = header().unwrap();
         let declared = declarations(&header).unwrap();
-        let expected: BTreeSet<&str> = CS_FUNCTIONS.iter().copied().collect();
+        let expected: BTreeSet<&str> = all_functions().collect();
         let found: BTreeSet<&str> = declared.iter().map(String::as_str).collect();
-        assert_eq!(declared.len(), CS_FUNCTIONS.len(), "{declared:?}");
+        assert_eq!(declared.len(), 44, "{declared:?}");
         assert_eq!(found, expected);
         assert!(header.contains("#include \"fmi2FunctionTypes.h\""));
     }

@@ -24,7 +24,7 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
         dirs.push((id, dir));
     }
 
-    // The generated header alone must declare all 34: compiled, not linked.
+    // The generated header alone must declare all 44: compiled, not linked.
     run(compiler(fmi_headers)
         .arg("-DONLY_GENERATED_HEADER")
         .arg("-c")
@@ -32,7 +32,7 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
         .arg("-o")
         .arg(out.join("check_prototypes_header_only.o")))?;
 
-    // One executable per FMU: each links its binary, so each is checked for all 34 exports.
+    // One executable per FMU: each links its binary, so each is checked for all 44 exports.
     for (id, dir) in &dirs {
         let binary = dir.join(format!("binaries/{PLATFORM}/{id}.so"));
         let exe = out.join(format!("check_prototypes_{id}"));
@@ -81,12 +81,12 @@ fn source(name: &str) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::CS_FUNCTIONS;
+    use crate::fmi2::all_functions;
 
     #[test]
     fn check_prototypes_takes_every_function_through_its_standard_type() {
         let c = fs::read_to_string(source("check_prototypes.c")).unwrap();
-        for name in CS_FUNCTIONS {
+        for name in all_functions() {
             let member_type = format!("{name}TYPE *");
             let initialiser = format!("    {name},\n");
             assert!(

@@ -37,3 +37,23 @@ pub const CS_FUNCTIONS: [&str; 34] = [
     "fmi2GetBooleanStatus",
     "fmi2GetStringStatus",
 ];
+
+/// The 10 functions FMI 2.0 adds for Model Exchange (standard §3.2.2), which the same binary
+/// exports for the models that offer it.
+pub const ME_FUNCTIONS: [&str; 10] = [
+    "fmi2EnterEventMode",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates",
+    "fmi2GetNominalsOfContinuousStates",
+];
+
+/// Every function the binary exports: the co-simulation ones, then Model Exchange's.
+pub fn all_functions() -> impl Iterator<Item = &'static str> {
+    CS_FUNCTIONS.into_iter().chain(ME_FUNCTIONS)
+}

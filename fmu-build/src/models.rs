@@ -1,7 +1,9 @@
 //! The FMUs this workspace builds, as plain data the subcommands can loop over.
 
-use hdd_servo_fmu::fmi::description::{documentation_html, model_description_xml};
-use hdd_servo_fmu::fmi::model::{guid, Model};
+use hdd_servo_fmu::fmi::description::{
+    documentation_html, model_description_xml, model_description_xml_with_exchange,
+};
+use hdd_servo_fmu::fmi::model::{guid, Model, ModelExchange};
 use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
 
 /// One FMU: its identifier and the generators of what goes into its archive.
@@ -22,10 +24,18 @@ fn describe<M: Model>() -> FmuModel {
     }
 }
 
+/// A model that also offers Model Exchange, in the same FMU.
+fn describe_with_exchange<M: ModelExchange>() -> FmuModel {
+    FmuModel {
+        model_description: model_description_xml_with_exchange::<M>,
+        ..describe::<M>()
+    }
+}
+
 /// Every FMU, in the order they are built and reported.
 pub fn all() -> [FmuModel; 3] {
     [
-        describe::<PlantFmu>(),
+        describe_with_exchange::<PlantFmu>(),
         describe::<AdaptiveFmu>(),
         describe::<PidFmu>(),
     ]

@@ -4,7 +4,7 @@
 //! element order; quick-xml turns `@`-prefixed fields into attributes.
 
 use crate::fmi::logging::LOG_CATEGORIES;
-use crate::fmi::model::{guid, Access, Causality, Model, Variable};
+use crate::fmi::model::{guid, Access, Causality, ContinuousState, Model, ModelExchange, Variable};
 use crate::fmi::units::{BaseUnitExponents, UNITS};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -34,6 +34,8 @@ struct FmiModelDescription {
     variable_naming_convention: &'static str,
     #[serde(rename = "@numberOfEventIndicators")]
     number_of_event_indicators: u32,
+    #[serde(rename = "ModelExchange", skip_serializing_if = "Option::is_none")]
+    model_exchange: Option<ModelExchangeElement>,
     #[serde(rename = "CoSimulation")]
     co_simulation: CoSimulation,
     #[serde(
@@ -93,6 +95,72 @@ impl CoSimulation {
             can_get_and_set_fmu_state: true,
             can_serialize_fmu_state: true,
             provides_directional_derivative: false,
+        }
+    }
+}
+
+/// What the description of a [`ModelExchange`] model adds, as plain data.
+pub struct Exchange {
+    states: &'static [ContinuousState],
+    event_indicators: usize,
+    output_state_dependencies: &'static [(u32, &'static [u32])],
+}
+
+impl Exchange {
+    pub fn of<M: ModelExchange>() -> Self {
+        Self {
+            states: M::CONTINUOUS_STATES,
+            event_indicators: M::EVENT_INDICATORS.len(),
+            output_state_dependencies: M::OUTPUT_STATE_DEPENDENCIES,
+        }
+    }
+
+    /// The state whose derivative is `vr`.
+    fn state_of(&self, vr: u32) -> Option<&ContinuousState> {
+        self.states.iter().find(|s| s.derivative == vr)
+    }
+
+    fn output_states(&self, vr: u32) -> &'static [u32] {
+        self.output_state_dependencies
+            .iter()
+            .find(|(output, _)| *output == vr)
+            .map_or(&[], |(_, states)| states)
+    }
+}
+
+/// The `ModelExchange` element: the same capabilities as co-simulation, and the Jacobian.
+#[derive(Serialize)]
+struct ModelExchangeElement {
+    #[serde(rename = "@modelIdentifier")]
+    model_identifier: &'static str,
+    #[serde(rename = "@needsExecutionTool")]
+    needs_execution_tool: bool,
+    #[serde(rename = "@completedIntegratorStepNotNeeded")]
+    completed_integrator_step_not_needed: bool,
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
+    can_be_instantiated_only_once_per_process: bool,
+    #[serde(rename = "@canNotUseMemoryManagementFunctions")]
+    can_not_use_memory_management_functions: bool,
+    #[serde(rename = "@canGetAndSetFMUstate")]
+    can_get_and_set_fmu_state: bool,
+    #[serde(rename = "@canSerializeFMUstate")]
+    can_serialize_fmu_state: bool,
+    #[serde(rename = "@providesDirectionalDerivative")]
+    provides_directional_derivative: bool,
+}
+
+impl ModelExchangeElement {
+    fn of<M: Model>() -> Self {
+        Self {
+            model_identifier: M::MODEL_IDENTIFIER,
+            needs_execution_tool: false,
+            // The models have no step events; `fmi2CompletedIntegratorStep` does nothing.
+            completed_integrator_step_not_needed: true,
+            can_be_instantiated_only_once_per_process: false,
+            can_not_use_memory_management_functions: true,
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: true,
+            provides_directional_derivative: true,
         }
     }
 }
@@ -173,6 +241,9 @@ enum TypedValue {
     Real {
         #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
         unit: Option<&'static str>,
+        /// 1-based index of the state this variable is the derivative of.
+        #[serde(rename = "@derivative", skip_serializing_if = "Option::is_none")]
+        derivative: Option<usize>,
         #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
         start: Option<String>,
     },
@@ -190,6 +261,8 @@ enum TypedValue {
 struct ModelStructure {
     #[serde(rename = "Outputs", skip_serializing_if = "Unknowns::is_empty")]
     outputs: Unknowns,
+    #[serde(rename = "Derivatives", skip_serializing_if = "Unknowns::is_empty")]
+    derivatives: Unknowns,
     #[serde(rename = "InitialUnknowns", skip_serializing_if = "Unknowns::is_empty")]
     initial_unknowns: Unknowns,
 }
@@ -273,6 +346,7 @@ fn scalar_variable<M>(variable: &Variable<M>, model: &M) -> ScalarVariable {
     let value = match variable.access {
         Access::Real { .. } => TypedValue::Real {
             unit: variable.unit,
+            derivative: None,
             start,
         },
         Access::Integer { .. } => TypedValue::Integer { start },
@@ -326,17 +400,37 @@ fn join(indices: impl IntoIterator<Item = usize>) -> String {
 /// `Outputs`: every output with the inputs it depends on directly; `InitialUnknowns`: every
 /// calculated output, depending on those inputs and (conservatively) on every parameter, which
 /// are all `initial="exact"` and so known during initialization.
-fn model_structure<M: Model>() -> ModelStructure {
+///
+/// A Model Exchange model adds the states its outputs depend on, `Derivatives` with their
+/// states and inputs, and the derivatives to `InitialUnknowns`.
+fn model_structure<M: Model>(exchange: Option<&Exchange>) -> ModelStructure {
     let variables = M::variables();
     let direct = |v: &Variable<M>| -> Vec<usize> {
+        let states = exchange.map_or(&[][..], |e| e.output_states(v.value_reference));
         let mut deps: Vec<usize> = v
             .depends_on
+            .iter()
+            .chain(states)
+            .filter_map(|&vr| index_of::<M>(vr))
+            .collect();
+        deps.sort_unstable();
+        deps.dedup();
+        deps
+    };
+    let derivative_deps = |state: &ContinuousState| -> Vec<usize> {
+        let mut deps: Vec<usize> = state
+            .derivative_depends_on
             .iter()
             .filter_map(|&vr| index_of::<M>(vr))
             .collect();
         deps.sort_unstable();
         deps
     };
+    let derivatives: Vec<(usize, &ContinuousState)> = exchange
+        .map_or(&[][..], |e| e.states)
+        .iter()
+        .filter_map(|state| Some((index_of::<M>(state.derivative)?, state)))
+        .collect();
     let parameters: Vec<usize> = variables
         .iter()
         .enumerate()
@@ -357,25 +451,52 @@ fn model_structure<M: Model>() -> ModelStructure {
                 })
                 .collect(),
         },
-        initial_unknowns: Unknowns {
-            unknowns: outputs
-                .filter(|(_, v)| initial_name(v.causality) == Some("calculated"))
-                .map(|(i, v)| {
-                    let mut deps = direct(v);
-                    deps.extend(&parameters);
-                    deps.sort_unstable();
-                    deps.dedup();
-                    Unknown {
-                        index: i + 1,
-                        dependencies: join(deps),
-                    }
+        derivatives: Unknowns {
+            unknowns: derivatives
+                .iter()
+                .map(|&(index, state)| Unknown {
+                    index,
+                    dependencies: join(derivative_deps(state)),
                 })
                 .collect(),
+        },
+        initial_unknowns: Unknowns {
+            unknowns: {
+                // States are unknowns here too (calculated from the parameters), so only
+                // the inputs among the direct dependencies remain.
+                let inputs = |deps: Vec<usize>| -> Vec<usize> {
+                    deps.into_iter()
+                        .filter(|&i| variables[i - 1].causality == Causality::Input)
+                        .collect()
+                };
+                let mut unknowns: Vec<(usize, Vec<usize>)> = outputs
+                    .filter(|(_, v)| initial_name(v.causality) == Some("calculated"))
+                    .map(|(i, v)| (i + 1, inputs(direct(v))))
+                    .chain(
+                        derivatives
+                            .iter()
+                            .map(|&(index, state)| (index, inputs(derivative_deps(state)))),
+                    )
+                    .collect();
+                unknowns.sort_unstable_by_key(|(index, _)| *index);
+                unknowns
+                    .into_iter()
+                    .map(|(index, mut deps)| {
+                        deps.extend(&parameters);
+                        deps.sort_unstable();
+                        deps.dedup();
+                        Unknown {
+                            index,
+                            dependencies: join(deps),
+                        }
+                    })
+                    .collect()
+            },
         },
     }
 }
 
-fn description<M: Model>() -> FmiModelDescription {
+fn description<M: Model>(exchange: Option<&Exchange>) -> FmiModelDescription {
     let model = M::new();
     FmiModelDescription {
         fmi_version: "2.0",
@@ -384,8 +505,12 @@ fn description<M: Model>() -> FmiModelDescription {
         description: M::DESCRIPTION,
         generation_tool: format!("hdd-servo-fmu {}", env!("CARGO_PKG_VERSION")),
         variable_naming_convention: "flat",
-        number_of_event_indicators: 0,
-        co_simulation: CoSimulation::of::<M>(),
+        number_of_event_indicators: exchange.map_or(0, |e| e.event_indicators as u32),
+        model_exchange: exchange.map(|_| ModelExchangeElement::of::<M>()),
+        co_simulation: CoSimulation {
+            provides_directional_derivative: exchange.is_some(),
+            ..CoSimulation::of::<M>()
+        },
         unit_definitions: unit_definitions::<M>(),
         log_categories: LogCategories {
             categories: LOG_CATEGORIES
@@ -402,23 +527,41 @@ fn description<M: Model>() -> FmiModelDescription {
         model_variables: ModelVariables {
             variables: M::variables()
                 .iter()
-                .map(|v| scalar_variable(v, &model))
+                .map(|v| {
+                    let mut variable = scalar_variable(v, &model);
+                    let state = exchange.and_then(|e| e.state_of(v.value_reference));
+                    if let (Some(state), TypedValue::Real { derivative, .. }) =
+                        (state, &mut variable.value)
+                    {
+                        *derivative = index_of::<M>(state.state);
+                    }
+                    variable
+                })
                 .collect(),
         },
-        model_structure: model_structure::<M>(),
+        model_structure: model_structure::<M>(exchange),
     }
 }
 
 /// The complete `modelDescription.xml` of `M`; deterministic, so a committed copy can be
 /// checked for freshness.
 pub fn model_description_xml<M: Model>() -> String {
+    description_xml(description::<M>(None))
+}
+
+/// As [`model_description_xml`], for a model that also offers Model Exchange.
+pub fn model_description_xml_with_exchange<M: ModelExchange>() -> String {
+    description_xml(description::<M>(Some(&Exchange::of::<M>())))
+}
+
+fn description_xml(description: FmiModelDescription) -> String {
     let mut xml =
         format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<!-- {GENERATED_NOTICE} -->\n");
     let mut serializer = quick_xml::se::Serializer::new(&mut xml);
     serializer.indent(' ', 2);
     // Only fixed element names and strings, integers and booleans are serialised here, none of
     // which quick-xml can refuse; the tests generate every model's file.
-    description::<M>()
+    description
         .serialize(serializer)
         .expect("a model description always serialises");
     xml.push('\n');

@@ -88,6 +88,23 @@ pub enum FmiError {
     UnsupportedFmuType {
         fmu_type: fmi2Type,
     },
+    /// A `fmuType` that is neither `fmi2ModelExchange` nor `fmi2CoSimulation`.
+    InvalidFmuType {
+        fmu_type: fmi2Type,
+    },
+    /// An array whose length must be the model's number of states or event indicators.
+    ArrayLength {
+        argument: &'static str,
+        given: usize,
+        expected: usize,
+    },
+    /// A value reference that has no place in the Jacobian as `role` ("unknown"/"known").
+    NotInJacobian {
+        vr: ValueReference,
+        name: &'static str,
+        role: &'static str,
+        expected: &'static str,
+    },
     /// Two rows of a model's variable table share a value reference.
     DuplicateValueReference {
         vr: ValueReference,
@@ -187,6 +204,28 @@ impl fmt::Display for FmiError {
             Self::UnsupportedFmuType { fmu_type } => write!(
                 f,
                 "fmuType = {fmu_type}: this FMU supports co-simulation (fmi2CoSimulation) only"
+            ),
+            Self::InvalidFmuType { fmu_type } => write!(
+                f,
+                "fmuType = {fmu_type} is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)"
+            ),
+            Self::ArrayLength {
+                argument,
+                given,
+                expected,
+            } => write!(
+                f,
+                "array `{argument}` has {given} elements; this model has {expected}"
+            ),
+            Self::NotInJacobian {
+                vr,
+                name,
+                role,
+                expected,
+            } => write!(
+                f,
+                "`{name}` (value reference {vr}) cannot be a {role} of the directional \
+                 derivative: it must be {expected}"
             ),
             Self::DuplicateValueReference { vr } => {
                 write!(f, "the model's variable table repeats value reference {vr}")

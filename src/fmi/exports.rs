@@ -1,4 +1,5 @@
-//! The 34 functions of the FMI 2.0 co-simulation API, exported under the standard's names.
+//! The 34 functions of the FMI 2.0 co-simulation API and the 10 of Model Exchange, exported
+//! under the standard's names.
 //!
 //! Each is written out (cbindgen must see it) and does four things: guard (find the
 //! [`Handle`], which checks the state, catches panics and reports errors), decode (NULL,
@@ -126,15 +127,18 @@ pub unsafe fn instantiate_from(
     logger.trace(Call::Instantiate.name());
     let built = catch_unwind(AssertUnwindSafe(|| -> Result<_, FmiError> {
         name?;
-        if fmuType != fmi2CoSimulation {
-            return Err(FmiError::UnsupportedFmuType { fmu_type: fmuType });
-        }
         // SAFETY: a non-NULL GUID is a NUL-terminated string valid during this call.
         let guid = unsafe { c_str(fmuGUID, "fmuGUID") }?;
         let guid = guid.to_str().map_err(|_| FmiError::NotUtf8 {
             argument: "fmuGUID",
         })?;
-        (registry::find(registry, guid)?.instantiate)()
+        let entry = registry::find(registry, guid)?;
+        match entry.instantiate_model_exchange {
+            _ if fmuType == fmi2CoSimulation => (entry.instantiate)(),
+            Some(instantiate) if fmuType == fmi2ModelExchange => instantiate(),
+            Some(_) => Err(FmiError::InvalidFmuType { fmu_type: fmuType }),
+            None => Err(FmiError::UnsupportedFmuType { fmu_type: fmuType }),
+        }
     }));
     let error = match built {
         Ok(Ok(component)) => return Handle::new(logger, component).into_raw(),
@@ -565,12 +569,12 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     })
 }
 
-/// `fmi2GetDirectionalDerivative`: not provided (`providesDirectionalDerivative="false"`).
+/// `fmi2GetDirectionalDerivative`: the model's analytic Jacobian, for models that opt in to
+/// Model Exchange (`providesDirectionalDerivative="true"`); refused by the others.
 ///
 /// # Safety
-/// `c` is NULL or a live instance.
-// The arguments are refused as a whole: the capability is declared false.
-#[allow(unused_variables)]
+/// `c` is NULL or a live instance; `vUnknown_ref` and `dvUnknown` hold `nUnknown`
+/// elements, `vKnown_ref` and `dvKnown` hold `nKnown`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
@@ -585,10 +589,17 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::GetDirectionalDerivative, |_, _| {
-        Err(FmiError::Unsupported {
-            why: "the FMU provides no directional derivatives",
-        })
+    handle.call(Call::GetDirectionalDerivative, |component, _| {
+        // SAFETY: the standard has the arrays hold `nUnknown` and `nKnown` elements.
+        let (unknowns, knowns, seed, out) = unsafe {
+            (
+                array(vUnknown_ref, nUnknown, "vUnknown_ref")?,
+                array(vKnown_ref, nKnown, "vKnown_ref")?,
+                array(dvKnown, nKnown, "dvKnown")?,
+                array_mut(dvUnknown, nUnknown, "dvUnknown")?,
+            )
+        };
+        component.directional_derivative(unknowns, knowns, seed, out)
     })
 }
 
@@ -792,6 +803,218 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
         // SAFETY: a non-NULL `value` is the importer's writable slot.
         unsafe { target(value, "value") }?;
         Err(FmiError::StatusUnavailable { kind: s })
+    })
+}
+
+// The Model Exchange functions (standard §3.2.2). The state table keeps them away from
+// co-simulation instances.
+
+/// `fmi2EnterEventMode`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::EnterEventMode, |component, _| {
+        component.enter_event_mode()
+    })
+}
+
+/// `fmi2NewDiscreteStates`: the models have no discrete states and no time events, so one
+/// call always completes the event iteration.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `fmi2eventInfo` is writable.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2NewDiscreteStates(
+    c: fmi2Component,
+    fmi2eventInfo: *mut fmi2EventInfo,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::NewDiscreteStates, |_, _| {
+        // SAFETY: a non-NULL `fmi2eventInfo` is the importer's writable struct.
+        let info = unsafe { target(fmi2eventInfo, "fmi2eventInfo") }?;
+        *info = fmi2EventInfo {
+            newDiscreteStatesNeeded: fmi2False,
+            terminateSimulation: fmi2False,
+            nominalsOfContinuousStatesChanged: fmi2False,
+            valuesOfContinuousStatesChanged: fmi2False,
+            nextEventTimeDefined: fmi2False,
+            nextEventTime: 0.0,
+        };
+        Ok(())
+    })
+}
+
+/// `fmi2EnterContinuousTimeMode`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::EnterContinuousTimeMode, |component, _| {
+        component.enter_continuous_time_mode()
+    })
+}
+
+/// `fmi2CompletedIntegratorStep`: never asks for an event or to terminate
+/// (`completedIntegratorStepNotNeeded="true"`).
+///
+/// # Safety
+/// `c` is NULL or a live instance; `enterEventMode` and `terminateSimulation` are writable.
+// `noSetFMUStatePriorToCurrentPoint` would allow dropping history; the FMU keeps none.
+#[allow(unused_variables)]
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+    c: fmi2Component,
+    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+    enterEventMode: *mut fmi2Boolean,
+    terminateSimulation: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::CompletedIntegratorStep, |_, _| {
+        // SAFETY: non-NULL arguments are the importer's writable flags.
+        let (event, terminate) = unsafe {
+            (
+                target(enterEventMode, "enterEventMode")?,
+                target(terminateSimulation, "terminateSimulation")?,
+            )
+        };
+        *event = fmi2False;
+        *terminate = fmi2False;
+        Ok(())
+    })
+}
+
+/// `fmi2SetTime`.
+///
+/// # Safety
+/// `c` is NULL or a live instance.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetTime, |component, _| component.set_time(time))
+}
+
+/// `fmi2SetContinuousStates`: `nx` must be the model's number of states.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `x` holds `nx` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetContinuousStates(
+    c: fmi2Component,
+    x: *const fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::SetContinuousStates, |component, _| {
+        // SAFETY: the standard has `x` hold `nx` elements.
+        let x = unsafe { array(x, nx, "x") }?;
+        component.set_continuous_states(x)
+    })
+}
+
+/// `fmi2GetDerivatives`: `nx` must be the model's number of states.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `derivatives` holds `nx` writable elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDerivatives(
+    c: fmi2Component,
+    derivatives: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetDerivatives, |component, _| {
+        // SAFETY: the standard has `derivatives` hold `nx` elements.
+        let dx = unsafe { array_mut(derivatives, nx, "derivatives") }?;
+        component.get_derivatives(dx)
+    })
+}
+
+/// `fmi2GetEventIndicators`: `ni` must be the model's number of event indicators.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `eventIndicators` holds `ni` writable elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetEventIndicators(
+    c: fmi2Component,
+    eventIndicators: *mut fmi2Real,
+    ni: usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetEventIndicators, |component, _| {
+        // SAFETY: the standard has `eventIndicators` hold `ni` elements.
+        let z = unsafe { array_mut(eventIndicators, ni, "eventIndicators") }?;
+        component.get_event_indicators(z)
+    })
+}
+
+/// `fmi2GetContinuousStates`: `nx` must be the model's number of states.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `x` holds `nx` writable elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetContinuousStates(
+    c: fmi2Component,
+    x: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetContinuousStates, |component, _| {
+        // SAFETY: the standard has `x` hold `nx` elements.
+        let x = unsafe { array_mut(x, nx, "x") }?;
+        component.get_continuous_states(x)
+    })
+}
+
+/// `fmi2GetNominalsOfContinuousStates`: `nx` must be the model's number of states.
+///
+/// # Safety
+/// `c` is NULL or a live instance; `x_nominal` holds `nx` writable elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+    c: fmi2Component,
+    x_nominal: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
+    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+        return fmi2Error;
+    };
+    handle.call(Call::GetNominalsOfContinuousStates, |component, _| {
+        // SAFETY: the standard has `x_nominal` hold `nx` elements.
+        let nominal = unsafe { array_mut(x_nominal, nx, "x_nominal") }?;
+        component.get_nominals(nominal)
     })
 }
 

@@ -70,7 +70,7 @@ impl Handle {
         } else {
             self.component.state()
         };
-        if !call.allowed_in(state) {
+        if !call.allowed(self.component.interface(), state) {
             return self
                 .logger
                 .report(call.name(), &FmiError::IllegalCallSequence { state });

@@ -6,7 +6,7 @@ use crate::fmi::model::{
     guid, Access, Causality, Model, ModelError, Setter, ValueReference, Variability, Variable,
 };
 use crate::fmi::snapshot::{self, BuildTag, Snapshot, SnapshotError};
-use crate::fmi::state::State;
+use crate::fmi::state::{Interface, State};
 use crate::fmi::types::{fmi2Boolean, fmi2False, fmi2True};
 use serde::{Deserialize, Serialize};
 
@@ -48,7 +48,57 @@ pub trait Component {
     fn serialize(&self, snapshot: &Snapshot) -> Result<Vec<u8>, FmiError>;
     /// A snapshot from bytes; the instance itself is not touched.
     fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, FmiError>;
+
+    // Model Exchange and directional derivatives: only a model that opts in
+    // ([`crate::fmi::exchange`]) overrides these; the state table keeps the Model Exchange
+    // calls away from a co-simulation instance, so the defaults only answer directly.
+
+    /// The interface the instance was created for.
+    fn interface(&self) -> Interface {
+        Interface::CoSimulation
+    }
+    /// `fmi2GetDirectionalDerivative`: `dv_unknown = J·dv_known`, `J` the Jacobian of the
+    /// `unknowns` with respect to the `knowns`.
+    fn directional_derivative(
+        &mut self,
+        _unknowns: &[ValueReference],
+        _knowns: &[ValueReference],
+        _dv_known: &[f64],
+        _dv_unknown: &mut [f64],
+    ) -> Result<(), FmiError> {
+        Err(FmiError::Unsupported {
+            why: "the FMU provides no directional derivatives",
+        })
+    }
+    fn set_time(&mut self, _t: f64) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn set_continuous_states(&mut self, _x: &[f64]) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn get_continuous_states(&mut self, _x: &mut [f64]) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn get_derivatives(&mut self, _dx: &mut [f64]) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn get_event_indicators(&mut self, _z: &mut [f64]) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn get_nominals(&mut self, _nominal: &mut [f64]) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn enter_event_mode(&mut self) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
+    fn enter_continuous_time_mode(&mut self) -> Result<(), FmiError> {
+        Err(NOT_MODEL_EXCHANGE)
+    }
 }
+
+const NOT_MODEL_EXCHANGE: FmiError = FmiError::Unsupported {
+    why: "the instance is not a Model Exchange instance",
+};
 
 /// Everything an FMU state saves: the life-cycle data and the whole model.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -171,6 +221,42 @@ impl<M: Model> Instance<M> {
     fn fail(&mut self, error: ModelError) -> FmiError {
         self.current.state = State::Error;
         FmiError::Model(error)
+    }
+}
+
+/// What [`crate::fmi::exchange`] needs of an instance beyond [`Component`].
+impl<M: Model> Instance<M> {
+    /// Snapshots of this instance carry `key` instead of the GUID, so that states of
+    /// another interface of the same model are refused.
+    pub(crate) fn with_snapshot_key(mut self, key: String) -> Self {
+        self.guid = key;
+        self
+    }
+
+    pub(crate) fn set_state(&mut self, state: State) {
+        self.current.state = state;
+    }
+
+    pub(crate) fn set_time(&mut self, t: f64) {
+        self.current.time = t;
+    }
+
+    pub(crate) fn model(&self) -> &M {
+        &self.current.model
+    }
+
+    pub(crate) fn model_mut(&mut self) -> &mut M {
+        &mut self.current.model
+    }
+
+    /// The Error state for a refusal of the model.
+    pub(crate) fn model_failed(&mut self, error: ModelError) -> FmiError {
+        self.fail(error)
+    }
+
+    /// The table row of `vr`.
+    pub(crate) fn row(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
+        self.variable(vr)
     }
 }
 

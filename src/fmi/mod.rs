@@ -21,6 +21,7 @@
 
 pub mod description;
 pub mod error;
+pub mod exchange;
 pub mod exports;
 pub mod handle;
 pub mod instance;

@@ -174,3 +174,43 @@ pub fn guid<M: Model>() -> String {
         &hex[20..32]
     )
 }
+
+/// One continuous state of a [`ModelExchange`] model, as the importer's solver sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct ContinuousState {
+    /// The state variable (a Real row of the table).
+    pub state: ValueReference,
+    /// Its time derivative (a Real row of the table, `derivative=` the state in the XML).
+    pub derivative: ValueReference,
+    /// Typical magnitude, for the importer's error control.
+    pub nominal: f64,
+    /// The states and inputs the derivative depends on directly.
+    pub derivative_depends_on: &'static [ValueReference],
+}
+
+/// A model that can also be exported as FMI 2.0 Model Exchange: the importer integrates
+/// `CONTINUOUS_STATES` with its own solver. Opting in is implementing this trait and
+/// registering the model with [`crate::fmi::registry::ModelEntry::with_model_exchange`].
+pub trait ModelExchange: Model {
+    /// The state vector, in the order of `fmi2GetContinuousStates`.
+    const CONTINUOUS_STATES: &'static [ContinuousState];
+    /// One line per event indicator (its sign change is a state event).
+    const EVENT_INDICATORS: &'static [&'static str];
+    /// For outputs: the continuous states each depends on directly.
+    const OUTPUT_STATE_DEPENDENCIES: &'static [(ValueReference, &'static [ValueReference])];
+
+    /// `fmi2SetTime` (and the start time, through `initialize`).
+    fn set_time(&mut self, t: f64);
+    /// Writes the state vector; `x.len()` is `CONTINUOUS_STATES.len()`.
+    fn continuous_states(&self, x: &mut [f64]);
+    /// Takes a new state vector of that length; refuses what the model cannot take.
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError>;
+    /// Writes the derivatives at the current time, states and inputs.
+    fn derivatives(&self, dx: &mut [f64]);
+    /// Writes the event indicators; `z.len()` is `EVENT_INDICATORS.len()`.
+    fn event_indicators(&self, z: &mut [f64]);
+    /// `∂unknown/∂known` at the current point: `unknown` an output or a state derivative,
+    /// `known` a state or an input, all checked by the FMI layer. Zero where there is no
+    /// direct dependency.
+    fn partial_derivative(&self, unknown: ValueReference, known: ValueReference) -> f64;
+}

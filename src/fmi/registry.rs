@@ -1,14 +1,18 @@
 //! The models one binary exports, found by the GUID the importer passes to `fmi2Instantiate`.
 
 use crate::fmi::error::FmiError;
+use crate::fmi::exchange::ExchangeInstance;
 use crate::fmi::instance::{Component, Instance};
-use crate::fmi::model::{guid, Model};
+use crate::fmi::model::{guid, Model, ModelExchange};
+use crate::fmi::state::Interface;
 
 /// One exportable model: how to recognise it and how to make an instance of it.
 pub struct ModelEntry {
     pub identifier: &'static str,
     pub guid: fn() -> String,
     pub instantiate: fn() -> Result<Box<dyn Component>, FmiError>,
+    /// `Some` for a model that also offers Model Exchange.
+    pub instantiate_model_exchange: Option<fn() -> Result<Box<dyn Component>, FmiError>>,
 }
 
 impl ModelEntry {
@@ -17,8 +21,30 @@ impl ModelEntry {
             identifier: M::MODEL_IDENTIFIER,
             guid: guid::<M>,
             instantiate: instantiate::<M>,
+            instantiate_model_exchange: None,
         }
     }
+
+    /// A model offering both interfaces; its co-simulation instances also answer
+    /// directional derivatives.
+    pub const fn with_model_exchange<M: ModelExchange>() -> Self {
+        Self {
+            identifier: M::MODEL_IDENTIFIER,
+            guid: guid::<M>,
+            instantiate: instantiate_exchange::<M, false>,
+            instantiate_model_exchange: Some(instantiate_exchange::<M, true>),
+        }
+    }
+}
+
+fn instantiate_exchange<M: ModelExchange, const ME: bool>() -> Result<Box<dyn Component>, FmiError>
+{
+    let interface = if ME {
+        Interface::ModelExchange
+    } else {
+        Interface::CoSimulation
+    };
+    Ok(Box::new(ExchangeInstance::<M>::new(interface)?))
 }
 
 fn instantiate<M: Model>() -> Result<Box<dyn Component>, FmiError> {

@@ -14,6 +14,12 @@ pub enum State {
     StepComplete,
     /// After `fmi2Terminate`.
     Terminated,
+    /// Model Exchange: after `fmi2ExitInitializationMode` or `fmi2EnterEventMode`; discrete
+    /// states may change here (standard §3.2.3).
+    EventMode,
+    /// Model Exchange: between `fmi2EnterContinuousTimeMode` and the next event; the
+    /// importer's solver sets time and states and reads derivatives.
+    ContinuousTimeMode,
     /// A call failed in the model; only inspection, restoring a state or a reset may follow.
     Error,
     /// A call panicked; only `fmi2FreeInstance` (and freeing FMU states) may follow.
@@ -61,6 +67,23 @@ pub enum Call {
     GetIntegerStatus,
     GetBooleanStatus,
     GetStringStatus,
+    SetTime,
+    SetContinuousStates,
+    GetDerivatives,
+    GetEventIndicators,
+    GetContinuousStates,
+    GetNominalsOfContinuousStates,
+    EnterEventMode,
+    NewDiscreteStates,
+    EnterContinuousTimeMode,
+    CompletedIntegratorStep,
+}
+
+/// The interface an instance was created for (`fmuType` of `fmi2Instantiate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
 }
 
 impl Call {
@@ -99,6 +122,16 @@ impl Call {
             Self::GetIntegerStatus => "fmi2GetIntegerStatus",
             Self::GetBooleanStatus => "fmi2GetBooleanStatus",
             Self::GetStringStatus => "fmi2GetStringStatus",
+            Self::SetTime => "fmi2SetTime",
+            Self::SetContinuousStates => "fmi2SetContinuousStates",
+            Self::GetDerivatives => "fmi2GetDerivatives",
+            Self::GetEventIndicators => "fmi2GetEventIndicators",
+            Self::GetContinuousStates => "fmi2GetContinuousStates",
+            Self::GetNominalsOfContinuousStates => "fmi2GetNominalsOfContinuousStates",
+            Self::EnterEventMode => "fmi2EnterEventMode",
+            Self::NewDiscreteStates => "fmi2NewDiscreteStates",
+            Self::EnterContinuousTimeMode => "fmi2EnterContinuousTimeMode",
+            Self::CompletedIntegratorStep => "fmi2CompletedIntegratorStep",
         }
     }
 
@@ -142,6 +175,75 @@ impl Call {
             | Self::SetRealInputDerivatives
             | Self::GetRealOutputDerivatives
             | Self::CancelStep => !matches!(state, Fatal),
+            Self::SetTime
+            | Self::SetContinuousStates
+            | Self::GetDerivatives
+            | Self::GetEventIndicators
+            | Self::GetContinuousStates
+            | Self::GetNominalsOfContinuousStates
+            | Self::EnterEventMode
+            | Self::NewDiscreteStates
+            | Self::EnterContinuousTimeMode
+            | Self::CompletedIntegratorStep => false,
+        }
+    }
+
+    /// Whether the call is allowed in `state` of an instance of `interface`.
+    pub const fn allowed(self, interface: Interface, state: State) -> bool {
+        match interface {
+            Interface::CoSimulation => self.allowed_in(state),
+            Interface::ModelExchange => self.allowed_in_model_exchange(state),
+        }
+    }
+
+    /// The Model Exchange table (standard §3.2.3), made lenient as [`Call::allowed_in`] is:
+    /// getters before initialisation, `fmi2Terminate` after an error. The co-simulation
+    /// calls are never allowed.
+    pub const fn allowed_in_model_exchange(self, state: State) -> bool {
+        use State::*;
+        match self {
+            Self::Instantiate | Self::FreeInstance | Self::FreeFmuState => true,
+            Self::SetupExperiment | Self::EnterInitializationMode => matches!(state, Instantiated),
+            Self::ExitInitializationMode => matches!(state, InitializationMode),
+            Self::SetReal => matches!(
+                state,
+                Instantiated | InitializationMode | EventMode | ContinuousTimeMode
+            ),
+            // Only continuous-time Reals may change outside events.
+            Self::SetInteger | Self::SetBoolean | Self::SetString => {
+                matches!(state, Instantiated | InitializationMode | EventMode)
+            }
+            Self::Terminate => matches!(state, EventMode | ContinuousTimeMode | Error),
+            Self::SetTime | Self::EnterEventMode => matches!(state, EventMode | ContinuousTimeMode),
+            Self::NewDiscreteStates | Self::EnterContinuousTimeMode => matches!(state, EventMode),
+            Self::SetContinuousStates | Self::CompletedIntegratorStep => {
+                matches!(state, ContinuousTimeMode)
+            }
+            Self::GetNominalsOfContinuousStates => !matches!(state, InitializationMode | Fatal),
+            Self::GetFmuState => !matches!(state, Fatal),
+            Self::SetDebugLogging
+            | Self::Reset
+            | Self::GetReal
+            | Self::GetInteger
+            | Self::GetBoolean
+            | Self::GetString
+            | Self::SetFmuState
+            | Self::SerializedFmuStateSize
+            | Self::SerializeFmuState
+            | Self::DeserializeFmuState
+            | Self::GetDirectionalDerivative
+            | Self::GetDerivatives
+            | Self::GetEventIndicators
+            | Self::GetContinuousStates => !matches!(state, Fatal),
+            Self::DoStep
+            | Self::CancelStep
+            | Self::SetRealInputDerivatives
+            | Self::GetRealOutputDerivatives
+            | Self::GetStatus
+            | Self::GetRealStatus
+            | Self::GetIntegerStatus
+            | Self::GetBooleanStatus
+            | Self::GetStringStatus => false,
         }
     }
 }

@@ -9,7 +9,7 @@ use crate::fmi::registry::ModelEntry;
 
 /// Every model this binary exports; `fmi2Instantiate` picks one by GUID.
 pub static REGISTRY: &[ModelEntry] = &[
-    ModelEntry::of::<plant::PlantFmu>(),
+    ModelEntry::with_model_exchange::<plant::PlantFmu>(),
     ModelEntry::of::<adaptive::AdaptiveFmu>(),
     ModelEntry::of::<pid::PidFmu>(),
 ];

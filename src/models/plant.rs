@@ -1,9 +1,12 @@
 //! `HddPlant`: the VCM actuator with LuGre pivot friction (SPEC §1, §4) as a co-simulation FMU.
 
-use super::table::{input, output, parameter, set_checked};
-use crate::fmi::model::{ModelError, ValueReference, Variable};
+use super::table::{input, local, output, parameter, set_checked};
+use crate::fmi::model::{ContinuousState, ModelError, ModelExchange, ValueReference, Variable};
 use crate::params::{check, Rule};
-use crate::plant::{default_tolerances, friction_force, Plant, PlantParams, PlantState};
+use crate::plant::{
+    default_tolerances, friction_force, state_derivative, state_jacobian, Plant, PlantParams,
+    PlantState,
+};
 use serde::{Deserialize, Serialize};
 
 /// The plant FMU: parameters and inputs as set, and the plant once initialized.
@@ -18,6 +21,9 @@ pub struct PlantFmu {
     external_disturbance: f64,
     /// `None` until `initialize`; the outputs read `initial` until then.
     plant: Option<Plant>,
+    /// The time the state belongs to: the start time, the end of the last step, or what
+    /// `fmi2SetTime` gave (Model Exchange). The derivatives depend on it through d(t).
+    time: f64,
 }
 
 impl PlantFmu {
@@ -33,12 +39,39 @@ impl PlantFmu {
             None => friction_force(&self.params, &self.initial),
         }
     }
+
+    /// The parameters the state derivatives use: those of the plant once it exists.
+    fn active_params(&self) -> &PlantParams {
+        self.plant.as_ref().map_or(&self.params, |p| p.params())
+    }
+
+    /// `(ẋ, ẍ, ż)` at the current time, state and inputs (eq. 1, 4).
+    fn state_rates(&self) -> [f64; 3] {
+        let rates = state_derivative(
+            self.active_params(),
+            &self.state(),
+            self.time,
+            self.control - self.external_disturbance,
+        );
+        [rates[0], rates[1], rates[2]]
+    }
 }
+
+/// Value references of the continuous states and their derivatives.
+const VR_U: ValueReference = 0;
+const VR_D_EXT: ValueReference = 1;
+const VR_X: ValueReference = 2;
+const VR_V: ValueReference = 3;
+const VR_FRICTION: ValueReference = 4;
+const VR_Z: ValueReference = 5;
+const VR_DER_X: ValueReference = 19;
+const VR_DER_V: ValueReference = 20;
+const VR_DER_Z: ValueReference = 21;
 
 /// `depends_on` of an output that sees the inputs only through the integration.
 const NO_INPUTS: &[ValueReference] = &[];
 
-static VARIABLES: [Variable<PlantFmu>; 19] = [
+static VARIABLES: [Variable<PlantFmu>; 22] = [
     input(
         "u",
         0,
@@ -191,6 +224,27 @@ static VARIABLES: [Variable<PlantFmu>; 19] = [
         |s| s.initial.bristle_deflection,
         |s, v| set_checked(&mut s.initial.bristle_deflection, "z0", v, Rule::Finite),
     ),
+    local(
+        "der(x)",
+        VR_DER_X,
+        Some("m/s"),
+        "Derivative of the state x: the velocity dx/dt (Model Exchange)",
+        |s| s.state_rates()[0],
+    ),
+    local(
+        "der(v)",
+        VR_DER_V,
+        Some("m/s2"),
+        "Derivative of the state v: acceleration (u - h - d(t))/m (eq. 1, Model Exchange)",
+        |s| s.state_rates()[1],
+    ),
+    local(
+        "der(z)",
+        VR_DER_Z,
+        Some("m/s"),
+        "Derivative of the state z: bristle rate dz/dt (eq. 4, Model Exchange)",
+        |s| s.state_rates()[2],
+    ),
 ];
 
 impl crate::fmi::model::Model for PlantFmu {
@@ -211,12 +265,14 @@ impl crate::fmi::model::Model for PlantFmu {
             control: 0.0,
             external_disturbance: 0.0,
             plant: None,
+            time: 0.0,
         }
     }
 
     /// The importer's relative tolerance `tol` scales all of [`default_tolerances`] by
     /// `tol / 1e-6`, so the absolute tolerances keep their ratio to each state's size.
-    fn initialize(&mut self, _start_time: f64, tolerance: Option<f64>) -> Result<(), ModelError> {
+    fn initialize(&mut self, start_time: f64, tolerance: Option<f64>) -> Result<(), ModelError> {
+        self.time = start_time;
         let defaults = default_tolerances();
         let tolerances = match tolerance {
             Some(tol) => {
@@ -243,11 +299,128 @@ impl crate::fmi::model::Model for PlantFmu {
         if let Some(plant) = &mut self.plant {
             plant.advance(t, h, self.control, self.external_disturbance)?;
         }
+        self.time = t + h;
         Ok(())
+    }
+
+    fn start_at(&mut self, start_time: f64) {
+        self.time = start_time;
     }
 
     fn documentation() -> &'static str {
         DOCUMENTATION
+    }
+}
+
+/// The plant as Model Exchange: the importer integrates `(x, v, z)` itself.
+impl ModelExchange for PlantFmu {
+    /// Nominals at the scales of [`default_tolerances`]: positions ~0.1 m, velocities
+    /// ~1 m/s, bristle deflections ~fs/sigma0 = 1.5e-5 m.
+    const CONTINUOUS_STATES: &'static [ContinuousState] = &[
+        ContinuousState {
+            state: VR_X,
+            derivative: VR_DER_X,
+            nominal: 0.1,
+            derivative_depends_on: &[VR_V],
+        },
+        ContinuousState {
+            state: VR_V,
+            derivative: VR_DER_V,
+            nominal: 1.0,
+            derivative_depends_on: &[VR_U, VR_D_EXT, VR_X, VR_V, VR_Z],
+        },
+        ContinuousState {
+            state: VR_Z,
+            derivative: VR_DER_Z,
+            nominal: 1e-5,
+            derivative_depends_on: &[VR_X, VR_V, VR_Z],
+        },
+    ];
+    const EVENT_INDICATORS: &'static [&'static str] =
+        &["velocity v: |v| in eq. 4 has its kink where v changes sign"];
+    const OUTPUT_STATE_DEPENDENCIES: &'static [(ValueReference, &'static [ValueReference])] = &[
+        (VR_X, &[VR_X]),
+        (VR_V, &[VR_V]),
+        (VR_FRICTION, &[VR_X, VR_V, VR_Z]),
+        (VR_Z, &[VR_Z]),
+    ];
+
+    fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        let s = self.state();
+        for (out, value) in x
+            .iter_mut()
+            .zip([s.position, s.velocity, s.bristle_deflection])
+        {
+            *out = value;
+        }
+    }
+
+    /// Before initialization the states are the initial values `x0`, `v0`, `z0`.
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        let [position, velocity, bristle_deflection] = [0, 1, 2].map(|i| x.get(i).copied());
+        let state = PlantState {
+            position: position.unwrap_or(0.0),
+            velocity: velocity.unwrap_or(0.0),
+            bristle_deflection: bristle_deflection.unwrap_or(0.0),
+        };
+        match &mut self.plant {
+            Some(plant) => plant.set_state(state),
+            None => self.initial = state,
+        }
+        Ok(())
+    }
+
+    fn derivatives(&self, dx: &mut [f64]) {
+        for (out, value) in dx.iter_mut().zip(self.state_rates()) {
+            *out = value;
+        }
+    }
+
+    fn event_indicators(&self, z: &mut [f64]) {
+        if let Some(out) = z.first_mut() {
+            *out = self.state().velocity;
+        }
+    }
+
+    /// Rows: the derivatives from the plant's Jacobian, the outputs from eq. 3 (`h` through
+    /// `ẍ = (u − d_ext − h − d)/m`, so `∂h = −m·∂ẍ` over the states).
+    fn partial_derivative(&self, unknown: ValueReference, known: ValueReference) -> f64 {
+        let params = self.active_params();
+        let column = match known {
+            VR_X => 0,
+            VR_V => 1,
+            VR_Z => 2,
+            // Inputs: they enter only ẍ, as (u − d_ext)/m.
+            VR_U | VR_D_EXT => {
+                let sign = if known == VR_U { 1.0 } else { -1.0 };
+                return if unknown == VR_DER_V {
+                    sign / params.mass
+                } else {
+                    0.0
+                };
+            }
+            _ => return 0.0,
+        };
+        let jacobian = state_jacobian(params, &self.state());
+        match unknown {
+            VR_DER_X => jacobian[(0, column)],
+            VR_DER_V => jacobian[(1, column)],
+            VR_DER_Z => jacobian[(2, column)],
+            VR_X | VR_V | VR_Z => {
+                let row = [VR_X, VR_V, VR_Z].iter().position(|&vr| vr == unknown);
+                if row == Some(column) {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            VR_FRICTION => -params.mass * jacobian[(1, column)],
+            _ => 0.0,
+        }
     }
 }
 

@@ -123,6 +123,26 @@ pub const fn output<M>(
     }
 }
 
+/// A continuous, read-only Real local variable (e.g. a state derivative).
+pub const fn local<M>(
+    name: &'static str,
+    value_reference: ValueReference,
+    unit: Option<&'static str>,
+    description: &'static str,
+    get: fn(&M) -> f64,
+) -> Variable<M> {
+    Variable {
+        name,
+        value_reference,
+        description,
+        causality: Causality::Local,
+        variability: Variability::Continuous,
+        unit,
+        access: Access::Real { get, set: None },
+        depends_on: &[],
+    }
+}
+
 /// Stores `value` in `slot` if it passes `rule`; the error names the variable.
 pub fn set_checked(
     slot: &mut f64,

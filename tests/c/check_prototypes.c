@@ -53,6 +53,16 @@ static const struct {
     fmi2GetIntegerStatusTYPE *getIntegerStatus;
     fmi2GetBooleanStatusTYPE *getBooleanStatus;
     fmi2GetStringStatusTYPE *getStringStatus;
+    fmi2EnterEventModeTYPE *enterEventMode;
+    fmi2NewDiscreteStatesTYPE *newDiscreteStates;
+    fmi2EnterContinuousTimeModeTYPE *enterContinuousTimeMode;
+    fmi2CompletedIntegratorStepTYPE *completedIntegratorStep;
+    fmi2SetTimeTYPE *setTime;
+    fmi2SetContinuousStatesTYPE *setContinuousStates;
+    fmi2GetDerivativesTYPE *getDerivatives;
+    fmi2GetEventIndicatorsTYPE *getEventIndicators;
+    fmi2GetContinuousStatesTYPE *getContinuousStates;
+    fmi2GetNominalsOfContinuousStatesTYPE *getNominalsOfContinuousStates;
 } exported = {
     fmi2GetTypesPlatform,
     fmi2GetVersion,
@@ -88,6 +98,16 @@ static const struct {
     fmi2GetIntegerStatus,
     fmi2GetBooleanStatus,
     fmi2GetStringStatus,
+    fmi2EnterEventMode,
+    fmi2NewDiscreteStates,
+    fmi2EnterContinuousTimeMode,
+    fmi2CompletedIntegratorStep,
+    fmi2SetTime,
+    fmi2SetContinuousStates,
+    fmi2GetDerivatives,
+    fmi2GetEventIndicators,
+    fmi2GetContinuousStates,
+    fmi2GetNominalsOfContinuousStates,
 };
 
 int main(void) {
