@@ -672,3 +672,95 @@ fn documentation_lists_every_variable() {
     assert!(pid.contains("|u| &lt;= u_max"));
     assert!(!pid.contains("|u| <= u_max, with"));
 }
+
+/// The plant's committed description (with Model Exchange): the `ModelExchange` element, the
+/// `derivative` attributes, and `Derivatives` whose dependencies are exactly the states and
+/// inputs whose change moves each derivative (found by perturbing the model, with κ > 0 so
+/// that x enters through α).
+#[test]
+fn the_plant_describes_model_exchange_with_exact_derivative_dependencies() {
+    use hdd_servo_fmu::fmi::description::model_description_xml_with_exchange;
+    use hdd_servo_fmu::fmi::model::ModelExchange;
+    let (root, _) = parse(&model_description_xml_with_exchange::<PlantFmu>());
+    assert_eq!(root.attr("numberOfEventIndicators"), Some("1"));
+    let me = root.child("ModelExchange");
+    assert_eq!(me.attr("modelIdentifier"), Some("HddPlant"));
+    assert_eq!(me.attr("providesDirectionalDerivative"), Some("true"));
+    assert_eq!(me.attr("completedIntegratorStepNotNeeded"), Some("true"));
+    let cs = root.child("CoSimulation");
+    assert_eq!(cs.attr("providesDirectionalDerivative"), Some("true"));
+    let svs = scalar_variables(&root);
+    let index_of = |name: &str| {
+        1 + svs
+            .iter()
+            .position(|sv| sv.attr("name") == Some(name))
+            .unwrap()
+    };
+    for (derivative, state) in [("der(x)", "x"), ("der(v)", "v"), ("der(z)", "z")] {
+        let sv = svs[index_of(derivative) - 1];
+        assert_eq!(sv.attr("causality"), Some("local"));
+        let expected = index_of(state).to_string();
+        assert_eq!(type_element(sv).attr("derivative"), Some(expected.as_str()));
+    }
+    let derivatives: Vec<&Element> = root
+        .child("ModelStructure")
+        .child("Derivatives")
+        .children_named("Unknown")
+        .collect();
+    let listed: Vec<usize> = derivatives
+        .iter()
+        .map(|u| u.expect_attr("index").parse().unwrap())
+        .collect();
+    assert_eq!(listed, ["der(x)", "der(v)", "der(z)"].map(index_of));
+
+    // Which derivative moves when each known moves.
+    let set = |model: &mut PlantFmu, name: &str, value: f64| {
+        let row = PlantFmu::variables()
+            .iter()
+            .find(|v| v.name == name)
+            .unwrap();
+        match row.access {
+            Access::Real { set: Some(set), .. } => set(model, value).unwrap(),
+            _ => panic!("{name} is not settable"),
+        }
+    };
+    let mut model = PlantFmu::new();
+    set(&mut model, "kappa", 0.5);
+    model.initialize(0.0, None).unwrap();
+    model.set_time(0.3);
+    let base_x = [0.2, 0.05, 3e-6];
+    let base_u = [0.7, 0.1];
+    let rates = |x: [f64; 3], u: [f64; 2]| {
+        let mut m = model.clone();
+        m.set_continuous_states(&x).unwrap();
+        set(&mut m, "u", u[0]);
+        set(&mut m, "d_ext", u[1]);
+        let mut dx = [0.0; 3];
+        m.derivatives(&mut dx);
+        dx
+    };
+    let base = rates(base_x, base_u);
+    let knowns = ["x", "v", "z", "u", "d_ext"];
+    let mut depends: Vec<Vec<usize>> = vec![Vec::new(); 3];
+    for (k, known) in knowns.iter().enumerate() {
+        let (mut x, mut u) = (base_x, base_u);
+        match k {
+            0..=2 => x[k] *= 1.01,
+            _ => u[k - 3] += 0.01,
+        }
+        for (i, (&moved, &was)) in rates(x, u).iter().zip(&base).enumerate() {
+            if moved != was {
+                depends[i].push(index_of(known));
+            }
+        }
+    }
+    for (unknown, mut expected) in derivatives.iter().zip(depends) {
+        expected.sort_unstable();
+        assert_eq!(
+            indices(unknown.expect_attr("dependencies")),
+            expected,
+            "{}",
+            unknown.expect_attr("index")
+        );
+    }
+}

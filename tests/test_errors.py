@@ -349,8 +349,13 @@ def raw_instantiate(slave, log, name=b"raw", kind=fmi2CoSimulation, guid=None, c
 def test_instantiate_refuses_model_exchange_null_name_and_null_callbacks(any_fmu, make_slave, log):
     loader = make_slave(any_fmu, log, instantiate=False)
     try:
-        assert raw_instantiate(loader, log, kind=fmi2ModelExchange) is None
-        assert log.find(fmi2Error), "model exchange: no reason logged"
+        if any_fmu.md.modelExchange is None:
+            assert raw_instantiate(loader, log, kind=fmi2ModelExchange) is None
+            assert log.find(fmi2Error), "model exchange: no reason logged"
+        else:  # the plant offers both interfaces (tests/test_model_exchange.py)
+            component = raw_instantiate(loader, log, kind=fmi2ModelExchange)
+            assert component is not None
+            loader._functions["fmi2FreeInstance"](component)
         assert raw_instantiate(loader, log, name=None) is None
         assert raw_instantiate(loader, log, callbacks=False) is None
         component = raw_instantiate(loader, log)

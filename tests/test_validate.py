@@ -116,7 +116,8 @@ def test_validate_fmu_finds_no_problems(any_fmu):
 def test_identity_and_cs_capabilities(any_fmu):
     md = any_fmu.md
     assert md.fmiVersion == "2.0"
-    assert md.modelExchange is None
+    # The plant also declares Model Exchange (tests/test_model_exchange.py).
+    assert (md.modelExchange is not None) == (any_fmu.model_id == "HddPlant")
     cs = md.coSimulation
     assert cs is not None and cs.modelIdentifier == any_fmu.model_id
     assert cs.canHandleVariableCommunicationStepSize

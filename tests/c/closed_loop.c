@@ -230,8 +230,14 @@ static void misuse(const Fmu *fmu) {
 
     count.errors = 0;
     c = instantiate(fmu, "model-exchange", fmu->guid, fmi2ModelExchange, &callbacks, fmi2True);
-    snprintf(what, sizeof what, "%s: fmi2Instantiate for model exchange gives NULL and logs an error", fmu->id);
-    expect(c == NULL && count.errors > 0, what);
+    if (strcmp(fmu->id, "HddPlant") == 0) {
+        /* The plant offers Model Exchange too, from the same binary and GUID. */
+        snprintf(what, sizeof what, "%s: fmi2Instantiate for model exchange gives an instance", fmu->id);
+        expect(c != NULL && count.errors == 0, what);
+    } else {
+        snprintf(what, sizeof what, "%s: fmi2Instantiate for model exchange gives NULL and logs an error", fmu->id);
+        expect(c == NULL && count.errors > 0, what);
+    }
     if (c) {
         fmu->freeInstance(c);
     }
