@@ -1,5 +1,6 @@
 //! The generic FMI 2.0 co-simulation layer. It knows nothing of physics: models plug in
-//! through [`model::Model`] and a variable table.
+//! through [`model::Model`] and a variable table. A model that implements
+//! [`model::ModelExchange`] as well is also offered as Model Exchange ([`exchange`]).
 //!
 //! # The call flow of one `fmi2DoStep`
 //!

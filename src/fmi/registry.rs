@@ -6,13 +6,16 @@ use crate::fmi::instance::{Component, Instance};
 use crate::fmi::model::{guid, Model, ModelExchange};
 use crate::fmi::state::Interface;
 
+/// Makes an instance of one model for one interface.
+pub type Instantiate = fn() -> Result<Box<dyn Component>, FmiError>;
+
 /// One exportable model: how to recognise it and how to make an instance of it.
 pub struct ModelEntry {
     pub identifier: &'static str,
     pub guid: fn() -> String,
     pub instantiate: fn() -> Result<Box<dyn Component>, FmiError>,
     /// `Some` for a model that also offers Model Exchange.
-    pub instantiate_model_exchange: Option<fn() -> Result<Box<dyn Component>, FmiError>>,
+    pub instantiate_model_exchange: Option<Instantiate>,
 }
 
 impl ModelEntry {
