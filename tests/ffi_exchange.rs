@@ -742,3 +742,186 @@ fn states_of_one_interface_are_refused_by_the_other() {
         assert_eq!(me.free_state(state), fmi2OK);
     }
 }
+
+/// A second Model Exchange model, `ẋ = −x` with one state: the layer is generic (one state,
+/// no inputs), and its derivative panics at `x = 13`, which makes the Fatal state reachable.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+struct Decay {
+    x: f64,
+}
+
+static DECAY_VARIABLES: [hdd_servo_fmu::fmi::model::Variable<Decay>; 2] = {
+    use hdd_servo_fmu::fmi::model::{Access, Causality, Variability, Variable};
+    [
+        Variable {
+            name: "x",
+            value_reference: 0,
+            description: "state",
+            causality: Causality::Output,
+            variability: Variability::Continuous,
+            unit: None,
+            access: Access::Real {
+                get: |m| m.x,
+                set: None,
+            },
+            depends_on: &[],
+        },
+        Variable {
+            name: "der(x)",
+            value_reference: 1,
+            description: "its derivative",
+            causality: Causality::Local,
+            variability: Variability::Continuous,
+            unit: None,
+            access: Access::Real {
+                get: |m| -m.x,
+                set: None,
+            },
+            depends_on: &[],
+        },
+    ]
+};
+
+impl Model for Decay {
+    const MODEL_IDENTIFIER: &'static str = "TestDecay";
+    const DESCRIPTION: &'static str = "x' = -x";
+    fn variables() -> &'static [hdd_servo_fmu::fmi::model::Variable<Self>] {
+        &DECAY_VARIABLES
+    }
+    fn new() -> Self {
+        Self { x: 1.0 }
+    }
+    fn initialize(
+        &mut self,
+        _start_time: f64,
+        _tolerance: Option<f64>,
+    ) -> Result<(), hdd_servo_fmu::fmi::model::ModelError> {
+        Ok(())
+    }
+    fn do_step(&mut self, _t: f64, h: f64) -> Result<(), hdd_servo_fmu::fmi::model::ModelError> {
+        self.x *= (-h).exp();
+        Ok(())
+    }
+    fn documentation() -> &'static str {
+        "<p>test</p>"
+    }
+}
+
+impl hdd_servo_fmu::fmi::model::ModelExchange for Decay {
+    const CONTINUOUS_STATES: &'static [hdd_servo_fmu::fmi::model::ContinuousState] =
+        &[hdd_servo_fmu::fmi::model::ContinuousState {
+            state: 0,
+            derivative: 1,
+            nominal: 1.0,
+            derivative_depends_on: &[0],
+        }];
+    const EVENT_INDICATORS: &'static [&'static str] = &[];
+    const OUTPUT_STATE_DEPENDENCIES: &'static [(u32, &'static [u32])] = &[(0, &[0])];
+    fn set_time(&mut self, _t: f64) {}
+    fn continuous_states(&self, x: &mut [f64]) {
+        x[0] = self.x;
+    }
+    fn set_continuous_states(
+        &mut self,
+        x: &[f64],
+    ) -> Result<(), hdd_servo_fmu::fmi::model::ModelError> {
+        self.x = x[0];
+        Ok(())
+    }
+    fn derivatives(&self, dx: &mut [f64]) {
+        assert!(self.x != 13.0, "the test's panic");
+        dx[0] = -self.x;
+    }
+    fn event_indicators(&self, _z: &mut [f64]) {}
+    fn partial_derivative(&self, unknown: u32, known: u32) -> f64 {
+        match (unknown, known) {
+            (1, 0) => -1.0,
+            (0, 0) => 1.0,
+            _ => 0.0,
+        }
+    }
+}
+
+static DECAY_REGISTRY: &[hdd_servo_fmu::fmi::registry::ModelEntry] =
+    &[hdd_servo_fmu::fmi::registry::ModelEntry::with_model_exchange::<Decay>()];
+
+fn decay_me() -> Fmu {
+    let log = Box::<Log>::default();
+    let functions = log.callbacks(true);
+    let guid = CString::new(guid::<Decay>()).unwrap();
+    // SAFETY: valid strings and callbacks for the duration of the call.
+    let c = unsafe {
+        instantiate_from(
+            DECAY_REGISTRY,
+            c"decay".as_ptr(),
+            fmi2ModelExchange,
+            guid.as_ptr(),
+            ptr::null(),
+            &functions,
+            fmi2False,
+            fmi2False,
+        )
+    };
+    assert!(!c.is_null(), "{:?}", log.entries());
+    Fmu { c, log }
+}
+
+#[test]
+fn a_one_state_model_without_indicators_and_the_fatal_state() {
+    let fmu = decay_me().initialized(0.0, None);
+    assert_eq!(fmu.continuous_mode(), fmi2OK);
+    let mut x = [0.0];
+    // SAFETY: a live instance, arrays of the lengths passed.
+    unsafe {
+        assert_eq!(fmi2GetContinuousStates(fmu.c, x.as_mut_ptr(), 1), fmi2OK);
+        assert_eq!(fmi2GetEventIndicators(fmu.c, ptr::null_mut(), 0), fmi2OK);
+        assert_eq!(
+            fmi2GetContinuousStates(fmu.c, x.as_mut_ptr(), NX),
+            fmi2Error
+        );
+    }
+    assert_eq!(x, [1.0]);
+    assert_eq!(fmu.set_x(&[2.0]), fmi2OK);
+    let mut dx = [0.0];
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { fmi2GetDerivatives(fmu.c, dx.as_mut_ptr(), 1) },
+        fmi2OK
+    );
+    assert_eq!(dx, [-2.0]);
+    assert_eq!(fmu.directional(&[1], &[0], &[3.0]), (fmi2OK, vec![-3.0]));
+    // The panic is caught, reported as fmi2Fatal, and only freeing is allowed afterwards.
+    assert_eq!(fmu.set_x(&[13.0]), fmi2OK);
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { fmi2GetDerivatives(fmu.c, dx.as_mut_ptr(), 1) },
+        fmi2Fatal
+    );
+    let fatal = fmu.log.last().expect("logged");
+    assert_eq!(fatal.status, fmi2Fatal);
+    assert!(
+        fatal.message.starts_with("fmi2GetDerivatives: ")
+            && fatal.message.contains("the test's panic"),
+        "{fatal:?}"
+    );
+    let plant = in_state("ContinuousTimeMode");
+    let state = plant.get_state();
+    let aux = Aux {
+        bytes: plant.serialize(state),
+        fmu: plant,
+        state,
+    };
+    for (name, _, invoke) in calls() {
+        fmu.log.clear();
+        let status = invoke(&fmu, &aux);
+        if name == "fmi2FreeFMUstate" {
+            assert_eq!(status, fmi2OK);
+        } else {
+            assert_eq!(status, fmi2Error, "{name} in Fatal");
+            let expected = format!("{name}: illegal call sequence (state Fatal)");
+            assert_eq!(fmu.log.last().map(|e| e.message), Some(expected));
+        }
+    }
+    let mut state = aux.state;
+    assert_eq!(aux.fmu.free_state(&mut state), fmi2OK);
+}

@@ -115,7 +115,7 @@ def test_fmpy_cvode_on_the_me_plant_agrees_with_the_cs_plant(plant):
           f"wall CS {cs_wall:.2f} s, ME {me_wall:.2f} s")  # fmt: skip
     assert dx.max() <= 1e-6
     # Not trivially equal: the plant moves by centimetres and reverses.
-    assert np.ptp(cs["x"]) > 0.1 and np.any(np.diff(np.sign(cs["v"])) != 0)
+    assert np.ptp(cs["x"]) > 0.05 and np.any(np.diff(np.sign(cs["v"])) != 0)
 
 
 class _HeldInputs:

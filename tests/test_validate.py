@@ -220,9 +220,13 @@ def test_declared_units_are_defined_with_si_exponents(any_fmu):
 def test_plant_outputs_declare_no_direct_dependencies(plant):
     outputs = {u.variable.name: u for u in plant.md.outputs}
     assert set(outputs) == set(OUTPUTS["HddPlant"])
+    # Dependencies on the continuous states, which Model Exchange exposes; none on an input.
+    states = {"x": ["x"], "v": ["v"], "z": ["z"], "friction": ["v", "x", "z"]}
     for name, unknown in outputs.items():
         # A missing attribute would mean "depends on everything" (FMI 2.0 §2.2.8).
-        assert unknown.dependencies == [], f"{name} depends on {unknown.dependencies}"
+        deps = sorted(v.name for v in unknown.dependencies)
+        assert deps == states[name], f"{name} depends on {unknown.dependencies}"
+        assert not any(v.causality == "input" for v in unknown.dependencies), name
 
 
 @pytest.mark.parametrize("model_id", ["HddAdaptiveController", "HddPidController"])
