@@ -166,6 +166,36 @@ pub struct Evaluation {
     pub control: f64,
 }
 
+impl Evaluation {
+    /// Checks an evaluation that did not come from [`AdaptiveController::evaluate`] (a decoded
+    /// FMU state): every signal finite, the basis sized for `lattice`.
+    pub fn validate(&self, lattice: &RbfLattice) -> Result<(), ParameterError> {
+        let r = &self.reference;
+        for (name, value) in [
+            ("xd", r.position),
+            ("vd", r.velocity),
+            ("ad", r.acceleration),
+            ("e", self.error),
+            ("de/dt", self.error_rate),
+            ("r", self.filtered_error),
+            ("d2xr/dt2", self.reference_acceleration),
+            ("u", self.control),
+        ] {
+            check(name, value, Rule::Finite)?;
+        }
+        let n = lattice.nodes_per_axis as f64;
+        check(
+            "rbf_nodes",
+            self.basis.nodes_per_axis() as f64,
+            Rule::Within(n, n),
+        )?;
+        for s in self.basis.nodes() {
+            check("S", s, Rule::Finite)?;
+        }
+        Ok(())
+    }
+}
+
 /// The adaptive controller: design parameters, reference and current estimates.
 ///
 /// Only those three are serialised; a deserialised controller derives the rest again, and

@@ -47,6 +47,25 @@ pub struct PidEvaluation {
     winding_up: bool,
 }
 
+impl PidEvaluation {
+    /// Checks an evaluation that did not come from [`PidController::evaluate`] (a decoded FMU
+    /// state): every signal finite.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        let r = &self.reference;
+        for (name, value) in [
+            ("xd", r.position),
+            ("vd", r.velocity),
+            ("ad", r.acceleration),
+            ("e", self.error),
+            ("de/dt", self.error_rate),
+            ("u", self.control),
+        ] {
+            check(name, value, Rule::Finite)?;
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PidController {
     params: PidParams,

@@ -394,6 +394,37 @@ impl Plant {
     }
 }
 
+/// The plant ODE `ẏ = f(t, y)` of eq. 1 and 4, `y = (x, ẋ, z)`, for an importer that
+/// integrates it itself (FMI Model Exchange); `net_input` is `u − d_ext`.
+pub fn state_derivative(
+    params: &PlantParams,
+    state: &PlantState,
+    t: f64,
+    net_input: f64,
+) -> Vector3<f64> {
+    let system = HeldInputs { params, net_input };
+    let y = state.to_vector();
+    system.rhs(t, &y, &system.point(&y))
+}
+
+/// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
+/// the input; `∂f/∂u = (0, 1/m, 0)`). At `ẋ = 0` it takes `d|ẋ|/dẋ = 0`.
+pub fn state_jacobian(params: &PlantParams, state: &PlantState) -> Matrix3<f64> {
+    let system = HeldInputs {
+        params,
+        net_input: 0.0,
+    };
+    let y = state.to_vector();
+    system.jacobian(&y, &system.point(&y))
+}
+
+impl Plant {
+    /// Puts the plant at `state`, as an importer's solver does between its own steps.
+    pub fn set_state(&mut self, state: PlantState) {
+        self.state = state;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

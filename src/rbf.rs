@@ -220,7 +220,9 @@ impl RbfNetwork {
 }
 
 /// `S(x, ẋ)` in factored form: node `i = ix·n + iv` is `s_i = along_x[ix]·along_v[iv]`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Serialisable because a controller FMU's state holds the evaluation its `u` was held from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Basis {
     nodes_per_axis: usize,
     along_x: [f64; MAX_NODES_PER_AXIS],
@@ -228,6 +230,11 @@ pub struct Basis {
 }
 
 impl Basis {
+    /// Nodes per input dimension `n`.
+    pub fn nodes_per_axis(&self) -> usize {
+        self.nodes_per_axis
+    }
+
     /// Number of nodes `l = n²`.
     pub fn node_count(&self) -> usize {
         self.nodes_per_axis * self.nodes_per_axis

@@ -425,6 +425,12 @@ impl Model for AdaptiveFmu {
     fn validate_restored(&self) -> Result<(), ModelError> {
         self.params.validate()?;
         self.controller.params().validate()?;
+        check("x", self.measurement.position, Rule::Finite)?;
+        check("v", self.measurement.velocity, Rule::Finite)?;
+        check("time", self.time, Rule::Finite)?;
+        if let Some(held) = self.law.held() {
+            held.validate(&self.params.lattice)?;
+        }
         Ok(())
     }
 

@@ -241,6 +241,19 @@ impl Model for PidFmu {
         self.law.compute(|| controller.evaluate(time, measurement));
     }
 
+    fn validate_restored(&self) -> Result<(), ModelError> {
+        self.params.validate()?;
+        self.controller.params().validate()?;
+        check("integral of e", self.controller.integral(), Rule::Finite)?;
+        check("x", self.measurement.position, Rule::Finite)?;
+        check("v", self.measurement.velocity, Rule::Finite)?;
+        check("time", self.time, Rule::Finite)?;
+        if let Some(held) = self.law.held() {
+            held.validate()?;
+        }
+        Ok(())
+    }
+
     fn documentation() -> &'static str {
         DOCUMENTATION
     }
