@@ -453,9 +453,31 @@ fn check_header_and_capabilities<M: Model>(tolerance: Option<&str>) {
     assert_eq!(root.attr("modelName"), Some(M::MODEL_IDENTIFIER));
     assert_eq!(root.attr("guid"), Some(guid::<M>().as_str()));
     assert_eq!(root.attr("description"), Some(M::DESCRIPTION));
+    // Identity and licence, from the library's Cargo metadata (this test is in its package).
     assert_eq!(
         root.attr("generationTool"),
-        Some(format!("hdd-servo-fmu {}", env!("CARGO_PKG_VERSION")).as_str())
+        Some(
+            format!(
+                "hdd-servo-fmu {} (cargo xtask codegen)",
+                env!("CARGO_PKG_VERSION")
+            )
+            .as_str()
+        )
+    );
+    assert_eq!(root.attr("version"), Some(env!("CARGO_PKG_VERSION")));
+    let authors = env!("CARGO_PKG_AUTHORS");
+    assert!(!authors.is_empty(), "Cargo.toml names the authors");
+    assert_eq!(root.attr("author"), Some(authors));
+    let copyright = root.expect_attr("copyright");
+    assert!(
+        copyright.starts_with("Copyright (c) 20") && copyright.ends_with(authors),
+        "{copyright}"
+    );
+    let license = root.expect_attr("license");
+    assert!(
+        license.starts_with(env!("CARGO_PKG_LICENSE"))
+            && license.contains("documentation/licenses/"),
+        "{license}"
     );
     assert_eq!(root.attr("variableNamingConvention"), Some("flat"));
     assert_eq!(root.attr("numberOfEventIndicators"), Some("0"));

@@ -2,10 +2,16 @@
 
 import ctypes
 import math
+import re
+import shutil
+import subprocess
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy.validation import validate_fmu
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 # SPEC §4, typed in from the table: name → unit (None: dimensionless or not checked).
 INPUTS = {
@@ -248,6 +254,44 @@ def test_documentation_and_binary_are_packaged(any_fmu):
     assert f"binaries/linux64/{any_fmu.model_id}.so" in names
 
 
+def test_identity_and_licence_attributes(any_fmu):
+    md = any_fmu.md
+    cargo_toml = (REPO_ROOT / "Cargo.toml").read_text(encoding="utf-8")
+    package = cargo_toml.split("[package]", 1)[1].split("\n[", 1)[0]
+    version = re.search(r'^version = "([^"]+)"', package, re.M).group(1)
+    license = re.search(r'^license = "([^"]+)"', package, re.M).group(1)
+    assert md.version == version
+    assert md.author and md.author in package
+    assert md.copyright.startswith("Copyright (c) ") and md.author in md.copyright
+    assert md.license.startswith(license) and "documentation/licenses/" in md.license
+    assert md.generationTool == f"hdd-servo-fmu {version} (cargo xtask codegen)"
+
+
+def test_licences_of_the_project_and_every_listed_component_are_packaged(any_fmu):
+    with zipfile.ZipFile(any_fmu.path) as zf:
+        names = set(zf.namelist())
+        index = zf.read("documentation/licenses/README.txt").decode("utf-8")
+        texts = {n: zf.read(n).decode("utf-8") for n in names if n.startswith("documentation/licenses/")}
+    # Every block of the index: a folder with at least one non-empty text, each file listed there.
+    blocks = re.findall(r"^(\S+)/\n((?:  .*\n)+)", index, re.M)
+    assert len(blocks) >= 20, index[:500]
+    for folder, body in blocks:
+        files = re.findall(r"^  file: (\S+)", body, re.M)
+        assert files, folder
+        for name in files:
+            text = texts.get(f"documentation/licenses/{folder}/{name}")
+            assert text and text.strip(), f"{folder}/{name}"
+    folders = {folder for folder, _ in blocks}
+    # The project's own licence, the numerics it links, and the standard library.
+    own = [f for f in folders if f.startswith("hdd-servo-fmu-")]
+    assert len(own) == 1
+    assert texts[f"documentation/licenses/{own[0]}/LICENSE-MIT"] == (REPO_ROOT / "LICENSE-MIT").read_text()
+    assert any(f.startswith("nalgebra-") for f in folders)
+    assert "rust-std" in folders
+    # Proc macros run in the compiler and are not linked.
+    assert not any(f.startswith("serde_derive-") for f in folders)
+
+
 def test_binary_exports_all_cs_functions_and_reports_version(any_fmu):
     library = ctypes.CDLL(str(any_fmu.unzipdir / "binaries" / "linux64" / f"{any_fmu.model_id}.so"))
     missing = [f for f in FMI2_CS_FUNCTIONS if not hasattr(library, f)]
@@ -256,3 +300,36 @@ def test_binary_exports_all_cs_functions_and_reports_version(any_fmu):
     library.fmi2GetTypesPlatform.restype = ctypes.c_char_p
     assert library.fmi2GetVersion() == b"2.0"
     assert library.fmi2GetTypesPlatform() == b"default"
+
+
+# What a Rust cdylib may link on x86-64 Linux: glibc's parts and the unwinder.
+C_RUNTIME = {
+    "libc.so.6",
+    "libm.so.6",
+    "libpthread.so.0",
+    "libdl.so.2",
+    "librt.so.1",
+    "libgcc_s.so.1",
+    "ld-linux-x86-64.so.2",
+}
+
+
+def readelf(*args):
+    tool = shutil.which("readelf")
+    assert tool, "readelf (binutils) is needed: the C toolchain of the C tests brings it"
+    return subprocess.run([tool, "-W", *args], check=True, capture_output=True, text=True).stdout
+
+
+def test_binary_loads_on_glibc_2_17_and_links_only_the_c_runtime(any_fmu):
+    """readelf, independently of the packager's own check: manylinux2014's glibc 2.17 baseline."""
+    so = str(any_fmu.unzipdir / "binaries" / "linux64" / f"{any_fmu.model_id}.so")
+    versions = set(re.findall(r"Name: (GLIBC_[0-9.]+)", readelf("--version-info", so)))
+    assert "GLIBC_2.2.5" in versions, versions
+    newest = max(tuple(int(p) for p in v[len("GLIBC_") :].split(".")) for v in versions)
+    assert newest <= (2, 17), f"needs {sorted(versions)}"
+    needed = set(re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", readelf("-d", so)))
+    assert "libc.so.6" in needed and needed <= C_RUNTIME, needed
+    sections = readelf("-S", so)
+    assert ".debug_" not in sections and ".symtab" not in sections
+    exported = set(re.findall(r"\bGLOBAL\s+DEFAULT\s+\d+\s+(fmi2\w+)", readelf("--dyn-syms", so)))
+    assert exported == set(FMI2_CS_FUNCTIONS)

@@ -36,6 +36,19 @@ pub enum Error {
         path: PathBuf,
     },
     NativeLoop(hdd_servo_fmu::closed_loop::LoopError),
+    /// The ELF tables of the binary could not be read.
+    Elf(String),
+    /// The binary would not load on a glibc-2.17 system, or ships what it should not.
+    NotPortable {
+        problems: Vec<String>,
+    },
+    /// `cargo metadata` gave an unexpected graph.
+    Metadata(String),
+    /// A crate linked into the binary has no licence text to ship.
+    NoLicenseText {
+        package: String,
+        license: String,
+    },
     NoTestsCollected {
         runner: &'static str,
     },
@@ -63,6 +76,19 @@ impl fmt::Display for Error {
             Self::Zip { path, source } => write!(f, "{}: {source}", path.display()),
             Self::MissingArtifact { path } => write!(f, "expected `{}` to exist", path.display()),
             Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
+            Self::Elf(e) => write!(f, "cannot read the ELF binary: {e}"),
+            Self::NotPortable { problems } => {
+                write!(
+                    f,
+                    "the packaged binary is not portable: {}",
+                    problems.join("; ")
+                )
+            }
+            Self::Metadata(e) => write!(f, "cargo metadata: {e}"),
+            Self::NoLicenseText { package, license } => write!(
+                f,
+                "{package} ({license}) ships no licence file and has no standard text here"
+            ),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
             Self::UnknownArgument(a) => write!(f, "unknown argument `{a}`"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),

@@ -7,12 +7,14 @@ use std::process::ExitCode;
 mod codegen;
 mod ctests;
 mod error;
-#[cfg(test)]
 mod fmi2;
+mod licenses;
 mod models;
 mod native;
 mod package;
+mod portable;
 mod testcmd;
+mod toolchain;
 mod venv;
 mod workspace;
 

@@ -410,24 +410,15 @@ impl LoopRunner for FmuLoop {
 
 #[cfg(test)]
 mod tests {
-    //! The FMU loop against the native one. These tests package the FMUs first (a release
+    //! The FMU loop against the native one. These tests package the FMUs first (the portable
     //! build of the library, as `cargo xtask package-fmu` does) and unpack them per test.
 
     use super::*;
     use crate::reproduce::NativeLoop;
     use crate::workspace::target_dir;
     use importer::Status;
+    use package::tests::packaged;
     use std::path::PathBuf;
-    use std::sync::OnceLock;
-
-    /// `target/fmu/`, packaged once per test process (the archives are written there atomically).
-    fn packaged() -> &'static Path {
-        static PACKAGED: OnceLock<PathBuf> = OnceLock::new();
-        PACKAGED.get_or_init(|| {
-            package::package_fmus().expect("the FMUs package");
-            package::fmu_dir()
-        })
-    }
 
     /// The loaded FMUs of one test, unpacked into their own folder, removed afterwards.
     struct Fixture {

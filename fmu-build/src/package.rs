@@ -1,9 +1,12 @@
-//! `cargo xtask package-fmu`: builds the cdylib and zips one `target/fmu/<id>.fmu` per model.
+//! `cargo xtask package-fmu`: builds the cdylib against glibc 2.17, checks that it is portable,
+//! and zips one `target/fmu/<id>.fmu` per model with its licence texts.
 
 use crate::codegen::model_description;
 use crate::error::{io, Error};
+use crate::fmi2::CS_FUNCTIONS;
 use crate::models::{self, FmuModel};
-use crate::workspace::{cargo, relative, run, target_dir};
+use crate::workspace::{relative, target_dir};
+use crate::{licenses, portable, toolchain};
 use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -28,20 +31,21 @@ pub fn run_command(args: &[String]) -> Result<(), Error> {
     Ok(())
 }
 
-/// Builds the release cdylib and writes every FMU into `target/fmu/`, printing each one.
+/// Builds the portable cdylib (installing the toolchain on first use), refuses it unless it
+/// loads on glibc 2.17 with only the C runtime, and writes every FMU into `target/fmu/`.
 pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
-    run(cargo().args(["build", "--release", "--package", "hdd-servo-fmu", "--lib"]))?;
-    let library = target_dir().join("release/libhdd_servo_fmu.so");
-    if !library.is_file() {
-        return Err(Error::MissingArtifact { path: library });
-    }
+    let toolchain = toolchain::ensure()?;
+    let library = toolchain.build_library()?;
     let binary = fs::read(&library).map_err(io(&library))?;
+    let summary = portable::check(&binary, &CS_FUNCTIONS)?;
+    println!("{}: {}", relative(&library).display(), summary.describe());
+    let licenses = licenses::bundle(&toolchain)?;
     let out_dir = fmu_dir();
     fs::create_dir_all(&out_dir).map_err(io(&out_dir))?;
     let mut written = Vec::new();
     for model in models::all() {
         let path = out_dir.join(format!("{}.fmu", model.identifier));
-        write_fmu(&path, &model, &binary)?;
+        write_fmu(&path, &model, &binary, &licenses)?;
         let size = fs::metadata(&path).map_err(io(&path))?.len();
         let fmu = PackagedFmu {
             identifier: model.identifier,
@@ -67,8 +71,12 @@ pub fn fmu_dir() -> PathBuf {
 }
 
 /// The archive's entries (forward slashes, as zip and FMI require) and their contents.
-fn entries(model: &FmuModel, binary: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
-    vec![
+fn entries(
+    model: &FmuModel,
+    binary: &[u8],
+    licenses: &[(String, String)],
+) -> Vec<(String, Vec<u8>, u32)> {
+    let mut entries = vec![
         (
             "modelDescription.xml".into(),
             model_description(model).into_bytes(),
@@ -84,11 +92,22 @@ fn entries(model: &FmuModel, binary: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
             (model.documentation)().into_bytes(),
             0o644,
         ),
-    ]
+    ];
+    entries.extend(
+        licenses
+            .iter()
+            .map(|(name, text)| (name.clone(), text.clone().into_bytes(), 0o644)),
+    );
+    entries
 }
 
 /// Writes the archive next to `path` first, so a failure never leaves a truncated FMU.
-fn write_fmu(path: &Path, model: &FmuModel, binary: &[u8]) -> Result<(), Error> {
+fn write_fmu(
+    path: &Path,
+    model: &FmuModel,
+    binary: &[u8],
+    licenses: &[(String, String)],
+) -> Result<(), Error> {
     let partial = path.with_extension("fmu.partial");
     let zip_error = |source| Error::Zip {
         path: partial.clone(),
@@ -96,7 +115,7 @@ fn write_fmu(path: &Path, model: &FmuModel, binary: &[u8]) -> Result<(), Error> 
     };
     let file = File::create(&partial).map_err(io(&partial))?;
     let mut zip = ZipWriter::new(file);
-    for (name, contents, mode) in entries(model, binary) {
+    for (name, contents, mode) in entries(model, binary, licenses) {
         // A fixed timestamp keeps the archive a function of its contents.
         let options = SimpleFileOptions::default()
             .compression_method(CompressionMethod::Deflated)
@@ -124,9 +143,60 @@ pub fn unpack(fmu: &Path, dest: &Path) -> Result<(), Error> {
 }
 
 #[cfg(test)]
-mod tests {
+pub mod tests {
     use super::*;
     use std::io::Read;
+    use std::sync::OnceLock;
+
+    /// `target/fmu/`, packaged once per test process (the archives are written there atomically).
+    pub fn packaged() -> &'static Path {
+        static PACKAGED: OnceLock<PathBuf> = OnceLock::new();
+        PACKAGED.get_or_init(|| {
+            package_fmus().expect("the FMUs package");
+            fmu_dir()
+        })
+    }
+
+    fn read_entry(archive: &mut ZipArchive<File>, name: &str) -> Vec<u8> {
+        let mut entry = archive
+            .by_name(name)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut bytes = Vec::new();
+        entry.read_to_end(&mut bytes).unwrap();
+        bytes
+    }
+
+    #[test]
+    fn packaged_binaries_load_on_glibc_2_17_and_every_linked_crate_has_its_licence() {
+        let dir = packaged();
+        let linked = licenses::linked_folders().unwrap();
+        assert!(linked.len() > 20, "{linked:?}");
+        for model in models::all() {
+            let path = dir.join(format!("{}.fmu", model.identifier));
+            let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
+            let so = format!("binaries/{PLATFORM}/{}.so", model.identifier);
+            let binary = read_entry(&mut archive, &so);
+            let summary = portable::check(&binary, &CS_FUNCTIONS)
+                .unwrap_or_else(|e| panic!("{}: {e}", model.identifier));
+            assert!(summary.newest_glibc() <= Some(portable::GLIBC_BASELINE));
+            assert!(summary.needed.iter().any(|l| l == "libc.so.6"));
+
+            let names: Vec<String> = archive.file_names().map(str::to_owned).collect();
+            for folder in &linked {
+                let prefix = format!("{}/{folder}/", licenses::LICENSES_DIR);
+                let texts: Vec<&String> = names.iter().filter(|n| n.starts_with(&prefix)).collect();
+                assert!(
+                    !texts.is_empty(),
+                    "{}: no licence text of {folder}",
+                    model.identifier
+                );
+                for name in texts {
+                    let text = read_entry(&mut archive, name);
+                    assert!(!text.trim_ascii().is_empty(), "{name} is empty");
+                }
+            }
+        }
+    }
 
     #[test]
     fn archive_holds_the_description_binary_and_documentation() {
@@ -135,7 +205,11 @@ mod tests {
         let model = models::all()[1];
         let path = dir.join("test.fmu");
         let binary = b"\x7fELF not really".to_vec();
-        write_fmu(&path, &model, &binary).unwrap();
+        let licenses = [(
+            "documentation/licenses/README.txt".to_owned(),
+            "index".to_owned(),
+        )];
+        write_fmu(&path, &model, &binary, &licenses).unwrap();
 
         let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
         let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
@@ -146,6 +220,7 @@ mod tests {
             [
                 "binaries/linux64/HddAdaptiveController.so",
                 "documentation/index.html",
+                "documentation/licenses/README.txt",
                 "modelDescription.xml"
             ]
         );
