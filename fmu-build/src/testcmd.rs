@@ -90,7 +90,7 @@ const STAGES: [Stage; 8] = [
     },
     Stage {
         name: "package",
-        what: "the three FMUs into target/fmu/",
+        what: "the three FMUs into target/fmu/ (glibc-2.17 build, ELF check, licences)",
         run: |ctx| ctx.package(),
     },
     Stage {
