@@ -4,7 +4,7 @@
 
 use crate::error::{io, Error};
 use crate::venv::ensure_env;
-use crate::workspace::{cargo, output, root, run, target_dir};
+use crate::workspace::{output, root, run, target_dir};
 use std::env;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -18,7 +18,7 @@ pub const PROFILE: &str = "packaged";
 
 /// An installed toolchain.
 pub struct Zigbuild {
-    bin_dir: PathBuf,
+    venv: PathBuf,
     /// The `ziglang` package: zig itself, its licence and the runtime sources it links.
     zig_dir: PathBuf,
 }
@@ -34,28 +34,27 @@ pub fn ensure() -> Result<Zigbuild, Error> {
     let python = ensure_env(&venv, &root().join("fmu-build/zigbuild-requirements.txt"))?;
     let script = "import ziglang, os; print(os.path.dirname(ziglang.__file__))";
     let zig_dir = PathBuf::from(output(Command::new(&python).args(["-c", script]))?.trim());
-    Ok(Zigbuild {
-        bin_dir: venv.join("bin"),
-        zig_dir,
-    })
+    Ok(Zigbuild { venv, zig_dir })
 }
 
 impl Zigbuild {
     /// Builds the library's cdylib for [`TARGET`] in the [`PROFILE`] profile; returns its path.
     pub fn build_library(&self) -> Result<PathBuf, Error> {
-        // cargo finds `cargo-zigbuild` on PATH, and cargo-zigbuild runs zig as `python3 -m
-        // ziglang` from the same venv.
-        let mut path = vec![self.bin_dir.clone()];
-        path.extend(env::split_paths(&env::var_os("PATH").unwrap_or_default()));
-        let path = env::join_paths(path).map_err(|e| Error::Io {
-            path: self.bin_dir.clone(),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidInput, e),
-        })?;
-        run(cargo()
+        let mut command = Command::new(self.venv.join("bin/cargo-zigbuild"));
+        command
+            .current_dir(root())
             .args(["zigbuild", "--profile", PROFILE])
             .args(["--package", "hdd-servo-fmu", "--lib", "--target", TARGET])
-            .env("PATH", path)
-            .env("ZIG_GLOBAL_CACHE_DIR", tools_dir().join("zig-cache")))?;
+            // zig is run as `python -m ziglang` from the same venv; its caches and
+            // cargo-zigbuild's wrapper scripts stay inside target/tools/ too.
+            .env("CARGO_ZIGBUILD_PYTHON_PATH", self.venv.join("bin/python"))
+            .env("CARGO_ZIGBUILD_CACHE_DIR", tools_dir().join("zigbuild-cache"))
+            .env("ZIG_GLOBAL_CACHE_DIR", tools_dir().join("zig-cache"));
+        // The cargo that runs this xtask, as for every other nested build.
+        if let Some(cargo) = env::var_os("CARGO") {
+            command.env("CARGO", cargo);
+        }
+        run(&mut command)?;
         let library = target_dir()
             .join(CARGO_TRIPLE)
             .join(PROFILE)
