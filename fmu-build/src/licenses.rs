@@ -1,19 +1,21 @@
 //! `documentation/licenses/` of every FMU: the licence texts of everything linked into its
-//! binary, generated from the dependency graph that `cargo metadata` resolves for the target.
+//! binary, generated from the dependency graph.
 //!
-//! Linked are the library's normal dependencies, transitively, for x86-64 Linux; not its dev- or
-//! build-dependencies, and not proc-macro crates (they run in the compiler) nor what only they
-//! depend on. Each crate's texts are the `LICENSE*`/`LICENCE*`/`COPYING*`/`UNLICENSE*`/`NOTICE*`
-//! files in its source folder. A crate that ships none under MIT or Apache-2.0 gets the
-//! project's copy of that standard text with the crate's authors as copyright holders; any
-//! other licence without a file is an error. The Rust standard library and what the linker adds
-//! (zig's runtime, LLVM's libunwind) are listed too.
+//! Linked are the crates `cargo tree -e normal,no-proc-macro` lists for the library on x86-64
+//! Linux: its normal dependencies, transitively, with the features cargo resolves for that build;
+//! not dev- or build-dependencies, not proc-macro crates (they run in the compiler), not optional
+//! dependencies left off (which `cargo metadata`'s graph still lists). `cargo metadata` gives each
+//! crate's licence, authors and source folder, whose `LICENSE*`/`LICENCE*`/`COPYING*`/
+//! `UNLICENSE*`/`NOTICE*` files are its texts. A crate that ships none under MIT or Apache-2.0
+//! gets the project's copy of that standard text with the crate's authors as copyright holders;
+//! any other licence without a file is an error. The Rust standard library and what the linker
+//! adds (zig's runtime, LLVM's libunwind) are listed too.
 
 use crate::error::{io, Error};
 use crate::toolchain::{RuntimeLicense, Zigbuild};
 use crate::workspace::{cargo, output, root};
 use serde::Deserialize;
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -30,56 +32,19 @@ const PLATFORM: &str = "x86_64-unknown-linux-gnu";
 #[derive(Debug, Deserialize)]
 pub struct Metadata {
     packages: Vec<Package>,
-    resolve: Resolve,
 }
 
 #[derive(Debug, Deserialize)]
 struct Package {
-    id: String,
     name: String,
     version: String,
     license: Option<String>,
     license_file: Option<String>,
     authors: Vec<String>,
     manifest_path: PathBuf,
-    targets: Vec<Target>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Target {
-    kind: Vec<String>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Resolve {
-    nodes: Vec<Node>,
-}
-
-#[derive(Debug, Deserialize)]
-struct Node {
-    id: String,
-    deps: Vec<NodeDep>,
-}
-
-#[derive(Debug, Deserialize)]
-struct NodeDep {
-    pkg: String,
-    dep_kinds: Vec<DepKind>,
-}
-
-#[derive(Debug, Deserialize)]
-struct DepKind {
-    /// `null` for a normal dependency, `"dev"` or `"build"` otherwise.
-    kind: Option<String>,
 }
 
 impl Package {
-    fn is_proc_macro(&self) -> bool {
-        self.targets
-            .iter()
-            .any(|t| t.kind.iter().any(|k| k == "proc-macro"))
-    }
-
     fn folder(&self) -> &Path {
         self.manifest_path.parent().unwrap_or(Path::new("."))
     }
@@ -90,7 +55,7 @@ impl Package {
     }
 }
 
-/// The resolved graph for [`PLATFORM`].
+/// Every package of the workspace's graph: licence, authors, source folder.
 pub fn read_metadata() -> Result<Metadata, Error> {
     let json = output(cargo().args([
         "metadata",
@@ -103,41 +68,57 @@ pub fn read_metadata() -> Result<Metadata, Error> {
     serde_json::from_str(&json).map_err(|e| Error::Metadata(e.to_string()))
 }
 
-impl Metadata {
-    /// The library and every crate linked into it, by name and version.
-    fn linked(&self) -> Result<Vec<&Package>, Error> {
-        let packages: BTreeMap<&str, &Package> =
-            self.packages.iter().map(|p| (p.id.as_str(), p)).collect();
-        let nodes: BTreeMap<&str, &Node> = self
-            .resolve
-            .nodes
-            .iter()
-            .map(|n| (n.id.as_str(), n))
-            .collect();
-        let root = self
-            .packages
-            .iter()
-            .find(|p| p.name == LIBRARY && p.folder() == root())
-            .ok_or_else(|| Error::Metadata(format!("no package `{LIBRARY}` at the root")))?;
-        let mut seen = BTreeSet::from([root.id.as_str()]);
-        let mut queue = VecDeque::from([root.id.as_str()]);
-        while let Some(id) = queue.pop_front() {
-            let node = nodes
-                .get(id)
-                .ok_or_else(|| Error::Metadata(format!("`{id}` is not in the resolve graph")))?;
-            for dep in &node.deps {
-                let normal = dep.dep_kinds.iter().any(|k| k.kind.is_none());
-                let package = packages
-                    .get(dep.pkg.as_str())
-                    .ok_or_else(|| Error::Metadata(format!("unknown package `{}`", dep.pkg)))?;
-                if normal && !package.is_proc_macro() && seen.insert(dep.pkg.as_str()) {
-                    queue.push_back(dep.pkg.as_str());
-                }
+/// `(name, version)` of the library and of every crate built into it, as cargo resolves them.
+fn linked_crates() -> Result<BTreeSet<(String, String)>, Error> {
+    let tree = output(cargo().args([
+        "tree",
+        "--locked",
+        "--package",
+        LIBRARY,
+        "--edges",
+        "normal,no-proc-macro",
+        "--target",
+        PLATFORM,
+        "--prefix",
+        "none",
+        "--format",
+        "{p}",
+    ]))?;
+    parse_tree(&tree)
+}
+
+/// Lines such as `nalgebra v0.35.0`, `hdd-servo-fmu v0.1.0 (/path)`, `serde v1.0.230 (*)`.
+fn parse_tree(tree: &str) -> Result<BTreeSet<(String, String)>, Error> {
+    tree.lines()
+        .filter(|line| !line.trim().is_empty())
+        .map(|line| {
+            let mut words = line.split_whitespace();
+            let name = words.next().unwrap_or_default();
+            let version = words.next().and_then(|v| v.strip_prefix('v'));
+            match version {
+                Some(version) => Ok((name.to_owned(), version.to_owned())),
+                None => Err(Error::Metadata(format!(
+                    "unexpected `cargo tree` line {line:?}"
+                ))),
             }
-        }
-        let mut linked: Vec<&Package> = seen.into_iter().map(|id| packages[id]).collect();
-        linked.sort_by(|a, b| (&a.name, &a.version).cmp(&(&b.name, &b.version)));
-        Ok(linked)
+        })
+        .collect()
+}
+
+impl Metadata {
+    /// The packages of `crates`, sorted by name and version; an error names one not found.
+    fn packages_of(&self, crates: &BTreeSet<(String, String)>) -> Result<Vec<&Package>, Error> {
+        crates
+            .iter()
+            .map(|(name, version)| {
+                self.packages
+                    .iter()
+                    .find(|p| p.name == *name && p.version == *version)
+                    .ok_or_else(|| {
+                        Error::Metadata(format!("{name} {version} is not in `cargo metadata`"))
+                    })
+            })
+            .collect()
     }
 }
 
@@ -145,7 +126,7 @@ impl Metadata {
 #[cfg(test)]
 pub fn linked_folders() -> Result<Vec<String>, Error> {
     Ok(read_metadata()?
-        .linked()?
+        .packages_of(&linked_crates()?)?
         .into_iter()
         .map(Package::slug)
         .collect())
@@ -276,10 +257,11 @@ pub struct Component {
 /// Every crate linked into the library, with its texts; an error names a crate without any.
 pub fn crate_components(
     metadata: &Metadata,
+    crates: &BTreeSet<(String, String)>,
     standard: &StandardTexts,
 ) -> Result<Vec<Component>, Error> {
     metadata
-        .linked()?
+        .packages_of(crates)?
         .into_iter()
         .map(|package| {
             let license = package.license.clone().unwrap_or_default();
@@ -339,7 +321,7 @@ fn runtime_component(runtime: RuntimeLicense) -> Component {
 /// Everything for `documentation/licenses/`: `(path inside the FMU, contents)`, index first.
 pub fn bundle(toolchain: &Zigbuild) -> Result<Vec<(String, String)>, Error> {
     let standard = StandardTexts::load()?;
-    let mut components = crate_components(&read_metadata()?, &standard)?;
+    let mut components = crate_components(&read_metadata()?, &linked_crates()?, &standard)?;
     components.push(standard_library(&standard));
     for runtime in toolchain.runtime_licenses()? {
         components.push(runtime_component(runtime));
@@ -351,7 +333,7 @@ pub fn bundle(toolchain: &Zigbuild) -> Result<Vec<(String, String)>, Error> {
 pub fn files(components: &[Component]) -> Vec<(String, String)> {
     let mut index = String::from(
         "Licences of everything linked into binaries/linux64/*.so, generated by \
-         `cargo xtask package-fmu` from the dependency graph (`cargo metadata`).\n\
+         `cargo xtask package-fmu` from the dependency graph (`cargo tree`, `cargo metadata`).\n\
          One block per component: its folder here, licence, authors (from its metadata) and files.\n\
          A file marked (standard text) is the project's copy of that licence: the component \
          ships none, and its copyright holders are taken from its Cargo metadata.\n",
@@ -387,18 +369,14 @@ pub fn files(components: &[Component]) -> Vec<(String, String)> {
 mod tests {
     use super::*;
 
-    fn metadata() -> Metadata {
-        read_metadata().expect("cargo metadata")
-    }
-
-    fn names(linked: &[&Package]) -> BTreeSet<String> {
-        linked.iter().map(|p| p.name.clone()).collect()
+    fn names(crates: &BTreeSet<(String, String)>) -> BTreeSet<&str> {
+        crates.iter().map(|(name, _)| name.as_str()).collect()
     }
 
     #[test]
-    fn linked_crates_are_the_normal_graph_without_proc_macros() {
-        let metadata = metadata();
-        let linked = names(&metadata.linked().unwrap());
+    fn linked_crates_are_the_normal_graph_without_proc_macros_or_unused_options() {
+        let crates = linked_crates().unwrap();
+        let linked = names(&crates);
         for expected in [
             "hdd-servo-fmu",
             "nalgebra",
@@ -409,8 +387,9 @@ mod tests {
         ] {
             assert!(linked.contains(expected), "{expected} missing: {linked:?}");
         }
-        // Proc macros and what only they need run in the compiler; the xtask's and the
-        // tests' crates are not the library's.
+        // Proc macros and what only they need run in the compiler; the xtask's crates are not
+        // the library's; nalgebra's glam conversions and postcard's embedded-io are optional
+        // dependencies this build leaves off, though `cargo metadata`'s graph lists them.
         for absent in [
             "serde_derive",
             "syn",
@@ -418,36 +397,29 @@ mod tests {
             "cbindgen",
             "zip",
             "fmu-build",
+            "glam",
+            "embedded-io",
         ] {
             assert!(
                 !linked.contains(absent),
                 "{absent} is not linked: {linked:?}"
             );
         }
+        assert!(read_metadata().unwrap().packages_of(&crates).is_ok());
     }
 
     #[test]
-    fn dev_and_build_edges_are_not_followed() {
-        let json = r#"{
-          "packages": [
-            {"id": "a", "name": "a", "version": "1.0.0", "license": "MIT", "license_file": null,
-             "authors": [], "manifest_path": "/x/a/Cargo.toml", "targets": [{"kind": ["lib"]}]},
-            {"id": "b", "name": "b", "version": "1.0.0", "license": "MIT", "license_file": null,
-             "authors": [], "manifest_path": "/x/b/Cargo.toml", "targets": [{"kind": ["lib"]}]},
-            {"id": "c", "name": "c", "version": "1.0.0", "license": "MIT", "license_file": null,
-             "authors": [], "manifest_path": "/x/c/Cargo.toml", "targets": [{"kind": ["lib"]}]}
-          ],
-          "resolve": {"nodes": [
-            {"id": "a", "deps": [{"pkg": "b", "dep_kinds": [{"kind": "dev"}]},
-                                 {"pkg": "c", "dep_kinds": [{"kind": "build"}, {"kind": null}]}]},
-            {"id": "b", "deps": []}, {"id": "c", "deps": []}
-          ]}
-        }"#;
-        let mut metadata: Metadata = serde_json::from_str(json).unwrap();
-        metadata.packages[0].manifest_path = root().join("Cargo.toml");
-        metadata.packages[0].name = LIBRARY.into();
-        let linked = names(&metadata.linked().unwrap());
-        assert_eq!(linked, BTreeSet::from([LIBRARY.into(), "c".to_owned()]));
+    fn cargo_tree_lines_are_parsed_and_duplicates_merged() {
+        let tree = "hdd-servo-fmu v0.1.0 (/src)\nserde v1.0.230\nserde v1.0.230 (*)\n\n";
+        let crates = parse_tree(tree).unwrap();
+        assert_eq!(
+            crates,
+            BTreeSet::from([
+                ("hdd-servo-fmu".to_owned(), "0.1.0".to_owned()),
+                ("serde".to_owned(), "1.0.230".to_owned())
+            ])
+        );
+        assert!(parse_tree("warning: nothing to print\n").is_err());
     }
 
     #[test]
@@ -490,12 +462,13 @@ mod tests {
 
     #[test]
     fn every_linked_crate_has_a_shipped_text_and_the_index_lists_it() {
-        let metadata = metadata();
+        let metadata = read_metadata().unwrap();
+        let crates = linked_crates().unwrap();
         let standard = StandardTexts::load().unwrap();
-        let components = crate_components(&metadata, &standard).unwrap();
+        let components = crate_components(&metadata, &crates, &standard).unwrap();
         let files = files(&components);
         let index = &files[0].1;
-        for package in metadata.linked().unwrap() {
+        for package in metadata.packages_of(&crates).unwrap() {
             let folder = format!("{LICENSES_DIR}/{}/", package.slug());
             let texts: Vec<_> = files
                 .iter()

@@ -48,7 +48,10 @@ impl Zigbuild {
             // zig is run as `python -m ziglang` from the same venv; its caches and
             // cargo-zigbuild's wrapper scripts stay inside target/tools/ too.
             .env("CARGO_ZIGBUILD_PYTHON_PATH", self.venv.join("bin/python"))
-            .env("CARGO_ZIGBUILD_CACHE_DIR", tools_dir().join("zigbuild-cache"))
+            .env(
+                "CARGO_ZIGBUILD_CACHE_DIR",
+                tools_dir().join("zigbuild-cache"),
+            )
             .env("ZIG_GLOBAL_CACHE_DIR", tools_dir().join("zig-cache"));
         // The cargo that runs this xtask, as for every other nested build.
         if let Some(cargo) = env::var_os("CARGO") {
