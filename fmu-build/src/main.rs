@@ -7,13 +7,15 @@ use std::process::ExitCode;
 mod codegen;
 mod ctests;
 mod error;
-#[cfg(test)]
 mod fmi2;
 mod header;
+mod licenses;
 mod models;
 mod native;
 mod package;
+mod portable;
 mod testcmd;
+mod toolchain;
 mod venv;
 mod workspace;
 
