@@ -77,6 +77,8 @@ impl std::error::Error for IntegrationError {}
 pub struct Statistics {
     pub accepted: u64,
     pub rejected: u64,
+    /// Jacobian evaluations (one per trial step, accepted or rejected).
+    pub jacobians: u64,
 }
 
 /// Error-controlled integrator state: the tolerances and the step size it will try next.
@@ -191,6 +193,7 @@ impl<const N: usize> Rosenbrock23<N> {
             if h_try <= 8.0 * f64::EPSILON * t.abs().max(span) {
                 return Err(IntegrationError::StepSizeUnderflow { t, h: h_try });
             }
+            self.statistics.jacobians += 1;
             let trial = trial_step(system, t, &y, h_try)?;
             let err = self.error_norm(&trial.error, &y, &trial.y);
             if !err.is_finite() || !trial.y.iter().all(|v| v.is_finite()) {
@@ -283,6 +286,10 @@ mod tests {
         let e2 = (y[1] - exact(-5.0e5, 5.0e5, 2.0, t)).abs();
         assert!(e1 < 1e-6, "slow mode error {e1:e}");
         assert!(e2 < 1e-6, "stiff mode error {e2:e}");
+        // Each trial step, accepted or rejected, evaluates the Jacobian once.
+        let stats = integ.statistics;
+        assert!(stats.accepted >= 20 && stats.rejected > 0, "{stats:?}");
+        assert_eq!(stats.jacobians, stats.accepted + stats.rejected);
     }
 
     #[test]
