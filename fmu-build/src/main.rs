@@ -1,9 +1,11 @@
 //! `cargo xtask`: the project's build automation (an ordinary crate behind a cargo alias).
 //!
-//! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`.
+//! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`,
+//! `bench [--quick]`.
 
 use std::process::ExitCode;
 
+mod bench;
 mod codegen;
 mod ctests;
 mod error;
@@ -27,7 +29,9 @@ mod ssp;
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some((command, rest)) = args.split_first() else {
-        eprintln!("usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]>");
+        eprintln!(
+            "usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]|bench [--quick]>"
+        );
         return ExitCode::FAILURE;
     };
     let result = match command.as_str() {
@@ -35,6 +39,7 @@ fn main() -> ExitCode {
         "codegen" => codegen::run(rest).map_err(Into::into),
         "package-fmu" => package::run_command(rest).map_err(Into::into),
         "reproduce" => reproduce::run(rest),
+        "bench" => bench::run_command(rest).map_err(Into::into),
         other => Err(format!("unknown xtask command `{other}`").into()),
     };
     match result {

@@ -4,6 +4,7 @@
 //! first failure and prints each stage's duration. Installs what it needs (the venv) itself,
 //! so it works on a fresh clone.
 
+use crate::bench;
 use crate::ctests;
 use crate::error::Error;
 use crate::native;
@@ -52,7 +53,7 @@ struct Stage {
     run: fn(&mut Context) -> Result<(), Error>,
 }
 
-const STAGES: [Stage; 8] = [
+const STAGES: [Stage; 9] = [
     Stage {
         name: "fmt",
         what: "cargo fmt --all -- --check",
@@ -116,6 +117,14 @@ const STAGES: [Stage; 8] = [
             ctx.native_traces()?;
             let python = ctx.venv()?.python.clone();
             pytest(&python)
+        },
+    },
+    Stage {
+        name: "bench",
+        what: "cargo xtask bench --quick: the benchmark machinery, short spans",
+        run: |ctx| {
+            let python = ctx.venv()?.python.clone();
+            bench::bench(&bench::Options { quick: true }, &python)
         },
     },
 ];
@@ -225,7 +234,9 @@ mod tests {
     fn runs_every_stage_in_order_by_default() {
         assert_eq!(
             names(&select(&[]).unwrap()),
-            ["fmt", "clippy", "test", "doc", "package", "venv", "c", "pytest"]
+            [
+                "fmt", "clippy", "test", "doc", "package", "venv", "c", "pytest", "bench"
+            ]
         );
     }
 

@@ -1,0 +1,163 @@
+//! `cargo xtask bench [--quick]`: runs the benches of `fmu-bench/` and prints one summary table.
+//!
+//! Packages the FMUs (the benches `dlopen` their binaries), makes sure the test venv is there
+//! (scipy's Radau runs from it), runs `cargo bench -p fmu-bench`, and prints the rows the
+//! benches wrote, under a header that names the command and the machine. The full run also
+//! draws `docs/work_precision.png`; `--quick` only proves the machinery (a few seconds of
+//! measurement, everything written under `target/bench/`).
+
+use crate::error::{io, Error};
+use crate::models;
+use crate::package::{fmu_dir, package_fmus, unpack};
+use crate::plots::work_precision;
+use crate::venv;
+use crate::workspace::{cargo, output, root, run, target_dir};
+use clap::Parser;
+use fmu_bench::results::{Point, Row};
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Benchmarks: where the cost of a communication step goes (issue 8).
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask bench")]
+pub struct Options {
+    /// Short spans and measurements: checks the machinery in seconds, numbers are rough.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+pub fn run_command(args: &[String]) -> Result<(), Error> {
+    let options = Options::try_parse_from(std::iter::once("bench".to_owned()).chain(args.iter().cloned()))
+        .map_err(|e| Error::Usage(e.render().to_string()))?;
+    let python = venv::ensure()?.python;
+    bench(&options, &python)
+}
+
+/// Where the benches write their rows and criterion its data.
+fn out_dir() -> PathBuf {
+    target_dir().join("bench")
+}
+
+/// Packages and unpacks the FMUs, runs both benches, prints and saves the table.
+pub fn bench(options: &Options, python: &Path) -> Result<(), Error> {
+    package_fmus()?;
+    let out = out_dir();
+    let fmus = out.join("fmu");
+    for model in models::all() {
+        let fmu = fmu_dir().join(format!("{}.fmu", model.identifier));
+        unpack(&fmu, &fmus.join(model.identifier))?;
+    }
+    for stale in ["cost.json", "accuracy.json", "work_precision.json"] {
+        let _ = fs::remove_file(out.join(stale));
+    }
+    let mut command = cargo();
+    command
+        .args(["bench", "--package", "fmu-bench", "--bench", "cost", "--bench", "accuracy"])
+        .env("HDD_BENCH_FMU_DIR", &fmus)
+        .env("HDD_BENCH_OUT", &out)
+        .env("HDD_BENCH_PYTHON", python)
+        .env("HDD_BENCH_QUICK", if options.quick { "1" } else { "0" });
+    run(&mut command)?;
+
+    let mut rows: Vec<Row> = read_json(&out.join("cost.json"))?;
+    rows.extend(read_json::<Vec<Row>>(&out.join("accuracy.json"))?);
+    rows.sort_by_key(|r| r.item);
+    let points: Vec<Point> = read_json(&out.join("work_precision.json"))?;
+    let command_line = if options.quick {
+        "cargo xtask bench --quick"
+    } else {
+        "cargo xtask bench"
+    };
+    let table = summary(command_line, &machine(), &rows);
+    println!("\n{table}");
+    let summary_path = out.join("summary.md");
+    fs::write(&summary_path, &table).map_err(io(&summary_path))?;
+    let figure = if options.quick {
+        out.join("work_precision.png")
+    } else {
+        root().join("docs/work_precision.png")
+    };
+    work_precision(&figure, &points).map_err(|e| Error::Plot(e.to_string()))?;
+    println!("wrote {} and {}", summary_path.display(), figure.display());
+    if points.iter().all(|p| !p.solver.starts_with("ours")) {
+        return Err(Error::MissingArtifact {
+            path: out.join("work_precision.json"),
+        });
+    }
+    Ok(())
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Error> {
+    let text = fs::read_to_string(path).map_err(io(path))?;
+    serde_json::from_str(&text).map_err(|e| Error::Io {
+        path: path.to_owned(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })
+}
+
+/// CPU model, core count and compiler, for the table's header.
+fn machine() -> String {
+    let cpu = fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".to_owned());
+    let cores = std::thread::available_parallelism().map_or(0, usize::from);
+    let rustc = output(Command::new("rustc").arg("--version"))
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_else(|_| "rustc unknown".to_owned());
+    format!("{cpu}, {cores} cores, {rustc}")
+}
+
+const ITEMS: [&str; 5] = ["controller", "plant", "loop", "accuracy", "growth"];
+
+/// The Markdown table with its header.
+fn summary(command: &str, machine: &str, rows: &[Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "`{command}` on {machine}\n");
+    let _ = writeln!(s, "| # | bench | case | median | what it is |");
+    let _ = writeln!(s, "| --- | --- | --- | ---: | --- |");
+    for r in rows {
+        let item = ITEMS.get(usize::from(r.item).wrapping_sub(1)).unwrap_or(&"?");
+        let _ = writeln!(
+            s,
+            "| {} | {item} | {} | {} | {} |",
+            r.item, r.case, r.value, r.note
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quick_is_the_only_option() {
+        let parse = |args: &[&str]| {
+            Options::try_parse_from(std::iter::once("bench").chain(args.iter().copied()))
+        };
+        assert!(parse(&["--quick"]).unwrap().quick);
+        assert!(!parse(&[]).unwrap().quick);
+        assert!(parse(&["--fast"]).is_err());
+    }
+
+    #[test]
+    fn summary_names_the_command_the_machine_and_each_item() {
+        let rows = [Row {
+            item: 3,
+            case: "loop".into(),
+            value: "93.2 ms".into(),
+            note: "107× real time".into(),
+        }];
+        let table = summary("cargo xtask bench", "CPU X, 2 cores, rustc 1", &rows);
+        assert!(table.starts_with("`cargo xtask bench` on CPU X, 2 cores, rustc 1"));
+        assert!(table.contains("| 3 | loop | loop | 93.2 ms | 107× real time |"));
+    }
+}
