@@ -82,7 +82,11 @@ fn scipy(problem: &Problem<'_>) -> Result<Vec<([f64; 3], f64, f64)>, String> {
             let f = |i: usize| r["final"][i].as_f64().ok_or("bad radau output");
             let rtol = r["rtol"].as_f64().ok_or("bad radau output")?;
             let seconds = r["seconds"].as_f64().ok_or("bad radau output")?;
-            Ok(([f(0)?, f(1)?, f(2)?], rtol, seconds * 1e9 / problem.steps as f64))
+            Ok((
+                [f(0)?, f(1)?, f(2)?],
+                rtol,
+                seconds * 1e9 / problem.steps as f64,
+            ))
         })
         .collect::<Result<_, &str>>()
         .map_err(str::to_owned)
@@ -96,6 +100,10 @@ fn main() {
     let controls = Controls::paper(span);
     let problem = Problem::paper(&controls, H, steps);
     let reference = problem.ours(REFERENCE_FACTOR);
+    // How far the reference itself is resolved: its distance to a run 10× looser bounds its
+    // error. (Tighter still does not help: below rtol 1e-11 the round-off of x += h·k over
+    // some 10⁵ internal steps grows instead.)
+    let floor = scaled_error(reference, problem.ours(REFERENCE_FACTOR * 10.0));
     let mut points = Vec::new();
     let mut skipped = Vec::new();
     let mut add = |solver: &str, setting: String, state: [f64; 3], ns: f64| {
@@ -109,7 +117,12 @@ fn main() {
 
     for factor in FACTORS {
         let (state, ns) = timed(repetitions, steps, || problem.ours(factor));
-        add("ours (Rosenbrock 2(3))", format!("rtol {:.0e}", rtol(factor)), state, ns);
+        add(
+            "ours (Rosenbrock 2(3))",
+            format!("rtol {:.0e}", rtol(factor)),
+            state,
+            ns,
+        );
     }
 
     // The largest stable RK4 step: the fewest substeps per communication step that do not blow up.
@@ -119,7 +132,11 @@ fn main() {
             for substeps in [n, 4 * n] {
                 let (state, ns) = timed(repetitions, steps, || problem.rk4(substeps));
                 let state = state.expect("stable at this step");
-                let what = if substeps == n { "largest stable" } else { "a 4× smaller" };
+                let what = if substeps == n {
+                    "largest stable"
+                } else {
+                    "a 4× smaller"
+                };
                 add(
                     "RK4, fixed step",
                     format!("dt = {:.2e} s ({what})", H / substeps as f64),
@@ -154,10 +171,42 @@ fn main() {
         Err(e) => skipped.push(format!("CVODE skipped: {e}")),
     }
 
+    #[cfg(feature = "diffsol")]
+    for method in [
+        fmu_bench::diffsol_solver::Method::Bdf,
+        fmu_bench::diffsol_solver::Method::Esdirk34,
+    ] {
+        for factor in FACTORS {
+            let (run, ns) = timed(repetitions, steps, || {
+                fmu_bench::diffsol_solver::run(&problem, method, factor)
+            });
+            match run {
+                Ok((state, internal)) => add(
+                    method.name(),
+                    format!(
+                        "rtol {:.0e}, {:.2} steps/comm. step",
+                        rtol(factor),
+                        internal as f64 / steps as f64
+                    ),
+                    state,
+                    ns,
+                ),
+                Err(e) => skipped.push(format!("{}: {e}", method.name())),
+            }
+        }
+    }
+    #[cfg(not(feature = "diffsol"))]
+    skipped.push("diffsol skipped: built without the `diffsol` feature".to_owned());
+
     match scipy(&problem) {
         Ok(results) => {
             for (state, rtol, ns) in results {
-                add("scipy Radau (Python)", format!("rtol {rtol:.0e}"), state, ns);
+                add(
+                    "scipy Radau (Python)",
+                    format!("rtol {rtol:.0e}"),
+                    state,
+                    ns,
+                );
             }
         }
         Err(e) => skipped.push(format!("scipy Radau skipped: {e}")),
@@ -181,6 +230,15 @@ fn main() {
             ),
         })
         .collect();
+    rows.push(Row {
+        item: 4,
+        case: format!("reference: ours at rtol {:.0e}", rtol(REFERENCE_FACTOR)),
+        value: "-".into(),
+        note: format!(
+            "{span} s ({steps} comm. steps); differs from a 10× looser run by {floor:.1e}: \
+             errors near that are not resolved"
+        ),
+    });
     rows.extend(skipped.iter().map(|s| Row {
         item: 4,
         case: "skipped".into(),

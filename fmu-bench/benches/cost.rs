@@ -8,7 +8,9 @@
 use criterion::{Criterion, SamplingMode};
 use fmu_bench::cabi::{vr, AbiError, Fmu, Instance};
 use fmu_bench::results::{criterion_median_ns, duration, out_dir, write, Row};
-use fmu_bench::workload::{measurements, native_plant_pass, paper_config, quick, Controls, LoopFmus};
+use fmu_bench::workload::{
+    measurements, native_plant_pass, paper_config, quick, Controls, LoopFmus,
+};
 use hdd_servo_fmu::closed_loop::{run, LoopConfig};
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
@@ -55,7 +57,10 @@ fn controller(fmu: &Fmu, nodes: usize) -> Result<Instance<'_>, AbiError> {
 
 /// Item 1: one controller communication step through the C ABI, against the lattice size.
 fn controller_bench(b: &mut Bench, fmu: &Fmu, inputs: &[[f64; 2]]) {
-    let y_vr = [vr::<AdaptiveFmu>("x").unwrap(), vr::<AdaptiveFmu>("v").unwrap()];
+    let y_vr = [
+        vr::<AdaptiveFmu>("x").unwrap(),
+        vr::<AdaptiveFmu>("v").unwrap(),
+    ];
     let u_vr = [vr::<AdaptiveFmu>("u").unwrap()];
     let mut measured = Vec::new();
     let mut group = b.c.benchmark_group("controller");
@@ -114,7 +119,10 @@ fn controller_bench(b: &mut Bench, fmu: &Fmu, inputs: &[[f64; 2]]) {
             1,
             format!("{nodes}×{nodes} nodes ({count})"),
             duration(ns),
-            format!("per step: set x, v; DoStep; get u ({:.1} ns/node)", ns / count as f64),
+            format!(
+                "per step: set x, v; DoStep; get u ({:.1} ns/node)",
+                ns / count as f64
+            ),
         );
     }
     let ns = b.median("controller", "set_get_step_5");

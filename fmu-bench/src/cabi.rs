@@ -69,8 +69,7 @@ pub fn binary_of(model: &str) -> PathBuf {
             .join(model)
             .join("binaries/linux64")
             .join(format!("{model}.so")),
-        None => Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../target/release/libhdd_servo_fmu.so"),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/release/libhdd_servo_fmu.so"),
     }
 }
 
@@ -115,7 +114,12 @@ struct Api {
 ///
 /// # Safety
 /// `like` must be the export called `name`, so the symbol has its type.
-unsafe fn symbol<F: Copy>(library: &Library, path: &Path, name: &str, _like: F) -> Result<F, AbiError> {
+unsafe fn symbol<F: Copy>(
+    library: &Library,
+    path: &Path,
+    name: &str,
+    _like: F,
+) -> Result<F, AbiError> {
     // SAFETY: the type is that of the same-named export (caller's guarantee); the pointer
     // is used only while `library` is loaded (`Fmu` keeps them together).
     unsafe { library.get::<F>(name.as_bytes()) }
@@ -145,8 +149,18 @@ impl Fmu {
         // SAFETY (each lookup): `like` is the export of the same name.
         let api = unsafe {
             Api {
-                instantiate: symbol(&library, p, "fmi2Instantiate", exports::fmi2Instantiate as _)?,
-                free_instance: symbol(&library, p, "fmi2FreeInstance", exports::fmi2FreeInstance as _)?,
+                instantiate: symbol(
+                    &library,
+                    p,
+                    "fmi2Instantiate",
+                    exports::fmi2Instantiate as _,
+                )?,
+                free_instance: symbol(
+                    &library,
+                    p,
+                    "fmi2FreeInstance",
+                    exports::fmi2FreeInstance as _,
+                )?,
                 setup_experiment: symbol(
                     &library,
                     p,

@@ -30,7 +30,10 @@ const LIBRARY_NAMES: [&str; 2] = ["libsundials_cvode.so.6", "libsundials_cvode.s
 pub enum CvodeError {
     /// Not installed (or not version 6): the bench skips CVODE.
     NotInstalled(String),
-    Call { function: &'static str, flag: c_int },
+    Call {
+        function: &'static str,
+        flag: c_int,
+    },
 }
 
 impl fmt::Display for CvodeError {
@@ -179,14 +182,22 @@ impl Cvode {
         // memory, init, linear solver; every object is freed below in reverse order; the
         // vectors are serial of length 3 and accessed through their data pointer only.
         unsafe {
-            check("SUNContext_Create", (a.context_create)(std::ptr::null_mut(), &mut ctx))?;
+            check(
+                "SUNContext_Create",
+                (a.context_create)(std::ptr::null_mut(), &mut ctx),
+            )?;
             let y = (a.new_serial)(3, ctx);
             let abstol = (a.new_serial)(3, ctx);
             let matrix = (a.dense_matrix)(3, 3, ctx);
             let solver = (a.dense_solver)(y, matrix, ctx);
             let mut mem = (a.create)(CV_BDF, ctx);
             let result = (|| {
-                if y.is_null() || abstol.is_null() || matrix.is_null() || solver.is_null() || mem.is_null() {
+                if y.is_null()
+                    || abstol.is_null()
+                    || matrix.is_null()
+                    || solver.is_null()
+                    || mem.is_null()
+                {
                     return Err(CvodeError::Call {
                         function: "a SUNDIALS constructor",
                         flag: -1,
@@ -201,7 +212,10 @@ impl Cvode {
                     "CVodeSVtolerances",
                     (a.tolerances)(mem, tolerances.relative, abstol),
                 )?;
-                check("CVodeSetLinearSolver", (a.set_linear_solver)(mem, solver, matrix))?;
+                check(
+                    "CVodeSetLinearSolver",
+                    (a.set_linear_solver)(mem, solver, matrix),
+                )?;
                 check(
                     "CVodeSetUserData",
                     (a.set_user_data)(mem, std::ptr::from_mut(&mut data).cast()),
@@ -215,7 +229,10 @@ impl Cvode {
                     check("CVodeReInit", (a.reinit)(mem, t, y))?;
                     check("CVodeSetStopTime", (a.set_stop_time)(mem, t_next))?;
                     let mut t_reached = t;
-                    check("CVode", (a.solve)(mem, t_next, y, &mut t_reached, CV_NORMAL))?;
+                    check(
+                        "CVode",
+                        (a.solve)(mem, t_next, y, &mut t_reached, CV_NORMAL),
+                    )?;
                     let mut n: c_long = 0;
                     check("CVodeGetNumSteps", (a.num_steps)(mem, &mut n))?;
                     internal_steps += n as u64;

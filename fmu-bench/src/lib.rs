@@ -8,6 +8,8 @@
 
 pub mod cabi;
 pub mod cvode;
+#[cfg(feature = "diffsol")]
+pub mod diffsol_solver;
 pub mod results;
 pub mod solvers;
 pub mod workload;

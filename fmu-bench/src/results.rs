@@ -45,9 +45,11 @@ pub fn write<T: Serialize>(name: &str, value: &T) {
 
 /// Criterion's median estimate (ns per iteration) of `group/id`, from its `estimates.json`.
 pub fn criterion_median_ns(criterion_dir: &Path, group: &str, id: &str) -> f64 {
-    let path = criterion_dir.join(group).join(id).join("new/estimates.json");
-    let text =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let path = criterion_dir
+        .join(group)
+        .join(id)
+        .join("new/estimates.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let json: serde_json::Value = serde_json::from_str(&text).expect("criterion writes JSON");
     json["median"]["point_estimate"]
         .as_f64()

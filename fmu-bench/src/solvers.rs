@@ -70,7 +70,8 @@ impl<'a> Problem<'a> {
         let p = &self.params;
         let dt = self.h / substeps as f64;
         let mut y = [0.0; 3];
-        let axpy = |y: [f64; 3], a: f64, k: [f64; 3]| [y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2]];
+        let axpy =
+            |y: [f64; 3], a: f64, k: [f64; 3]| [y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2]];
         for k in 0..self.steps {
             let t0 = k as f64 * self.h;
             let u = self.controls.at(t0);
@@ -104,7 +105,10 @@ mod tests {
         let problem = Problem::paper(&controls, 1e-4, 100);
         let reference = problem.ours(1e-3);
         let rk4 = problem.rk4(200).expect("stable at 0.5 µs");
-        assert!(scaled_error(rk4, reference) < 1e-6, "{rk4:?} vs {reference:?}");
+        assert!(
+            scaled_error(rk4, reference) < 1e-6,
+            "{rk4:?} vs {reference:?}"
+        );
         // At a full communication step of 1e-4 s the bristle mode makes RK4 unstable.
         assert!(problem.rk4(1).is_none());
     }

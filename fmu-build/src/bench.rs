@@ -29,8 +29,9 @@ pub struct Options {
 }
 
 pub fn run_command(args: &[String]) -> Result<(), Error> {
-    let options = Options::try_parse_from(std::iter::once("bench".to_owned()).chain(args.iter().cloned()))
-        .map_err(|e| Error::Usage(e.render().to_string()))?;
+    let options =
+        Options::try_parse_from(std::iter::once("bench".to_owned()).chain(args.iter().cloned()))
+            .map_err(|e| Error::Usage(e.render().to_string()))?;
     let python = venv::ensure()?.python;
     bench(&options, &python)
 }
@@ -53,8 +54,20 @@ pub fn bench(options: &Options, python: &Path) -> Result<(), Error> {
         let _ = fs::remove_file(out.join(stale));
     }
     let mut command = cargo();
+    command.args([
+        "bench",
+        "--package",
+        "fmu-bench",
+        "--bench",
+        "cost",
+        "--bench",
+        "accuracy",
+    ]);
+    // diffsol takes minutes to compile: the full run only, not the test suite's quick one.
+    if !options.quick {
+        command.args(["--features", "diffsol"]);
+    }
     command
-        .args(["bench", "--package", "fmu-bench", "--bench", "cost", "--bench", "accuracy"])
         .env("HDD_BENCH_FMU_DIR", &fmus)
         .env("HDD_BENCH_OUT", &out)
         .env("HDD_BENCH_PYTHON", python)
@@ -124,7 +137,9 @@ fn summary(command: &str, machine: &str, rows: &[Row]) -> String {
     let _ = writeln!(s, "| # | bench | case | median | what it is |");
     let _ = writeln!(s, "| --- | --- | --- | ---: | --- |");
     for r in rows {
-        let item = ITEMS.get(usize::from(r.item).wrapping_sub(1)).unwrap_or(&"?");
+        let item = ITEMS
+            .get(usize::from(r.item).wrapping_sub(1))
+            .unwrap_or(&"?");
         let _ = writeln!(
             s,
             "| {} | {item} | {} | {} | {} |",

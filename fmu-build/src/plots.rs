@@ -382,6 +382,91 @@ pub fn figures(dir: &Path, runs: &[RunRecord]) -> Result<Vec<PathBuf>, PlotError
     Ok(written)
 }
 
+/// Colours of the work-precision diagram's solvers, in the order they first appear.
+const SOLVER_COLORS: [RGBColor; 6] = [
+    RGBColor(31, 89, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(90, 90, 90),
+];
+
+/// Error against cost, log–log, one line with markers per solver (issue 8, item 4).
+pub fn work_precision(path: &Path, points: &[fmu_bench::results::Point]) -> Result<(), PlotError> {
+    register_fonts()?;
+    let mut solvers: Vec<&str> = Vec::new();
+    for p in points {
+        if !solvers.contains(&p.solver.as_str()) {
+            solvers.push(&p.solver);
+        }
+    }
+    // Errors below 1e-16 are round-off: shown at the floor rather than dropped.
+    let error = |e: f64| e.max(1e-16);
+    let bounds = |values: &mut dyn Iterator<Item = f64>| {
+        values.fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        })
+    };
+    let (x_lo, x_hi) = bounds(&mut points.iter().map(|p| p.ns_per_step));
+    let (y_lo, y_hi) = bounds(&mut points.iter().map(|p| error(p.error)));
+    let draw = || -> Result<(), DrawError> {
+        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Work-precision: plant ODE, u held over 1e-4 s steps, restarted each step",
+                (FAMILY, 26).into_font().style(FontStyle::Bold),
+            )
+            .margin(20)
+            .margin_right(40)
+            .x_label_area_size(60)
+            .y_label_area_size(90)
+            .build_cartesian_2d(
+                (x_lo / 2.0..x_hi * 2.0).log_scale(),
+                (y_lo / 10.0..y_hi * 10.0).log_scale(),
+            )?;
+        chart
+            .configure_mesh()
+            .x_desc("cost [ns per communication step]")
+            .y_desc("final-state error (relative to state size)")
+            .x_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .label_style((FAMILY, 18))
+            .axis_desc_style((FAMILY, 20))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (i, solver) in solvers.iter().enumerate() {
+            let color = SOLVER_COLORS[i % SOLVER_COLORS.len()];
+            // In the order the bench ran them: tolerance by tolerance.
+            let line: Vec<(f64, f64)> = points
+                .iter()
+                .filter(|p| p.solver == *solver)
+                .map(|p| (p.ns_per_step, error(p.error)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?
+                .label(*solver)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 24, y)], color.stroke_width(3))
+                });
+            chart.draw_series(line.iter().map(|&p| Circle::new(p, 6, color.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FAMILY, 18))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()
+    };
+    draw().map_err(|source| PlotError::Draw {
+        figure: path.to_owned(),
+        source,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -504,90 +589,4 @@ mod tests {
             assert_eq!(tick(&value), text, "{value}");
         }
     }
-}
-
-/// Colours of the work-precision diagram's solvers, in the order they first appear.
-const SOLVER_COLORS: [RGBColor; 6] = [
-    RGBColor(31, 89, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(90, 90, 90),
-];
-
-/// Error against cost, log–log, one line with markers per solver (issue 8, item 4).
-pub fn work_precision(path: &Path, points: &[fmu_bench::results::Point]) -> Result<(), PlotError> {
-    register_fonts()?;
-    let mut solvers: Vec<&str> = Vec::new();
-    for p in points {
-        if !solvers.contains(&p.solver.as_str()) {
-            solvers.push(&p.solver);
-        }
-    }
-    // Errors below 1e-16 are round-off: shown at the floor rather than dropped.
-    let error = |e: f64| e.max(1e-16);
-    let bounds = |values: &mut dyn Iterator<Item = f64>| {
-        values.fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)))
-    };
-    let (x_lo, x_hi) = bounds(&mut points.iter().map(|p| p.ns_per_step));
-    let (y_lo, y_hi) = bounds(&mut points.iter().map(|p| error(p.error)));
-    let draw = || -> Result<(), DrawError> {
-        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "Work-precision: plant ODE, u held over 1e-4 s steps, restarted each step",
-                (FAMILY, 26).into_font().style(FontStyle::Bold),
-            )
-            .margin(20)
-            .margin_right(40)
-            .x_label_area_size(60)
-            .y_label_area_size(90)
-            .build_cartesian_2d(
-                (x_lo / 2.0..x_hi * 2.0).log_scale(),
-                (y_lo / 10.0..y_hi * 10.0).log_scale(),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("cost [ns per communication step]")
-            .y_desc("final-state error (relative to state size)")
-            .x_label_formatter(&|v| format!("{v:.0e}"))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
-            .label_style((FAMILY, 18))
-            .axis_desc_style((FAMILY, 20))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
-        for (i, solver) in solvers.iter().enumerate() {
-            let color = SOLVER_COLORS[i % SOLVER_COLORS.len()];
-            // In the order the bench ran them: tolerance by tolerance.
-            let line: Vec<(f64, f64)> = points
-                .iter()
-                .filter(|p| p.solver == *solver)
-                .map(|p| (p.ns_per_step, error(p.error)))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?
-                .label(*solver)
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 24, y)], color.stroke_width(3))
-                });
-            chart.draw_series(
-                line.iter()
-                    .map(|&p| Circle::new(p, 6, color.filled())),
-            )?;
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        root.present()
-    };
-    draw().map_err(|source| PlotError::Draw {
-        figure: path.to_owned(),
-        source,
-    })
 }

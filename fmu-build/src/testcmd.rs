@@ -234,9 +234,7 @@ mod tests {
     fn runs_every_stage_in_order_by_default() {
         assert_eq!(
             names(&select(&[]).unwrap()),
-            [
-                "fmt", "clippy", "test", "doc", "package", "venv", "c", "pytest", "bench"
-            ]
+            ["fmt", "clippy", "test", "doc", "package", "venv", "c", "pytest", "bench"]
         );
     }
 
