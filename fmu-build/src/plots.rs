@@ -382,16 +382,6 @@ pub fn figures(dir: &Path, runs: &[RunRecord]) -> Result<Vec<PathBuf>, PlotError
     Ok(written)
 }
 
-/// Colours of the work-precision diagram's solvers, in the order they first appear.
-const SOLVER_COLORS: [RGBColor; 6] = [
-    RGBColor(31, 89, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(90, 90, 90),
-];
-
 /// Error against cost, log–log, one line with markers per solver (issue 8, item 4).
 pub fn work_precision(path: &Path, points: &[fmu_bench::results::Point]) -> Result<(), PlotError> {
     register_fonts()?;
@@ -437,7 +427,8 @@ pub fn work_precision(path: &Path, points: &[fmu_bench::results::Point]) -> Resu
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
         for (i, solver) in solvers.iter().enumerate() {
-            let color = SOLVER_COLORS[i % SOLVER_COLORS.len()];
+            // Fig. 5's palette: distinct colours, one per solver.
+            let color = LAMBDA_COLORS[i % LAMBDA_COLORS.len()];
             // In the order the bench ran them: tolerance by tolerance.
             let line: Vec<(f64, f64)> = points
                 .iter()
