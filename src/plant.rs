@@ -393,29 +393,81 @@ mod tests {
         }
     }
 
+    /// Eq. (4) alone, with x and ẋ frozen: linear in z, so its solution is known exactly.
+    struct FrozenMotion<'a> {
+        params: &'a PlantParams,
+        position: f64,
+        velocity: f64,
+    }
+
+    impl FrozenMotion<'_> {
+        fn state(&self, z: f64) -> PlantState {
+            PlantState {
+                position: self.position,
+                velocity: self.velocity,
+                bristle_deflection: z,
+            }
+        }
+    }
+
+    impl StiffSystem<1> for FrozenMotion<'_> {
+        fn rhs(&self, _t: f64, y: &nalgebra::Vector1<f64>) -> nalgebra::Vector1<f64> {
+            nalgebra::Vector1::new(bristle_rate(self.params, &self.state(y[0])))
+        }
+
+        fn jacobian(&self, _t: f64, _y: &nalgebra::Vector1<f64>) -> nalgebra::Matrix1<f64> {
+            let rate = self.params.alpha(self.position, self.velocity) * self.velocity.abs();
+            nalgebra::Matrix1::new(-rate)
+        }
+
+        fn time_derivative(&self, _t: f64, _y: &nalgebra::Vector1<f64>) -> nalgebra::Vector1<f64> {
+            nalgebra::Vector1::zeros()
+        }
+    }
+
     #[test]
     fn bristles_settle_to_steady_deflection_at_constant_velocity() {
-        // With ẋ held, (4) is linear in z with rate α|ẋ|: z → sgn(ẋ)·g(ẋ)/(σ0·(1+κx²/(1+x²))).
-        for (v, kappa, x) in [(2e-3, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.01, 2.0, 0.5)] {
+        // With ẋ held, (4) is ż = ẋ − α|ẋ|·z: z(t) = z_ss + (z0 − z_ss)·exp(−α|ẋ|·t), with
+        // z_ss = sgn(ẋ)·g(ẋ)/(σ0·(1+κx²/(1+x²))). Integrate it and compare with that solution.
+        for (v, kappa, x, z0) in [
+            (2e-3, 0.0, 0.0, 0.0),
+            (-0.5, 0.0, 0.0, 1.0e-5),
+            (0.01, 2.0, 0.5, -4.0e-6),
+        ] {
             let params = PlantParams {
                 kappa,
                 ..params_without_disturbance()
             };
-            let state = PlantState {
+            let z_ss = params.steady_state_deflection(x, v);
+            let expected_ss = v.signum() * params.stribeck(v)
+                / (params.sigma0 * (1.0 + kappa * x * x / (1.0 + x * x)));
+            assert!((z_ss - expected_ss).abs() <= 1e-12 * expected_ss.abs());
+            let system = FrozenMotion {
+                params: &params,
                 position: x,
                 velocity: v,
-                bristle_deflection: 0.0,
             };
-            // Integrate ż only (x and ẋ frozen) by the exact solution's fixed point check:
-            let z_ss = params.steady_state_deflection(x, v);
-            let expected = v.signum() * params.stribeck(v)
-                / (params.sigma0 * (1.0 + kappa * x * x / (1.0 + x * x)));
-            assert!((z_ss - expected).abs() <= 1e-12 * expected.abs());
-            let settled = PlantState {
-                bristle_deflection: z_ss,
-                ..state
-            };
-            assert!(bristle_rate(&params, &settled).abs() < 1e-12 * v.abs());
+            let rate = params.alpha(x, v) * v.abs();
+            let mut integrator = Rosenbrock23::new(Tolerances {
+                relative: 1e-8,
+                absolute: nalgebra::Vector1::new(1e-16),
+            });
+            let mut z = nalgebra::Vector1::new(z0);
+            let mut t = 0.0;
+            // Out to 20 time constants, checking the transient on the way.
+            let dt = 0.5 / rate;
+            for _ in 0..40 {
+                z = integrator.advance(&system, t, z, t + dt).unwrap();
+                t += dt;
+                let exact = z_ss + (z0 - z_ss) * (-rate * t).exp();
+                assert!(
+                    (z[0] - exact).abs() <= 1e-6 * z_ss.abs(),
+                    "v = {v}: z({t:e}) = {:e}, exact {exact:e}",
+                    z[0]
+                );
+            }
+            assert!((z[0] - z_ss).abs() <= 1e-6 * z_ss.abs());
+            assert!(bristle_rate(&params, &system.state(z[0])).abs() < 1e-5 * v.abs());
         }
     }
 
