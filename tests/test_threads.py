@@ -61,16 +61,36 @@ def test_concurrent_loops_equal_sequential_ones(fmus, make_slave, master, log):
     assert log.problems() == [], log.dump()
 
 
+def _step(plant, slave, u, t, steps):
+    """Steps the plant `steps` times from `t` with `u` held, returning the x after each."""
+    xs = []
+    for _ in range(steps):
+        plant.set(slave, u=u)
+        assert slave.doStep(t, STEP) == 0
+        t += STEP
+        xs.append(plant.get(slave, "x")[0])
+    return t, xs
+
+
 def test_states_are_per_instance(fmus, make_slave, log):
+    """Restoring one instance's state rewinds it alone: its sibling keeps its own trajectory."""
     plant = fmus["HddPlant"]
     a = make_slave(plant, log, name="a")
     b = make_slave(plant, log, name="b")
     plant.initialize(a, x0=0.5)
     plant.initialize(b)
-    state = a.getFMUstate()
-    b_state = b.getFMUstate()
-    b.setFMUstate(b_state)
+    a_start = a.getFMUstate()
+    _, a_first = _step(plant, a, 3.0, 0.0, 200)
+    t_b, b_first = _step(plant, b, -3.0, 0.0, 200)
+    a.setFMUstate(a_start)
     assert plant.get(a, "x") == [0.5]
-    assert plant.get(b, "x") == [0.0]
-    a.freeFMUstate(state)
-    b.freeFMUstate(b_state)
+    # b was not touched by a's restore ...
+    assert plant.get(b, "x") == [b_first[-1]]
+    # ... and both continue: a replays its first run bit for bit, b goes on from where it was.
+    _, a_again = _step(plant, a, 3.0, 0.0, 200)
+    assert a_again == a_first
+    _, b_more = _step(plant, b, -3.0, t_b, 50)
+    assert b_more[0] != b_first[-1]
+    assert a_first[-1] > 0.5 and b_first[-1] < 0.0, (a_first[-1], b_first[-1])
+    a.freeFMUstate(a_start)
+    assert log.problems() == [], log.dump()
