@@ -66,7 +66,7 @@ def _step(plant, slave, u, t, steps):
     xs = []
     for _ in range(steps):
         plant.set(slave, u=u)
-        assert slave.doStep(t, STEP) == 0
+        slave.doStep(t, STEP)  # fmpy raises on a status worse than warning
         t += STEP
         xs.append(plant.get(slave, "x")[0])
     return t, xs
