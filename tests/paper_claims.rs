@@ -240,3 +240,38 @@ fn sampled_data_pid_loop_converges_as_the_step_shrinks() {
     let (diffs, orders) = convergence(pid(), 1.0);
     assert_first_order("PID", &diffs, &orders);
 }
+
+#[test]
+fn sampled_data_adaptive_loop_with_the_paper_sgn_law_converges_in_x_as_the_step_shrinks() {
+    // With sgn(r) the law is discontinuous: once r chatters about 0, u jumps by about
+    // 2·(Ŵᵀ S + φ̂) whenever r changes sign, at instants that move with h, so u converges only
+    // in the mean. The state is the integral of that force, and converges at first order.
+    let config = adaptive(AdaptiveParams::default());
+    let steps = [4e-4, 2e-4, 1e-4, 5e-5, 2.5e-5];
+    let traces: Vec<_> = steps.iter().map(|&h| trace_at(config, h, 1.0)).collect();
+    let dx: Vec<f64> = traces
+        .windows(2)
+        .map(|w| {
+            w[0].iter()
+                .zip(&w[1])
+                .map(|(p, q)| (p.x - q.x).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let orders: Vec<f64> = dx.windows(2).map(|d| (d[0] / d[1]).log2()).collect();
+    assert_first_order("adaptive, sgn law, x", &dx, &orders);
+    // The paper's figure of merit, over the whole 10 s, converges too: its successive
+    // changes shrink, and at the paper's 1e-4 s it is within 0.02 % of the 2.5e-5 s value.
+    let rms: Vec<f64> = steps
+        .iter()
+        .map(|&h| {
+            simulate(&LoopConfig { step: h, ..config })
+                .metrics
+                .rms_error
+        })
+        .collect();
+    eprintln!("RMS e over 10 s at h = {steps:?}: {rms:?}");
+    let changes: Vec<f64> = rms.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    assert!(changes[3] < changes[0] / 4.0, "{changes:?}");
+    assert!(relative_error(rms[2], rms[4]) < 2e-4, "{rms:?}");
+}
