@@ -12,6 +12,7 @@
 use nalgebra::{Const, DimMin, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::time::{Duration, Instant};
 
 /// An ODE `ẏ = f(t, y)` with its Jacobian, as the integrator needs it.
 pub trait StiffSystem<const N: usize> {
@@ -51,6 +52,8 @@ pub enum IntegrationError {
     TooManySteps { t: f64, steps: u32 },
     /// The `W = I − h·d·J` matrix was singular.
     SingularMatrix { t: f64 },
+    /// One call ran longer than its wall-clock budget (an importer's step must return).
+    TimeBudgetExceeded { t: f64, seconds: f64 },
 }
 
 impl fmt::Display for IntegrationError {
@@ -65,6 +68,9 @@ impl fmt::Display for IntegrationError {
             }
             Self::SingularMatrix { t } => {
                 write!(f, "integrator iteration matrix singular at t = {t}")
+            }
+            Self::TimeBudgetExceeded { t, seconds } => {
+                write!(f, "integrator exceeded its budget of {seconds} s for one call at t = {t}")
             }
         }
     }
@@ -96,6 +102,10 @@ const D: f64 = 0.292_893_218_813_452_5;
 const E32: f64 = 7.414_213_562_373_095;
 /// Per-call budget of internal steps; far above what any communication step needs.
 const MAX_STEPS_PER_CALL: u32 = 200_000;
+/// Per-call wall-clock budget: the step count alone does not bound time on a slow machine.
+const MAX_TIME_PER_CALL: Duration = Duration::from_secs(5);
+/// How many internal steps pass between two looks at the clock.
+const STEPS_PER_CLOCK_CHECK: u32 = 1024;
 
 /// Result of one trial step: the new state and its error estimate.
 pub struct TrialStep<const N: usize> {
@@ -176,12 +186,19 @@ impl<const N: usize> Rosenbrock23<N> {
         let mut y = y;
         let mut h = self.next_step.unwrap_or(span).min(span);
         let mut steps = 0;
+        let started = Instant::now();
         while t < t_end {
             steps += 1;
             if steps > MAX_STEPS_PER_CALL {
                 return Err(IntegrationError::TooManySteps {
                     t,
                     steps: MAX_STEPS_PER_CALL,
+                });
+            }
+            if steps % STEPS_PER_CLOCK_CHECK == 0 && started.elapsed() > MAX_TIME_PER_CALL {
+                return Err(IntegrationError::TimeBudgetExceeded {
+                    t,
+                    seconds: MAX_TIME_PER_CALL.as_secs_f64(),
                 });
             }
             let remaining = t_end - t;
@@ -324,5 +341,60 @@ mod tests {
             est > 0.1 * true_err && est < 10.0 * true_err,
             "{est:e} vs {true_err:e}"
         );
+    }
+}
+
+#[cfg(test)]
+mod budget_tests {
+    use super::*;
+    use nalgebra::{Matrix1, Vector1};
+
+    /// `ẏ = cos(ω·t)` with a right-hand side that takes `delay` to evaluate: a step
+    /// budget alone would let this run for minutes.
+    struct Slow {
+        omega: f64,
+        delay: Duration,
+    }
+
+    impl StiffSystem<1> for Slow {
+        fn rhs(&self, t: f64, _y: &Vector1<f64>) -> Vector1<f64> {
+            std::thread::sleep(self.delay);
+            Vector1::new((self.omega * t).cos())
+        }
+        fn jacobian(&self, _t: f64, _y: &Vector1<f64>) -> Matrix1<f64> {
+            Matrix1::zeros()
+        }
+        fn time_derivative(&self, t: f64, _y: &Vector1<f64>) -> Vector1<f64> {
+            Vector1::new(-self.omega * (self.omega * t).sin())
+        }
+    }
+
+    #[test]
+    fn a_call_that_outlasts_the_wall_clock_budget_is_stopped_with_a_reason() {
+        // ~1e5 internal steps of ~6 ms each would take ten minutes; the clock stops it at the
+        // first check after 5 s (1024 steps, about 6 s in).
+        let system = Slow {
+            omega: 1e4,
+            delay: Duration::from_millis(2),
+        };
+        let mut integrator = Rosenbrock23::new(Tolerances {
+            relative: 1e-10,
+            absolute: Vector1::repeat(1e-14),
+        });
+        let started = Instant::now();
+        let result = integrator.advance(&system, 0.0, Vector1::zeros(), 10.0);
+        let elapsed = started.elapsed();
+        let Err(IntegrationError::TimeBudgetExceeded { t, seconds }) = result else {
+            panic!("expected the time budget to stop the call, got {result:?}");
+        };
+        assert!(t > 0.0 && t < 10.0, "stopped at t = {t}");
+        assert_eq!(seconds, MAX_TIME_PER_CALL.as_secs_f64());
+        assert!(elapsed >= MAX_TIME_PER_CALL, "stopped before its budget: {elapsed:?}");
+        assert!(
+            elapsed < MAX_TIME_PER_CALL * 4,
+            "one clock check interval overshot the budget by far: {elapsed:?}"
+        );
+        let message = result.unwrap_err().to_string();
+        assert!(message.contains("budget of 5 s"), "{message}");
     }
 }

@@ -40,6 +40,8 @@ pub enum Error {
         runner: &'static str,
     },
     UnknownArgument(String),
+    /// A command line clap refused (its message says why).
+    Usage(String),
     UnknownStage(String),
     StageFailed {
         stage: &'static str,
@@ -65,6 +67,7 @@ impl fmt::Display for Error {
             Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
             Self::UnknownArgument(a) => write!(f, "unknown argument `{a}`"),
+            Self::Usage(message) => f.write_str(message),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),
             Self::StageFailed { stage, source } => write!(f, "stage `{stage}` failed: {source}"),
         }

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 mod codegen;
 mod ctests;
 mod error;
+mod fuzz;
 #[cfg(test)]
 mod fmi2;
 mod models;
@@ -27,7 +28,7 @@ mod ssp;
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some((command, rest)) = args.split_first() else {
-        eprintln!("usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]>");
+        eprintln!("usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]|fuzz|sanitize>");
         return ExitCode::FAILURE;
     };
     let result = match command.as_str() {
@@ -35,6 +36,8 @@ fn main() -> ExitCode {
         "codegen" => codegen::run(rest).map_err(Into::into),
         "package-fmu" => package::run_command(rest).map_err(Into::into),
         "reproduce" => reproduce::run(rest),
+        "fuzz" => fuzz::run_command(rest).map_err(Into::into),
+        "sanitize" => ctests::sanitize_command(rest).map_err(Into::into),
         other => Err(format!("unknown xtask command `{other}`").into()),
     };
     match result {

@@ -108,6 +108,15 @@ extern "C" fn record(
     log.entries.lock().unwrap().push(entry);
 }
 
+/// The value reference of `M`'s variable `name`.
+pub fn vr_named<M: Model>(name: &str) -> u32 {
+    M::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("{} has no `{name}`", M::MODEL_IDENTIFIER))
+        .value_reference
+}
+
 // ---------------------------------------------------------------------------------------
 // Test models
 
