@@ -20,7 +20,10 @@ pub const TARGETS: [&str; 3] = ["fmi_calls", "state_bytes", "plant_numerics"];
 const CARGO_FUZZ_VERSION: &str = "0.13.1";
 
 #[derive(Parser, Debug)]
-#[command(name = "cargo xtask fuzz", about = "Run the libFuzzer targets of fuzz/")]
+#[command(
+    name = "cargo xtask fuzz",
+    about = "Run the libFuzzer targets of fuzz/"
+)]
 struct Args {
     /// Seconds per target.
     #[arg(long, default_value_t = 60)]
@@ -47,7 +50,13 @@ pub fn run_command(args: &[String]) -> Result<(), Error> {
             .arg(root().join("fuzz/corpus").join(target))
             .arg("--")
             .arg(format!("-max_total_time={}", args.seconds))
-            .args(["-timeout=20", "-rss_limit_mb=4096", "-print_final_stats=1"]))?;
+            .args([
+                "-timeout=20",
+                "-rss_limit_mb=4096",
+                "-max_len=4096",
+                "-len_control=10",
+                "-print_final_stats=1",
+            ]))?;
     }
     Ok(())
 }
@@ -68,7 +77,14 @@ fn ensure_cargo_fuzz() -> Result<PathBuf, Error> {
     let tool = tools.join("bin/cargo-fuzz");
     if !tool.exists() {
         run(cargo()
-            .args(["install", "cargo-fuzz", "--locked", "--version", CARGO_FUZZ_VERSION, "--root"])
+            .args([
+                "install",
+                "cargo-fuzz",
+                "--locked",
+                "--version",
+                CARGO_FUZZ_VERSION,
+                "--root",
+            ])
             .arg(&tools))?;
     }
     Ok(tool)

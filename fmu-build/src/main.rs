@@ -7,9 +7,9 @@ use std::process::ExitCode;
 mod codegen;
 mod ctests;
 mod error;
-mod fuzz;
 #[cfg(test)]
 mod fmi2;
+mod fuzz;
 mod models;
 mod native;
 mod package;

@@ -52,7 +52,7 @@ struct Stage {
     run: fn(&mut Context) -> Result<(), Error>,
 }
 
-const STAGES: [Stage; 8] = [
+const STAGES: [Stage; 11] = [
     Stage {
         name: "fmt",
         what: "cargo fmt --all -- --check",
@@ -106,6 +106,35 @@ const STAGES: [Stage; 8] = [
             let headers = ctx.venv()?.fmi_headers.clone();
             let adaptive = ctx.native_traces()?[0].clone();
             ctests::run_all(&headers, &adaptive)
+        },
+    },
+    Stage {
+        name: "valgrind",
+        what: "valgrind memcheck: the C closed loop and 1000 life cycles per model (3 steps each)",
+        run: |ctx| {
+            ctx.package()?;
+            let headers = ctx.venv()?.fmi_headers.clone();
+            let adaptive = ctx.native_traces()?[0].clone();
+            ctests::valgrind(&headers, &adaptive)
+        },
+    },
+    Stage {
+        name: "asan",
+        what: "ASan + LSan: the library with -Zsanitizer=address under the same C programs",
+        run: |ctx| {
+            ctx.package()?;
+            let headers = ctx.venv()?.fmi_headers.clone();
+            let adaptive = ctx.native_traces()?[0].clone();
+            ctests::address_sanitizer(&headers, &adaptive)
+        },
+    },
+    Stage {
+        name: "fuzz",
+        what: "fuzz/: its corpus and regression inputs replayed through the harnesses",
+        run: |_| {
+            run(cargo()
+                .args(["test", "--manifest-path", "fuzz/Cargo.toml", "--release"])
+                .env("CARGO_TARGET_DIR", target_dir().join("fuzz-replay")))
         },
     },
     Stage {
@@ -225,7 +254,10 @@ mod tests {
     fn runs_every_stage_in_order_by_default() {
         assert_eq!(
             names(&select(&[]).unwrap()),
-            ["fmt", "clippy", "test", "doc", "package", "venv", "c", "pytest"]
+            [
+                "fmt", "clippy", "test", "doc", "package", "venv", "c", "valgrind", "asan", "fuzz",
+                "pytest"
+            ]
         );
     }
 
