@@ -64,15 +64,17 @@ fn run(case: &Case) -> Outcome {
         ("d_amp", p.disturbance_amplitude),
         ("d_omega", p.disturbance_omega),
     ] {
-        assert_eq!(fmu.set_real(vr(name), value), fmi2OK, "{}: {name}", case.name);
+        assert_eq!(
+            fmu.set_real(vr(name), value),
+            fmi2OK,
+            "{}: {name}",
+            case.name
+        );
     }
     let fmu = fmu.initialized(case.start, None);
-    let mut reference = Plant::with_tolerances(
-        p,
-        PlantState::default(),
-        default_tolerances().scaled(1e-3),
-    )
-    .unwrap();
+    let mut reference =
+        Plant::with_tolerances(p, PlantState::default(), default_tolerances().scaled(1e-3))
+            .unwrap();
     let mut t = case.start;
     for &(h, u, d) in &case.steps {
         assert_eq!(fmu.set_reals(&[vr("u"), vr("d_ext")], &[u, d]), fmi2OK);
@@ -214,17 +216,55 @@ fn a_start_at_a_billion_seconds() {
 fn parameters_at_the_edges_of_their_valid_ranges() {
     let p = paper();
     let edges = [
-        ("fs = fc", PlantParams { stiction: p.coulomb, ..p }),
-        ("sigma1 = sigma2 = 0", PlantParams { sigma1: 0.0, sigma2: 0.0, ..p }),
+        (
+            "fs = fc",
+            PlantParams {
+                stiction: p.coulomb,
+                ..p
+            },
+        ),
+        (
+            "sigma1 = sigma2 = 0",
+            PlantParams {
+                sigma1: 0.0,
+                sigma2: 0.0,
+                ..p
+            },
+        ),
         ("kappa large", PlantParams { kappa: 1e3, ..p }),
-        ("vs tiny", PlantParams { stribeck_velocity: 1e-12, ..p }),
-        ("vs huge", PlantParams { stribeck_velocity: 1e6, ..p }),
+        (
+            "vs tiny",
+            PlantParams {
+                stribeck_velocity: 1e-12,
+                ..p
+            },
+        ),
+        (
+            "vs huge",
+            PlantParams {
+                stribeck_velocity: 1e6,
+                ..p
+            },
+        ),
         ("m tiny", PlantParams { mass: 1e-9, ..p }),
         ("m huge", PlantParams { mass: 1e12, ..p }),
         ("sigma0 huge", PlantParams { sigma0: 1e12, ..p }),
         ("sigma0 tiny", PlantParams { sigma0: 1e-6, ..p }),
-        ("fc tiny", PlantParams { coulomb: 1e-12, stiction: 1e-12, ..p }),
-        ("d_omega huge", PlantParams { disturbance_omega: 1e6, ..p }),
+        (
+            "fc tiny",
+            PlantParams {
+                coulomb: 1e-12,
+                stiction: 1e-12,
+                ..p
+            },
+        ),
+        (
+            "d_omega huge",
+            PlantParams {
+                disturbance_omega: 1e6,
+                ..p
+            },
+        ),
         ("m = 1e-300", PlantParams { mass: 1e-300, ..p }),
         ("sigma0 = 1e300", PlantParams { sigma0: 1e300, ..p }),
     ];

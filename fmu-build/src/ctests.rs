@@ -144,7 +144,6 @@ pub fn valgrind(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), 
         "--show-leak-kinds=definite,indirect",
         "--errors-for-leak-kinds=definite,indirect",
         "--track-origins=yes",
-        "-q",
     ];
     run_memory_programs(
         &prefix,

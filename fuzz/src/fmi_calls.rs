@@ -43,7 +43,10 @@ impl Kind {
     /// `(value reference, type: 0 Real, 1 Integer, 2 Boolean)` of every variable.
     fn variables(self) -> Vec<(u32, u8)> {
         fn of<M: Model>() -> Vec<(u32, u8)> {
-            M::variables().iter().map(|v: &Variable<M>| (v.value_reference, kind(&v.access))).collect()
+            M::variables()
+                .iter()
+                .map(|v: &Variable<M>| (v.value_reference, kind(&v.access)))
+                .collect()
         }
         fn kind<M>(a: &Access<M>) -> u8 {
             match a {
@@ -93,28 +96,109 @@ pub enum Op {
         start: Real,
         stop: Option<Real>,
     },
-    EnterInit { i: u8 },
-    ExitInit { i: u8 },
-    Terminate { i: u8 },
-    Reset { i: u8 },
-    DoStep { i: u8, t: Time, h: Real, repeat: u8 },
-    SetReal { i: u8, refs: Vec<Ref>, values: Vec<Real>, arrays: Arrays },
-    GetReal { i: u8, refs: Vec<Ref>, arrays: Arrays },
-    SetInteger { i: u8, refs: Vec<Ref>, values: Vec<i32>, arrays: Arrays },
-    GetInteger { i: u8, refs: Vec<Ref>, arrays: Arrays },
-    SetBoolean { i: u8, refs: Vec<Ref>, values: Vec<i32>, arrays: Arrays },
-    GetBoolean { i: u8, refs: Vec<Ref>, arrays: Arrays },
-    GetString { i: u8, refs: Vec<Ref>, arrays: Arrays },
-    GetState { i: u8, slot: u8, in_place: bool },
-    SetState { i: u8, slot: u8, null: bool },
-    FreeState { i: u8, slot: u8 },
-    Serialize { i: u8, slot: u8, buffer: u8, short_by: u8 },
-    Deserialize { i: u8, buffer: u8, slot: u8, flip: Option<(u16, u8)>, truncate: Option<u16> },
-    GetRealStatus { i: u8, kind: i32, null: bool },
-    GetStatus { i: u8, kind: i32 },
-    SetDebugLogging { i: u8, on: bool, categories: Vec<u8> },
-    Reinstantiate { i: u8 },
-    NullInstance { which: u8 },
+    EnterInit {
+        i: u8,
+    },
+    ExitInit {
+        i: u8,
+    },
+    Terminate {
+        i: u8,
+    },
+    Reset {
+        i: u8,
+    },
+    DoStep {
+        i: u8,
+        t: Time,
+        h: Real,
+        repeat: u8,
+    },
+    SetReal {
+        i: u8,
+        refs: Vec<Ref>,
+        values: Vec<Real>,
+        arrays: Arrays,
+    },
+    GetReal {
+        i: u8,
+        refs: Vec<Ref>,
+        arrays: Arrays,
+    },
+    SetInteger {
+        i: u8,
+        refs: Vec<Ref>,
+        values: Vec<i32>,
+        arrays: Arrays,
+    },
+    GetInteger {
+        i: u8,
+        refs: Vec<Ref>,
+        arrays: Arrays,
+    },
+    SetBoolean {
+        i: u8,
+        refs: Vec<Ref>,
+        values: Vec<i32>,
+        arrays: Arrays,
+    },
+    GetBoolean {
+        i: u8,
+        refs: Vec<Ref>,
+        arrays: Arrays,
+    },
+    GetString {
+        i: u8,
+        refs: Vec<Ref>,
+        arrays: Arrays,
+    },
+    GetState {
+        i: u8,
+        slot: u8,
+        in_place: bool,
+    },
+    SetState {
+        i: u8,
+        slot: u8,
+        null: bool,
+    },
+    FreeState {
+        i: u8,
+        slot: u8,
+    },
+    Serialize {
+        i: u8,
+        slot: u8,
+        buffer: u8,
+        short_by: u8,
+    },
+    Deserialize {
+        i: u8,
+        buffer: u8,
+        slot: u8,
+        flip: Option<(u16, u8)>,
+        truncate: Option<u16>,
+    },
+    GetRealStatus {
+        i: u8,
+        kind: i32,
+        null: bool,
+    },
+    GetStatus {
+        i: u8,
+        kind: i32,
+    },
+    SetDebugLogging {
+        i: u8,
+        on: bool,
+        categories: Vec<u8>,
+    },
+    Reinstantiate {
+        i: u8,
+    },
+    NullInstance {
+        which: u8,
+    },
 }
 
 /// The input: which model gets the two instances, then the calls.
@@ -146,7 +230,11 @@ struct Shadow {
 
 impl Shadow {
     fn fresh() -> Self {
-        Self { phase: Phase::Instantiated, time: 0.0, stop: None }
+        Self {
+            phase: Phase::Instantiated,
+            time: 0.0,
+            stop: None,
+        }
     }
 }
 
@@ -203,9 +291,18 @@ pub fn execute(input: &Input) {
         instances: kinds
             .iter()
             .enumerate()
-            .map(|(i, &kind)| Instance { kind, fmu: kind.instantiate(&name(i)), shadow: Shadow::fresh() })
+            .map(|(i, &kind)| Instance {
+                kind,
+                fmu: kind.instantiate(&name(i)),
+                shadow: Shadow::fresh(),
+            })
             .collect(),
-        pools: (0..3).map(|_| Pool { slots: Default::default(), buffers: Default::default() }).collect(),
+        pools: (0..3)
+            .map(|_| Pool {
+                slots: Default::default(),
+                buffers: Default::default(),
+            })
+            .collect(),
     };
     for (n, op) in input.ops.iter().take(256).enumerate() {
         world.apply(op, n);
@@ -215,7 +312,11 @@ pub fn execute(input: &Input) {
         let kind = Kind::ALL[k];
         for slot in pool.slots.iter_mut() {
             if let Some(mut s) = slot.take() {
-                let owner = world.instances.iter().find(|i| i.kind == kind).expect("an owner");
+                let owner = world
+                    .instances
+                    .iter()
+                    .find(|i| i.kind == kind)
+                    .expect("an owner");
                 // SAFETY: a live state of this model and a live instance of it.
                 let status = unsafe { fmi2FreeFMUstate(owner.fmu.c, &mut s.state) };
                 assert_eq!(status, fmi2OK);
@@ -228,7 +329,10 @@ pub fn execute(input: &Input) {
 }
 
 fn pool_index(kind: Kind) -> usize {
-    Kind::ALL.iter().position(|&k| k == kind).expect("a listed kind")
+    Kind::ALL
+        .iter()
+        .position(|&k| k == kind)
+        .expect("a listed kind")
 }
 
 /// Calls the state machine refuses, per phase (FMI 2.0 §4.2.4 table, with the lenient
@@ -252,8 +356,11 @@ fn forbidden(op: &Op, phase: Phase) -> bool {
 }
 
 /// The argument errors of `fmi2DoStep`, which leave the state as it was.
-const STEP_ARGUMENT_ERRORS: [&str; 3] =
-    ["communicationStepSize", "is not the instance's time", "after stopTime"];
+const STEP_ARGUMENT_ERRORS: [&str; 3] = [
+    "communicationStepSize",
+    "is not the instance's time",
+    "after stopTime",
+];
 
 impl World {
     fn apply(&mut self, op: &Op, n: usize) {
@@ -295,12 +402,18 @@ impl World {
         assert_no_panic(log, &what);
         if status == fmi2Error && !matches!(op, Op::Reinstantiate { .. }) {
             assert!(
-                log.entries().iter().any(|e| e.status == fmi2Error && !e.message.is_empty()),
+                log.entries()
+                    .iter()
+                    .any(|e| e.status == fmi2Error && !e.message.is_empty()),
                 "{what}: fmi2Error without a log line saying why"
             );
         }
         if known && forbidden(op, before.phase) {
-            assert_eq!(status, fmi2Error, "{what}: allowed in phase {:?}", before.phase);
+            assert_eq!(
+                status, fmi2Error,
+                "{what}: allowed in phase {:?}",
+                before.phase
+            );
         }
         if before.phase == Phase::Error
             && matches!(
@@ -336,7 +449,12 @@ impl World {
         };
         let status;
         match op {
-            Op::Setup { tolerance, start, stop, .. } => {
+            Op::Setup {
+                tolerance,
+                start,
+                stop,
+                ..
+            } => {
                 let tol = tolerance.map(Real::value);
                 let start = start.value();
                 let stop = stop.map(Real::value);
@@ -358,7 +476,11 @@ impl World {
                     assert_eq!(status == fmi2OK, valid, "{what}");
                 }
                 if status == fmi2OK {
-                    self.instances[i].shadow = Shadow { phase: shadow.phase, time: start, stop };
+                    self.instances[i].shadow = Shadow {
+                        phase: shadow.phase,
+                        time: start,
+                        stop,
+                    };
                 }
             }
             Op::EnterInit { .. } => {
@@ -375,8 +497,11 @@ impl World {
                 // SAFETY: a live instance.
                 status = unsafe { fmi2ExitInitializationMode(c) };
                 if shadow.phase == Phase::Init {
-                    self.instances[i].shadow.phase =
-                        if status == fmi2OK { Phase::StepComplete } else { Phase::Error };
+                    self.instances[i].shadow.phase = if status == fmi2OK {
+                        Phase::StepComplete
+                    } else {
+                        Phase::Error
+                    };
                 }
                 if status == fmi2OK {
                     self.check_outputs(i, what);
@@ -397,7 +522,10 @@ impl World {
             Op::Reset { .. } => {
                 // SAFETY: a live instance.
                 status = unsafe { fmi2Reset(c) };
-                assert_eq!(status, fmi2OK, "{what}: reset is allowed in every state but Fatal");
+                assert_eq!(
+                    status, fmi2OK,
+                    "{what}: reset is allowed in every state but Fatal"
+                );
                 self.instances[i].shadow = Shadow::fresh();
             }
             Op::DoStep { t, h, repeat, .. } => {
@@ -419,14 +547,13 @@ impl World {
                     }
                     let stop = self.instances[i].shadow.stop;
                     let slack = TIME_TOLERANCE * now.abs().max(1.0);
-                    let clearly_valid = h.is_finite()
-                        && h > 0.0
-                        && t == now
-                        && stop.is_none_or(|s| t + h <= s);
+                    let clearly_valid =
+                        h.is_finite() && h > 0.0 && t == now && stop.is_none_or(|s| t + h <= s);
                     let clearly_invalid = !(h.is_finite() && h > 0.0)
                         || !t.is_finite()
                         || (t - now).abs() > 2.0 * slack
-                        || stop.is_some_and(|s| t + h > s + 2.0 * TIME_TOLERANCE * s.abs().max(1.0));
+                        || stop
+                            .is_some_and(|s| t + h > s + 2.0 * TIME_TOLERANCE * s.abs().max(1.0));
                     if clearly_invalid {
                         assert_eq!(last, fmi2Error, "{what}: invalid arguments accepted");
                     }
@@ -448,32 +575,54 @@ impl World {
                 }
                 status = last;
             }
-            Op::SetReal { refs: r, values, arrays, .. } => {
+            Op::SetReal {
+                refs: r,
+                values,
+                arrays,
+                ..
+            } => {
                 let vr = refs(r);
-                let value: Vec<f64> =
-                    (0..vr.len()).map(|k| values.get(k).map_or(0.0, |v| v.value())).collect();
+                let value: Vec<f64> = (0..vr.len())
+                    .map(|k| values.get(k).map_or(0.0, |v| v.value()))
+                    .collect();
                 let (pv, pval, n) = pointers(&vr, &value, *arrays);
                 // SAFETY: arrays of `n` elements, NULL, or a length no array can have.
                 status = unsafe { fmi2SetReal(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
             }
-            Op::SetInteger { refs: r, values, arrays, .. } => {
+            Op::SetInteger {
+                refs: r,
+                values,
+                arrays,
+                ..
+            } => {
                 let vr = refs(r);
-                let value: Vec<i32> = (0..vr.len()).map(|k| values.get(k).copied().unwrap_or(0)).collect();
+                let value: Vec<i32> = (0..vr.len())
+                    .map(|k| values.get(k).copied().unwrap_or(0))
+                    .collect();
                 let (pv, pval, n) = pointers(&vr, &value, *arrays);
                 // SAFETY: as above.
                 status = unsafe { fmi2SetInteger(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
             }
-            Op::SetBoolean { refs: r, values, arrays, .. } => {
+            Op::SetBoolean {
+                refs: r,
+                values,
+                arrays,
+                ..
+            } => {
                 let vr = refs(r);
-                let value: Vec<i32> = (0..vr.len()).map(|k| values.get(k).copied().unwrap_or(0)).collect();
+                let value: Vec<i32> = (0..vr.len())
+                    .map(|k| values.get(k).copied().unwrap_or(0))
+                    .collect();
                 let (pv, pval, n) = pointers(&vr, &value, *arrays);
                 // SAFETY: as above.
                 status = unsafe { fmi2SetBoolean(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
             }
-            Op::GetReal { refs: r, arrays, .. } => {
+            Op::GetReal {
+                refs: r, arrays, ..
+            } => {
                 let vr = refs(r);
                 let mut value = vec![f64::NAN; vr.len()];
                 let (pv, pval, n) = pointers_mut(&vr, &mut value, *arrays);
@@ -481,10 +630,15 @@ impl World {
                 status = unsafe { fmi2GetReal(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
                 if status == fmi2OK {
-                    assert!(value.iter().all(|v| v.is_finite()), "{what}: OK with {value:?}");
+                    assert!(
+                        value.iter().all(|v| v.is_finite()),
+                        "{what}: OK with {value:?}"
+                    );
                 }
             }
-            Op::GetInteger { refs: r, arrays, .. } => {
+            Op::GetInteger {
+                refs: r, arrays, ..
+            } => {
                 let vr = refs(r);
                 let mut value = vec![0i32; vr.len()];
                 let (pv, pval, n) = pointers_mut(&vr, &mut value, *arrays);
@@ -492,7 +646,9 @@ impl World {
                 status = unsafe { fmi2GetInteger(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
             }
-            Op::GetBoolean { refs: r, arrays, .. } => {
+            Op::GetBoolean {
+                refs: r, arrays, ..
+            } => {
                 let vr = refs(r);
                 let mut value = vec![7i32; vr.len()];
                 let (pv, pval, n) = pointers_mut(&vr, &mut value, *arrays);
@@ -500,10 +656,15 @@ impl World {
                 status = unsafe { fmi2GetBoolean(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
                 if status == fmi2OK {
-                    assert!(value.iter().all(|&b| b == fmi2True || b == fmi2False), "{what}: {value:?}");
+                    assert!(
+                        value.iter().all(|&b| b == fmi2True || b == fmi2False),
+                        "{what}: {value:?}"
+                    );
                 }
             }
-            Op::GetString { refs: r, arrays, .. } => {
+            Op::GetString {
+                refs: r, arrays, ..
+            } => {
                 let vr = refs(r);
                 let mut value: Vec<*const c_char> = vec![ptr::null(); vr.len()];
                 let (pv, pval, n) = pointers_mut(&vr, &mut value, *arrays);
@@ -541,7 +702,11 @@ impl World {
                 } else {
                     // The slot of this model, or the same slot of another model's pool.
                     let foreign = slot & 0x80 != 0;
-                    let k = if foreign { pool_index(self.instances[(i + 1) % 3].kind) } else { pool_index(kind) };
+                    let k = if foreign {
+                        pool_index(self.instances[(i + 1) % 3].kind)
+                    } else {
+                        pool_index(kind)
+                    };
                     let Some(saved) = &self.pools[k].slots[s] else {
                         return fmi2OK;
                     };
@@ -549,7 +714,10 @@ impl World {
                     status = unsafe { fmi2SetFMUstate(c, saved.state) };
                     let same_model = Kind::ALL[k] == kind;
                     if !same_model {
-                        assert_eq!(status, fmi2Error, "{what}: a foreign model's state accepted");
+                        assert_eq!(
+                            status, fmi2Error,
+                            "{what}: a foreign model's state accepted"
+                        );
                     } else if known(shadow) {
                         assert_eq!(status, fmi2OK, "{what}");
                     }
@@ -563,7 +731,12 @@ impl World {
                 self.free_slot(k, usize::from(*slot) % 4);
                 status = fmi2OK;
             }
-            Op::Serialize { slot, buffer, short_by, .. } => {
+            Op::Serialize {
+                slot,
+                buffer,
+                short_by,
+                ..
+            } => {
                 let k = pool_index(kind);
                 let Some(saved) = &self.pools[k].slots[usize::from(*slot) % 4] else {
                     return fmi2OK;
@@ -587,13 +760,26 @@ impl World {
                 if short > 0 {
                     assert_eq!(status2, fmi2Error, "{what}: a too-short buffer accepted");
                 } else if status2 == fmi2OK {
-                    self.pools[k].buffers[usize::from(*buffer) % 2] = Some(Bytes { bytes, shadow: saved_shadow });
+                    self.pools[k].buffers[usize::from(*buffer) % 2] = Some(Bytes {
+                        bytes,
+                        shadow: saved_shadow,
+                    });
                 }
                 return status2;
             }
-            Op::Deserialize { buffer, slot, flip, truncate, .. } => {
+            Op::Deserialize {
+                buffer,
+                slot,
+                flip,
+                truncate,
+                ..
+            } => {
                 let foreign = buffer & 0x80 != 0;
-                let k = if foreign { pool_index(self.instances[(i + 1) % 3].kind) } else { pool_index(kind) };
+                let k = if foreign {
+                    pool_index(self.instances[(i + 1) % 3].kind)
+                } else {
+                    pool_index(kind)
+                };
                 let Some(source) = &self.pools[k].buffers[usize::from(*buffer) % 2] else {
                     return fmi2OK;
                 };
@@ -621,7 +807,10 @@ impl World {
                 };
                 let same_model = Kind::ALL[k] == kind;
                 if changed || !same_model {
-                    assert_eq!(status, fmi2Error, "{what}: altered or foreign bytes accepted");
+                    assert_eq!(
+                        status, fmi2Error,
+                        "{what}: altered or foreign bytes accepted"
+                    );
                 } else {
                     assert_eq!(status, fmi2OK, "{what}: its own bytes refused");
                 }
@@ -629,25 +818,45 @@ impl World {
                     assert!(!state.is_null(), "{what}");
                     let s = usize::from(*slot) % 4;
                     self.free_slot(pool_index(kind), s);
-                    self.pools[pool_index(kind)].slots[s] = Some(Slot { state, shadow: source_shadow });
+                    self.pools[pool_index(kind)].slots[s] = Some(Slot {
+                        state,
+                        shadow: source_shadow,
+                    });
                 } else {
-                    assert!(state.is_null(), "{what}: a refused deserialisation handed out a state");
+                    assert!(
+                        state.is_null(),
+                        "{what}: a refused deserialisation handed out a state"
+                    );
                 }
             }
-            Op::GetRealStatus { kind: status_kind, null, .. } => {
+            Op::GetRealStatus {
+                kind: status_kind,
+                null,
+                ..
+            } => {
                 let mut value = f64::NAN;
-                let out = if *null { ptr::null_mut() } else { &mut value as *mut f64 };
+                let out = if *null {
+                    ptr::null_mut()
+                } else {
+                    &mut value as *mut f64
+                };
                 // SAFETY: NULL or a writable slot.
                 status = unsafe { fmi2GetRealStatus(c, *status_kind, out) };
                 if status == fmi2OK && known(shadow) {
                     assert_eq!(*status_kind, fmi2LastSuccessfulTime, "{what}");
-                    assert_eq!(value.to_bits(), shadow.time.to_bits(), "{what}: last successful time");
+                    assert_eq!(
+                        value.to_bits(),
+                        shadow.time.to_bits(),
+                        "{what}: last successful time"
+                    );
                 }
                 if *null {
                     assert_ne!(status, fmi2OK, "{what}");
                 }
             }
-            Op::GetStatus { kind: status_kind, .. } => {
+            Op::GetStatus {
+                kind: status_kind, ..
+            } => {
                 let mut value: fmi2Status = -1;
                 // SAFETY: a writable slot.
                 status = unsafe { fmi2GetStatus(c, *status_kind, &mut value) };
@@ -662,10 +871,14 @@ impl World {
                     c"logAll",
                     c"noSuchCategory",
                 ];
-                let names: Vec<*const c_char> =
-                    categories.iter().take(8).map(|&k| NAMES[usize::from(k) % NAMES.len()].as_ptr()).collect();
+                let names: Vec<*const c_char> = categories
+                    .iter()
+                    .take(8)
+                    .map(|&k| NAMES[usize::from(k) % NAMES.len()].as_ptr())
+                    .collect();
                 // SAFETY: `names.len()` C strings.
-                status = unsafe { fmi2SetDebugLogging(c, (*on).into(), names.len(), names.as_ptr()) };
+                status =
+                    unsafe { fmi2SetDebugLogging(c, (*on).into(), names.len(), names.as_ptr()) };
             }
             Op::Reinstantiate { .. } => {
                 let instance = &mut self.instances[i];
@@ -680,7 +893,14 @@ impl World {
 
     /// An array argument that is NULL or of an impossible length is refused (when the call
     /// itself is allowed, i.e. the state did not refuse it first).
-    fn expect_array_error(&self, i: usize, arrays: Arrays, n: usize, status: fmi2Status, what: &str) {
+    fn expect_array_error(
+        &self,
+        i: usize,
+        arrays: Arrays,
+        n: usize,
+        status: fmi2Status,
+        what: &str,
+    ) {
         let _ = i;
         if arrays != Arrays::Valid && n > 0 {
             assert_eq!(status, fmi2Error, "{what}: bad arrays accepted");
@@ -690,11 +910,17 @@ impl World {
     /// After an OK initialisation or step: every Real variable reads OK and finite.
     fn check_outputs(&self, i: usize, what: &str) {
         let instance = &self.instances[i];
-        let vr: Vec<u32> =
-            instance.kind.variables().iter().filter(|(_, t)| *t == 0).map(|(r, _)| *r).collect();
+        let vr: Vec<u32> = instance
+            .kind
+            .variables()
+            .iter()
+            .filter(|(_, t)| *t == 0)
+            .map(|(r, _)| *r)
+            .collect();
         let mut value = vec![f64::NAN; vr.len()];
         // SAFETY: arrays of `vr.len()` elements.
-        let status = unsafe { fmi2GetReal(instance.fmu.c, vr.as_ptr(), vr.len(), value.as_mut_ptr()) };
+        let status =
+            unsafe { fmi2GetReal(instance.fmu.c, vr.as_ptr(), vr.len(), value.as_mut_ptr()) };
         assert_eq!(status, fmi2OK, "{what}: outputs unreadable after OK");
         assert!(
             value.iter().all(|v| v.is_finite()),
@@ -704,11 +930,18 @@ impl World {
 
     fn free_slot(&mut self, k: usize, s: usize) {
         if let Some(mut saved) = self.pools[k].slots[s].take() {
-            let owner = self.instances.iter().find(|i| pool_index(i.kind) == k).expect("an owner");
+            let owner = self
+                .instances
+                .iter()
+                .find(|i| pool_index(i.kind) == k)
+                .expect("an owner");
             // SAFETY: a live state of the owner's model.
             let status = unsafe { fmi2FreeFMUstate(owner.fmu.c, &mut saved.state) };
             assert_eq!(status, fmi2OK, "freeing a saved state");
-            assert!(saved.state.is_null(), "fmi2FreeFMUstate leaves the slot NULL");
+            assert!(
+                saved.state.is_null(),
+                "fmi2FreeFMUstate leaves the slot NULL"
+            );
         }
     }
 }
@@ -757,4 +990,3 @@ fn null_instance(which: u8, what: &str) {
     };
     assert_eq!(status, fmi2Error, "{what}");
 }
-

@@ -117,7 +117,12 @@ pub fn execute(input: &Input) {
         ("z0", initial.bristle_deflection),
     ];
     for (name, value) in names {
-        assert_eq!(fmu.set_real(vr(name), value), fmi2OK, "{name} = {value}: {:?}", fmu.log.last());
+        assert_eq!(
+            fmu.set_real(vr(name), value),
+            fmi2OK,
+            "{name} = {value}: {:?}",
+            fmu.log.last()
+        );
     }
     let fmu = fmu.initialized(0.0, None);
     let outputs = [vr("x"), vr("v"), vr("z")];
@@ -129,19 +134,32 @@ pub fn execute(input: &Input) {
         let status = fmu.step(t, h);
         match native {
             Ok(()) => {
-                assert_eq!(status, fmi2OK, "native succeeded, FMU: {:?}", fmu.log.last());
+                assert_eq!(
+                    status,
+                    fmi2OK,
+                    "native succeeded, FMU: {:?}",
+                    fmu.log.last()
+                );
                 let s = plant.state();
                 let expected = [s.position, s.velocity, s.bristle_deflection];
                 assert!(expected.iter().all(|v| v.is_finite()), "Ok with {s:?}");
                 let got = fmu.reals(&outputs);
                 for (g, e) in got.iter().zip(expected) {
-                    assert_eq!(g.to_bits(), e.to_bits(), "FMU {got:?} vs native {expected:?}");
+                    assert_eq!(
+                        g.to_bits(),
+                        e.to_bits(),
+                        "FMU {got:?} vs native {expected:?}"
+                    );
                 }
                 assert!(fmu.real(vr("friction")).is_finite());
             }
             Err(e) => {
                 assert_eq!(status, fmi2Error, "native failed with {e}, FMU did not");
-                assert!(fmu.logged_error("fmi2DoStep", &e.to_string()), "{:?}", fmu.log.last());
+                assert!(
+                    fmu.logged_error("fmi2DoStep", &e.to_string()),
+                    "{:?}",
+                    fmu.log.last()
+                );
                 break;
             }
         }

@@ -18,7 +18,13 @@ pub enum Input {
     /// Any bytes, given to an instance of the model.
     Raw { model: u8, bytes: Vec<u8> },
     /// A state after `steps` steps of 1 ms with input `input`, then altered.
-    Flipped { model: u8, steps: u8, input: i16, flips: Vec<(u16, u8)>, cut: Option<u16> },
+    Flipped {
+        model: u8,
+        steps: u8,
+        input: i16,
+        flips: Vec<(u16, u8)>,
+        cut: Option<u16>,
+    },
 }
 
 pub fn run(data: &[u8]) {
@@ -40,19 +46,37 @@ pub fn execute(input: &Input) {
                 check_round_trip(&fmu, state, bytes);
             } else {
                 assert_eq!(status, fmi2Error);
-                assert!(state.is_null(), "a refused deserialisation handed out a state");
-                assert!(fmu.logged_error("fmi2DeSerializeFMUstate", ""), "{:?}", fmu.log.last());
+                assert!(
+                    state.is_null(),
+                    "a refused deserialisation handed out a state"
+                );
+                assert!(
+                    fmu.logged_error("fmi2DeSerializeFMUstate", ""),
+                    "{:?}",
+                    fmu.log.last()
+                );
             }
             assert_no_panic(&fmu.log, "raw bytes");
         }
-        Input::Flipped { model, steps, input: u, flips, cut } => {
+        Input::Flipped {
+            model,
+            steps,
+            input: u,
+            flips,
+            cut,
+        } => {
             let kind = kind(*model);
             let source = initialized(kind);
             let input_vr = first_input(kind);
             let value = f64::from(*u) / 1024.0;
             for k in 0..usize::from(*steps % 32) {
                 assert_eq!(source.set_real(input_vr, value), fmi2OK);
-                assert_eq!(source.step(k as f64 * 1e-3, 1e-3), fmi2OK, "{:?}", source.log.last());
+                assert_eq!(
+                    source.step(k as f64 * 1e-3, 1e-3),
+                    fmi2OK,
+                    "{:?}",
+                    source.log.last()
+                );
             }
             let mut state = source.get_state();
             let original = source.serialize(state);
@@ -73,7 +97,11 @@ pub fn execute(input: &Input) {
             } else {
                 assert_eq!(status, fmi2Error, "altered bytes accepted");
                 assert!(state.is_null());
-                assert!(target.logged_error("fmi2DeSerializeFMUstate", ""), "{:?}", target.log.last());
+                assert!(
+                    target.logged_error("fmi2DeSerializeFMUstate", ""),
+                    "{:?}",
+                    target.log.last()
+                );
             }
             assert_no_panic(&source.log, "source");
             assert_no_panic(&target.log, "target");
@@ -97,9 +125,8 @@ fn initialized(kind: Kind) -> Fmu {
 fn deserialize(fmu: &Fmu, bytes: &[u8]) -> (fmi2Status, fmi2FMUstate) {
     let mut state: fmi2FMUstate = ptr::null_mut();
     // SAFETY: a live instance, a buffer of `bytes.len()` bytes and a slot holding NULL.
-    let status = unsafe {
-        fmi2DeSerializeFMUstate(fmu.c, bytes.as_ptr().cast(), bytes.len(), &mut state)
-    };
+    let status =
+        unsafe { fmi2DeSerializeFMUstate(fmu.c, bytes.as_ptr().cast(), bytes.len(), &mut state) };
     assert_status(status, "fmi2DeSerializeFMUstate");
     (status, state)
 }
@@ -107,7 +134,11 @@ fn deserialize(fmu: &Fmu, bytes: &[u8]) -> (fmi2Status, fmi2FMUstate) {
 /// An accepted state serialises back to the same bytes, restores, and steps or refuses cleanly.
 fn check_round_trip(fmu: &Fmu, mut state: fmi2FMUstate, bytes: &[u8]) {
     assert!(!state.is_null());
-    assert_eq!(fmu.serialize(state), bytes, "serialisation is not a round trip");
+    assert_eq!(
+        fmu.serialize(state),
+        bytes,
+        "serialisation is not a round trip"
+    );
     assert_eq!(fmu.set_state(state), fmi2OK, "{:?}", fmu.log.last());
     let mut time = f64::NAN;
     // SAFETY: a live instance and a writable slot.

@@ -19,31 +19,33 @@
 
 typedef struct {
     void *library;
-    fmi2InstantiateTYPE *instantiate;
-    fmi2FreeInstanceTYPE *freeInstance;
-    fmi2SetupExperimentTYPE *setupExperiment;
-    fmi2EnterInitializationModeTYPE *enterInitializationMode;
-    fmi2ExitInitializationModeTYPE *exitInitializationMode;
-    fmi2TerminateTYPE *terminate;
-    fmi2ResetTYPE *reset;
-    fmi2GetRealTYPE *getReal;
-    fmi2SetRealTYPE *setReal;
-    fmi2DoStepTYPE *doStep;
-    fmi2GetFMUstateTYPE *getFMUstate;
-    fmi2SetFMUstateTYPE *setFMUstate;
-    fmi2FreeFMUstateTYPE *freeFMUstate;
-    fmi2SerializedFMUstateSizeTYPE *serializedFMUstateSize;
-    fmi2SerializeFMUstateTYPE *serializeFMUstate;
-    fmi2DeSerializeFMUstateTYPE *deSerializeFMUstate;
+    fmi2InstantiateTYPE *Instantiate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2TerminateTYPE *Terminate;
+    fmi2ResetTYPE *Reset;
+    fmi2GetRealTYPE *GetReal;
+    fmi2SetRealTYPE *SetReal;
+    fmi2DoStepTYPE *DoStep;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
 } Api;
 
 static int failures = 0;
+/* Error messages seen; only the first few are printed (each cycle logs its truncated state). */
+static long logged_errors = 0;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
     va_list args;
     (void)env;
-    if (status < fmi2Error) {
+    if (status < fmi2Error || ++logged_errors > 3) {
         return;
     }
     printf("  [log] %s status=%d category=%s: ", instance ? instance : "?", (int)status,
@@ -102,9 +104,9 @@ static int ok(fmi2Status status, const char *what, int cycle) {
 }
 
 static void initialise(const Api *api, fmi2Component c, int cycle) {
-    ok(api->setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment", cycle);
-    ok(api->enterInitializationMode(c), "fmi2EnterInitializationMode", cycle);
-    ok(api->exitInitializationMode(c), "fmi2ExitInitializationMode", cycle);
+    ok(api->SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment", cycle);
+    ok(api->EnterInitializationMode(c), "fmi2EnterInitializationMode", cycle);
+    ok(api->ExitInitializationMode(c), "fmi2ExitInitializationMode", cycle);
 }
 
 static void steps(const Api *api, fmi2Component c, int n, int cycle) {
@@ -114,9 +116,9 @@ static void steps(const Api *api, fmi2Component c, int n, int cycle) {
         fmi2Real value = 0.01 * (double)(k % 7);
         fmi2Real out[4];
         const fmi2ValueReference outputs[4] = {2, 3, 4, 5};
-        ok(api->setReal(c, &input, 1, &value), "fmi2SetReal", cycle);
-        ok(api->doStep(c, k * STEP, STEP, fmi2True), "fmi2DoStep", cycle);
-        ok(api->getReal(c, outputs, 4, out), "fmi2GetReal", cycle);
+        ok(api->SetReal(c, &input, 1, &value), "fmi2SetReal", cycle);
+        ok(api->DoStep(c, k * STEP, STEP, fmi2True), "fmi2DoStep", cycle);
+        ok(api->GetReal(c, outputs, 4, out), "fmi2GetReal", cycle);
     }
 }
 
@@ -125,7 +127,7 @@ static void cycle_once(const Api *api, const char *id, const char *guid, int n_s
     fmi2FMUstate state = NULL, copy = NULL;
     size_t size = 0;
     char *bytes;
-    fmi2Component c = api->instantiate(id, fmi2CoSimulation, guid, NULL, &callbacks, fmi2False, fmi2False);
+    fmi2Component c = api->Instantiate(id, fmi2CoSimulation, guid, NULL, &callbacks, fmi2False, fmi2False);
     if (!c) {
         printf("FAIL cycle %d: fmi2Instantiate returned NULL\n", cycle);
         failures++;
@@ -133,32 +135,32 @@ static void cycle_once(const Api *api, const char *id, const char *guid, int n_s
     }
     initialise(api, c, cycle);
     steps(api, c, n_steps, cycle);
-    ok(api->getFMUstate(c, &state), "fmi2GetFMUstate", cycle);
+    ok(api->GetFMUstate(c, &state), "fmi2GetFMUstate", cycle);
     /* Overwriting a state in place must free nothing twice and leak nothing. */
-    ok(api->getFMUstate(c, &state), "fmi2GetFMUstate in place", cycle);
-    ok(api->serializedFMUstateSize(c, state, &size), "fmi2SerializedFMUstateSize", cycle);
+    ok(api->GetFMUstate(c, &state), "fmi2GetFMUstate in place", cycle);
+    ok(api->SerializedFMUstateSize(c, state, &size), "fmi2SerializedFMUstateSize", cycle);
     bytes = malloc(size);
     if (!bytes) {
         exit(2);
     }
-    ok(api->serializeFMUstate(c, state, bytes, size), "fmi2SerializeFMUstate", cycle);
-    ok(api->deSerializeFMUstate(c, bytes, size, &copy), "fmi2DeSerializeFMUstate", cycle);
+    ok(api->SerializeFMUstate(c, state, bytes, size), "fmi2SerializeFMUstate", cycle);
+    ok(api->DeSerializeFMUstate(c, bytes, size, &copy), "fmi2DeSerializeFMUstate", cycle);
     /* A truncated copy is refused (and must not leak either). */
-    if (api->deSerializeFMUstate(c, bytes, size / 2, &copy) != fmi2Error) {
+    if (api->DeSerializeFMUstate(c, bytes, size / 2, &copy) != fmi2Error) {
         printf("FAIL cycle %d: truncated state accepted\n", cycle);
         failures++;
     }
     free(bytes);
-    ok(api->setFMUstate(c, copy), "fmi2SetFMUstate", cycle);
-    ok(api->freeFMUstate(c, &copy), "fmi2FreeFMUstate", cycle);
-    ok(api->reset(c), "fmi2Reset", cycle);
+    ok(api->SetFMUstate(c, copy), "fmi2SetFMUstate", cycle);
+    ok(api->FreeFMUstate(c, &copy), "fmi2FreeFMUstate", cycle);
+    ok(api->Reset(c), "fmi2Reset", cycle);
     initialise(api, c, cycle);
     steps(api, c, n_steps, cycle);
-    ok(api->setFMUstate(c, state), "fmi2SetFMUstate after reset", cycle);
-    ok(api->terminate(c), "fmi2Terminate", cycle);
+    ok(api->SetFMUstate(c, state), "fmi2SetFMUstate after reset", cycle);
+    ok(api->Terminate(c), "fmi2Terminate", cycle);
     /* One state is left for fmi2FreeInstance to see; the importer still owns it. */
-    ok(api->freeFMUstate(c, &state), "fmi2FreeFMUstate", cycle);
-    api->freeInstance(c);
+    ok(api->FreeFMUstate(c, &state), "fmi2FreeFMUstate", cycle);
+    api->FreeInstance(c);
 }
 
 int main(int argc, char **argv) {
@@ -175,7 +177,9 @@ int main(int argc, char **argv) {
         for (k = 0; k < cycles && failures == 0; k++) {
             cycle_once(&api, argv[m + 1], argv[m + 2], n_steps, k);
         }
-        printf("%s: %d cycles of %d steps, %d failures\n", argv[m + 1], cycles, n_steps, failures);
+        printf("%s: %d cycles of %d steps, %d failures, %ld error messages logged\n", argv[m + 1],
+               cycles, n_steps, failures, logged_errors);
+        logged_errors = 0;
         dlclose(api.library);
     }
     return failures == 0 ? 0 : 1;
