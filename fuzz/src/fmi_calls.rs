@@ -549,8 +549,7 @@ impl World {
                     let slack = TIME_TOLERANCE * now.abs().max(1.0);
                     let clearly_valid =
                         h.is_finite() && h > 0.0 && t == now && stop.is_none_or(|s| t + h <= s);
-                    let clearly_invalid = !(h.is_finite() && h > 0.0)
-                        || !t.is_finite()
+                    let clearly_invalid = !(h.is_finite() && h > 0.0 && t.is_finite())
                         || (t - now).abs() > 2.0 * slack
                         || stop
                             .is_some_and(|s| t + h > s + 2.0 * TIME_TOLERANCE * s.abs().max(1.0));

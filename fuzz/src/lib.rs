@@ -7,7 +7,7 @@
 #![cfg(not(all(target_arch = "aarch64", target_vendor = "apple")))]
 
 #[path = "../../tests/common/mod.rs"]
-pub mod common;
+mod common;
 
 pub mod fmi_calls;
 pub mod plant_numerics;
