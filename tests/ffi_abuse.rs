@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{vr_named, Fmu};
+use common::{set_plant_params, vr_named, Fmu};
 use hdd_servo_fmu::fmi::exports::fmi2GetRealStatus;
 use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
@@ -52,25 +52,7 @@ fn last_successful_time(fmu: &Fmu) -> f64 {
 fn run(case: &Case) -> Outcome {
     let p = case.params;
     let fmu = Fmu::product::<PlantFmu>(case.name);
-    for (name, value) in [
-        ("m", p.mass),
-        ("sigma0", p.sigma0),
-        ("sigma1", p.sigma1),
-        ("sigma2", p.sigma2),
-        ("fc", p.coulomb),
-        ("fs", p.stiction),
-        ("vs", p.stribeck_velocity),
-        ("kappa", p.kappa),
-        ("d_amp", p.disturbance_amplitude),
-        ("d_omega", p.disturbance_omega),
-    ] {
-        assert_eq!(
-            fmu.set_real(vr(name), value),
-            fmi2OK,
-            "{}: {name}",
-            case.name
-        );
-    }
+    set_plant_params(&fmu, &p);
     let fmu = fmu.initialized(case.start, None);
     let mut reference =
         Plant::with_tolerances(p, PlantState::default(), default_tolerances().scaled(1e-3))

@@ -34,8 +34,17 @@ struct Args {
 }
 
 pub fn run_command(args: &[String]) -> Result<(), Error> {
-    let args = Args::try_parse_from(std::iter::once("fuzz".to_owned()).chain(args.iter().cloned()))
-        .map_err(|e| Error::Usage(e.to_string()))?;
+    let args = match Args::try_parse_from(
+        std::iter::once("fuzz".to_owned()).chain(args.iter().cloned()),
+    ) {
+        Ok(args) => args,
+        // `--help` is not a failure: print it and stop.
+        Err(e) if !e.use_stderr() => {
+            print!("{e}");
+            return Ok(());
+        }
+        Err(e) => return Err(Error::Usage(e.to_string())),
+    };
     let tool = ensure_cargo_fuzz()?;
     let targets: Vec<&str> = match &args.target {
         Some(t) => vec![t.as_str()],

@@ -11,7 +11,7 @@
 
 use crate::common::Fmu;
 use crate::{assert_no_panic, assert_status, Real};
-use arbitrary::{Arbitrary, Unstructured};
+use arbitrary::Arbitrary;
 use hdd_servo_fmu::fmi::exports::*;
 use hdd_servo_fmu::fmi::model::{Access, Model, Variable};
 use hdd_servo_fmu::fmi::types::*;
@@ -276,11 +276,9 @@ fn name(i: usize) -> String {
 
 /// Decodes `data` and runs it; panics on a broken invariant.
 pub fn run(data: &[u8]) {
-    let u = Unstructured::new(data);
-    let Ok(input) = Input::arbitrary_take_rest(u) else {
-        return;
-    };
-    execute(&input);
+    if let Some(input) = crate::decode::<Input>(data) {
+        execute(&input);
+    }
 }
 
 pub fn execute(input: &Input) {
@@ -594,17 +592,8 @@ impl World {
                 values,
                 arrays,
                 ..
-            } => {
-                let vr = refs(r);
-                let value: Vec<i32> = (0..vr.len())
-                    .map(|k| values.get(k).copied().unwrap_or(0))
-                    .collect();
-                let (pv, pval, n) = pointers(&vr, &value, *arrays);
-                // SAFETY: as above.
-                status = unsafe { fmi2SetInteger(c, pv, n, pval) };
-                self.expect_array_error(i, *arrays, n, status, what);
             }
-            Op::SetBoolean {
+            | Op::SetBoolean {
                 refs: r,
                 values,
                 arrays,
@@ -615,8 +604,13 @@ impl World {
                     .map(|k| values.get(k).copied().unwrap_or(0))
                     .collect();
                 let (pv, pval, n) = pointers(&vr, &value, *arrays);
+                let set = if matches!(op, Op::SetInteger { .. }) {
+                    fmi2SetInteger
+                } else {
+                    fmi2SetBoolean
+                };
                 // SAFETY: as above.
-                status = unsafe { fmi2SetBoolean(c, pv, n, pval) };
+                status = unsafe { set(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
             }
             Op::GetReal {
@@ -637,24 +631,23 @@ impl World {
             }
             Op::GetInteger {
                 refs: r, arrays, ..
-            } => {
-                let vr = refs(r);
-                let mut value = vec![0i32; vr.len()];
-                let (pv, pval, n) = pointers_mut(&vr, &mut value, *arrays);
-                // SAFETY: as above.
-                status = unsafe { fmi2GetInteger(c, pv, n, pval) };
-                self.expect_array_error(i, *arrays, n, status, what);
             }
-            Op::GetBoolean {
+            | Op::GetBoolean {
                 refs: r, arrays, ..
             } => {
+                let boolean = matches!(op, Op::GetBoolean { .. });
                 let vr = refs(r);
                 let mut value = vec![7i32; vr.len()];
                 let (pv, pval, n) = pointers_mut(&vr, &mut value, *arrays);
+                let get = if boolean {
+                    fmi2GetBoolean
+                } else {
+                    fmi2GetInteger
+                };
                 // SAFETY: as above.
-                status = unsafe { fmi2GetBoolean(c, pv, n, pval) };
+                status = unsafe { get(c, pv, n, pval) };
                 self.expect_array_error(i, *arrays, n, status, what);
-                if status == fmi2OK {
+                if boolean && status == fmi2OK {
                     assert!(
                         value.iter().all(|&b| b == fmi2True || b == fmi2False),
                         "{what}: {value:?}"

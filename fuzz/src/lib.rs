@@ -13,7 +13,7 @@ pub mod fmi_calls;
 pub mod plant_numerics;
 pub mod state_bytes;
 
-use arbitrary::Arbitrary;
+use arbitrary::{Arbitrary, Unstructured};
 use common::Log;
 use hdd_servo_fmu::fmi::types::{fmi2Fatal, fmi2Status};
 
@@ -75,4 +75,9 @@ pub fn assert_status(status: fmi2Status, what: &str) {
         (0..fmi2Fatal).contains(&status),
         "{what} returned status {status}"
     );
+}
+
+/// The fuzzer's bytes as a `T`, if they make one (too few bytes make none: not a finding).
+pub fn decode<'a, T: Arbitrary<'a>>(data: &'a [u8]) -> Option<T> {
+    T::arbitrary_take_rest(Unstructured::new(data)).ok()
 }

@@ -8,8 +8,8 @@
 //! Error with a log line.
 
 use crate::assert_no_panic;
-use crate::common::Fmu;
-use arbitrary::{Arbitrary, Unstructured};
+use crate::common::{set_plant_params, Fmu};
+use arbitrary::Arbitrary;
 use hdd_servo_fmu::fmi::model::Model;
 use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::plant::PlantFmu;
@@ -59,11 +59,9 @@ impl Step {
 }
 
 pub fn run(data: &[u8]) {
-    let u = Unstructured::new(data);
-    let Ok(input) = Input::arbitrary_take_rest(u) else {
-        return;
-    };
-    execute(&input);
+    if let Some(input) = crate::decode::<Input>(data) {
+        execute(&input);
+    }
 }
 
 fn params(input: &Input) -> PlantParams {
@@ -101,28 +99,13 @@ pub fn execute(input: &Input) {
     };
     let mut plant = Plant::new(p, initial).expect("a valid parameter set is accepted");
     let fmu = Fmu::product::<PlantFmu>("numerics");
-    let names = [
-        ("m", p.mass),
-        ("sigma0", p.sigma0),
-        ("sigma1", p.sigma1),
-        ("sigma2", p.sigma2),
-        ("fc", p.coulomb),
-        ("fs", p.stiction),
-        ("vs", p.stribeck_velocity),
-        ("kappa", p.kappa),
-        ("d_amp", p.disturbance_amplitude),
-        ("d_omega", p.disturbance_omega),
+    set_plant_params(&fmu, &p);
+    for (name, value) in [
         ("x0", initial.position),
         ("v0", initial.velocity),
         ("z0", initial.bristle_deflection),
-    ];
-    for (name, value) in names {
-        assert_eq!(
-            fmu.set_real(vr(name), value),
-            fmi2OK,
-            "{name} = {value}: {:?}",
-            fmu.log.last()
-        );
+    ] {
+        assert_eq!(fmu.set_real(vr(name), value), fmi2OK, "{name} = {value}");
     }
     let fmu = fmu.initialized(0.0, None);
     let outputs = [vr("x"), vr("v"), vr("z")];

@@ -8,7 +8,7 @@
 use crate::common::Fmu;
 use crate::fmi_calls::Kind;
 use crate::{assert_no_panic, assert_status};
-use arbitrary::{Arbitrary, Unstructured};
+use arbitrary::Arbitrary;
 use hdd_servo_fmu::fmi::exports::*;
 use hdd_servo_fmu::fmi::types::*;
 use std::ptr;
@@ -28,11 +28,9 @@ pub enum Input {
 }
 
 pub fn run(data: &[u8]) {
-    let u = Unstructured::new(data);
-    let Ok(input) = Input::arbitrary_take_rest(u) else {
-        return;
-    };
-    execute(&input);
+    if let Some(input) = crate::decode::<Input>(data) {
+        execute(&input);
+    }
 }
 
 pub fn execute(input: &Input) {

@@ -117,6 +117,26 @@ pub fn vr_named<M: Model>(name: &str) -> u32 {
         .value_reference
 }
 
+/// Sets every parameter of the plant FMU (before initialisation) to `p`'s values.
+pub fn set_plant_params(fmu: &Fmu, p: &hdd_servo_fmu::plant::PlantParams) {
+    use hdd_servo_fmu::models::plant::PlantFmu;
+    for (name, value) in [
+        ("m", p.mass),
+        ("sigma0", p.sigma0),
+        ("sigma1", p.sigma1),
+        ("sigma2", p.sigma2),
+        ("fc", p.coulomb),
+        ("fs", p.stiction),
+        ("vs", p.stribeck_velocity),
+        ("kappa", p.kappa),
+        ("d_amp", p.disturbance_amplitude),
+        ("d_omega", p.disturbance_omega),
+    ] {
+        let status = fmu.set_real(vr_named::<PlantFmu>(name), value);
+        assert_eq!(status, fmi2OK, "{name} = {value}: {:?}", fmu.log.last());
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // Test models
 
