@@ -209,7 +209,7 @@ impl Recorder {
         m.final_sigma_hat = s.sigma_hat;
         m.final_m_hat = s.m_hat;
         m.final_phi_hat = s.phi_hat;
-        if self.count % self.stride == 0 {
+        if self.count.is_multiple_of(self.stride) {
             self.trace.push(s);
         }
         self.count += 1;

@@ -70,7 +70,10 @@ impl fmt::Display for IntegrationError {
                 write!(f, "integrator iteration matrix singular at t = {t}")
             }
             Self::TimeBudgetExceeded { t, seconds } => {
-                write!(f, "integrator exceeded its budget of {seconds} s for one call at t = {t}")
+                write!(
+                    f,
+                    "integrator exceeded its budget of {seconds} s for one call at t = {t}"
+                )
             }
         }
     }
@@ -195,7 +198,8 @@ impl<const N: usize> Rosenbrock23<N> {
                     steps: MAX_STEPS_PER_CALL,
                 });
             }
-            if steps % STEPS_PER_CLOCK_CHECK == 0 && started.elapsed() > MAX_TIME_PER_CALL {
+            if steps.is_multiple_of(STEPS_PER_CLOCK_CHECK) && started.elapsed() > MAX_TIME_PER_CALL
+            {
                 return Err(IntegrationError::TimeBudgetExceeded {
                     t,
                     seconds: MAX_TIME_PER_CALL.as_secs_f64(),
@@ -389,7 +393,10 @@ mod budget_tests {
         };
         assert!(t > 0.0 && t < 10.0, "stopped at t = {t}");
         assert_eq!(seconds, MAX_TIME_PER_CALL.as_secs_f64());
-        assert!(elapsed >= MAX_TIME_PER_CALL, "stopped before its budget: {elapsed:?}");
+        assert!(
+            elapsed >= MAX_TIME_PER_CALL,
+            "stopped before its budget: {elapsed:?}"
+        );
         assert!(
             elapsed < MAX_TIME_PER_CALL * 4,
             "one clock check interval overshot the budget by far: {elapsed:?}"
