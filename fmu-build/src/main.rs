@@ -10,6 +10,7 @@ mod codegen;
 mod ctests;
 mod error;
 mod fmi2;
+mod fuzz;
 mod header;
 mod licenses;
 mod models;
@@ -34,7 +35,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some((command, rest)) = args.split_first() else {
         eprintln!(
-            "usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]|bench [--quick]>"
+            "usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]|bench [--quick]|fuzz|sanitize>"
         );
         return ExitCode::FAILURE;
     };
@@ -44,6 +45,8 @@ fn main() -> ExitCode {
         "package-fmu" => package::run_command(rest).map_err(Into::into),
         "reproduce" => reproduce::run(rest),
         "bench" => bench::run_command(rest).map_err(Into::into),
+        "fuzz" => fuzz::run_command(rest).map_err(Into::into),
+        "sanitize" => ctests::sanitize_command(rest).map_err(Into::into),
         other => Err(format!("unknown xtask command `{other}`").into()),
     };
     match result {
