@@ -341,7 +341,7 @@ mod tests {
             let body = text.trim_start_matches('x').trim_end_matches("...");
             assert!(text.ends_with("..."));
             assert!(
-                body.len() % 2 == 0 && body.chars().all(|c| c == '%'),
+                body.len().is_multiple_of(2) && body.chars().all(|c| c == '%'),
                 "{text}"
             );
         }
