@@ -26,12 +26,10 @@ pub struct GeneratedFile {
     pub contents: String,
 }
 
-pub fn run(args: &[String]) -> Result<(), Error> {
-    let mode = match args {
-        [] => Mode::Write,
-        [flag] if flag == "--check" => Mode::Check,
-        [other, ..] => return Err(Error::UnknownArgument(other.clone())),
-    };
+/// `cargo xtask codegen [--check]`: writes the generated files, or with `check` only reports
+/// the stale ones.
+pub fn run(check: bool) -> Result<(), Error> {
+    let mode = if check { Mode::Check } else { Mode::Write };
     for file in generated_files()? {
         let written = ensure_file(root(), &file, mode)?;
         let state = if written { "written" } else { "up to date" };

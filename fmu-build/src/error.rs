@@ -48,7 +48,6 @@ pub enum Error {
     NoTestsCollected {
         runner: &'static str,
     },
-    UnknownArgument(String),
     UnknownStage(String),
     StageFailed {
         stage: &'static str,
@@ -82,7 +81,6 @@ impl fmt::Display for Error {
             Self::MissingArtifact { path } => write!(f, "expected `{}` to exist", path.display()),
             Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
-            Self::UnknownArgument(a) => write!(f, "unknown argument `{a}`"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),
             Self::StageFailed { stage, source } => write!(f, "stage `{stage}` failed: {source}"),
         }

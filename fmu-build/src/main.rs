@@ -1,7 +1,9 @@
 //! `cargo xtask`: the project's build automation (an ordinary crate behind a cargo alias).
 //!
-//! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`.
+//! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`,
+//! `sweep [options]`; `cargo xtask help <command>` lists each one's options.
 
+use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod codegen;
@@ -26,24 +28,77 @@ mod reproduce;
 mod ssp;
 mod sweep;
 
+/// The project's build automation: tests, code generation, FMU packaging, the paper's
+/// experiment and robustness sweeps.
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Every check in order (fmt, clippy, cargo test, doc, package, venv, C, pytest)
+    Test {
+        /// Only these stages, kept in the standard order (a comma list)
+        #[arg(long, value_name = "STAGES", value_delimiter = ',')]
+        only: Vec<String>,
+    },
+    /// Writes modelDescription/*.xml and include/hdd_servo.h from the models' metadata
+    Codegen {
+        /// Only report the files that are stale, writing nothing
+        #[arg(long)]
+        check: bool,
+    },
+    /// Builds the release library and writes the three FMUs into target/fmu/
+    PackageFmu,
+    Reproduce(reproduce::ReproduceArgs),
+    Sweep(sweep::run::SweepArgs),
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let Some((command, rest)) = args.split_first() else {
-        eprintln!("usage: cargo xtask <test|codegen [--check]|package-fmu|reproduce [options]>");
-        return ExitCode::FAILURE;
-    };
-    let result = match command.as_str() {
-        "test" => testcmd::run_command(rest).map_err(Into::into),
-        "codegen" => codegen::run(rest).map_err(Into::into),
-        "package-fmu" => package::run_command(rest).map_err(Into::into),
-        "reproduce" => reproduce::run(rest),
-        other => Err(format!("unknown xtask command `{other}`").into()),
+    let cli = Cli::parse();
+    let result: Result<(), Box<dyn std::error::Error>> = match cli.command {
+        Command::Test { only } => testcmd::run_command(&only).map_err(Into::into),
+        Command::Codegen { check } => codegen::run(check).map_err(Into::into),
+        Command::PackageFmu => package::package_fmus().map(drop).map_err(Into::into),
+        Command::Reproduce(args) => reproduce::run(args),
+        Command::Sweep(args) => sweep::run::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn the_command_line_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn commands_and_their_options_parse() {
+        let cli = Cli::try_parse_from(["xtask", "test", "--only", "fmt,pytest"]).unwrap();
+        assert!(matches!(cli.command, Command::Test { only } if only == ["fmt", "pytest"]));
+        let cli = Cli::try_parse_from(["xtask", "codegen", "--check"]).unwrap();
+        assert!(matches!(cli.command, Command::Codegen { check: true }));
+        let cli = Cli::try_parse_from(["xtask", "package-fmu"]).unwrap();
+        assert!(matches!(cli.command, Command::PackageFmu));
+        let cli = Cli::try_parse_from(["xtask", "reproduce", "--native"]).unwrap();
+        assert!(matches!(cli.command, Command::Reproduce(_)));
+        let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4"]).unwrap();
+        assert!(matches!(cli.command, Command::Sweep(_)));
+        for bad in [&["xtask", "lint"][..], &["xtask", "package-fmu", "--out"]] {
+            assert!(Cli::try_parse_from(bad).is_err(), "{bad:?}");
         }
     }
 }

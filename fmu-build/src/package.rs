@@ -20,14 +20,6 @@ pub struct PackagedFmu {
     pub size: u64,
 }
 
-pub fn run_command(args: &[String]) -> Result<(), Error> {
-    if let Some(arg) = args.first() {
-        return Err(Error::UnknownArgument(arg.clone()));
-    }
-    package_fmus()?;
-    Ok(())
-}
-
 /// Builds the release cdylib and writes every FMU into `target/fmu/`, printing each one.
 pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
     run(cargo().args(["build", "--release", "--package", "hdd-servo-fmu", "--lib"]))?;

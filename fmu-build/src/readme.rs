@@ -247,22 +247,36 @@ pub fn block(runs: &[RunRecord]) -> String {
     text
 }
 
-/// Byte range of the text between the marker lines of `readme`.
-fn between(readme: &str) -> Option<std::ops::Range<usize>> {
-    let begin = readme.find(&format!("{BEGIN}\n"))? + BEGIN.len() + 1;
-    let end = begin + readme[begin..].find(&format!("{END}\n"))?;
+/// Byte range of the text between the lines `begin_marker` and `end_marker` of `readme`.
+pub fn between_markers(
+    readme: &str,
+    begin_marker: &str,
+    end_marker: &str,
+) -> Option<std::ops::Range<usize>> {
+    let begin = readme.find(&format!("{begin_marker}\n"))? + begin_marker.len() + 1;
+    let end = begin + readme[begin..].find(&format!("{end_marker}\n"))?;
     // The end marker must start a line.
     (end == begin || readme[..end].ends_with('\n')).then_some(begin..end)
 }
 
 /// `readme` with the text between its marker lines replaced by `block`.
-fn splice(readme: &str, block: &str) -> Option<String> {
-    let range = between(readme)?;
+pub fn splice_markers(
+    readme: &str,
+    begin_marker: &str,
+    end_marker: &str,
+    block: &str,
+) -> Option<String> {
+    let range = between_markers(readme, begin_marker, end_marker)?;
     Some(format!(
         "{}{block}{}",
         &readme[..range.start],
         &readme[range.end..]
     ))
+}
+
+/// `readme` with the results block replaced by `block`.
+fn splice(readme: &str, block: &str) -> Option<String> {
+    splice_markers(readme, BEGIN, END, block)
 }
 
 /// The README the docs are generated into.
@@ -315,7 +329,7 @@ mod tests {
         // Idempotent, and an empty block is allowed.
         assert_eq!(splice(&updated, "new\n").unwrap(), updated);
         let empty = splice(&readme, "").unwrap();
-        assert_eq!(between(&empty).unwrap().len(), 0);
+        assert_eq!(between_markers(&empty, BEGIN, END).unwrap().len(), 0);
         for broken in [
             "no markers\n".to_owned(),
             format!("{END}\n{BEGIN}\n"),
@@ -341,7 +355,7 @@ mod tests {
             .collect();
         let fresh = block(&runs);
         let readme = std::fs::read_to_string(readme_path()).unwrap();
-        let committed = between(&readme).map(|range| &readme[range]);
+        let committed = between_markers(&readme, BEGIN, END).map(|range| &readme[range]);
         if committed != Some(fresh.as_str()) {
             let first_difference = committed
                 .unwrap_or("")

@@ -30,49 +30,94 @@ use std::time::{Duration, Instant};
 /// The λ values of the paper's Fig. 5.
 pub const PAPER_LAMBDAS: [f64; 5] = [0.1, 1.0, 5.0, 10.0, 15.0];
 
-const HELP: &str = "\
-cargo xtask reproduce [options]
+/// `cargo xtask reproduce`'s command line.
+#[derive(Debug, Clone, clap::Args)]
+#[command(
+    about = "The paper's experiment: the adaptive NN controller for each λ of the study and the PID baseline",
+    long_about = "Runs the paper's experiment (SPEC §5): the adaptive NN controller for each λ of the \
+study (λ = 1 is also the comparison run) and the PID baseline. By default it packages the FMUs and \
+runs them under the workspace's FMI 2.0 co-simulation master; --native runs the plain-Rust loop. \
+Prints a table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv for \
+the paper's PID gains, pid_gain<G>.csv for others) and fig1..fig5 PNGs.",
+    after_help = param_names_help()
+)]
+pub struct ReproduceArgs {
+    /// Output folder [default: target/paper/ in the workspace]
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Communication step (s) [default: 1e-4]
+    #[arg(long, value_name = "H", value_parser = positive)]
+    step: Option<f64>,
+    /// End time (s) [default: 10]
+    #[arg(long, value_name = "T", value_parser = positive)]
+    t_end: Option<f64>,
+    /// Which controllers run [default: both]
+    #[arg(long, value_enum, value_name = "C")]
+    controller: Option<Controllers>,
+    /// λ of the adaptive runs; repeatable or a comma list [default: 0.1,1,5,10,15]
+    #[arg(long, value_name = "L", value_delimiter = ',', value_parser = positive)]
+    lambda: Vec<f64>,
+    /// Kp = Ki = Kd of the PID runs, one run each; repeatable or a comma list [default: 10, the
+    /// paper's baseline]
+    #[arg(long, value_name = "G", value_delimiter = ',', value_parser = positive)]
+    pid_gain: Vec<f64>,
+    /// Set a plant or controller parameter by its FMU variable name, as a start value of
+    /// whichever FMU has it, after λ and the PID gains (repeatable; e.g. sigma2=0.5,
+    /// sigma_hat0=0.5). Not `lambda` (use --lambda) nor `external_reference` (the runs track the
+    /// controllers' internal reference A·sin(ω·t); the master feeds no xd, vd, ad)
+    #[arg(long, value_name = "NAME=VALUE", value_parser = Override::parse)]
+    param: Vec<Override>,
+    /// Skip the PNGs
+    #[arg(long)]
+    no_figures: bool,
+    /// Run the native loop instead of the FMUs
+    #[arg(long)]
+    native: bool,
+    /// The master's calling sequence: gauss-seidel (the standard's, exact; default) |
+    /// set-then-get (exact, outside the standard) | jacobi (both FMUs step on the previous
+    /// outputs: a one-step delay)
+    #[arg(long, value_name = "S", value_parser = sequence)]
+    sequence: Option<Sequence>,
+    /// Time N runs of each planned run through both loops (one thread, median and fastest) and
+    /// write nothing
+    #[arg(long, value_name = "N", value_parser = repetitions)]
+    bench: Option<usize>,
+    /// Run the README's fixed plan through the FMUs (the λ study, the PID at the paper's gains
+    /// and at Kp = Ki = Kd = 30, 100, 1000), write the usual outputs, then copy fig1 and fig5 to
+    /// docs/ and rewrite README.md's results block; only --out may be combined with it
+    #[arg(long)]
+    update_docs: bool,
+}
 
-Runs the paper's experiment (SPEC §5): the adaptive NN controller for each λ of the study (λ = 1
-is also the comparison run) and the PID baseline. By default it packages the FMUs and runs them
-under the workspace's FMI 2.0 co-simulation master; --native runs the plain-Rust loop. Prints a
-table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv for the
-paper's PID gains, pid_gain<G>.csv for others) and fig1..fig5 PNGs.
-
-Options:
-  --out DIR             output folder (default: target/paper/ in the workspace)
-  --step H              communication step (s) (default 1e-4)
-  --t-end T             end time (s) (default 10)
-  --controller C        adaptive | pid | both (default both)
-  --lambda L            λ of the adaptive runs; repeatable or a comma list
-                        (default 0.1,1,5,10,15)
-  --pid-gain G          Kp = Ki = Kd of the PID runs, one run each; repeatable or a comma
-                        list (default 10, the paper's baseline)
-  --param NAME=VALUE    set a plant or controller parameter by its FMU variable name, as a
-                        start value of whichever FMU has it, after λ and the PID gains
-                        (repeatable; e.g. sigma2=0.5, sigma_hat0=0.5). Not `lambda` (use
-                        --lambda) nor `external_reference` (the runs track the controllers'
-                        internal reference A·sin(ω·t); the master feeds no xd, vd, ad)
-  --no-figures          skip the PNGs
-  --native              run the native loop instead of the FMUs
-  --sequence S          the master's calling sequence: gauss-seidel (the standard's, exact;
-                        default) | set-then-get (exact, outside the standard) | jacobi (both
-                        FMUs step on the previous outputs: a one-step delay)
-  --bench N             time N runs of each planned run through both loops (one thread,
-                        median and fastest) and write nothing
-  --update-docs         run the README's fixed plan through the FMUs (the λ study, the PID at
-                        the paper's gains and at Kp = Ki = Kd = 30, 100, 1000), write the usual
-                        outputs, then copy fig1 and fig5 to docs/ and rewrite README.md's
-                        results block; only --out may be combined with it
-  -h, --help            this text
-";
+/// The `--param` names, for the help text.
+fn param_names_help() -> String {
+    let names: Vec<String> = master::generated_parameter_names()
+        .into_iter()
+        .filter(|name| overrides::settable(name))
+        .collect();
+    format!(
+        "--param names: {}\n--param names with --native: {}",
+        names.join(", "),
+        known_names()
+    )
+}
 
 /// Which controllers to run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Controllers {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Controllers {
     Adaptive,
     Pid,
     Both,
+}
+
+impl Controllers {
+    pub fn runs_adaptive(self) -> bool {
+        self != Self::Pid
+    }
+
+    pub fn runs_pid(self) -> bool {
+        self != Self::Adaptive
+    }
 }
 
 /// Parsed command line.
@@ -94,26 +139,12 @@ struct Options {
     sequence: Sequence,
 }
 
-/// Why the command line was refused.
+/// Why a command line clap accepted was refused: options that do not go together.
 #[derive(Debug, Clone, PartialEq)]
-enum OptionsError {
-    Unknown(String),
-    MissingValue(&'static str),
-    NotANumber {
-        option: &'static str,
-        text: String,
-    },
-    NotPositive {
-        option: &'static str,
-        value: f64,
-    },
-    Controller(String),
-    Sequence(String),
+pub enum OptionsError {
     SequenceWithNative,
     LambdaWithoutAdaptive,
     PidGainWithoutPid,
-    Override(OverrideError),
-    BenchRepetitions(String),
     /// An option that would change the README's fixed plan, given with `--update-docs`.
     NotWithUpdateDocs(&'static str),
 }
@@ -121,17 +152,6 @@ enum OptionsError {
 impl fmt::Display for OptionsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Unknown(arg) => write!(f, "unknown option `{arg}` (see --help)"),
-            Self::MissingValue(option) => write!(f, "`{option}` needs a value"),
-            Self::NotANumber { option, text } => write!(f, "`{option} {text}`: not a number"),
-            Self::NotPositive { option, value } => write!(f, "`{option} {value}`: must be > 0"),
-            Self::Controller(text) => {
-                write!(f, "`--controller {text}`: expected adaptive, pid or both")
-            }
-            Self::Sequence(text) => write!(
-                f,
-                "`--sequence {text}`: expected gauss-seidel, set-then-get or jacobi"
-            ),
             Self::SequenceWithNative => {
                 write!(f, "`--sequence` is the FMU master's; `--native` has none")
             }
@@ -147,10 +167,6 @@ impl fmt::Display for OptionsError {
                     "`--pid-gain` needs the PID (`--controller adaptive` has no PID gains)"
                 )
             }
-            Self::Override(e) => e.fmt(f),
-            Self::BenchRepetitions(text) => {
-                write!(f, "`--bench {text}`: expected a whole number >= 1")
-            }
             Self::NotWithUpdateDocs(option) => write!(
                 f,
                 "`{option}` cannot be combined with `--update-docs`, which runs the README's \
@@ -162,160 +178,106 @@ impl fmt::Display for OptionsError {
 
 impl Error for OptionsError {}
 
-fn default_out() -> PathBuf {
+/// `target/<folder>` of the workspace.
+pub fn default_out(folder: &str) -> PathBuf {
     // The xtask crate sits one level below the workspace root.
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .unwrap_or(Path::new("."))
         .join("target")
-        .join("paper")
+        .join(folder)
 }
 
-fn positive(option: &'static str, text: &str) -> Result<f64, OptionsError> {
-    let value: f64 = text.trim().parse().map_err(|_| OptionsError::NotANumber {
-        option,
-        text: text.to_owned(),
-    })?;
+/// A finite number > 0.
+pub fn positive(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number"))?;
     if value > 0.0 && value.is_finite() {
         Ok(value)
     } else {
-        Err(OptionsError::NotPositive { option, value })
+        Err(format!("{value} must be finite and > 0"))
+    }
+}
+
+fn sequence(text: &str) -> Result<Sequence, String> {
+    Sequence::ALL
+        .into_iter()
+        .find(|s| s.name() == text)
+        .ok_or_else(|| format!("`{text}`: expected gauss-seidel, set-then-get or jacobi"))
+}
+
+fn repetitions(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("`{text}`: expected a whole number >= 1")),
+    }
+}
+
+impl TryFrom<ReproduceArgs> for Options {
+    type Error = OptionsError;
+
+    fn try_from(args: ReproduceArgs) -> Result<Self, OptionsError> {
+        if args.update_docs {
+            // The options that change what runs, for `--update-docs` to refuse.
+            let given = [
+                ("--step", args.step.is_some()),
+                ("--t-end", args.t_end.is_some()),
+                ("--controller", args.controller.is_some()),
+                ("--lambda", !args.lambda.is_empty()),
+                ("--pid-gain", !args.pid_gain.is_empty()),
+                ("--param", !args.param.is_empty()),
+                ("--no-figures", args.no_figures),
+                ("--native", args.native),
+                ("--sequence", args.sequence.is_some()),
+                ("--bench", args.bench.is_some()),
+            ];
+            if let Some((option, _)) = given.iter().find(|(_, given)| *given) {
+                return Err(OptionsError::NotWithUpdateDocs(option));
+            }
+        }
+        if args.native && args.sequence.is_some() {
+            return Err(OptionsError::SequenceWithNative);
+        }
+        let controllers = args.controller.unwrap_or(Controllers::Both);
+        if !controllers.runs_adaptive() && !args.lambda.is_empty() {
+            return Err(OptionsError::LambdaWithoutAdaptive);
+        }
+        if !controllers.runs_pid() && !args.pid_gain.is_empty() {
+            return Err(OptionsError::PidGainWithoutPid);
+        }
+        let mut lambdas = args.lambda;
+        if lambdas.is_empty() {
+            lambdas = PAPER_LAMBDAS.to_vec();
+        }
+        let mut pid_gains = args.pid_gain;
+        if pid_gains.is_empty() {
+            pid_gains = vec![PAPER_PID_GAIN];
+        }
+        // Ascending, each value once: the comparison run at λ = 1 is the study's λ = 1 run.
+        for values in [&mut lambdas, &mut pid_gains] {
+            values.sort_by(f64::total_cmp);
+            values.dedup();
+        }
+        Ok(Self {
+            out: args.out.unwrap_or_else(|| default_out("paper")),
+            step: args.step.unwrap_or(1e-4),
+            t_end: args.t_end.unwrap_or(10.0),
+            controllers,
+            lambdas,
+            pid_gains,
+            figures: !args.no_figures,
+            overrides: args.param,
+            native: args.native,
+            bench: args.bench,
+            update_docs: args.update_docs,
+            sequence: args.sequence.unwrap_or_default(),
+        })
     }
 }
 
 impl Options {
-    /// Parses the arguments after `reproduce`; `None` means `--help` was asked for.
-    fn parse(args: &[String]) -> Result<Option<Self>, OptionsError> {
-        let mut options = Self {
-            out: default_out(),
-            step: 1e-4,
-            t_end: 10.0,
-            controllers: Controllers::Both,
-            lambdas: Vec::new(),
-            pid_gains: Vec::new(),
-            figures: true,
-            overrides: Vec::new(),
-            native: false,
-            bench: None,
-            update_docs: false,
-            sequence: Sequence::default(),
-        };
-        // The first option given that changes what runs, for `--update-docs` to refuse.
-        let mut changes_the_plan: Option<&'static str> = None;
-        let mut args = args.iter();
-        while let Some(arg) = args.next() {
-            // `--name=value` and `--name value` are both accepted.
-            let (name, inline) = match arg.split_once('=') {
-                Some((n, v)) if n.starts_with("--") => (n, Some(v.to_owned())),
-                _ => (arg.as_str(), None),
-            };
-            let mut value = |option: &'static str| {
-                inline
-                    .clone()
-                    .or_else(|| args.next().cloned())
-                    .ok_or(OptionsError::MissingValue(option))
-            };
-            let option = match name {
-                "-h" | "--help" => return Ok(None),
-                "--out" => {
-                    options.out = PathBuf::from(value("--out")?);
-                    None
-                }
-                "--update-docs" if inline.is_none() => {
-                    options.update_docs = true;
-                    None
-                }
-                "--step" => {
-                    options.step = positive("--step", &value("--step")?)?;
-                    Some("--step")
-                }
-                "--t-end" => {
-                    options.t_end = positive("--t-end", &value("--t-end")?)?;
-                    Some("--t-end")
-                }
-                "--controller" => {
-                    options.controllers = match value("--controller")?.as_str() {
-                        "adaptive" => Controllers::Adaptive,
-                        "pid" => Controllers::Pid,
-                        "both" => Controllers::Both,
-                        other => return Err(OptionsError::Controller(other.to_owned())),
-                    };
-                    Some("--controller")
-                }
-                "--lambda" => {
-                    for text in value("--lambda")?.split(',') {
-                        options.lambdas.push(positive("--lambda", text)?);
-                    }
-                    Some("--lambda")
-                }
-                "--pid-gain" => {
-                    for text in value("--pid-gain")?.split(',') {
-                        options.pid_gains.push(positive("--pid-gain", text)?);
-                    }
-                    Some("--pid-gain")
-                }
-                "--param" => {
-                    let text = value("--param")?;
-                    let parsed = Override::parse(&text).map_err(OptionsError::Override)?;
-                    options.overrides.push(parsed);
-                    Some("--param")
-                }
-                "--no-figures" if inline.is_none() => {
-                    options.figures = false;
-                    Some("--no-figures")
-                }
-                "--native" if inline.is_none() => {
-                    options.native = true;
-                    Some("--native")
-                }
-                "--sequence" => {
-                    let text = value("--sequence")?;
-                    options.sequence = Sequence::ALL
-                        .into_iter()
-                        .find(|s| s.name() == text)
-                        .ok_or(OptionsError::Sequence(text))?;
-                    Some("--sequence")
-                }
-                "--bench" => {
-                    let text = value("--bench")?;
-                    match text.trim().parse::<usize>() {
-                        Ok(n) if n >= 1 => options.bench = Some(n),
-                        _ => return Err(OptionsError::BenchRepetitions(text)),
-                    }
-                    Some("--bench")
-                }
-                _ => return Err(OptionsError::Unknown(arg.clone())),
-            };
-            changes_the_plan = changes_the_plan.or(option);
-        }
-        if options.update_docs {
-            if let Some(option) = changes_the_plan {
-                return Err(OptionsError::NotWithUpdateDocs(option));
-            }
-        }
-        if options.native && options.sequence != Sequence::default() {
-            return Err(OptionsError::SequenceWithNative);
-        }
-        if options.controllers == Controllers::Pid && !options.lambdas.is_empty() {
-            return Err(OptionsError::LambdaWithoutAdaptive);
-        }
-        if options.controllers == Controllers::Adaptive && !options.pid_gains.is_empty() {
-            return Err(OptionsError::PidGainWithoutPid);
-        }
-        if options.lambdas.is_empty() {
-            options.lambdas = PAPER_LAMBDAS.to_vec();
-        }
-        if options.pid_gains.is_empty() {
-            options.pid_gains = vec![PAPER_PID_GAIN];
-        }
-        // Ascending, each value once: the comparison run at λ = 1 is the study's λ = 1 run.
-        for values in [&mut options.lambdas, &mut options.pid_gains] {
-            values.sort_by(f64::total_cmp);
-            values.dedup();
-        }
-        Ok(Some(options))
-    }
-
     /// The runs to make: adaptive ones by ascending λ, then the PIDs by ascending gain (the
     /// README's plan with `--update-docs`).
     fn plan(&self) -> Vec<Experiment> {
@@ -323,14 +285,14 @@ impl Options {
             return readme::plan();
         }
         let mut kinds = Vec::new();
-        if self.controllers != Controllers::Pid {
+        if self.controllers.runs_adaptive() {
             kinds.extend(
                 self.lambdas
                     .iter()
                     .map(|&lambda| RunKind::Adaptive { lambda }),
             );
         }
-        if self.controllers != Controllers::Adaptive {
+        if self.controllers.runs_pid() {
             kinds.extend(self.pid_gains.iter().map(|&gain| RunKind::Pid { gain }));
         }
         kinds
@@ -593,19 +555,8 @@ fn seconds(d: Duration) -> f64 {
     d.as_secs_f64()
 }
 
-pub fn run(args: &[String]) -> Result<(), Box<dyn Error>> {
-    let Some(options) = Options::parse(args)? else {
-        let names: Vec<String> = master::generated_parameter_names()
-            .into_iter()
-            .filter(|name| overrides::settable(name))
-            .collect();
-        print!(
-            "{HELP}\n--param names: {}\n--param names with --native: {}\n",
-            names.join(", "),
-            known_names()
-        );
-        return Ok(());
-    };
+pub fn run(args: ReproduceArgs) -> Result<(), Box<dyn Error>> {
+    let options = Options::try_from(args)?;
     if options.native && options.bench.is_none() {
         return reproduce(&NativeLoop, &options);
     }
@@ -714,15 +665,45 @@ fn bench(fmus: &FmuLoop, plan: &[Experiment], repetitions: usize) -> Result<(), 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::error::ErrorKind;
+    use clap::Parser;
 
-    fn parse(args: &[&str]) -> Result<Option<Options>, OptionsError> {
-        let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
-        Options::parse(&args)
+    /// `reproduce`'s arguments as the xtask's command line takes them.
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: ReproduceArgs,
+    }
+
+    /// Why a command line was refused: by clap (its kind and message) or by [`Options`].
+    #[derive(Debug, PartialEq)]
+    enum Refused {
+        Clap(ErrorKind, String),
+        Options(OptionsError),
+    }
+
+    fn parse(args: &[&str]) -> Result<Options, Refused> {
+        let cli = Cli::try_parse_from(std::iter::once("reproduce").chain(args.iter().copied()))
+            .map_err(|e| Refused::Clap(e.kind(), e.to_string()))?;
+        Options::try_from(cli.args).map_err(Refused::Options)
+    }
+
+    /// Refused by clap with `kind`, its message naming every one of `words`.
+    fn assert_clap(args: &[&str], kind: ErrorKind, words: &[&str]) {
+        match parse(args) {
+            Err(Refused::Clap(k, message)) => {
+                assert_eq!(k, kind, "{args:?}: {message}");
+                for word in words {
+                    assert!(message.contains(word), "{args:?}: {word} in {message}");
+                }
+            }
+            other => panic!("{args:?}: expected clap to refuse, got {other:?}"),
+        }
     }
 
     #[test]
     fn the_default_plan_is_the_lambda_study_plus_the_pid_through_the_fmus() {
-        let options = parse(&[]).unwrap().unwrap();
+        let options = parse(&[]).unwrap();
         assert!(!options.native && options.bench.is_none() && !options.update_docs);
         let kinds: Vec<RunKind> = options.plan().into_iter().map(|e| e.kind).collect();
         let mut expected: Vec<RunKind> = PAPER_LAMBDAS
@@ -764,7 +745,6 @@ mod tests {
             "--out",
             "/tmp/x",
         ])
-        .unwrap()
         .unwrap();
         assert!(!options.figures && options.native);
         assert_eq!(options.bench, Some(3));
@@ -785,7 +765,6 @@ mod tests {
     #[test]
     fn pid_gains_make_one_pid_run_each_with_kp_ki_kd_set() {
         let options = parse(&["--controller=pid", "--pid-gain", "100,30", "--pid-gain=10"])
-            .unwrap()
             .unwrap();
         let plan = options.plan();
         let kinds: Vec<RunKind> = plan.iter().map(|e| e.kind).collect();
@@ -798,7 +777,6 @@ mod tests {
         assert_eq!([p.kp, p.ki, p.kd], [100.0; 3]);
         // `--param` comes after the gains.
         let options = parse(&["--pid-gain", "30", "--param", "ki=0"])
-            .unwrap()
             .unwrap();
         let pid = options.plan().pop().unwrap();
         let ControllerConfig::Pid(p) = pid.loop_config().unwrap().controller else {
@@ -810,7 +788,6 @@ mod tests {
     #[test]
     fn update_docs_runs_the_readme_plan_and_takes_only_out() {
         let options = parse(&["--update-docs", "--out", "/tmp/x"])
-            .unwrap()
             .unwrap();
         assert!(options.update_docs && options.figures && !options.native);
         assert_eq!(options.plan(), readme::plan());
@@ -829,12 +806,15 @@ mod tests {
             args.extend_from_slice(other);
             assert_eq!(
                 parse(&args),
-                Err(OptionsError::NotWithUpdateDocs(other[0])),
+                Err(Refused::Options(OptionsError::NotWithUpdateDocs(other[0]))),
                 "{other:?}"
             );
             // In either order.
             args.rotate_left(1);
-            assert_eq!(parse(&args), Err(OptionsError::NotWithUpdateDocs(other[0])));
+            assert_eq!(
+                parse(&args),
+                Err(Refused::Options(OptionsError::NotWithUpdateDocs(other[0])))
+            );
         }
     }
 
@@ -849,7 +829,6 @@ mod tests {
             "--param",
             "W0=0.1",
         ])
-        .unwrap()
         .unwrap();
         let experiment = &options.plan()[0];
         NativeLoop.check(experiment).unwrap();
@@ -857,7 +836,6 @@ mod tests {
         assert_eq!((e.sigma_hat, e.weight), (0.5, 0.1));
         // A non-finite estimate is refused before running, by the law's own check.
         let options = parse(&["--controller=adaptive", "--param", "m_hat0=inf"])
-            .unwrap()
             .unwrap();
         match NativeLoop.check(&options.plan()[0]) {
             Err(NativeError::Loop(LoopError::Parameter(e))) => assert_eq!(e.name, "m_hat0"),
@@ -867,58 +845,50 @@ mod tests {
 
     #[test]
     fn bad_command_lines_are_refused() {
-        assert_eq!(parse(&["--help"]), Ok(None));
-        assert!(matches!(parse(&["--bogus"]), Err(OptionsError::Unknown(_))));
-        assert!(matches!(
-            parse(&["--step"]),
-            Err(OptionsError::MissingValue(_))
-        ));
-        assert!(matches!(
-            parse(&["--step", "-1"]),
-            Err(OptionsError::NotPositive { .. })
-        ));
-        assert!(matches!(
-            parse(&["--t-end", "ten"]),
-            Err(OptionsError::NotANumber { .. })
-        ));
-        assert!(matches!(
-            parse(&["--controller", "lqr"]),
-            Err(OptionsError::Controller(_))
-        ));
+        assert_clap(&["--help"], ErrorKind::DisplayHelp, &["--param names: "]);
+        assert_clap(&["--bogus"], ErrorKind::UnknownArgument, &["--bogus"]);
+        assert_clap(&["--step"], ErrorKind::InvalidValue, &["--step"]);
+        assert_clap(&["--step", "-1"], ErrorKind::InvalidValue, &["> 0"]);
+        assert_clap(&["--t-end", "ten"], ErrorKind::ValueValidation, &["not a number"]);
+        assert_clap(
+            &["--controller", "lqr"],
+            ErrorKind::InvalidValue,
+            &["adaptive", "pid", "both"],
+        );
+        assert_clap(
+            &["--sequence", "newton"],
+            ErrorKind::ValueValidation,
+            &["gauss-seidel", "jacobi"],
+        );
+        assert_eq!(
+            parse(&["--native", "--sequence", "jacobi"]),
+            Err(Refused::Options(OptionsError::SequenceWithNative))
+        );
         assert_eq!(
             parse(&["--controller", "pid", "--lambda", "2"]),
-            Err(OptionsError::LambdaWithoutAdaptive)
+            Err(Refused::Options(OptionsError::LambdaWithoutAdaptive))
         );
         assert_eq!(
             parse(&["--controller", "adaptive", "--pid-gain", "30"]),
-            Err(OptionsError::PidGainWithoutPid)
+            Err(Refused::Options(OptionsError::PidGainWithoutPid))
         );
-        assert!(matches!(
-            parse(&["--pid-gain", "0"]),
-            Err(OptionsError::NotPositive { .. })
-        ));
+        assert_clap(&["--pid-gain", "0"], ErrorKind::ValueValidation, &["> 0"]);
         for n in ["0", "two"] {
-            assert_eq!(
-                parse(&["--bench", n]),
-                Err(OptionsError::BenchRepetitions(n.to_owned()))
-            );
+            assert_clap(&["--bench", n], ErrorKind::ValueValidation, &[">= 1"]);
         }
-        assert!(matches!(
-            parse(&["--param", "lambda=2"]),
-            Err(OptionsError::Override(OverrideError::UseOption { .. }))
-        ));
-        let external = parse(&["--param", "external_reference=1"]).unwrap_err();
-        assert!(matches!(
-            external,
-            OptionsError::Override(OverrideError::Unsupported { .. })
-        ));
-        assert!(external.to_string().contains("xd, vd, ad"), "{external}");
+        // The reasons `--param` refuses a name reach the user through clap's message.
+        assert_clap(&["--param", "lambda=2"], ErrorKind::ValueValidation, &["--lambda"]);
+        assert_clap(
+            &["--param", "external_reference=1"],
+            ErrorKind::ValueValidation,
+            &["xd, vd, ad"],
+        );
+        assert_clap(&["--param", "k"], ErrorKind::ValueValidation, &["NAME=VALUE"]);
     }
 
     #[test]
     fn the_native_loop_refuses_unknown_and_out_of_range_parameters_before_running() {
         let options = parse(&["--param", "bogus=1", "--controller", "pid"])
-            .unwrap()
             .unwrap();
         let unknown = NativeLoop.check(&options.plan()[0]).unwrap_err();
         assert_eq!(
@@ -927,7 +897,6 @@ mod tests {
         );
         assert!(unknown.to_string().contains("kp"));
         let options = parse(&["--param", "m=-1", "--controller", "pid"])
-            .unwrap()
             .unwrap();
         match NativeLoop.check(&options.plan()[0]) {
             Err(NativeError::Loop(LoopError::Parameter(e))) => assert_eq!(e.name, "m"),

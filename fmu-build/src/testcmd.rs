@@ -141,8 +141,9 @@ fn pytest(python: &std::path::Path) -> Result<(), Error> {
     }
 }
 
-pub fn run_command(args: &[String]) -> Result<(), Error> {
-    let selected = select(args)?;
+/// `cargo xtask test [--only a,b]`: the stages named in `only` (all when empty), in order.
+pub fn run_command(only: &[String]) -> Result<(), Error> {
+    let selected = select(only)?;
     let mut ctx = Context::default();
     let mut timings: Vec<(&'static str, Duration)> = Vec::new();
     let total = Instant::now();
@@ -193,24 +194,20 @@ pub fn run_command(args: &[String]) -> Result<(), Error> {
 }
 
 /// The stages to run: all, or those named by `--only a,b` (kept in the standard order).
-fn select(args: &[String]) -> Result<Vec<&'static Stage>, Error> {
-    match args {
-        [] => Ok(STAGES.iter().collect()),
-        [flag, names] if flag == "--only" => {
-            let wanted: Vec<&str> = names.split(',').map(str::trim).collect();
-            if let Some(unknown) = wanted
-                .iter()
-                .find(|name| !STAGES.iter().any(|s| s.name == **name))
-            {
-                return Err(Error::UnknownStage((*unknown).to_owned()));
-            }
-            Ok(STAGES
-                .iter()
-                .filter(|stage| wanted.contains(&stage.name))
-                .collect())
-        }
-        [other, ..] => Err(Error::UnknownArgument(other.clone())),
+fn select(only: &[String]) -> Result<Vec<&'static Stage>, Error> {
+    if only.is_empty() {
+        return Ok(STAGES.iter().collect());
     }
+    if let Some(unknown) = only
+        .iter()
+        .find(|name| !STAGES.iter().any(|s| s.name == name.as_str()))
+    {
+        return Err(Error::UnknownStage(unknown.clone()));
+    }
+    Ok(STAGES
+        .iter()
+        .filter(|stage| only.iter().any(|name| name == stage.name))
+        .collect())
 }
 
 #[cfg(test)]
@@ -231,9 +228,9 @@ mod tests {
 
     #[test]
     fn only_keeps_the_standard_order_and_rejects_unknown_names() {
-        let args = ["--only".to_owned(), "pytest,fmt".to_owned()];
-        assert_eq!(names(&select(&args).unwrap()), ["fmt", "pytest"]);
-        let args = ["--only".to_owned(), "fmt,lint".to_owned()];
-        assert!(matches!(select(&args), Err(Error::UnknownStage(s)) if s == "lint"));
+        let only = ["pytest".to_owned(), "fmt".to_owned()];
+        assert_eq!(names(&select(&only).unwrap()), ["fmt", "pytest"]);
+        let only = ["fmt".to_owned(), "lint".to_owned()];
+        assert!(matches!(select(&only), Err(Error::UnknownStage(s)) if s == "lint"));
     }
 }

@@ -1,19 +1,18 @@
 //! Robustness sweeps (issue 9): a sample design over named FMU parameters ([`design`]), the
 //! files a sweep writes ([`records`]), its statistics ([`stats`]) and figures ([`figures`]).
 //!
-//! The parts that run the samples through the FMUs (`cargo xtask sweep`, rayon, the progress
-//! bar) wait for the co-simulation master's own crate; until then nothing outside the tests calls
-//! this module, hence the `dead_code` allowance below.
+//! [`run`] is `cargo xtask sweep`: the samples through the FMUs on all cores; [`docs`] the
+//! README's block.
 //!
 //! A sweep is: [`design::Design`] → [`design::Design::plan`] → [`design::Plan::sample`] for
 //! each index (any order, any thread) → [`write_samples`] → per sample and controller the
 //! master's `Metrics` as [`records::ResultRow::ok`] or a [`records::ResultRow::failed`] with the
 //! FMU's message → [`write_results`] (results.csv, summary.json, the figures).
-#![allow(dead_code)]
-
 pub mod design;
+pub mod docs;
 pub mod figures;
 pub mod records;
+pub mod run;
 pub mod stats;
 
 use crate::plots::PlotError;

@@ -1,0 +1,235 @@
+//! `cargo xtask sweep`: every sample of a design through the packaged FMUs under the master, on
+//! all cores (rayon), into the files of [`super::write_samples`] and [`super::write_results`].
+
+use super::design::{Controller, Design, DesignError, Method, ParamSpread, Plan, Sample};
+use super::docs;
+use super::records::{ResultRow, RunSettings};
+use super::{write_results, write_samples, Written};
+use crate::master::FmuLoop;
+use crate::package::{fmu_dir, package_fmus};
+use crate::report::RunKind;
+use crate::reproduce::{default_out, positive, Controllers, Experiment, LoopRunner};
+use crate::workspace::target_dir;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::error::Error;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// Monte Carlo: independent draws
+    Mc,
+    /// Latin hypercube: one sample in each equal-probability stratum of every parameter
+    Lhs,
+}
+
+/// `cargo xtask sweep`'s command line.
+#[derive(Debug, Clone, clap::Args)]
+#[command(
+    about = "A population of drives through the packaged FMUs: both controllers on every sample, on all cores",
+    after_help = "Without --spread or --design: the default design (README, \"Robustness across \
+drives\"): sigma0, sigma1, sigma2, fc, fs, vs ±30 %, m ±20 %, d_amp 0..0.3, uniform, Latin \
+hypercube, 1000 samples, seed 1, 10 s at 1e-4 s, λ = 1. Options given beside --design override \
+the file's values. Writes samples.csv, design.json, results.csv, summary.json and \
+sweep_rms_ecdf.png, sweep_rms_vs_parameter.png into --out."
+)]
+pub struct SweepArgs {
+    /// A swept parameter: NAME=±30% (uniform), NAME=normal:σ=10% (normal truncated to the
+    /// parameter's valid range) or NAME=a..b (uniform on [a, b]); repeatable. Replaces the
+    /// design's spreads
+    #[arg(long, value_name = "NAME=SPREAD", value_parser = ParamSpread::parse)]
+    spread: Vec<ParamSpread>,
+    /// A TOML design file (examples/sweep_design.toml is the default design)
+    #[arg(long, value_name = "FILE.toml")]
+    design: Option<PathBuf>,
+    /// How the sample points are placed [default: lhs]
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
+    /// Number of drives [default: 1000]
+    #[arg(long, value_name = "N")]
+    samples: Option<usize>,
+    /// Seed of the sample design [default: 1]
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// End time (s) [default: 10]
+    #[arg(long, value_name = "T", value_parser = positive)]
+    t_end: Option<f64>,
+    /// Communication step (s) [default: 1e-4]
+    #[arg(long, value_name = "H", value_parser = positive)]
+    step: Option<f64>,
+    /// Which controllers run on every drive; both are paired on the same drives [default: both]
+    #[arg(long, value_enum, value_name = "C")]
+    controller: Option<Controllers>,
+    /// λ of the adaptive law [default: 1]
+    #[arg(long, value_name = "L", value_parser = positive)]
+    lambda: Option<f64>,
+    /// Output folder [default: target/sweep/ in the workspace]
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Copy summary.json and the figures to docs/ and rewrite README.md's "Robustness across
+    /// drives" block (the default design only)
+    #[arg(long)]
+    update_docs: bool,
+}
+
+impl SweepArgs {
+    /// The design the options describe: the file's (or the default), with the options on top.
+    pub fn design(&self) -> Result<Design, DesignError> {
+        let mut design = match &self.design {
+            Some(path) => Design::load(path)?,
+            None => Design::default(),
+        };
+        if !self.spread.is_empty() {
+            design.spread = self.spread.clone();
+        }
+        if let Some(method) = self.method {
+            design.method = match method {
+                MethodArg::Mc => Method::MonteCarlo,
+                MethodArg::Lhs => Method::LatinHypercube,
+            };
+        }
+        design.samples = self.samples.unwrap_or(design.samples);
+        design.seed = self.seed.unwrap_or(design.seed);
+        design.t_end = self.t_end.unwrap_or(design.t_end);
+        design.step = self.step.unwrap_or(design.step);
+        design.lambda = self.lambda.unwrap_or(design.lambda);
+        if let Some(controllers) = self.controller {
+            design.controllers = [
+                (Controller::Adaptive, controllers.runs_adaptive()),
+                (Controller::Pid, controllers.runs_pid()),
+            ]
+            .into_iter()
+            .filter_map(|(c, runs)| runs.then_some(c))
+            .collect();
+        }
+        Ok(design)
+    }
+}
+
+/// The experiment of one sample under one controller: the design's timing, λ or the paper's
+/// PID gains, the sample's values as start values; no trace beyond the first and last samples.
+fn experiment(design: &Design, plan: &Plan, sample: &Sample, controller: Controller) -> Experiment {
+    let kind = match controller {
+        Controller::Adaptive => RunKind::Adaptive {
+            lambda: design.lambda,
+        },
+        Controller::Pid => RunKind::PAPER_PID,
+    };
+    Experiment {
+        step: design.step,
+        t_end: design.t_end,
+        record_interval: design.t_end,
+        parameters: plan.overrides(sample),
+        ..Experiment::paper(kind)
+    }
+}
+
+/// Runs every sample under every controller of `design` on the current rayon pool. A run that
+/// fails is a row with the master's reason (the FMU's logged message); rows come back in
+/// sample and controller order, whatever the pool's size.
+pub fn run_samples<R: LoopRunner>(
+    runner: &R,
+    design: &Design,
+    plan: &Plan,
+    samples: &[Sample],
+    progress: &ProgressBar,
+) -> Vec<ResultRow> {
+    samples
+        .par_iter()
+        .flat_map_iter(|sample| {
+            let rows: Vec<ResultRow> = design
+                .controllers
+                .iter()
+                .map(|&controller| {
+                    let e = experiment(design, plan, sample, controller);
+                    match runner.run(&e, &mut |_| {}) {
+                        Ok(result) => ResultRow::ok(sample.index, controller, &result.metrics),
+                        Err(reason) => {
+                            ResultRow::failed(sample.index, controller, reason.to_string())
+                        }
+                    }
+                })
+                .collect();
+            progress.inc(1);
+            rows
+        })
+        .collect()
+}
+
+/// The whole sweep of `design` through `runner` into `out`: samples.csv and design.json, the
+/// runs, then results.csv, summary.json and the figures.
+pub fn sweep<R: LoopRunner>(
+    runner: &R,
+    design: &Design,
+    out: &std::path::Path,
+    progress: &ProgressBar,
+) -> Result<Written, Box<dyn Error>> {
+    let plan = design.plan()?;
+    let samples = plan.samples();
+    write_samples(out, design, &plan, &samples)?;
+    let rows = run_samples(runner, design, &plan, &samples, progress);
+    let names: Vec<String> = plan.names().iter().map(|n| n.to_string()).collect();
+    Ok(write_results(
+        out,
+        RunSettings::of(design),
+        &names,
+        &samples,
+        rows,
+    )?)
+}
+
+/// A bar counting samples, with their rate and the time left.
+fn progress_bar(samples: usize) -> ProgressBar {
+    let style = ProgressStyle::with_template(
+        "{prefix} [{bar:40}] {pos}/{len} samples  {per_sec}  {elapsed} elapsed, {eta} left",
+    )
+    .expect("the template is a valid literal")
+    .progress_chars("=> ");
+    let bar = ProgressBar::new(samples as u64).with_style(style);
+    bar.set_prefix("sweep");
+    bar
+}
+
+pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
+    let design = args.design()?;
+    if args.update_docs && design != Design::default() {
+        return Err("`--update-docs` writes the README's default design only: give no other \
+                    option than --out (or options equal to the defaults)"
+            .into());
+    }
+    // Refused before the FMUs are built.
+    design.plan()?;
+    let out = args.out.clone().unwrap_or_else(|| default_out("sweep"));
+    package_fmus()?;
+    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?;
+    let threads = rayon::current_num_threads();
+    println!(
+        "sweep: {} samples × {} controllers, {} s at {} s, {threads} threads",
+        design.samples,
+        design.controllers.len(),
+        design.t_end,
+        design.step
+    );
+    let bar = progress_bar(design.samples);
+    let started = Instant::now();
+    let written = sweep(&fmus, &design, &out, &bar)?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    print!("{}", docs::table(&docs::DocSummary::of(&written.summary)?));
+    println!(
+        "{} samples in {wall:.1} s on {threads} threads: {:.2} samples/s",
+        design.samples,
+        design.samples as f64 / wall
+    );
+    for f in &written.files {
+        println!("wrote {}", f.display());
+    }
+    if args.update_docs {
+        for path in docs::update(&out)? {
+            println!("updated {}", path.display());
+        }
+    }
+    Ok(())
+}
