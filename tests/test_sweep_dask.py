@@ -1,17 +1,20 @@
 """`examples/sweep_dask.py` on dask.distributed with two worker processes, against the packaged FMUs.
 
-Pending (after the master's calling sequence and `cargo xtask sweep` land): the row-by-row
-agreement with the Rust sweep to 1e-9 relative. Here the script is checked on its own: the rows
-it writes, the FMU's messages on refused samples, the Recorder's windows, that the distributed
-run equals a serial one, and the `--scheduler` path.
+The script against the Rust sweep: the 20 drives `cargo xtask test` sweeps into
+`HDD_RUST_SWEEP_DIR` before pytest (or, run by hand, one `cargo run -p fmu-build -- sweep` per
+session), run again on a LocalCluster with two worker processes, every row equal to 1e-9
+relative. And the script on its own: the rows it writes, the FMU's messages on refused samples,
+the Recorder's windows, that the distributed run equals a serial one, and the `--scheduler` path.
 """
 
 import csv
 import importlib.util
 import json
 import math
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -182,3 +185,54 @@ def test_bad_inputs_are_refused_with_the_reason(samples_csv, fmu_dir, tmp_path):
     assert done.returncode != 0 and "expected a header `sample," in done.stderr, done.stderr
     done = run_script(samples_csv, "--out", tmp_path / "o", "--fmu-dir", tmp_path, cwd=tmp_path)
     assert done.returncode != 0 and "run `cargo xtask package-fmu` first" in done.stderr
+
+
+RUST_SWEEP = {"samples": 20, "t_end": 0.2}  # test_design() in fmu-build/src/sweep/run.rs
+
+
+@pytest.fixture(scope="module")
+def rust_sweep(tmp_path_factory):
+    """A Rust sweep's folder: samples.csv, design.json, results.csv."""
+    given = os.environ.get("HDD_RUST_SWEEP_DIR")
+    if given:
+        return Path(given)
+    out = tmp_path_factory.mktemp("rust_sweep")
+    command = ["cargo", "run", "-q", "-p", "fmu-build", "--", "sweep", "--out", str(out),
+               "--samples", str(RUST_SWEEP["samples"]), "--t-end", str(RUST_SWEEP["t_end"])]  # fmt: skip
+    subprocess.run(command, cwd=REPO_ROOT, check=True, timeout=900)
+    return out
+
+
+def same_number(a, b):
+    """Two results.csv cells: both empty, both NaN, or equal to 1e-9 relative."""
+    if a == "" or b == "":
+        return a == b
+    x, y = float(a), float(b)
+    if math.isnan(x) or math.isnan(y):
+        return math.isnan(x) and math.isnan(y)
+    return math.isclose(x, y, rel_tol=1e-9, abs_tol=0.0)
+
+
+def test_the_dask_run_equals_the_rust_sweep_row_by_row(rust_sweep, fmu_dir, tmp_path):
+    settings = json.loads((rust_sweep / "design.json").read_text())
+    assert {k: settings[k] for k in RUST_SWEEP} == RUST_SWEEP, settings
+    started = time.perf_counter()
+    done = run_script(rust_sweep / "samples.csv", "--out", tmp_path, "--workers", 2,
+                      "--fmu-dir", fmu_dir, cwd=tmp_path)  # fmt: skip
+    wall = time.perf_counter() - started
+    assert done.returncode == 0, done.stderr
+    print(f"sweep_dask.py, {settings['samples']} drives on a LocalCluster of 2 workers: {wall:.1f} s")
+    rust_text, dask_text = ((d / "results.csv").read_text() for d in (rust_sweep, tmp_path))
+    assert rust_text.splitlines()[0] == dask_text.splitlines()[0] == COLUMNS
+    rust, dask = read_rows(rust_sweep / "results.csv"), read_rows(tmp_path / "results.csv")
+    keys = [(r["sample"], r["controller"]) for r in rust]
+    assert keys == [(d["sample"], d["controller"]) for d in dask]
+    assert len(keys) == 2 * settings["samples"]
+    for r, d in zip(rust, dask):
+        assert (r["status"], r["reason"]) == (d["status"], d["reason"]), (r, d)
+        for column in COLUMNS.split(",")[3:-1]:
+            assert same_number(r[column], d[column]), (column, r, d)
+    statuses = {r["status"] for r in rust}
+    # The comparison covers finished runs and refusals with the FMU's message alike.
+    assert statuses == {"ok", "failed"}, statuses
+    assert all("must be <= `fs`" in r["reason"] for r in rust if r["status"] == "failed")

@@ -49,6 +49,9 @@ pub enum Error {
         runner: &'static str,
     },
     UnknownStage(String),
+    Unpack(hdd_fmi_master::UnpackError),
+    /// The test stage's Rust sweep failed.
+    Sweep(Box<dyn std::error::Error>),
     StageFailed {
         stage: &'static str,
         source: Box<Error>,
@@ -82,6 +85,8 @@ impl fmt::Display for Error {
             Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),
+            Self::Unpack(e) => e.fmt(f),
+            Self::Sweep(e) => write!(f, "the test sweep: {e}"),
             Self::StageFailed { stage, source } => write!(f, "stage `{stage}` failed: {source}"),
         }
     }
@@ -94,6 +99,8 @@ impl std::error::Error for Error {
             Self::Header(e) => Some(e),
             Self::Zip { source, .. } => Some(source),
             Self::NativeLoop(e) => Some(e),
+            Self::Sweep(e) => Some(e.as_ref()),
+            Self::Unpack(e) => Some(e),
             Self::StageFailed { source, .. } => Some(source.as_ref()),
             _ => None,
         }

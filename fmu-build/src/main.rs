@@ -19,8 +19,6 @@ mod testcmd;
 mod venv;
 mod workspace;
 
-mod master;
-mod overrides;
 mod plots;
 mod readme;
 mod report;

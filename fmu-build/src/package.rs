@@ -8,7 +8,7 @@ use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
-use zip::{CompressionMethod, DateTime, ZipArchive, ZipWriter};
+use zip::{CompressionMethod, DateTime, ZipWriter};
 
 /// The FMI platform folder for 64-bit Linux.
 pub const PLATFORM: &str = "linux64";
@@ -103,22 +103,14 @@ fn write_fmu(path: &Path, model: &FmuModel, binary: &[u8]) -> Result<(), Error> 
 
 /// Extracts `fmu` into a fresh `dest` directory.
 pub fn unpack(fmu: &Path, dest: &Path) -> Result<(), Error> {
-    if dest.exists() {
-        fs::remove_dir_all(dest).map_err(io(dest))?;
-    }
-    let zip_error = |source| Error::Zip {
-        path: fmu.to_path_buf(),
-        source,
-    };
-    let file = File::open(fmu).map_err(io(fmu))?;
-    let mut archive = ZipArchive::new(file).map_err(zip_error)?;
-    archive.extract(dest).map_err(zip_error)
+    hdd_fmi_master::unpack(fmu, dest).map_err(Error::Unpack)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::io::Read;
+    use zip::ZipArchive;
 
     #[test]
     fn archive_holds_the_description_binary_and_documentation() {

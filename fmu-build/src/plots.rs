@@ -3,7 +3,8 @@
 //! Text is rendered with the DejaVu Sans faces embedded by the `dejavu` crate, so the figures
 //! need no system fonts.
 
-use crate::report::{RunKind, RunRecord};
+use crate::report::RunRecord;
+use hdd_fmi_master::experiment::RunKind;
 use hdd_servo_fmu::closed_loop::Sample;
 use plotters::coord::Shift;
 use plotters::prelude::*;

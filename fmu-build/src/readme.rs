@@ -5,9 +5,9 @@
 //! The block is rendered from the runs' metrics only, so the native loop (which agrees with the
 //! FMU loop to ~1e-11, far below the printed digits) can check what the FMU runs wrote.
 
-use crate::report::{self, RunKind, RunRecord, PAPER_PID_GAIN};
-use crate::reproduce::{Experiment, PAPER_LAMBDAS};
+use crate::report::{self, RunRecord};
 use crate::workspace::root;
+use hdd_fmi_master::experiment::{Experiment, RunKind, PAPER_LAMBDAS, PAPER_PID_GAIN};
 use std::fmt::{self, Write as _};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -307,7 +307,8 @@ pub fn update(out: &Path, runs: &[RunRecord]) -> Result<Vec<PathBuf>, ReadmeErro
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reproduce::{run_one, NativeLoop};
+    use crate::report::run_one;
+    use hdd_fmi_master::experiment::NativeLoop;
 
     #[test]
     fn the_plan_is_the_paper_experiment_plus_the_high_gain_pids() {

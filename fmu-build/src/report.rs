@@ -1,6 +1,7 @@
 //! What `reproduce` writes: `summary.json`, one CSV trace per run, and the printed table.
 
-use hdd_servo_fmu::closed_loop::{Metrics, Sample};
+use hdd_fmi_master::experiment::{Experiment, LoopRunner, RunKind};
+use hdd_servo_fmu::closed_loop::{LoopResult, Metrics, Sample};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -8,72 +9,21 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-/// `Kp = Ki = Kd` of the paper's PID baseline (SPEC §6).
-pub const PAPER_PID_GAIN: f64 = 10.0;
-
-/// Which controller a run used, with what the run varies: the adaptive law's `λ`, or the PID's
-/// gains.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum RunKind {
-    Adaptive {
-        lambda: f64,
-    },
-    /// The PID with `Kp = Ki = Kd = gain`.
-    Pid {
-        gain: f64,
-    },
-}
-
-impl RunKind {
-    /// The paper's PID baseline.
-    pub const PAPER_PID: Self = Self::Pid {
-        gain: PAPER_PID_GAIN,
-    };
-
-    pub fn controller(&self) -> &'static str {
-        match self {
-            Self::Adaptive { .. } => "adaptive",
-            Self::Pid { .. } => "pid",
-        }
-    }
-
-    /// `λ` for adaptive runs; the PID has none.
-    pub fn lambda(&self) -> Option<f64> {
-        match *self {
-            Self::Adaptive { lambda } => Some(lambda),
-            Self::Pid { .. } => None,
-        }
-    }
-
-    /// `Kp = Ki = Kd` for PID runs; the adaptive law has none.
-    pub fn gain(&self) -> Option<f64> {
-        match *self {
-            Self::Adaptive { .. } => None,
-            Self::Pid { gain } => Some(gain),
-        }
-    }
-
-    /// Short name, also the trace's file stem: `adaptive_lambda1`, `adaptive_lambda0.1`, `pid`
-    /// (the paper's gains), `pid_gain100`.
-    pub fn label(&self) -> String {
-        match *self {
-            Self::Adaptive { lambda } => format!("adaptive_lambda{lambda}"),
-            Self::Pid { gain } if gain == PAPER_PID_GAIN => "pid".to_owned(),
-            Self::Pid { gain } => format!("pid_gain{gain}"),
-        }
-    }
-
-    pub fn trace_file(&self) -> String {
-        format!("{}.csv", self.label())
-    }
-
-    /// The varied setting as the tables and figures print it: `λ = 1`, `Kp = Ki = Kd = 10`.
-    pub fn setting(&self) -> String {
-        match self {
-            Self::Adaptive { lambda } => format!("λ = {lambda}"),
-            Self::Pid { gain } => format!("Kp = Ki = Kd = {gain}"),
-        }
-    }
+/// Runs one experiment through `runner` into the record the report takes.
+pub fn run_one<R: LoopRunner>(
+    runner: &R,
+    experiment: &Experiment,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunRecord, R::Error> {
+    let LoopResult { metrics, trace } = runner.run(experiment, progress)?;
+    Ok(RunRecord {
+        kind: experiment.kind,
+        through: runner.through(),
+        step: experiment.step,
+        t_end: experiment.t_end,
+        metrics,
+        trace,
+    })
 }
 
 /// A finished run as it goes into the report.
@@ -289,6 +239,7 @@ pub fn markdown_table(runs: &[RunRecord]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hdd_fmi_master::experiment::PAPER_PID_GAIN;
 
     fn record(kind: RunKind, rms_error: f64) -> RunRecord {
         let trace = (0..3)

@@ -1,24 +1,24 @@
 //! `cargo xtask reproduce`: the paper's experiment (SPEC §5) — adaptive NN vs PID and the λ study —
 //! with its table, `summary.json`, CSV traces and Figs. 1–5.
 //!
-//! By default the runs go through the packaged FMUs under [`crate::master`]; `--native` runs
-//! the plain-Rust loop instead. Both record through the same [`closed_loop::Recorder`].
+//! By default the runs go through the packaged FMUs under [`hdd_fmi_master::FmuLoop`]; `--native` runs
+//! the plain-Rust loop instead. Both record through the same [`hdd_servo_fmu::closed_loop::Recorder`].
 //! `--update-docs` runs the README's plan ([`crate::readme`]) and rewrites its results.
 //!
 //! Output files in `--out` (default `target/paper/`): `summary.json`; one trace per run named
 //! `adaptive_lambda<λ>.csv` (e.g. `adaptive_lambda1.csv`, `adaptive_lambda0.1.csv`), `pid.csv`
 //! (the paper's gains) or `pid_gain<G>.csv`; `fig1_tracking.png` … `fig5_lambda.png`.
 
-use crate::master::{self, FmuLoop, Sequence};
-use crate::overrides::{self, known_names, Override, OverrideError};
 use crate::package::{fmu_dir, package_fmus};
 use crate::plots;
 use crate::readme;
-use crate::report::{self, RunKind, RunRecord, PAPER_PID_GAIN};
+use crate::report::{self, run_one, RunRecord};
 use crate::workspace::target_dir;
-use hdd_servo_fmu::adaptive::AdaptiveParams;
-use hdd_servo_fmu::closed_loop::{self, ControllerConfig, LoopConfig, LoopError, LoopResult};
-use hdd_servo_fmu::pid::PidParams;
+use hdd_fmi_master::experiment::{
+    Experiment, LoopRunner, NativeLoop, RunKind, PAPER_LAMBDAS, PAPER_PID_GAIN,
+};
+use hdd_fmi_master::overrides::{self, known_names, Override};
+use hdd_fmi_master::{self as master, FmuLoop, Sequence};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -26,9 +26,6 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
-
-/// The λ values of the paper's Fig. 5.
-pub const PAPER_LAMBDAS: [f64; 5] = [0.1, 1.0, 5.0, 10.0, 15.0];
 
 /// `cargo xtask reproduce`'s command line.
 #[derive(Debug, Clone, clap::Args)]
@@ -315,134 +312,6 @@ impl Options {
     }
 }
 
-/// One run of the experiment, in the terms every [`LoopRunner`] takes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Experiment {
-    pub kind: RunKind,
-    /// Communication step (s).
-    pub step: f64,
-    /// End time (s).
-    pub t_end: f64,
-    /// Spacing of the recorded trace (s).
-    pub record_interval: f64,
-    /// `--param` values, applied in order after the defaults, `λ` and the PID gains.
-    pub parameters: Vec<Override>,
-}
-
-impl Experiment {
-    /// SPEC §5 with the defaults of §1–§3 for `kind`.
-    pub fn paper(kind: RunKind) -> Self {
-        let paper = LoopConfig::paper(ControllerConfig::Pid(PidParams::default()));
-        Self {
-            kind,
-            step: paper.step,
-            t_end: paper.t_end,
-            record_interval: paper.record_interval,
-            parameters: Vec::new(),
-        }
-    }
-
-    /// The native configuration without the `--param` values: defaults, `λ` or the PID gains,
-    /// and the timing (whose `step_count` and `record_stride` every loop samples by).
-    pub fn base_config(&self) -> LoopConfig {
-        let controller = match self.kind {
-            RunKind::Adaptive { lambda } => ControllerConfig::Adaptive(AdaptiveParams {
-                lambda,
-                ..AdaptiveParams::default()
-            }),
-            RunKind::Pid { gain } => ControllerConfig::Pid(PidParams {
-                kp: gain,
-                ki: gain,
-                kd: gain,
-                ..PidParams::default()
-            }),
-        };
-        LoopConfig {
-            step: self.step,
-            t_end: self.t_end,
-            record_interval: self.record_interval,
-            ..LoopConfig::paper(controller)
-        }
-    }
-
-    /// The native loop's configuration, `--param` values included.
-    pub fn loop_config(&self) -> Result<LoopConfig, OverrideError> {
-        let mut config = self.base_config();
-        for o in &self.parameters {
-            o.apply(&mut config)?;
-        }
-        Ok(config)
-    }
-}
-
-/// A closed-loop implementation the experiment can be run through: the native loop or the
-/// FMUs under the master. Both report through [`closed_loop::Recorder`]'s metrics.
-pub trait LoopRunner: Sync {
-    type Error: Error + Send + Sync + 'static;
-
-    /// Recorded as `"through"` in `summary.json`.
-    fn through(&self) -> &'static str;
-
-    /// Refuses an experiment whose parameters cannot run, without running it.
-    fn check(&self, experiment: &Experiment) -> Result<(), Self::Error>;
-
-    fn run(
-        &self,
-        experiment: &Experiment,
-        progress: &mut dyn FnMut(f64),
-    ) -> Result<LoopResult, Self::Error>;
-}
-
-/// Why a native run was refused or failed.
-#[derive(Debug, Clone, PartialEq)]
-pub enum NativeError {
-    Override(OverrideError),
-    Loop(LoopError),
-}
-
-impl fmt::Display for NativeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Override(e) => e.fmt(f),
-            Self::Loop(e) => e.fmt(f),
-        }
-    }
-}
-
-impl Error for NativeError {
-    fn source(&self) -> Option<&(dyn Error + 'static)> {
-        match self {
-            Self::Override(e) => Some(e),
-            Self::Loop(e) => Some(e),
-        }
-    }
-}
-
-/// [`closed_loop::run`], the plain-Rust loop.
-pub struct NativeLoop;
-
-impl LoopRunner for NativeLoop {
-    type Error = NativeError;
-
-    fn through(&self) -> &'static str {
-        "native"
-    }
-
-    fn check(&self, experiment: &Experiment) -> Result<(), NativeError> {
-        let config = experiment.loop_config().map_err(NativeError::Override)?;
-        closed_loop::validate(&config).map_err(|e| NativeError::Loop(e.into()))
-    }
-
-    fn run(
-        &self,
-        experiment: &Experiment,
-        progress: &mut dyn FnMut(f64),
-    ) -> Result<LoopResult, NativeError> {
-        let config = experiment.loop_config().map_err(NativeError::Override)?;
-        closed_loop::run(&config, progress).map_err(NativeError::Loop)
-    }
-}
-
 /// A run that failed, named.
 #[derive(Debug)]
 pub struct RunFailed<E> {
@@ -460,23 +329,6 @@ impl<E: Error + 'static> Error for RunFailed<E> {
     fn source(&self) -> Option<&(dyn Error + 'static)> {
         Some(&self.source)
     }
-}
-
-/// Runs one experiment through `runner` into the record the report takes.
-pub fn run_one<R: LoopRunner>(
-    runner: &R,
-    experiment: &Experiment,
-    progress: &mut dyn FnMut(f64),
-) -> Result<RunRecord, R::Error> {
-    let LoopResult { metrics, trace } = runner.run(experiment, progress)?;
-    Ok(RunRecord {
-        kind: experiment.kind,
-        through: runner.through(),
-        step: experiment.step,
-        t_end: experiment.t_end,
-        metrics,
-        trace,
-    })
 }
 
 /// Progress bar resolution (steps per bar).
@@ -667,6 +519,9 @@ mod tests {
     use super::*;
     use clap::error::ErrorKind;
     use clap::Parser;
+    use hdd_fmi_master::experiment::NativeError;
+    use hdd_fmi_master::overrides::OverrideError;
+    use hdd_servo_fmu::closed_loop::{ControllerConfig, LoopError};
 
     /// `reproduce`'s arguments as the xtask's command line takes them.
     #[derive(Parser)]
@@ -764,8 +619,8 @@ mod tests {
 
     #[test]
     fn pid_gains_make_one_pid_run_each_with_kp_ki_kd_set() {
-        let options = parse(&["--controller=pid", "--pid-gain", "100,30", "--pid-gain=10"])
-            .unwrap();
+        let options =
+            parse(&["--controller=pid", "--pid-gain", "100,30", "--pid-gain=10"]).unwrap();
         let plan = options.plan();
         let kinds: Vec<RunKind> = plan.iter().map(|e| e.kind).collect();
         assert_eq!(kinds, [10.0, 30.0, 100.0].map(|gain| RunKind::Pid { gain }));
@@ -776,8 +631,7 @@ mod tests {
         };
         assert_eq!([p.kp, p.ki, p.kd], [100.0; 3]);
         // `--param` comes after the gains.
-        let options = parse(&["--pid-gain", "30", "--param", "ki=0"])
-            .unwrap();
+        let options = parse(&["--pid-gain", "30", "--param", "ki=0"]).unwrap();
         let pid = options.plan().pop().unwrap();
         let ControllerConfig::Pid(p) = pid.loop_config().unwrap().controller else {
             panic!("the last run is the PID");
@@ -787,8 +641,7 @@ mod tests {
 
     #[test]
     fn update_docs_runs_the_readme_plan_and_takes_only_out() {
-        let options = parse(&["--update-docs", "--out", "/tmp/x"])
-            .unwrap();
+        let options = parse(&["--update-docs", "--out", "/tmp/x"]).unwrap();
         assert!(options.update_docs && options.figures && !options.native);
         assert_eq!(options.plan(), readme::plan());
         for other in [
@@ -835,8 +688,7 @@ mod tests {
         let e = experiment.loop_config().unwrap().initial_estimates;
         assert_eq!((e.sigma_hat, e.weight), (0.5, 0.1));
         // A non-finite estimate is refused before running, by the law's own check.
-        let options = parse(&["--controller=adaptive", "--param", "m_hat0=inf"])
-            .unwrap();
+        let options = parse(&["--controller=adaptive", "--param", "m_hat0=inf"]).unwrap();
         match NativeLoop.check(&options.plan()[0]) {
             Err(NativeError::Loop(LoopError::Parameter(e))) => assert_eq!(e.name, "m_hat0"),
             other => panic!("expected m_hat0 to be refused, got {other:?}"),
@@ -849,7 +701,11 @@ mod tests {
         assert_clap(&["--bogus"], ErrorKind::UnknownArgument, &["--bogus"]);
         assert_clap(&["--step"], ErrorKind::InvalidValue, &["--step"]);
         assert_clap(&["--step", "-1"], ErrorKind::InvalidValue, &["> 0"]);
-        assert_clap(&["--t-end", "ten"], ErrorKind::ValueValidation, &["not a number"]);
+        assert_clap(
+            &["--t-end", "ten"],
+            ErrorKind::ValueValidation,
+            &["not a number"],
+        );
         assert_clap(
             &["--controller", "lqr"],
             ErrorKind::InvalidValue,
@@ -877,27 +733,33 @@ mod tests {
             assert_clap(&["--bench", n], ErrorKind::ValueValidation, &[">= 1"]);
         }
         // The reasons `--param` refuses a name reach the user through clap's message.
-        assert_clap(&["--param", "lambda=2"], ErrorKind::ValueValidation, &["--lambda"]);
+        assert_clap(
+            &["--param", "lambda=2"],
+            ErrorKind::ValueValidation,
+            &["--lambda"],
+        );
         assert_clap(
             &["--param", "external_reference=1"],
             ErrorKind::ValueValidation,
             &["xd, vd, ad"],
         );
-        assert_clap(&["--param", "k"], ErrorKind::ValueValidation, &["NAME=VALUE"]);
+        assert_clap(
+            &["--param", "k"],
+            ErrorKind::ValueValidation,
+            &["NAME=VALUE"],
+        );
     }
 
     #[test]
     fn the_native_loop_refuses_unknown_and_out_of_range_parameters_before_running() {
-        let options = parse(&["--param", "bogus=1", "--controller", "pid"])
-            .unwrap();
+        let options = parse(&["--param", "bogus=1", "--controller", "pid"]).unwrap();
         let unknown = NativeLoop.check(&options.plan()[0]).unwrap_err();
         assert_eq!(
             unknown,
             NativeError::Override(OverrideError::UnknownName("bogus".into()))
         );
         assert!(unknown.to_string().contains("kp"));
-        let options = parse(&["--param", "m=-1", "--controller", "pid"])
-            .unwrap();
+        let options = parse(&["--param", "m=-1", "--controller", "pid"]).unwrap();
         match NativeLoop.check(&options.plan()[0]) {
             Err(NativeError::Loop(LoopError::Parameter(e))) => assert_eq!(e.name, "m"),
             other => panic!("expected m to be refused, got {other:?}"),

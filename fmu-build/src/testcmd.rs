@@ -20,6 +20,7 @@ struct Context {
     packaged: bool,
     venv: Option<Venv>,
     native_traces: Option<[PathBuf; 2]>,
+    rust_sweep: Option<PathBuf>,
 }
 
 impl Context {
@@ -43,6 +44,19 @@ impl Context {
             self.native_traces = Some(native::write_traces(&native_trace_dir())?);
         }
         Ok(self.native_traces.as_ref().expect("just set"))
+    }
+}
+
+impl Context {
+    /// The small Rust sweep the Dask script's pytest is compared with.
+    fn rust_sweep(&mut self) -> Result<PathBuf, Error> {
+        if self.rust_sweep.is_none() {
+            self.package()?;
+            let dir = target_dir().join("sweep-test");
+            crate::sweep::run::test_sweep(&dir).map_err(Error::Sweep)?;
+            self.rust_sweep = Some(dir);
+        }
+        Ok(self.rust_sweep.clone().expect("just set"))
     }
 }
 
@@ -74,10 +88,15 @@ const STAGES: [Stage; 8] = [
     },
     Stage {
         name: "test",
-        what: "cargo test --workspace",
+        what: "cargo test --workspace (on the FMUs packaged first, for the master's tests)",
         // The dev profile, not --release: the workspace optimises the numerics even there, and
         // the xtask's own build has already compiled every dependency in it.
-        run: |_| run(cargo().args(["test", "--workspace"])),
+        run: |ctx| {
+            ctx.package()?;
+            run(cargo()
+                .args(["test", "--workspace"])
+                .env("HDD_FMU_DIR", fmu_dir()))
+        },
     },
     Stage {
         name: "doc",
@@ -110,12 +129,13 @@ const STAGES: [Stage; 8] = [
     },
     Stage {
         name: "pytest",
-        what: ".venv/bin/python -m pytest tests/ -q",
+        what: ".venv/bin/python -m pytest tests/ -q (after a 20-sample Rust sweep into target/sweep-test/)",
         run: |ctx| {
             ctx.package()?;
             ctx.native_traces()?;
+            let sweep = ctx.rust_sweep()?;
             let python = ctx.venv()?.python.clone();
-            pytest(&python)
+            pytest(&python, &sweep)
         },
     },
 ];
@@ -125,14 +145,15 @@ fn native_trace_dir() -> PathBuf {
     target_dir().join("native-traces")
 }
 
-fn pytest(python: &std::path::Path) -> Result<(), Error> {
+fn pytest(python: &std::path::Path, rust_sweep: &std::path::Path) -> Result<(), Error> {
     /// pytest's exit code when it collected nothing: a suite that vanished must not pass.
     const NO_TESTS_COLLECTED: i32 = 5;
     let result = run(Command::new(python)
         .args(["-m", "pytest", "tests/", "-q"])
         .current_dir(root())
         .env("HDD_NATIVE_TRACE_DIR", native_trace_dir())
-        .env("HDD_FMU_DIR", fmu_dir()));
+        .env("HDD_FMU_DIR", fmu_dir())
+        .env("HDD_RUST_SWEEP_DIR", rust_sweep));
     match result {
         Err(Error::CommandFailed { status, .. }) if status.code() == Some(NO_TESTS_COLLECTED) => {
             Err(Error::NoTestsCollected { runner: "pytest" })

@@ -12,7 +12,7 @@
 //! design's size): ChaCha8 keyed by the seed, one stream per sample, one 64-bit word per
 //! dimension, so samples can be drawn in any order on any number of threads.
 
-use crate::overrides::{settable, Override, OverrideError};
+use hdd_fmi_master::overrides::{settable, Override, OverrideError};
 use hdd_servo_fmu::fmi::model::{Access, Causality, Model, ModelError};
 use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
 use hdd_servo_fmu::params::{ParameterError, Rule};
@@ -39,15 +39,6 @@ pub enum Method {
 pub enum Controller {
     Adaptive,
     Pid,
-}
-
-impl Controller {
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Adaptive => "adaptive",
-            Self::Pid => "pid",
-        }
-    }
 }
 
 /// A width given relative to the nominal value (`30%`) or in the parameter's unit (`0.05`).
@@ -625,6 +616,7 @@ impl Design {
         })
     }
 
+    #[cfg(test)]
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a design is plain data")
     }

@@ -81,8 +81,7 @@ impl DocSummary {
     }
 
     pub fn load(path: &Path) -> Result<Self, Box<dyn Error>> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)
     }
 }

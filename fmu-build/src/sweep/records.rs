@@ -23,6 +23,7 @@ pub enum RecordError {
         source: std::io::Error,
     },
     /// `samples.csv` whose header is not `sample` and the parameter names.
+    #[cfg(test)]
     Header {
         path: PathBuf,
         found: Vec<String>,
@@ -35,6 +36,7 @@ impl fmt::Display for RecordError {
             Self::Csv { path, source } => write!(f, "{}: {source}", path.display()),
             Self::Json { path, source } => write!(f, "{}: {source}", path.display()),
             Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            #[cfg(test)]
             Self::Header { path, found } => write!(
                 f,
                 "{}: expected a header `sample,<parameter>,…`, found {found:?}",
@@ -111,7 +113,8 @@ pub fn write_samples(
     std::fs::write(&json, text + "\n").map_err(|source| RecordError::Io { path: json, source })
 }
 
-/// `samples.csv` read back: the parameter names and the samples.
+/// `samples.csv` read back: the parameter names and the samples (the tests' reader).
+#[cfg(test)]
 pub fn read_samples(path: &Path) -> Result<(Vec<String>, Vec<Sample>), RecordError> {
     let mut reader = csv::Reader::from_path(path).map_err(csv_error(path))?;
     let header: Vec<String> = reader
@@ -218,7 +221,8 @@ pub fn write_results(path: &Path, rows: &[ResultRow]) -> Result<(), RecordError>
     })
 }
 
-/// `results.csv` read back (also the one `examples/sweep_dask.py` writes).
+/// `results.csv` read back (also the one `examples/sweep_dask.py` writes; the tests' reader).
+#[cfg(test)]
 pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, RecordError> {
     let mut reader = csv::Reader::from_path(path).map_err(csv_error(path))?;
     reader

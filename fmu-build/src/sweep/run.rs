@@ -5,11 +5,11 @@ use super::design::{Controller, Design, DesignError, Method, ParamSpread, Plan, 
 use super::docs;
 use super::records::{ResultRow, RunSettings};
 use super::{write_results, write_samples, Written};
-use crate::master::FmuLoop;
 use crate::package::{fmu_dir, package_fmus};
-use crate::report::RunKind;
-use crate::reproduce::{default_out, positive, Controllers, Experiment, LoopRunner};
+use crate::reproduce::{default_out, positive, Controllers};
 use crate::workspace::target_dir;
+use hdd_fmi_master::experiment::{Experiment, LoopRunner, RunKind};
+use hdd_fmi_master::FmuLoop;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::error::Error;
@@ -195,9 +195,11 @@ fn progress_bar(samples: usize) -> ProgressBar {
 pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
     let design = args.design()?;
     if args.update_docs && design != Design::default() {
-        return Err("`--update-docs` writes the README's default design only: give no other \
+        return Err(
+            "`--update-docs` writes the README's default design only: give no other \
                     option than --out (or options equal to the defaults)"
-            .into());
+                .into(),
+        );
     }
     // Refused before the FMUs are built.
     design.plan()?;
@@ -232,4 +234,230 @@ pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
         }
     }
     Ok(())
+}
+
+/// The sweep `cargo xtask test` makes for the Dask script's pytest (`HDD_RUST_SWEEP_DIR`): the
+/// default spreads, 20 drives, 0.2 s.
+pub fn test_design() -> Design {
+    Design {
+        samples: 20,
+        t_end: 0.2,
+        ..Design::default()
+    }
+}
+
+/// Runs [`test_design`] through the packaged FMUs into `dir`, quietly.
+pub fn test_sweep(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
+    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked-sweep-test"))?;
+    sweep(&fmus, &test_design(), dir, &ProgressBar::hidden())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The sweep through the packaged FMUs (packaged once per test process).
+
+    use super::*;
+    use crate::sweep::design::tests::design;
+    use crate::sweep::records::{read_results, Status};
+    use clap::Parser;
+    use std::sync::OnceLock;
+
+    fn fmus(test: &str) -> FmuLoop {
+        static PACKAGED: OnceLock<()> = OnceLock::new();
+        PACKAGED.get_or_init(|| {
+            package_fmus().expect("the FMUs package");
+        });
+        let dir = target_dir()
+            .join("fmu-unpacked-tests")
+            .join(format!("sweep-{test}-{}", std::process::id()));
+        FmuLoop::open(&fmu_dir(), &dir).unwrap()
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("sweep-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_files_on_one_and_on_two_threads() {
+        let fmus = fmus("threads");
+        let design = Design {
+            samples: 12,
+            t_end: 0.05,
+            ..Design::default()
+        };
+        let dirs = [scratch("one-thread"), scratch("two-threads")];
+        for (threads, dir) in [1, 2].into_iter().zip(&dirs) {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                sweep(&fmus, &design, dir, &ProgressBar::hidden()).map_err(|e| e.to_string())
+            })
+            .unwrap();
+        }
+        let files = [
+            "samples.csv",
+            "design.json",
+            "results.csv",
+            "summary.json",
+            "sweep_rms_ecdf.png",
+            "sweep_rms_vs_parameter.png",
+        ];
+        for name in files {
+            let [a, b] = [&dirs[0], &dirs[1]].map(|d| std::fs::read(d.join(name)).unwrap());
+            assert!(a == b, "{name} differs between one and two threads");
+        }
+        let rows = read_results(&dirs[0].join("results.csv")).unwrap();
+        assert_eq!(rows.len(), 24);
+        let order: Vec<(usize, Controller)> =
+            rows.iter().map(|r| (r.sample, r.controller)).collect();
+        let expected: Vec<(usize, Controller)> = (0..12)
+            .flat_map(|i| [(i, Controller::Adaptive), (i, Controller::Pid)])
+            .collect();
+        assert_eq!(order, expected);
+        // Every finished run is a real one: a positive, finite RMS error.
+        for r in rows.iter().filter(|r| r.status == Status::Ok) {
+            assert!(
+                r.rms_error.is_some_and(|e| e > 0.0 && e.is_finite()),
+                "{r:?}"
+            );
+        }
+        for dir in dirs {
+            std::fs::remove_dir_all(dir).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_drive_the_fmu_refuses_is_a_row_with_the_fmus_message() {
+        let fmus = fmus("refused");
+        let design = Design {
+            t_end: 0.05,
+            ..design(Method::MonteCarlo, 3, &["m=±20%", "fc=±30%", "fs=±30%"])
+        };
+        let plan = design.plan().unwrap();
+        // fc > fs (refused when the plant leaves initialization), m < 0 (refused by
+        // fmi2SetReal; outside any design, so made by hand), and a drive that runs.
+        let samples = [
+            Sample {
+                index: 0,
+                values: vec![1.0, 1.6, 1.5],
+            },
+            Sample {
+                index: 1,
+                values: vec![-0.5, 1.0, 1.5],
+            },
+            Sample {
+                index: 2,
+                values: vec![1.1, 1.0, 1.5],
+            },
+        ];
+        let rows = run_samples(&fmus, &design, &plan, &samples, &ProgressBar::hidden());
+        assert_eq!(rows.len(), 6);
+        for (row, label) in rows.iter().zip(["adaptive_lambda1", "pid"].iter().cycle()) {
+            match row.sample {
+                0 => {
+                    assert_eq!(row.status, Status::Failed);
+                    assert!(
+                        row.reason.starts_with(&format!(
+                            "fmi2ExitInitializationMode on `{label}/HddPlant` returned fmi2Error: "
+                        )) && row.reason.contains("parameter `fc` = 1.6 must be <= `fs`"),
+                        "{}",
+                        row.reason
+                    );
+                }
+                1 => {
+                    assert_eq!(row.status, Status::Failed);
+                    assert!(
+                        row.reason.starts_with(&format!(
+                            "fmi2SetReal on `{label}/HddPlant` returned fmi2Error: "
+                        )) && row.reason.contains("parameter `m` = -0.5 must be > 0"),
+                        "{}",
+                        row.reason
+                    );
+                }
+                _ => {
+                    assert_eq!(row.status, Status::Ok, "{}", row.reason);
+                    assert!(row.reason.is_empty() && row.rms_error.unwrap() > 0.0);
+                }
+            }
+            if row.status == Status::Failed {
+                assert!(row.rms_error.is_none() && row.max_abs_u.is_none());
+            }
+        }
+    }
+
+    /// `sweep`'s arguments as the xtask's command line takes them.
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: SweepArgs,
+    }
+
+    fn parse(args: &[&str]) -> Result<Design, String> {
+        let cli = Cli::try_parse_from(std::iter::once("sweep").chain(args.iter().copied()))
+            .map_err(|e| e.to_string())?;
+        cli.args.design().map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn options_make_the_design_over_the_default_or_a_file() {
+        assert_eq!(parse(&[]).unwrap(), Design::default());
+        let d = parse(&[
+            "--spread",
+            "m=±10%",
+            "--spread=fc=normal:σ=5%",
+            "--method",
+            "mc",
+            "--samples",
+            "7",
+            "--seed",
+            "3",
+            "--t-end",
+            "0.5",
+            "--step",
+            "2e-4",
+            "--controller",
+            "pid",
+            "--lambda",
+            "5",
+        ])
+        .unwrap();
+        assert_eq!(
+            d.spread.iter().map(|s| s.arg()).collect::<Vec<_>>(),
+            ["m=±10%", "fc=normal:σ=5%"]
+        );
+        assert_eq!((d.method, d.samples, d.seed), (Method::MonteCarlo, 7, 3));
+        assert_eq!((d.t_end, d.step, d.lambda), (0.5, 2e-4, 5.0));
+        assert_eq!(d.controllers, [Controller::Pid]);
+        // The example file is the default design; options override it.
+        let file = crate::workspace::root().join("examples/sweep_design.toml");
+        let file = file.to_str().unwrap();
+        assert_eq!(parse(&["--design", file]).unwrap(), Design::default());
+        assert_eq!(
+            parse(&["--design", file, "--samples", "5"])
+                .unwrap()
+                .samples,
+            5
+        );
+        for (bad, words) in [
+            (&["--spread", "m"][..], "NAME"),
+            (&["--method", "sobol"], "mc"),
+            (&["--t-end", "0"], "> 0"),
+            (&["--design", "/nonexistent.toml"], "nonexistent"),
+        ] {
+            let message = parse(bad).unwrap_err();
+            assert!(message.contains(words), "{bad:?}: {message}");
+        }
+    }
+
+    #[test]
+    fn update_docs_takes_the_default_design_only() {
+        let cli = Cli::try_parse_from(["sweep", "--update-docs", "--samples", "10"]).unwrap();
+        let message = run(cli.args).unwrap_err().to_string();
+        assert!(message.contains("default design"), "{message}");
+    }
 }

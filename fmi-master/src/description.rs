@@ -218,7 +218,9 @@ impl ModelDescription {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models;
+    use hdd_servo_fmu::fmi::description::model_description_xml;
+    use hdd_servo_fmu::fmi::model::{guid, Model};
+    use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
 
     /// A description written by hand, so the parser is not only checked against our generator.
     const SMALL: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
@@ -290,13 +292,16 @@ mod tests {
 
     #[test]
     fn our_generated_descriptions_are_read_back_with_every_variable() {
-        for model in models::all() {
-            let xml = (model.model_description)();
+        fn check<M: Model>() {
+            let xml = model_description_xml::<M>();
             let d = ModelDescription::parse(&xml).unwrap();
-            assert_eq!(d.model_identifier, model.identifier);
-            assert_eq!(d.guid, (model.guid)());
+            assert_eq!(d.model_identifier, M::MODEL_IDENTIFIER);
+            assert_eq!(d.guid, guid::<M>());
             // Counted independently of the parser: one element per variable.
             assert_eq!(d.variables.len(), xml.matches("<ScalarVariable ").count());
         }
+        check::<PlantFmu>();
+        check::<AdaptiveFmu>();
+        check::<PidFmu>();
     }
 }

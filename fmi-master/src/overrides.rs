@@ -1,7 +1,7 @@
 //! `--param NAME=VALUE`: plant and controller parameters by their FMU variable names (SPEC §4).
 //!
 //! Parsing is the same for both loops; the native loop resolves names in the table below, the
-//! FMU loop in the FMUs' own `modelDescription.xml` (`crate::master`).
+//! FMU loop in the FMUs' own `modelDescription.xml` ([`crate::FmuLoop`]).
 
 use hdd_servo_fmu::closed_loop::{ControllerConfig, LoopConfig};
 use hdd_servo_fmu::reference::Reference;

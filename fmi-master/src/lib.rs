@@ -1,34 +1,98 @@
 //! A small FMI 2.0 co-simulation master: the paper's closed loop (SPEC §5) run through the
 //! packaged FMUs, as any importer would run them.
 //!
-//! The FMUs are unpacked, their `modelDescription.xml` read ([`description`]) and their
-//! binaries loaded through the C ABI ([`importer`]); variables are found by name in the
-//! descriptions. Per communication point `t_k = k·h` the loop follows one [`Sequence`]; the
+//! The FMUs are unpacked ([`unpack`]), their `modelDescription.xml` read ([`description`]) and
+//! their binaries loaded through the C ABI ([`importer`]); variables are found by name in the
+//! descriptions. What to run is plain data ([`experiment::Experiment`]), run by any
+//! [`experiment::LoopRunner`]: [`FmuLoop`] here, [`experiment::NativeLoop`] the plain-Rust loop;
+//! both record through [`hdd_servo_fmu::closed_loop::Recorder`]. Per communication point `t_k = k·h` the loop follows one [`Sequence`]; the
 //! default, [`Sequence::GaussSeidel`], is the standard's calling sequence (plant outputs →
 //! controller inputs → controller `fmi2DoStep(t_k, h)` → controller `u` → plant input → plant
 //! `fmi2DoStep(t_k, h)`) and runs the native loop exactly.
 
 pub mod description;
+pub mod experiment;
 pub mod importer;
+pub mod overrides;
 
-use crate::error::Error as PackageError;
-use crate::overrides::Override;
-use crate::package;
-use crate::report::RunKind;
-use crate::reproduce::{Experiment, LoopRunner};
 use description::{ModelDescription, VariableType};
+use experiment::{Experiment, LoopRunner, RunKind};
 use hdd_servo_fmu::closed_loop::{LoopResult, Recorder, Sample};
+use hdd_servo_fmu::fmi::description::model_description_xml;
 use hdd_servo_fmu::fmi::model::Model;
 use hdd_servo_fmu::fmi::types::fmi2ValueReference;
 use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
 use importer::{Fmu, ImportError, Instance};
+use overrides::Override;
 use std::fmt;
-use std::path::Path;
+use std::fs::{self, File};
+use std::path::{Path, PathBuf};
+
+/// Why an `.fmu` archive could not be unpacked.
+#[derive(Debug)]
+pub enum UnpackError {
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    Zip {
+        path: PathBuf,
+        source: zip::result::ZipError,
+    },
+}
+
+impl fmt::Display for UnpackError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Zip { path, source } => write!(f, "{}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for UnpackError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Io { source, .. } => Some(source),
+            Self::Zip { source, .. } => Some(source),
+        }
+    }
+}
+
+/// Extracts the archive `fmu` into `dest`, replacing whatever was there.
+pub fn unpack(fmu: &Path, dest: &Path) -> Result<(), UnpackError> {
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| UnpackError::Io { path, source }
+    };
+    if dest.exists() {
+        fs::remove_dir_all(dest).map_err(io(dest))?;
+    }
+    let zip_error = |source| UnpackError::Zip {
+        path: fmu.to_path_buf(),
+        source,
+    };
+    let file = File::open(fmu).map_err(io(fmu))?;
+    let mut archive = zip::ZipArchive::new(file).map_err(zip_error)?;
+    archive.extract(dest).map_err(zip_error)
+}
+
+/// Loads an FMU given as an unpacked folder, or as an `.fmu` archive that is first unpacked
+/// into `unpack_root/<file stem>/`.
+pub fn load(fmu: &Path, unpack_root: &Path) -> Result<Fmu, MasterError> {
+    if fmu.is_dir() {
+        return Ok(Fmu::load(fmu)?);
+    }
+    let stem = fmu.file_stem().unwrap_or(fmu.as_os_str());
+    let dir = unpack_root.join(stem);
+    unpack(fmu, &dir).map_err(MasterError::Unpack)?;
+    Ok(Fmu::load(&dir)?)
+}
 
 /// Why the FMU loop could not be set up or run.
 #[derive(Debug)]
 pub enum MasterError {
-    Unpack(PackageError),
+    Unpack(UnpackError),
     Import(ImportError),
     /// A `--param` name that is no variable of any of the FMUs.
     UnknownParameter {
@@ -239,12 +303,7 @@ pub struct FmuLoop {
 impl FmuLoop {
     /// Unpacks `<fmus>/<id>.fmu` into `<unpack_root>/<id>/` for each FMU and loads it.
     pub fn open(fmus: &Path, unpack_root: &Path) -> Result<Self, MasterError> {
-        let load = |identifier: &str| -> Result<Fmu, MasterError> {
-            let dir = unpack_root.join(identifier);
-            package::unpack(&fmus.join(format!("{identifier}.fmu")), &dir)
-                .map_err(MasterError::Unpack)?;
-            Ok(Fmu::load(&dir)?)
-        };
+        let load = |identifier: &str| load(&fmus.join(format!("{identifier}.fmu")), unpack_root);
         Ok(Self {
             plant: load(PlantFmu::MODEL_IDENTIFIER)?,
             adaptive: load(AdaptiveFmu::MODEL_IDENTIFIER)?,
@@ -377,10 +436,14 @@ fn parameter_names<'a>(
 /// The FMUs' parameter names as this workspace generates their descriptions (for `--help`,
 /// before anything is packaged).
 pub fn generated_parameter_names() -> Vec<String> {
-    let descriptions: Vec<ModelDescription> = crate::models::all()
-        .iter()
-        .filter_map(|m| ModelDescription::parse(&(m.model_description)()).ok())
-        .collect();
+    let descriptions: Vec<ModelDescription> = [
+        model_description_xml::<PlantFmu>(),
+        model_description_xml::<AdaptiveFmu>(),
+        model_description_xml::<PidFmu>(),
+    ]
+    .iter()
+    .filter_map(|xml| ModelDescription::parse(xml).ok())
+    .collect();
     parameter_names(&descriptions)
 }
 
@@ -487,23 +550,30 @@ impl LoopRunner for FmuLoop {
 
 #[cfg(test)]
 mod tests {
-    //! The FMU loop against the native one. These tests package the FMUs first (a release
-    //! build of the library, as `cargo xtask package-fmu` does) and unpack them per test.
+    //! The FMU loop against the native one, on the packaged FMUs: `HDD_FMU_DIR`, or the
+    //! workspace's `target/fmu/`. `cargo xtask test` packages them before `cargo test`; by hand,
+    //! run `cargo xtask package-fmu` first. Each test unpacks them into its own folder.
 
     use super::*;
-    use crate::reproduce::NativeLoop;
-    use crate::workspace::target_dir;
+    use experiment::NativeLoop;
     use importer::Status;
-    use std::path::PathBuf;
-    use std::sync::OnceLock;
 
-    /// `target/fmu/`, packaged once per test process (the archives are written there atomically).
-    fn packaged() -> &'static Path {
-        static PACKAGED: OnceLock<PathBuf> = OnceLock::new();
-        PACKAGED.get_or_init(|| {
-            package::package_fmus().expect("the FMUs package");
-            package::fmu_dir()
-        })
+    /// The workspace's `target/`.
+    fn target_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../target")
+    }
+
+    /// The packaged FMUs.
+    fn packaged() -> PathBuf {
+        let dir = std::env::var_os("HDD_FMU_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| target_dir().join("fmu"));
+        assert!(
+            dir.join("HddPlant.fmu").is_file(),
+            "no FMUs in {}: run `cargo xtask package-fmu` (or `cargo xtask test`) first",
+            dir.display()
+        );
+        dir
     }
 
     /// The loaded FMUs of one test, unpacked into their own folder, removed afterwards.
@@ -517,7 +587,7 @@ mod tests {
             let dir = target_dir()
                 .join("fmu-unpacked-tests")
                 .join(format!("{test}-{}", std::process::id()));
-            let fmus = FmuLoop::open(packaged(), &dir).unwrap();
+            let fmus = FmuLoop::open(&packaged(), &dir).unwrap();
             Self {
                 fmus: Some(fmus),
                 dir,
@@ -845,7 +915,7 @@ mod tests {
     #[test]
     fn every_native_knob_is_a_parameter_of_the_fmus() {
         let names = generated_parameter_names();
-        let knobs = crate::overrides::known_names();
+        let knobs = overrides::known_names();
         for knob in knobs.split(", ") {
             assert!(names.iter().any(|n| n == knob), "{knob} in {names:?}");
         }
