@@ -43,20 +43,20 @@ pub struct ReproduceArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Communication step (s) [default: 1e-4]
-    #[arg(long, value_name = "H", value_parser = positive)]
+    #[arg(long, value_name = "H", value_parser = positive, allow_negative_numbers = true)]
     step: Option<f64>,
     /// End time (s) [default: 10]
-    #[arg(long, value_name = "T", value_parser = positive)]
+    #[arg(long, value_name = "T", value_parser = positive, allow_negative_numbers = true)]
     t_end: Option<f64>,
     /// Which controllers run [default: both]
     #[arg(long, value_enum, value_name = "C")]
     controller: Option<Controllers>,
     /// λ of the adaptive runs; repeatable or a comma list [default: 0.1,1,5,10,15]
-    #[arg(long, value_name = "L", value_delimiter = ',', value_parser = positive)]
+    #[arg(long, value_name = "L", value_delimiter = ',', value_parser = positive, allow_negative_numbers = true)]
     lambda: Vec<f64>,
     /// Kp = Ki = Kd of the PID runs, one run each; repeatable or a comma list [default: 10, the
     /// paper's baseline]
-    #[arg(long, value_name = "G", value_delimiter = ',', value_parser = positive)]
+    #[arg(long, value_name = "G", value_delimiter = ',', value_parser = positive, allow_negative_numbers = true)]
     pid_gain: Vec<f64>,
     /// Set a plant or controller parameter by its FMU variable name, as a start value of
     /// whichever FMU has it, after λ and the PID gains (repeatable; e.g. sigma2=0.5,
@@ -700,7 +700,7 @@ mod tests {
         assert_clap(&["--help"], ErrorKind::DisplayHelp, &["--param names: "]);
         assert_clap(&["--bogus"], ErrorKind::UnknownArgument, &["--bogus"]);
         assert_clap(&["--step"], ErrorKind::InvalidValue, &["--step"]);
-        assert_clap(&["--step", "-1"], ErrorKind::InvalidValue, &["> 0"]);
+        assert_clap(&["--step", "-1"], ErrorKind::ValueValidation, &["> 0"]);
         assert_clap(
             &["--t-end", "ten"],
             ErrorKind::ValueValidation,

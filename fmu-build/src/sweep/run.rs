@@ -54,16 +54,16 @@ pub struct SweepArgs {
     #[arg(long, value_name = "S")]
     seed: Option<u64>,
     /// End time (s) [default: 10]
-    #[arg(long, value_name = "T", value_parser = positive)]
+    #[arg(long, value_name = "T", value_parser = positive, allow_negative_numbers = true)]
     t_end: Option<f64>,
     /// Communication step (s) [default: 1e-4]
-    #[arg(long, value_name = "H", value_parser = positive)]
+    #[arg(long, value_name = "H", value_parser = positive, allow_negative_numbers = true)]
     step: Option<f64>,
     /// Which controllers run on every drive; both are paired on the same drives [default: both]
     #[arg(long, value_enum, value_name = "C")]
     controller: Option<Controllers>,
     /// λ of the adaptive law [default: 1]
-    #[arg(long, value_name = "L", value_parser = positive)]
+    #[arg(long, value_name = "L", value_parser = positive, allow_negative_numbers = true)]
     lambda: Option<f64>,
     /// Output folder [default: target/sweep/ in the workspace]
     #[arg(long, value_name = "DIR")]
