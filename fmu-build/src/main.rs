@@ -29,7 +29,7 @@ mod sweep;
 /// The project's build automation: tests, code generation, FMU packaging, the paper's
 /// experiment and robustness sweeps.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask", version)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -5,7 +5,7 @@
 //! stale block fails without rerunning the 1000 drives.
 
 use super::records::RunSettings;
-use super::stats::Summary;
+use super::stats::{MetricSummary, Summary};
 use crate::readme::splice_markers;
 use crate::workspace::root;
 use serde::Deserialize;
@@ -32,21 +32,11 @@ const ROWS: [(&str, &str); 4] = [
 ];
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct Stat {
-    pub n: usize,
-    pub mean: f64,
-    pub p5: f64,
-    pub p50: f64,
-    pub p95: f64,
-    pub max: f64,
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct DocController {
     pub controller: String,
     pub runs: usize,
     pub failed: usize,
-    pub metrics: BTreeMap<String, Stat>,
+    pub metrics: BTreeMap<String, MetricSummary>,
     pub rank_correlation: BTreeMap<String, Option<f64>>,
 }
 

@@ -5,7 +5,7 @@
 
 use super::design::{Controller, Sample};
 use super::records::{ResultRow, RunSettings, Status};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// How the percentiles are defined (also written into `summary.json`).
@@ -25,7 +25,7 @@ pub fn quantile(sorted: &[f64], p: f64) -> Option<f64> {
 }
 
 /// One metric's distribution over the drives that ran.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MetricSummary {
     /// Values that entered (finite ones of runs that finished).
     pub n: usize,
