@@ -12,7 +12,6 @@ use crate::package::{fmu_dir, package_fmus, unpack};
 use crate::plots::work_precision;
 use crate::venv;
 use crate::workspace::{cargo, output, root, run, target_dir};
-use clap::Parser;
 use fmu_bench::results::{Point, Row};
 use std::fmt::Write as _;
 use std::fs;
@@ -20,18 +19,14 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Benchmarks: where the cost of a communication step goes (issue 8).
-#[derive(Debug, Parser)]
-#[command(name = "cargo xtask bench")]
+#[derive(Debug, clap::Args)]
 pub struct Options {
     /// Short spans and measurements: checks the machinery in seconds, numbers are rough.
     #[arg(long)]
     pub quick: bool,
 }
 
-pub fn run_command(args: &[String]) -> Result<(), Error> {
-    let options =
-        Options::try_parse_from(std::iter::once("bench".to_owned()).chain(args.iter().cloned()))
-            .map_err(|e| Error::Usage(e.render().to_string()))?;
+pub fn run_command(options: Options) -> Result<(), Error> {
     let python = venv::ensure()?.python;
     bench(&options, &python)
 }
@@ -152,16 +147,6 @@ fn summary(command: &str, machine: &str, rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quick_is_the_only_option() {
-        let parse = |args: &[&str]| {
-            Options::try_parse_from(std::iter::once("bench").chain(args.iter().copied()))
-        };
-        assert!(parse(&["--quick"]).unwrap().quick);
-        assert!(!parse(&[]).unwrap().quick);
-        assert!(parse(&["--fast"]).is_err());
-    }
 
     #[test]
     fn summary_names_the_command_the_machine_and_each_item() {

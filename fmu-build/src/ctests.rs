@@ -252,10 +252,7 @@ fn ensure_valgrind() -> Result<(), Error> {
 /// `-Zsanitizer=address`, its own target directory), swapped into copies of the unpacked
 /// FMUs, and the same two C programs built with `-fsanitize=address` run over it, with
 /// LeakSanitizer on.
-pub fn sanitize_command(args: &[String]) -> Result<(), Error> {
-    if let Some(other) = args.first() {
-        return Err(Error::UnknownArgument(other.clone()));
-    }
+pub fn sanitize_command() -> Result<(), Error> {
     crate::package::package_fmus()?;
     let venv = crate::venv::ensure()?;
     let trace = crate::native::write_traces(&target_dir().join("native-traces"))?[0].clone();

@@ -61,12 +61,12 @@ pub enum Error {
     NoTestsCollected {
         runner: &'static str,
     },
-    UnknownArgument(String),
-    /// A command line clap refused (its message, with the usage).
-    Usage(String),
     /// A figure could not be drawn.
     Plot(String),
     UnknownStage(String),
+    Unpack(hdd_fmi_master::UnpackError),
+    /// The test stage's Rust sweep failed.
+    Sweep(Box<dyn std::error::Error>),
     StageFailed {
         stage: &'static str,
         source: Box<Error>,
@@ -112,10 +112,10 @@ impl fmt::Display for Error {
                 "{package} ({license}) ships no licence file and has no standard text here"
             ),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
-            Self::UnknownArgument(a) => write!(f, "unknown argument `{a}`"),
-            Self::Usage(message) => f.write_str(message.trim_end()),
             Self::Plot(message) => write!(f, "figure: {message}"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),
+            Self::Unpack(e) => e.fmt(f),
+            Self::Sweep(e) => write!(f, "the test sweep: {e}"),
             Self::StageFailed { stage, source } => write!(f, "stage `{stage}` failed: {source}"),
         }
     }
@@ -128,6 +128,8 @@ impl std::error::Error for Error {
             Self::Header(e) => Some(e),
             Self::Zip { source, .. } => Some(source),
             Self::NativeLoop(e) => Some(e),
+            Self::Sweep(e) => Some(e.as_ref()),
+            Self::Unpack(e) => Some(e),
             Self::StageFailed { source, .. } => Some(source.as_ref()),
             _ => None,
         }

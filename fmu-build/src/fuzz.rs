@@ -9,7 +9,6 @@
 
 use crate::error::Error;
 use crate::workspace::{cargo, root, run, target_dir};
-use clap::Parser;
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -19,12 +18,9 @@ pub const TARGETS: [&str; 3] = ["fmi_calls", "state_bytes", "plant_numerics"];
 /// The cargo-fuzz release the command installs (pinned, so runs are reproducible).
 const CARGO_FUZZ_VERSION: &str = "0.13.1";
 
-#[derive(Parser, Debug)]
-#[command(
-    name = "cargo xtask fuzz",
-    about = "Run the libFuzzer targets of fuzz/"
-)]
-struct Args {
+/// `cargo xtask fuzz`: run the libFuzzer targets of `fuzz/`.
+#[derive(clap::Args, Debug)]
+pub struct FuzzArgs {
     /// Seconds per target.
     #[arg(long, default_value_t = 60)]
     seconds: u64,
@@ -33,18 +29,7 @@ struct Args {
     target: Option<String>,
 }
 
-pub fn run_command(args: &[String]) -> Result<(), Error> {
-    let args = match Args::try_parse_from(
-        std::iter::once("fuzz".to_owned()).chain(args.iter().cloned()),
-    ) {
-        Ok(args) => args,
-        // `--help` is not a failure: print it and stop.
-        Err(e) if !e.use_stderr() => {
-            print!("{e}");
-            return Ok(());
-        }
-        Err(e) => return Err(Error::Usage(e.to_string())),
-    };
+pub fn run_command(args: FuzzArgs) -> Result<(), Error> {
     let tool = ensure_cargo_fuzz()?;
     let targets: Vec<&str> = match &args.target {
         Some(t) => vec![t.as_str()],

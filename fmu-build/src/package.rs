@@ -11,7 +11,7 @@ use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
-use zip::{CompressionMethod, DateTime, ZipArchive, ZipWriter};
+use zip::{CompressionMethod, DateTime, ZipWriter};
 
 /// The FMI platform folder for 64-bit Linux.
 pub const PLATFORM: &str = "linux64";
@@ -21,14 +21,6 @@ pub struct PackagedFmu {
     pub identifier: &'static str,
     pub path: PathBuf,
     pub size: u64,
-}
-
-pub fn run_command(args: &[String]) -> Result<(), Error> {
-    if let Some(arg) = args.first() {
-        return Err(Error::UnknownArgument(arg.clone()));
-    }
-    package_fmus()?;
-    Ok(())
 }
 
 /// Builds the portable cdylib (installing the toolchain on first use), refuses it unless it
@@ -131,16 +123,7 @@ fn write_fmu(
 
 /// Extracts `fmu` into a fresh `dest` directory.
 pub fn unpack(fmu: &Path, dest: &Path) -> Result<(), Error> {
-    if dest.exists() {
-        fs::remove_dir_all(dest).map_err(io(dest))?;
-    }
-    let zip_error = |source| Error::Zip {
-        path: fmu.to_path_buf(),
-        source,
-    };
-    let file = File::open(fmu).map_err(io(fmu))?;
-    let mut archive = ZipArchive::new(file).map_err(zip_error)?;
-    archive.extract(dest).map_err(zip_error)
+    hdd_fmi_master::unpack(fmu, dest).map_err(Error::Unpack)
 }
 
 #[cfg(test)]
@@ -148,6 +131,7 @@ pub mod tests {
     use super::*;
     use std::io::Read;
     use std::sync::OnceLock;
+    use zip::ZipArchive;
 
     /// `target/fmu/`, packaged once per test process (the archives are written there atomically).
     pub fn packaged() -> &'static Path {

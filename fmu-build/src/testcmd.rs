@@ -21,6 +21,7 @@ struct Context {
     packaged: bool,
     venv: Option<Venv>,
     native_traces: Option<[PathBuf; 2]>,
+    rust_sweep: Option<PathBuf>,
 }
 
 impl Context {
@@ -44,6 +45,19 @@ impl Context {
             self.native_traces = Some(native::write_traces(&native_trace_dir())?);
         }
         Ok(self.native_traces.as_ref().expect("just set"))
+    }
+}
+
+impl Context {
+    /// The small Rust sweep the Dask script's pytest is compared with.
+    fn rust_sweep(&mut self) -> Result<PathBuf, Error> {
+        if self.rust_sweep.is_none() {
+            self.package()?;
+            let dir = target_dir().join("sweep-test");
+            crate::sweep::run::test_sweep(&dir).map_err(Error::Sweep)?;
+            self.rust_sweep = Some(dir);
+        }
+        Ok(self.rust_sweep.clone().expect("just set"))
     }
 }
 
@@ -75,10 +89,15 @@ const STAGES: [Stage; 12] = [
     },
     Stage {
         name: "test",
-        what: "cargo test --workspace",
+        what: "cargo test --workspace (on the FMUs packaged first, for the master's tests)",
         // The dev profile, not --release: the workspace optimises the numerics even there, and
         // the xtask's own build has already compiled every dependency in it.
-        run: |_| run(cargo().args(["test", "--workspace"])),
+        run: |ctx| {
+            ctx.package()?;
+            run(cargo()
+                .args(["test", "--workspace"])
+                .env("HDD_FMU_DIR", fmu_dir()))
+        },
     },
     Stage {
         name: "doc",
@@ -140,12 +159,13 @@ const STAGES: [Stage; 12] = [
     },
     Stage {
         name: "pytest",
-        what: ".venv/bin/python -m pytest tests/ -q",
+        what: ".venv/bin/python -m pytest tests/ -q (after a 20-sample Rust sweep into target/sweep-test/)",
         run: |ctx| {
             ctx.package()?;
             ctx.native_traces()?;
+            let sweep = ctx.rust_sweep()?;
             let python = ctx.venv()?.python.clone();
-            pytest(&python)
+            pytest(&python, &sweep)
         },
     },
     Stage {
@@ -163,14 +183,15 @@ fn native_trace_dir() -> PathBuf {
     target_dir().join("native-traces")
 }
 
-fn pytest(python: &std::path::Path) -> Result<(), Error> {
+fn pytest(python: &std::path::Path, rust_sweep: &std::path::Path) -> Result<(), Error> {
     /// pytest's exit code when it collected nothing: a suite that vanished must not pass.
     const NO_TESTS_COLLECTED: i32 = 5;
     let result = run(Command::new(python)
         .args(["-m", "pytest", "tests/", "-q"])
         .current_dir(root())
         .env("HDD_NATIVE_TRACE_DIR", native_trace_dir())
-        .env("HDD_FMU_DIR", fmu_dir()));
+        .env("HDD_FMU_DIR", fmu_dir())
+        .env("HDD_RUST_SWEEP_DIR", rust_sweep));
     match result {
         Err(Error::CommandFailed { status, .. }) if status.code() == Some(NO_TESTS_COLLECTED) => {
             Err(Error::NoTestsCollected { runner: "pytest" })
@@ -179,8 +200,9 @@ fn pytest(python: &std::path::Path) -> Result<(), Error> {
     }
 }
 
-pub fn run_command(args: &[String]) -> Result<(), Error> {
-    let selected = select(args)?;
+/// `cargo xtask test [--only a,b]`: the stages named in `only` (all when empty), in order.
+pub fn run_command(only: &[String]) -> Result<(), Error> {
+    let selected = select(only)?;
     let mut ctx = Context::default();
     let mut timings: Vec<(&'static str, Duration)> = Vec::new();
     let total = Instant::now();
@@ -231,24 +253,20 @@ pub fn run_command(args: &[String]) -> Result<(), Error> {
 }
 
 /// The stages to run: all, or those named by `--only a,b` (kept in the standard order).
-fn select(args: &[String]) -> Result<Vec<&'static Stage>, Error> {
-    match args {
-        [] => Ok(STAGES.iter().collect()),
-        [flag, names] if flag == "--only" => {
-            let wanted: Vec<&str> = names.split(',').map(str::trim).collect();
-            if let Some(unknown) = wanted
-                .iter()
-                .find(|name| !STAGES.iter().any(|s| s.name == **name))
-            {
-                return Err(Error::UnknownStage((*unknown).to_owned()));
-            }
-            Ok(STAGES
-                .iter()
-                .filter(|stage| wanted.contains(&stage.name))
-                .collect())
-        }
-        [other, ..] => Err(Error::UnknownArgument(other.clone())),
+fn select(only: &[String]) -> Result<Vec<&'static Stage>, Error> {
+    if only.is_empty() {
+        return Ok(STAGES.iter().collect());
     }
+    if let Some(unknown) = only
+        .iter()
+        .find(|name| !STAGES.iter().any(|s| s.name == name.as_str()))
+    {
+        return Err(Error::UnknownStage(unknown.clone()));
+    }
+    Ok(STAGES
+        .iter()
+        .filter(|stage| only.iter().any(|name| name == stage.name))
+        .collect())
 }
 
 #[cfg(test)]
@@ -272,9 +290,9 @@ mod tests {
 
     #[test]
     fn only_keeps_the_standard_order_and_rejects_unknown_names() {
-        let args = ["--only".to_owned(), "pytest,fmt".to_owned()];
-        assert_eq!(names(&select(&args).unwrap()), ["fmt", "pytest"]);
-        let args = ["--only".to_owned(), "fmt,lint".to_owned()];
-        assert!(matches!(select(&args), Err(Error::UnknownStage(s)) if s == "lint"));
+        let only = ["pytest".to_owned(), "fmt".to_owned()];
+        assert_eq!(names(&select(&only).unwrap()), ["fmt", "pytest"]);
+        let only = ["fmt".to_owned(), "lint".to_owned()];
+        assert!(matches!(select(&only), Err(Error::UnknownStage(s)) if s == "lint"));
     }
 }
