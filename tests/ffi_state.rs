@@ -411,3 +411,67 @@ fn a_restored_controller_shows_the_sample_held_over_its_last_step() {
     assert_eq!(other.free_state(&mut decoded), fmi2OK);
     assert_eq!(fmu.free_state(&mut state), fmi2OK);
 }
+
+/// The serialised state of a controller `M` stepped once from `(x, v)`, and its held `u`.
+fn held_state<M: Model>(x: f64, v: f64) -> (Vec<u8>, f64) {
+    let fmu = Fmu::product::<M>("donor").initialized(0.0, None);
+    assert_eq!(
+        fmu.set_reals(
+            &[common::vr_named::<M>("x"), common::vr_named::<M>("v")],
+            &[x, v]
+        ),
+        fmi2OK
+    );
+    assert_eq!(fmu.step(0.0, 1e-3), fmi2OK);
+    let held_u = fmu.real(common::vr_named::<M>("u"));
+    let mut state = fmu.get_state();
+    let bytes = fmu.serialize(state);
+    assert_eq!(fmu.free_state(&mut state), fmi2OK);
+    (bytes, held_u)
+}
+
+/// A crafted state whose held sample is not finite (valid checksum) is refused by the model,
+/// so a restored controller never reports a NaN `u` with `fmi2OK`.
+fn a_crafted_non_finite_held_u_is_refused<M: Model>() {
+    let (bytes, held_u) = held_state::<M>(0.1, -0.2);
+    let needle = held_u.to_le_bytes();
+    let at: Vec<usize> = bytes
+        .windows(8)
+        .enumerate()
+        .filter(|(_, w)| *w == needle)
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(at.len(), 1, "the held u {held_u} is in the payload once");
+    let mut crafted = bytes.clone();
+    crafted[at[0]..at[0] + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    let target = Fmu::product::<M>("target").initialized(0.0, None);
+    let (status, state) = target.deserialize(&resealed(crafted));
+    assert_eq!(status, fmi2Error, "{:?}", target.log.last());
+    assert!(state.is_null());
+    assert!(
+        target.logged_error("fmi2DeSerializeFMUstate", "refused by the model"),
+        "{:?}",
+        target.log.last()
+    );
+    let reason = target.log.last().unwrap().message;
+    assert!(reason.contains("`u`"), "{reason}");
+    // Untouched, the same bytes restore and show the held u again.
+    let (status, mut state) = target.deserialize(&resealed(bytes));
+    assert_eq!(status, fmi2OK, "{:?}", target.log.last());
+    assert_eq!(target.set_state(state), fmi2OK);
+    assert_eq!(
+        target.real(common::vr_named::<M>("u")).to_bits(),
+        held_u.to_bits()
+    );
+    assert_eq!(target.free_state(&mut state), fmi2OK);
+}
+
+#[test]
+fn a_crafted_adaptive_state_with_a_non_finite_held_u_is_refused() {
+    a_crafted_non_finite_held_u_is_refused::<AdaptiveFmu>();
+}
+
+#[test]
+fn a_crafted_pid_state_with_a_non_finite_held_u_is_refused() {
+    a_crafted_non_finite_held_u_is_refused::<hdd_servo_fmu::models::pid::PidFmu>();
+}
