@@ -170,11 +170,8 @@ impl Evaluation {
     /// Checks an evaluation that did not come from [`AdaptiveController::evaluate`] (a decoded
     /// FMU state): every signal finite, the basis sized for `lattice`.
     pub fn validate(&self, lattice: &RbfLattice) -> Result<(), ParameterError> {
-        let r = &self.reference;
+        self.reference.validate()?;
         for (name, value) in [
-            ("xd", r.position),
-            ("vd", r.velocity),
-            ("ad", r.acceleration),
             ("e", self.error),
             ("de/dt", self.error_rate),
             ("r", self.filtered_error),

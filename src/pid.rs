@@ -51,18 +51,10 @@ impl PidEvaluation {
     /// Checks an evaluation that did not come from [`PidController::evaluate`] (a decoded FMU
     /// state): every signal finite.
     pub fn validate(&self) -> Result<(), ParameterError> {
-        let r = &self.reference;
-        for (name, value) in [
-            ("xd", r.position),
-            ("vd", r.velocity),
-            ("ad", r.acceleration),
-            ("e", self.error),
-            ("de/dt", self.error_rate),
-            ("u", self.control),
-        ] {
-            check(name, value, Rule::Finite)?;
-        }
-        Ok(())
+        self.reference.validate()?;
+        check("e", self.error, Rule::Finite)?;
+        check("de/dt", self.error_rate, Rule::Finite)?;
+        check("u", self.control, Rule::Finite)
     }
 }
 

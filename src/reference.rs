@@ -11,6 +11,15 @@ pub struct ReferenceSample {
     pub acceleration: f64,
 }
 
+impl ReferenceSample {
+    /// Every component finite, named as the controllers' inputs `xd`, `vd`, `ad`.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check("xd", self.position, Rule::Finite)?;
+        check("vd", self.velocity, Rule::Finite)?;
+        check("ad", self.acceleration, Rule::Finite)
+    }
+}
+
 /// Where the controller takes its reference from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Reference {
@@ -36,11 +45,7 @@ impl Reference {
                 check("ref_amplitude", *amplitude, Rule::Finite)?;
                 check("ref_omega", *omega, Rule::Finite)
             }
-            Self::External(s) => {
-                check("xd", s.position, Rule::Finite)?;
-                check("vd", s.velocity, Rule::Finite)?;
-                check("ad", s.acceleration, Rule::Finite)
-            }
+            Self::External(s) => s.validate(),
         }
     }
 
