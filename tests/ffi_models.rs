@@ -153,9 +153,18 @@ impl Bits for Vec<f64> {
     }
 }
 
+/// The calling sequences of the README's table ("Using the FMUs in your tool").
+#[derive(Clone, Copy, Debug)]
+enum Sequence {
+    /// Set x, v → controller step → get u → set u → plant step: the standard's.
+    GaussSeidel,
+    /// Set x, v → get u → set u → both step.
+    SetThenGet,
+}
+
 /// `(x, xd, e, u)` at every communication point of a plant + controller co-simulation
-/// driven the way a master does it: outputs at t, inputs at t, both step to t + h.
-fn cosimulate<C: Model>(steps: usize, h: f64) -> Vec<[f64; 4]> {
+/// driven the way a master does it, in `sequence`.
+fn cosimulate<C: Model>(steps: usize, h: f64, sequence: Sequence) -> Vec<[f64; 4]> {
     let plant = Fmu::product::<PlantFmu>("plant").initialized(0.0, None);
     let controller = Fmu::product::<C>("controller").initialized(0.0, None);
     let plant_out = [vr::<PlantFmu>("x"), vr::<PlantFmu>("v")];
@@ -166,11 +175,16 @@ fn cosimulate<C: Model>(steps: usize, h: f64) -> Vec<[f64; 4]> {
         let t = k as f64 * h;
         let y = plant.reals(&plant_out);
         assert_eq!(controller.set_reals(&controller_in, &y), fmi2OK);
+        if let Sequence::GaussSeidel = sequence {
+            assert_eq!(controller.step(t, h), fmi2OK);
+        }
         let out = controller.reals(&controller_out);
         trace.push([y[0], out[0], out[1], out[2]]);
         if k < steps {
             assert_eq!(plant.set_real(vr::<PlantFmu>("u"), out[2]), fmi2OK);
-            assert_eq!(controller.step(t, h), fmi2OK);
+            if let Sequence::SetThenGet = sequence {
+                assert_eq!(controller.step(t, h), fmi2OK);
+            }
             assert_eq!(plant.step(t, h), fmi2OK, "{:?}", plant.log.last());
         }
     }
@@ -188,31 +202,53 @@ fn native(controller: ControllerConfig, steps: usize, h: f64) -> Vec<[f64; 4]> {
     result.trace.iter().map(|s| [s.x, s.xd, s.e, s.u]).collect()
 }
 
+/// The README's table: under Set-then-Get each signal is within this fraction of its largest
+/// |value| over the run (the law runs at the FMU's clock t_(k−1) + h, not k·h).
+const SET_THEN_GET_RELATIVE: f64 = 1e-12;
+
 #[test]
 fn the_closed_loop_through_the_c_api_equals_the_native_loop() {
     let (steps, h) = (2000, 1e-4);
     let adaptive = ControllerConfig::Adaptive(AdaptiveParams::default());
     let pid = ControllerConfig::Pid(PidParams::default());
-    for (name, fmi, native) in [
-        (
-            "adaptive",
-            cosimulate::<AdaptiveFmu>(steps, h),
-            native(adaptive, steps, h),
-        ),
-        ("pid", cosimulate::<PidFmu>(steps, h), native(pid, steps, h)),
-    ] {
-        assert_eq!(fmi.len(), native.len());
-        assert_eq!(
-            fmi[0][3], 50.0,
-            "{name}: u(0) = -k*r(0) with r(0) = -5 (SPEC §6)"
-        );
-        // The FMUs' clock is the master's `t + h`, the native loop's is `k·h`: they differ
-        // in the last bit, so the traces agree to rounding, not bit for bit.
-        let tolerance = [1e-12, 1e-12, 1e-12, 1e-9];
-        for (k, (a, b)) in fmi.iter().zip(&native).enumerate() {
-            for i in 0..4 {
-                let close = (a[i] - b[i]).abs() <= tolerance[i];
-                assert!(close, "{name} at step {k}, signal {i}: {a:?} vs {b:?}");
+    for sequence in [Sequence::GaussSeidel, Sequence::SetThenGet] {
+        for (name, fmi, native) in [
+            (
+                "adaptive",
+                cosimulate::<AdaptiveFmu>(steps, h, sequence),
+                native(adaptive, steps, h),
+            ),
+            (
+                "pid",
+                cosimulate::<PidFmu>(steps, h, sequence),
+                native(pid, steps, h),
+            ),
+        ] {
+            assert_eq!(fmi.len(), native.len());
+            assert_eq!(
+                fmi[0][3], 50.0,
+                "{name}: u(0) = -k*r(0) with r(0) = -5 (SPEC §6)"
+            );
+            let relative = match sequence {
+                Sequence::GaussSeidel => 0.0,
+                Sequence::SetThenGet => SET_THEN_GET_RELATIVE,
+            };
+            for (i, signal) in ["x", "xd", "e", "u"].into_iter().enumerate() {
+                let scale = native.iter().map(|r| r[i].abs()).fold(0.0, f64::max);
+                let worst = fmi
+                    .iter()
+                    .zip(&native)
+                    .map(|(a, b)| (a[i] - b[i]).abs())
+                    .fold(0.0, f64::max);
+                println!("{name} {sequence:?} {signal}: max |Δ| {worst:e} of scale {scale:e}");
+                for (k, (a, b)) in fmi.iter().zip(&native).enumerate() {
+                    assert!(
+                        (a[i] - b[i]).abs() <= relative * scale,
+                        "{name} {sequence:?} at step {k}, {signal}: {} vs {}, scale {scale:e}",
+                        a[i],
+                        b[i]
+                    );
+                }
             }
         }
     }
@@ -222,12 +258,12 @@ fn the_closed_loop_through_the_c_api_equals_the_native_loop() {
 fn closed_loops_on_two_threads_equal_the_same_loops_one_after_the_other() {
     let (steps, h) = (1000, 1e-4);
     let sequential = (
-        cosimulate::<AdaptiveFmu>(steps, h),
-        cosimulate::<PidFmu>(steps, h),
+        cosimulate::<AdaptiveFmu>(steps, h, Sequence::GaussSeidel),
+        cosimulate::<PidFmu>(steps, h, Sequence::GaussSeidel),
     );
     let parallel = std::thread::scope(|s| {
-        let a = s.spawn(|| cosimulate::<AdaptiveFmu>(steps, h));
-        let b = s.spawn(|| cosimulate::<PidFmu>(steps, h));
+        let a = s.spawn(|| cosimulate::<AdaptiveFmu>(steps, h, Sequence::GaussSeidel));
+        let b = s.spawn(|| cosimulate::<PidFmu>(steps, h, Sequence::GaussSeidel));
         (a.join().unwrap(), b.join().unwrap())
     });
     let bits = |t: &Vec<[f64; 4]>| t.iter().map(|r| r.map(f64::to_bits)).collect::<Vec<_>>();

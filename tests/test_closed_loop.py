@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import SEQUENCES
+from conftest import GAUSS_SEIDEL, SEQUENCES
 
 STEP = 1e-4
 STEPS = 10000  # 1 s, the span of the native reference runs
@@ -14,14 +14,31 @@ ADAPTIVE = {**COMMON, "W_norm": "W_norm", "sigma_hat": "sigma_hat", "m_hat": "m_
             "phi_hat": "phi_hat"}  # fmt: skip
 
 
-def assert_matches_native(fmu_trace, native, columns):
+# The README's table ("Using the FMUs in your tool"): the standard's sequence reproduces the
+# native loop bit for bit; Set-then-Get to this fraction of each signal's largest |value| over
+# the run (the law runs at the FMU's clock t_(k-1) + h instead of k·h: rounding of t only),
+# and the bristle deflection z, a stiff state of scale 1e-5 m, to a larger fraction of its own.
+SET_THEN_GET_RELATIVE = 1e-12
+SET_THEN_GET_RELATIVE_Z = 1e-10
+
+
+def assert_matches_native(fmu_trace, native, columns, sequence=GAUSS_SEIDEL):
+    """Every signal at every recorded point: identical, or within the bound for `sequence`."""
     assert len(native["t"]) == STEPS // STRIDE + 1, "native trace must span 1 s at 1 ms"
     np.testing.assert_allclose(fmu_trace["t"], native["t"], rtol=0, atol=1e-12)
     for column, signal in columns.items():
+        relative = (
+            0.0 if sequence == GAUSS_SEIDEL
+            else SET_THEN_GET_RELATIVE_Z if column == "z"
+            else SET_THEN_GET_RELATIVE
+        )  # fmt: skip
         diff = np.abs(fmu_trace[signal] - native[column])
+        scale = float(np.max(np.abs(native[column])))
         worst = int(np.argmax(diff))
-        assert diff[worst] <= 1e-9, (
-            f"{column}: |FMU − native| = {diff[worst]:.3e} at t = {native['t'][worst]}"
+        print(f"{sequence} {column}: max |FMU - native| {diff[worst]:.3e} of scale {scale:.3e}")
+        assert diff[worst] <= relative * scale, (
+            f"{sequence} {column}: |FMU − native| = {diff[worst]:.3e} at t = "
+            f"{native['t'][worst]}, more than {relative:g} of its scale {scale:.3e}"
         )
 
 
@@ -29,7 +46,7 @@ def assert_matches_native(fmu_trace, native, columns):
 def test_adaptive_loop_through_fmus_equals_native(closed_loop, native_traces, log, sequence):
     # The standard's sequence (set x, v -> doStep -> get u) and Set-then-Get alike.
     trace = closed_loop("HddAdaptiveController", log, STEP, STEPS, STRIDE, sequence=sequence)
-    assert_matches_native(trace, native_traces[1.0], ADAPTIVE)
+    assert_matches_native(trace, native_traces[1.0], ADAPTIVE, sequence)
     assert trace["u"][0] == 50.0  # SPEC §6
     assert log.problems() == [], log.dump()
 
@@ -37,7 +54,7 @@ def test_adaptive_loop_through_fmus_equals_native(closed_loop, native_traces, lo
 @pytest.mark.parametrize("sequence", SEQUENCES)
 def test_pid_loop_through_fmus_equals_native(closed_loop, native_traces, log, sequence):
     trace = closed_loop("HddPidController", log, STEP, STEPS, STRIDE, sequence=sequence)
-    assert_matches_native(trace, native_traces["pid"], COMMON)
+    assert_matches_native(trace, native_traces["pid"], COMMON, sequence)
     assert trace["u"][0] == 50.0  # SPEC §6: −Kd·ė(0) = 50 as well
     assert log.problems() == [], log.dump()
 

@@ -222,7 +222,8 @@ pub enum Sequence {
     GaussSeidel,
     /// Get the plant's `x`, `v` → set them on the controller → get `u` right away (the
     /// controller's direct feedthrough; a get after a set without a step, outside the
-    /// standard's sequence) → set `u` on the plant → step both. Exact as well.
+    /// standard's sequence) → set `u` on the plant → step both. Equal to the native loop to
+    /// rounding: the law runs at the FMU's clock `t_(k−1) + h`, not `k·h`.
     SetThenGet,
     /// Both FMUs step in parallel on each other's outputs of the previous point: the plant
     /// gets the `u` the controller computed at `t_{k−1}`, a one-step delay.
@@ -629,22 +630,40 @@ mod tests {
         ]
     }
 
-    /// Runs `experiment` through both loops; returns the largest |Δ| per signal over every
-    /// sample, after checking both traces sample the same times.
-    fn compare(fmus: &FmuLoop, experiment: &Experiment) -> Vec<(&'static str, f64)> {
+    /// How far one signal (or figure of merit) of the FMU loop is from the native loop's: the
+    /// largest |fmu − native| over every sample, and the signal's scale, its largest |native|.
+    #[derive(Debug)]
+    struct Deviation {
+        name: &'static str,
+        worst: f64,
+        scale: f64,
+    }
+
+    /// Runs `experiment` through both loops; returns the deviation of every signal over every
+    /// sample and of the run's figures of merit, after checking both traces sample the same
+    /// times.
+    fn compare(fmus: &FmuLoop, experiment: &Experiment) -> Vec<Deviation> {
         let native = NativeLoop.run(experiment, &mut |_| {}).unwrap();
         let fmu = fmus.run(experiment, &mut |_| {}).unwrap();
         let timing = experiment.base_config();
         let expected = timing.step_count() / timing.record_stride() + 1;
         assert_eq!(native.trace.len(), expected);
         assert_eq!(fmu.trace.len(), expected);
-        let mut worst: Vec<(&'static str, f64)> =
-            signals(&native.trace[0]).map(|(n, _)| (n, 0.0)).to_vec();
+        let mut deviations: Vec<Deviation> = signals(&native.trace[0])
+            .map(|(name, _)| Deviation {
+                name,
+                worst: 0.0,
+                scale: 0.0,
+            })
+            .into();
         for (a, b) in native.trace.iter().zip(&fmu.trace) {
             assert_eq!(a.t, b.t);
-            for (w, ((_, va), (_, vb))) in worst.iter_mut().zip(signals(a).iter().zip(signals(b))) {
-                assert!(vb.is_finite(), "{} at t = {}", w.0, b.t);
-                w.1 = w.1.max((va - vb).abs());
+            for (d, ((_, va), (_, vb))) in
+                deviations.iter_mut().zip(signals(a).iter().zip(signals(b)))
+            {
+                assert!(vb.is_finite(), "{} at t = {}", d.name, b.t);
+                d.worst = d.worst.max((va - vb).abs());
+                d.scale = d.scale.max(va.abs());
             }
         }
         let (m, n) = (&native.metrics, &fmu.metrics);
@@ -653,15 +672,56 @@ mod tests {
             ("max_abs_u", m.max_abs_u, n.max_abs_u),
             ("final_W_norm", m.final_w_norm, n.final_w_norm),
         ] {
-            assert!((a - b).abs() <= 1e-9, "{name}: native {a}, fmu {b}");
+            deviations.push(Deviation {
+                name,
+                worst: (a - b).abs(),
+                scale: a.abs(),
+            });
         }
-        worst
+        deviations
     }
 
-    fn assert_agree(worst: &[(&'static str, f64)], label: &str) {
-        println!("{label}: max |fmu - native| {worst:?}");
-        for &(name, delta) in worst {
-            assert!(delta <= 1e-9, "{label}: {name} differs by {delta:e}");
+    /// The README's table ("Using the FMUs in your tool"): under Set-then-Get each signal is
+    /// within this fraction of its own scale of the native loop (the law is evaluated at the
+    /// FMU's clock t_(k−1) + h instead of k·h, so t differs by rounding only). Measured over
+    /// 10 s at h = 1e-4 and 1e-3: ≤ 1.6e-13 (u of the adaptive loop at 1e-4).
+    const SET_THEN_GET_RELATIVE: f64 = 1e-12;
+    /// The same for the bristle deflection z: a stiff state of scale 1e-5 m that follows v
+    /// within microseconds, so the rounding of x, v shows larger against its small scale.
+    /// Measured: ≤ 2.4e-11 (adaptive, h = 1e-4).
+    const SET_THEN_GET_RELATIVE_Z: f64 = 1e-10;
+
+    /// Asserts the README's claim for `sequence`: the standard's sequence reproduces the
+    /// native loop bit for bit, Set-then-Get to `SET_THEN_GET_RELATIVE` of each signal's scale
+    /// (`SET_THEN_GET_RELATIVE_Z` for z).
+    fn assert_agree(deviations: &[Deviation], label: &str, sequence: Sequence) {
+        let relative = match sequence {
+            Sequence::GaussSeidel => 0.0,
+            Sequence::SetThenGet => SET_THEN_GET_RELATIVE,
+            Sequence::Jacobi => panic!("a Jacobi master delays the loop: see jacobi_delay"),
+        };
+        let bound = |name| match (sequence, name) {
+            (Sequence::SetThenGet, "z") => SET_THEN_GET_RELATIVE_Z,
+            _ => relative,
+        };
+        for d in deviations {
+            println!(
+                "{label}: {} max |fmu - native| {:e} of scale {:e} ({:e} relative)",
+                d.name,
+                d.worst,
+                d.scale,
+                d.worst / d.scale
+            );
+        }
+        for d in deviations {
+            let relative = bound(d.name);
+            assert!(
+                d.worst <= relative * d.scale,
+                "{label}: {} differs by {:e}, more than {relative:e} of its scale {:e}",
+                d.name,
+                d.worst,
+                d.scale
+            );
         }
     }
 
@@ -693,6 +753,7 @@ mod tests {
                 assert_agree(
                     &worst,
                     &format!("{}, {}, h = {h}", kind.label(), sequence.name()),
+                    sequence,
                 );
             }
         }
@@ -714,7 +775,11 @@ mod tests {
         let fixture = Fixture::new("pid-gains");
         for kind in [RunKind::PAPER_PID, RunKind::Pid { gain: 1000.0 }] {
             let experiment = every_step(kind);
-            assert_agree(&compare(fixture.fmus(), &experiment), &kind.label());
+            assert_agree(
+                &compare(fixture.fmus(), &experiment),
+                &kind.label(),
+                Sequence::GaussSeidel,
+            );
             // The gains reached the FMU: at t = 0, e = 0 and ė = −A·ω = −5, so u = 5·Kd.
             let fmu = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
             let gain = kind.gain().unwrap();
@@ -793,6 +858,7 @@ mod tests {
         assert_agree(
             &compare(fixture.fmus(), &experiment),
             "sigma_hat0 = 0.5, W0 = 0.1",
+            Sequence::GaussSeidel,
         );
         let fmu = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
         let first = fmu.trace[0];
@@ -813,7 +879,11 @@ mod tests {
                 parameters: parameters.clone(),
                 ..Experiment::paper(kind)
             };
-            assert_agree(&compare(fixture.fmus(), &experiment), &kind.label());
+            assert_agree(
+                &compare(fixture.fmus(), &experiment),
+                &kind.label(),
+                Sequence::GaussSeidel,
+            );
             // And the values changed the run: the default run differs.
             let changed = fixture.fmus().run(&experiment, &mut |_| {}).unwrap();
             let default = Experiment {
@@ -836,7 +906,11 @@ mod tests {
             ..Experiment::paper(RunKind::Adaptive { lambda: 1.0 })
         };
         assert_eq!(experiment.base_config().step_count(), 334);
-        assert_agree(&compare(fixture.fmus(), &experiment), "h = 3e-4");
+        assert_agree(
+            &compare(fixture.fmus(), &experiment),
+            "h = 3e-4",
+            Sequence::GaussSeidel,
+        );
     }
 
     #[test]

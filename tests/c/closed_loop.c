@@ -9,7 +9,8 @@
  *
  * usage: closed_loop PLANT_DIR CONTROLLER_DIR NATIVE_CSV [OUT_CSV]
  * where *_DIR are unpacked FMUs and NATIVE_CSV is the native trace (t,x,xd,e,u,W_norm,...)
- * of the same experiment, recorded every 10 steps. Exits non-zero on any mismatch. */
+ * of the same experiment, recorded every 10 steps. Exits non-zero on any difference, however
+ * small: the two loops must be identical. */
 #define _POSIX_C_SOURCE 200809L
 
 #include "hdd_servo.h"
@@ -24,7 +25,10 @@
 #define STEP 1e-4
 #define STEPS 10000
 #define RECORD_EVERY 10
-#define TOLERANCE 1e-9
+/* The README's table ("Using the FMUs in your tool"): under the standard's sequence the FMU loop
+ * is the native loop, bit for bit. The native trace holds each value in its shortest decimal
+ * that reads back to the same double, so strtod recovers it exactly. */
+#define TOLERANCE 0.0
 
 /* The functions this importer uses, resolved with dlsym. */
 typedef struct {
@@ -445,7 +449,7 @@ static void closed_loop(const Fmu *plant_fmu, const Fmu *controller_fmu, const c
     expect(rows == STEPS / RECORD_EVERY + 1, "every recorded point of the native trace was compared");
     for (i = 0; i < SIGNALS; i++) {
         char what[128];
-        snprintf(what, sizeof what, "max |FMU - native| of %-9s = %.3e (<= %g)", signals[i].name,
+        snprintf(what, sizeof what, "max |FMU - native| of %-9s = %.3e (== %g)", signals[i].name,
                  signals[i].max_deviation, TOLERANCE);
         expect(signals[i].max_deviation <= TOLERANCE, what);
     }
