@@ -1,7 +1,7 @@
 """`examples/closed_loop_fmpy.py`, run headless as a user would, agrees with the native loop."""
 
-import importlib.util
 import json
+import os
 import re
 import subprocess
 import sys
@@ -67,15 +67,39 @@ def test_larger_lambda_tracks_better_in_the_example(fmu_dir, tmp_path):
     assert fast < slow
 
 
-def test_plot_is_written_or_skipped_with_a_reason(fmu_dir, tmp_path):
+def test_plot_is_written_as_a_png_of_the_run(fmu_dir, tmp_path):
+    # matplotlib is pinned in tests/requirements.txt, so this branch runs wherever the suite does.
+    from PIL import Image
+
     png = tmp_path / "loop.png"
     stdout = run_example(fmu_dir, "--plot", str(png), cwd=tmp_path)
-    if importlib.util.find_spec("matplotlib") is None:
-        assert "plot skipped: matplotlib is not installed" in stdout
-        assert not png.exists()
-    else:
-        assert f"plot: {png}" in stdout
-        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert f"plot: {png}" in stdout
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(data) > 20_000, f"{len(data)} bytes: too small for two panels of curves"
+    with Image.open(png) as image:
+        assert image.size == (960, 720)  # figsize 8 × 6 in at 120 dpi
+        pixels = image.convert("RGB")
+        colours = pixels.getcolors(maxcolors=1 << 20)
+    # Drawn, not blank: anti-aliased curves, text and the u trace in matplotlib's tab:red.
+    assert len(colours) > 100, f"{len(colours)} colours"
+    red = sum(n for n, rgb in colours if rgb == (214, 39, 40))
+    assert red > 500, f"{red} pixels of the u trace"
+
+
+def test_plot_without_matplotlib_is_skipped_with_a_reason(fmu_dir, tmp_path):
+    # A module on PYTHONPATH that shadows matplotlib and fails to import, as a missing one does.
+    shadow = tmp_path / "shadow"
+    shadow.mkdir()
+    (shadow / "matplotlib.py").write_text("raise ImportError('hidden by the test')\n")
+    png = tmp_path / "loop.png"
+    command = [sys.executable, str(EXAMPLE), "--t-end", "0.01", "--fmu-dir", str(fmu_dir),
+               "--plot", str(png)]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(shadow)}
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "plot skipped: matplotlib is not installed" in done.stdout
+    assert not png.exists()
 
 
 def test_example_refuses_bad_options_and_missing_fmus(fmu_dir, tmp_path):
