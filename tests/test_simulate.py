@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from scipy.integrate import solve_ivp
+from spec import defaults
 
-PLANT_DEFAULTS = dict(
-    m=1.0, sigma0=1e5, sigma1=math.sqrt(1e5), sigma2=0.4, fc=1.0, fs=1.5, vs=1e-3,
-    kappa=0.0, d_amp=0.1, d_omega=20.0,
-)  # fmt: skip
+# The plant's physical parameters as SPEC §1 gives them (the initial states are not needed here).
+PLANT_DEFAULTS = {k: v for k, v in defaults("HddPlant").items() if k not in ("x0", "v0", "z0")}
 
 
 def simulate(fmu, slave, stop_time, step, inputs=None, start_values=None, outputs=None):
@@ -198,11 +197,12 @@ def test_external_disturbance_acts_against_u(plant, make_slave, log):
 
 # --- adaptive controller --------------------------------------------------------------------
 
-ADAPTIVE_DEFAULTS = dict(
-    lambda_=1.0, k=10.0, k_sigma=1.0, k_m=1.0, k_phi=1.0, sigma_sigma=0.1, sigma_m=0.1,
-    sigma_phi=0.1, gamma=1.0, sigma_w=1.0, rbf_nodes=5, rbf_x_span=1.5, rbf_v_span=7.5,
-    rbf_width=3.75, boundary_layer=0.0, u_max=0.0, ref_amplitude=1.0, ref_omega=5.0,
-)  # fmt: skip
+# SPEC §2 (`lambda` is a Python keyword, hence `lambda_`); the reference mode is the test's.
+ADAPTIVE_DEFAULTS = {
+    ("lambda_" if k == "lambda" else k): v
+    for k, v in defaults("HddAdaptiveController").items()
+    if k != "external_reference"
+}
 
 
 def relax(p, a, c, h):

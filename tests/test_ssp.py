@@ -36,6 +36,7 @@ import pytest
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import read_ssd
 from lxml import etree
+from spec import defaults
 
 STEP = 1e-4
 T_END = 1.0  # the span of the native reference traces
@@ -164,11 +165,12 @@ def test_bound_parameter_set_holds_the_papers_values(ssp_path, ssd, paper_set, f
     (binding,) = root.findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding", NS)
     assert binding.get("source") == "resources/PaperExperiment.ssv"
     values = {p.name: p for p in paper_set.parameters}
-    # SPEC §1–§2, typed in: the values the paper states.
-    for name, value in {"controller.lambda": 1.0, "controller.k": 10.0, "controller.gamma": 1.0,
-                        "controller.sigma_w": 1.0, "plant.sigma0": 1e5, "plant.fs": 1.5,
-                        "plant.vs": 0.001, "plant.d_amp": 0.1}.items():  # fmt: skip
-        assert float(values[name].value) == value, name
+    # SPEC §1–§2 (tests/spec.py): the values the paper states.
+    paper = {f"plant.{k}": v for k, v in defaults("HddPlant").items()}
+    paper.update({f"controller.{k}": v for k, v in defaults("HddAdaptiveController").items()})
+    for name in ("controller.lambda", "controller.k", "controller.gamma", "controller.sigma_w",
+                 "plant.sigma0", "plant.fs", "plant.vs", "plant.d_amp"):  # fmt: skip
+        assert float(values[name].value) == paper[name], name
     parameter_connectors = {
         f"{element.name}.{connector.name}"
         for element in ssd.system.elements
