@@ -537,6 +537,48 @@ fn a_non_finite_state_or_time_is_refused_and_logged() {
     );
 }
 
+/// Found by the `me_calls` fuzz target: finite but huge states (1e300) made
+/// `fmi2GetDerivatives` return `fmi2OK` with NaN derivatives (the LuGre bristle rate
+/// overflows). Now the evaluating calls say `fmi2Discard` (the standard's "function outside
+/// its domain", so the solver retries with a smaller step), logged under `logStatusDiscard`,
+/// and the instance recovers once the states are usable again.
+#[test]
+fn derivatives_outputs_and_jacobian_that_overflow_are_a_discard_not_nan() {
+    let fmu = in_state("ContinuousTimeMode");
+    // SAFETY: a live instance; no categories means all of them.
+    assert_eq!(
+        unsafe { fmi2SetDebugLogging(fmu.c, fmi2True, 0, ptr::null()) },
+        fmi2OK
+    );
+    assert_eq!(fmu.set_x(&[1e300, 1e300, 1e300]), fmi2OK, "finite states");
+    let mut dx = [0.0; NX];
+    // SAFETY: an array of NX elements.
+    let status = unsafe { fmi2GetDerivatives(fmu.c, dx.as_mut_ptr(), NX) };
+    assert_eq!(status, fmi2Discard, "derivatives {dx:?}");
+    let discarded = fmu.log.matching("cannot be evaluated");
+    assert!(
+        discarded
+            .iter()
+            .any(|e| e.status == fmi2Discard && e.category == "logStatusDiscard"),
+        "{:?}",
+        fmu.log.entries()
+    );
+    let mut value = [0.0];
+    // SAFETY: arrays of one element.
+    let status = unsafe { fmi2GetReal(fmu.c, &vr::DER_Z, 1, value.as_mut_ptr()) };
+    assert_eq!(status, fmi2Discard, "der(z) = {value:?}");
+    assert_eq!(fmu.real(vr::X), 1e300, "a finite output still reads");
+    // Back to usable states: everything evaluates again.
+    assert_eq!(fmu.set_x(&[1e-3, 0.1, 0.0]), fmi2OK);
+    assert!(fmu.dx().iter().all(|d| d.is_finite()));
+    // Huge but finite seeds (a known listed twice) overflow the Jacobian product.
+    let (status, out) = fmu.directional(&[vr::DER_V], &[vr::U, vr::U], &[f64::MAX, f64::MAX]);
+    assert_eq!(status, fmi2Discard, "{out:?}");
+    let (status, out) = fmu.directional(&[vr::DER_V], &[vr::U], &[1.0]);
+    assert_eq!(status, fmi2OK);
+    assert!(out[0].is_finite() && out[0] > 0.0, "{out:?}");
+}
+
 #[test]
 fn states_nominals_indicators_and_derivatives_are_the_plants() {
     let fmu = plant_me();

@@ -10,6 +10,7 @@
 mod common;
 
 pub mod fmi_calls;
+pub mod me_calls;
 pub mod plant_numerics;
 pub mod state_bytes;
 

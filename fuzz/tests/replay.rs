@@ -29,6 +29,11 @@ fn fmi_calls_corpus() {
 }
 
 #[test]
+fn me_calls_corpus() {
+    replay("me_calls", hdd_servo_fmu_fuzz::me_calls::run);
+}
+
+#[test]
 fn state_bytes_corpus() {
     replay("state_bytes", hdd_servo_fmu_fuzz::state_bytes::run);
 }

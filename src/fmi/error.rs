@@ -111,6 +111,13 @@ pub enum FmiError {
     },
     /// `fmi2Instantiate` got an instance name that is empty or only white space.
     BlankInstanceName,
+    /// Model Exchange: at the states and time the importer set, the model evaluates to a
+    /// non-finite number (the importer's solver has left the model's domain).
+    NotEvaluable {
+        what: &'static str,
+        name: &'static str,
+        value: f64,
+    },
     /// The call panicked; the instance is poisoned until it is reset or given a saved state.
     Panic {
         message: String,
@@ -133,6 +140,9 @@ impl FmiError {
     pub fn status(&self) -> fmi2Status {
         match self {
             Self::StatusUnavailable { .. } => fmi2Discard,
+            // The standard's fmi2Discard for Model Exchange: "a function is outside of its
+            // domain"; the solver retries with a smaller step.
+            Self::NotEvaluable { .. } => fmi2Discard,
             // A panic is `fmi2Error`, not `fmi2Fatal`: the standard's fmi2Fatal says every
             // instance is corrupted and none may be called again, but a caught panic poisons
             // only its own instance (there is no shared state), and `fmi2Reset` or
@@ -238,6 +248,11 @@ impl fmt::Display for FmiError {
             Self::BlankInstanceName => write!(
                 f,
                 "instanceName is empty or white space; the standard requires a non-empty name"
+            ),
+            Self::NotEvaluable { what, name, value } => write!(
+                f,
+                "{what} `{name}` is {value} at the continuous states and time set: the model \
+                 cannot be evaluated there (reduce the step size or restore a state)"
             ),
             Self::Panic { message } => write!(
                 f,

@@ -93,6 +93,24 @@ impl<M: ModelExchange> ExchangeInstance<M> {
     fn states(argument: &'static str, given: usize) -> Result<(), FmiError> {
         Self::check_length(argument, given, M::CONTINUOUS_STATES.len())
     }
+
+    /// `fmi2Discard` naming the first non-finite value of `values` (of the variables `vr`):
+    /// finite states the importer set can still lie where the model overflows.
+    fn evaluable(
+        &self,
+        what: &'static str,
+        vr: impl IntoIterator<Item = ValueReference>,
+        values: &[f64],
+    ) -> Result<(), FmiError> {
+        match vr.into_iter().zip(values).find(|(_, v)| !v.is_finite()) {
+            None => Ok(()),
+            Some((vr, &value)) => Err(FmiError::NotEvaluable {
+                what,
+                name: self.inner.row(vr).map_or("?", |row| row.name),
+                value,
+            }),
+        }
+    }
 }
 
 impl<M: ModelExchange> Component for ExchangeInstance<M> {
@@ -144,8 +162,13 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
         self.inner.reset()
     }
 
+    /// In Model Exchange the states are the importer's, so an output can overflow there.
     fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
-        self.inner.get_real(vr, value)
+        self.inner.get_real(vr, value)?;
+        if self.interface == Interface::ModelExchange {
+            self.evaluable("variable", vr.iter().copied(), value)?;
+        }
+        Ok(())
     }
 
     fn get_integer(&mut self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError> {
@@ -226,14 +249,19 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
             }
         }
         let model = self.inner.model();
-        for (&unknown, out) in unknowns.iter().zip(dv_unknown) {
+        for (&unknown, out) in unknowns.iter().zip(dv_unknown.iter_mut()) {
             *out = knowns
                 .iter()
                 .zip(dv_known)
                 .map(|(&known, &seed)| model.partial_derivative(unknown, known) * seed)
                 .sum();
         }
-        Ok(())
+        // A huge seed or a state where the Jacobian overflows.
+        self.evaluable(
+            "directional derivative of",
+            unknowns.iter().copied(),
+            dv_unknown,
+        )
     }
 
     fn set_time(&mut self, t: f64) -> Result<(), FmiError> {
@@ -278,7 +306,11 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn get_derivatives(&mut self, dx: &mut [f64]) -> Result<(), FmiError> {
         Self::states("derivatives", dx.len())?;
         self.inner.model().derivatives(dx);
-        Ok(())
+        self.evaluable(
+            "derivative",
+            M::CONTINUOUS_STATES.iter().map(|s| s.derivative),
+            dx,
+        )
     }
 
     fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError> {
