@@ -3,7 +3,7 @@
 //! restored into the other instance), with the values that break arithmetic, so the
 //! harness's invariants are checked there on every `cargo xtask test`.
 
-use hdd_servo_fmu_fuzz::me_calls::{execute, Input, Len, Op, Ref, Time};
+use hdd_servo_fmu_fuzz::me_calls::{execute, Input, Len, Op, Ref, Start, Time};
 use hdd_servo_fmu_fuzz::Real;
 
 /// Initialise instance 0, go to continuous time, set `x` (as `len`) at a time before the
@@ -104,6 +104,7 @@ fn continuous_time_with_extreme_states() {
     ] {
         for len in [Len::Right, Len::Other(2), Len::Null] {
             execute(&Input {
+                start: [Start::Instantiated, Start::Terminated],
                 ops: integrator_step(x, len),
             });
         }
