@@ -32,27 +32,7 @@ const NX: usize = 3;
 
 /// An instance of `M` of `fmu_type` through the exported `fmi2Instantiate`, or the log.
 fn instantiate<M: Model>(fmu_type: fmi2Type, name: &str) -> Result<Fmu, Box<Log>> {
-    let log = Box::<Log>::default();
-    let functions = log.callbacks(true);
-    let name = CString::new(name).unwrap();
-    let guid = CString::new(guid::<M>()).unwrap();
-    // SAFETY: valid strings and callbacks for the duration of the call.
-    let c = unsafe {
-        fmi2Instantiate(
-            name.as_ptr(),
-            fmu_type,
-            guid.as_ptr(),
-            ptr::null(),
-            &functions,
-            fmi2False,
-            fmi2False,
-        )
-    };
-    if c.is_null() {
-        Err(log)
-    } else {
-        Ok(Fmu { c, log })
-    }
+    Fmu::try_product_as::<M>(fmu_type, name)
 }
 
 fn plant_me() -> Fmu {

@@ -453,23 +453,10 @@ impl World {
                 stop,
                 ..
             } => {
-                let tol = tolerance.map(Real::value);
-                let start = start.value();
-                let stop = stop.map(Real::value);
-                // SAFETY: a live instance.
-                status = unsafe {
-                    fmi2SetupExperiment(
-                        c,
-                        tol.is_some().into(),
-                        tol.unwrap_or(0.0),
-                        start,
-                        stop.is_some().into(),
-                        stop.unwrap_or(0.0),
-                    )
-                };
-                let valid = tol.is_none_or(|t| t.is_finite() && t > 0.0)
-                    && start.is_finite()
-                    && stop.is_none_or(|s| s.is_finite() && s >= start);
+                let experiment = crate::Experiment::new(*tolerance, *start, *stop);
+                status = experiment.call(&self.instances[i].fmu);
+                let valid = experiment.valid();
+                let (start, stop) = (experiment.start, experiment.stop);
                 if shadow.phase == Phase::Instantiated {
                     assert_eq!(status == fmi2OK, valid, "{what}");
                 }
@@ -777,14 +764,7 @@ impl World {
                 };
                 let mut bytes = source.bytes.clone();
                 let source_shadow = source.shadow;
-                let mut changed = false;
-                if let Some((at, mask)) = flip {
-                    if *mask != 0 && !bytes.is_empty() {
-                        let at = usize::from(*at) % bytes.len();
-                        bytes[at] ^= mask;
-                        changed = true;
-                    }
-                }
+                let mut changed = crate::flip_byte(&mut bytes, *flip);
                 if let Some(cut) = truncate {
                     let cut = usize::from(*cut) % (bytes.len() + 1);
                     if cut < bytes.len() {

@@ -15,7 +15,8 @@ pub mod plant_numerics;
 pub mod state_bytes;
 
 use arbitrary::{Arbitrary, Unstructured};
-use common::Log;
+use common::{Fmu, Log};
+use hdd_servo_fmu::fmi::exports::fmi2SetupExperiment;
 use hdd_servo_fmu::fmi::types::{fmi2Fatal, fmi2Status};
 
 /// A real number as an importer might pass one: ordinary, or one of the values that break
@@ -81,4 +82,57 @@ pub fn assert_status(status: fmi2Status, what: &str) {
 /// The fuzzer's bytes as a `T`, if they make one (too few bytes make none: not a finding).
 pub fn decode<'a, T: Arbitrary<'a>>(data: &'a [u8]) -> Option<T> {
     T::arbitrary_take_rest(Unstructured::new(data)).ok()
+}
+
+/// The arguments of an `fmi2SetupExperiment` call.
+#[derive(Debug, Clone, Copy)]
+pub struct Experiment {
+    pub tolerance: Option<f64>,
+    pub start: f64,
+    pub stop: Option<f64>,
+}
+
+impl Experiment {
+    pub fn new(tolerance: Option<Real>, start: Real, stop: Option<Real>) -> Self {
+        Self {
+            tolerance: tolerance.map(Real::value),
+            start: start.value(),
+            stop: stop.map(Real::value),
+        }
+    }
+
+    /// Whether the standard's rules allow these values: a positive finite tolerance, a
+    /// finite start, a finite stop not before the start.
+    pub fn valid(&self) -> bool {
+        self.tolerance.is_none_or(|t| t.is_finite() && t > 0.0)
+            && self.start.is_finite()
+            && self.stop.is_none_or(|s| s.is_finite() && s >= self.start)
+    }
+
+    /// `fmi2SetupExperiment` on `fmu` with these values.
+    pub fn call(&self, fmu: &Fmu) -> fmi2Status {
+        // SAFETY: an `Fmu` owns a live instance.
+        unsafe {
+            fmi2SetupExperiment(
+                fmu.c,
+                self.tolerance.is_some().into(),
+                self.tolerance.unwrap_or(0.0),
+                self.start,
+                self.stop.is_some().into(),
+                self.stop.unwrap_or(0.0),
+            )
+        }
+    }
+}
+
+/// XORs `mask` into byte `at % len` of `bytes`; whether that changed them.
+pub fn flip_byte(bytes: &mut [u8], flip: Option<(u16, u8)>) -> bool {
+    match flip {
+        Some((at, mask)) if mask != 0 && !bytes.is_empty() => {
+            let at = usize::from(at) % bytes.len();
+            bytes[at] ^= mask;
+            true
+        }
+        _ => false,
+    }
 }

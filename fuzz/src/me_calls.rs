@@ -10,14 +10,13 @@
 //! state is refused, and no NaN or Inf in states, derivatives, nominals, event indicators,
 //! directional derivatives or Real outputs after an OK status.
 
-use crate::common::{Fmu, Log};
+use crate::common::Fmu;
 use crate::{assert_no_panic, assert_status, Real};
 use arbitrary::Arbitrary;
 use hdd_servo_fmu::fmi::exports::*;
-use hdd_servo_fmu::fmi::model::{guid, Access, Causality, Model, ModelExchange};
+use hdd_servo_fmu::fmi::model::{Access, Causality, Model, ModelExchange};
 use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::plant::PlantFmu;
-use std::ffi::CString;
 use std::ptr;
 
 /// The plant's number of continuous states.
@@ -27,24 +26,7 @@ const NZ: usize = PlantFmu::EVENT_INDICATORS.len();
 
 /// An instance of the plant for `fmu_type`, through the exported `fmi2Instantiate`.
 fn instantiate(fmu_type: fmi2Type, name: &str) -> Fmu {
-    let log = Box::<Log>::default();
-    let functions = log.callbacks(true);
-    let name = CString::new(name).expect("no NUL");
-    let guid = CString::new(guid::<PlantFmu>()).expect("no NUL");
-    // SAFETY: valid strings and callbacks for the duration of the call.
-    let c = unsafe {
-        fmi2Instantiate(
-            name.as_ptr(),
-            fmu_type,
-            guid.as_ptr(),
-            ptr::null(),
-            &functions,
-            fmi2False,
-            fmi2False,
-        )
-    };
-    assert!(!c.is_null(), "{:?}", log.entries());
-    Fmu { c, log }
+    Fmu::product_as::<PlantFmu>(fmu_type, name)
 }
 
 /// The length of an array argument: the right one or any other.
@@ -198,8 +180,20 @@ pub enum Op {
     },
 }
 
+/// The mode each instance is brought to, by valid calls, before the random ones: random
+/// bytes alone rarely get through setup, initialisation and the event iteration.
+#[derive(Arbitrary, Debug, Clone, Copy)]
+pub enum Start {
+    Instantiated,
+    InitializationMode,
+    EventMode,
+    ContinuousTimeMode,
+    Terminated,
+}
+
 #[derive(Arbitrary, Debug)]
 pub struct Input {
+    pub start: [Start; 2],
     pub ops: Vec<Op>,
 }
 
@@ -291,6 +285,16 @@ pub fn execute(input: &Input) {
         slots: Default::default(),
         buffers: Default::default(),
     };
+    for (i, start) in input.start.iter().enumerate() {
+        for (n, op) in prefix(*start, i as u8).iter().enumerate() {
+            world.apply(op, n);
+        }
+        assert_eq!(
+            world.instances[i].shadow.phase,
+            phase_of(*start),
+            "instance {i} did not reach {start:?}"
+        );
+    }
     for (n, op) in input.ops.iter().take(256).enumerate() {
         world.apply(op, n);
     }
@@ -299,6 +303,36 @@ pub fn execute(input: &Input) {
     }
     for instance in &world.instances {
         assert_no_panic(&instance.fmu.log, "end of run");
+    }
+}
+
+/// The valid calls that bring instance `i` from Instantiated to `start`, one op each.
+fn prefix(start: Start, i: u8) -> Vec<Op> {
+    let mut ops = Vec::new();
+    if matches!(start, Start::Instantiated) {
+        return ops;
+    }
+    ops.push(Op::EnterInit { i });
+    if matches!(start, Start::InitializationMode) {
+        return ops;
+    }
+    ops.push(Op::ExitInit { i });
+    match start {
+        Start::ContinuousTimeMode => ops.push(Op::EnterContinuousTimeMode { i }),
+        Start::Terminated => ops.push(Op::Terminate { i }),
+        _ => {}
+    }
+    ops
+}
+
+/// The shadow's phase after [`prefix`]`(start)`.
+fn phase_of(start: Start) -> Phase {
+    match start {
+        Start::Instantiated => Phase::Instantiated,
+        Start::InitializationMode => Phase::InitializationMode,
+        Start::EventMode => Phase::EventMode,
+        Start::ContinuousTimeMode => Phase::ContinuousTimeMode,
+        Start::Terminated => Phase::Terminated,
     }
 }
 
@@ -455,23 +489,10 @@ impl World {
                 stop,
                 ..
             } => {
-                let tol = tolerance.map(Real::value);
-                let start = start.value();
-                let stop = stop.map(Real::value);
-                // SAFETY: a live instance.
-                status = unsafe {
-                    fmi2SetupExperiment(
-                        c,
-                        tol.is_some().into(),
-                        tol.unwrap_or(0.0),
-                        start,
-                        stop.is_some().into(),
-                        stop.unwrap_or(0.0),
-                    )
-                };
-                let valid = tol.is_none_or(|t| t.is_finite() && t > 0.0)
-                    && start.is_finite()
-                    && stop.is_none_or(|s| s.is_finite() && s >= start);
+                let experiment = crate::Experiment::new(*tolerance, *start, *stop);
+                status = experiment.call(&self.instances[i].fmu);
+                let valid = experiment.valid();
+                let start = experiment.start;
                 if allowed {
                     assert_eq!(status == fmi2OK, valid, "{what}");
                 }
@@ -781,14 +802,7 @@ impl World {
                 };
                 let mut bytes = source.clone();
                 let source_shadow = *source_shadow;
-                let mut changed = false;
-                if let Some((at, mask)) = flip {
-                    if *mask != 0 && !bytes.is_empty() {
-                        let at = usize::from(*at) % bytes.len();
-                        bytes[at] ^= mask;
-                        changed = true;
-                    }
-                }
+                let changed = crate::flip_byte(&mut bytes, *flip);
                 let mut state: fmi2FMUstate = ptr::null_mut();
                 // SAFETY: a buffer of `bytes.len()` bytes and a writable slot holding NULL.
                 status = unsafe {

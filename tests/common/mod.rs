@@ -537,8 +537,20 @@ impl Fmu {
         Self::test::<Ramp>("ramp")
     }
 
-    /// An instance of a model of this library, through the exported `fmi2Instantiate`.
+    /// A co-simulation instance of a model of this library, through the exported
+    /// `fmi2Instantiate`.
     pub fn product<M: Model>(name: &str) -> Fmu {
+        Self::product_as::<M>(fmi2CoSimulation, name)
+    }
+
+    /// An instance of `M` for `fmu_type`, through the exported `fmi2Instantiate`.
+    pub fn product_as<M: Model>(fmu_type: fmi2Type, name: &str) -> Fmu {
+        Self::try_product_as::<M>(fmu_type, name)
+            .unwrap_or_else(|log| panic!("{:?}", log.entries()))
+    }
+
+    /// `Err(log)` if the exported `fmi2Instantiate` returned NULL for `M` and `fmu_type`.
+    pub fn try_product_as<M: Model>(fmu_type: fmi2Type, name: &str) -> Result<Fmu, Box<Log>> {
         let log = Box::<Log>::default();
         let functions = log.callbacks(true);
         let name = CString::new(name).unwrap();
@@ -547,7 +559,7 @@ impl Fmu {
         let c = unsafe {
             fmi2Instantiate(
                 name.as_ptr(),
-                fmi2CoSimulation,
+                fmu_type,
                 guid.as_ptr(),
                 ptr::null(),
                 &functions,
@@ -555,8 +567,11 @@ impl Fmu {
                 fmi2False,
             )
         };
-        assert!(!c.is_null(), "{:?}", log.entries());
-        Fmu { c, log }
+        if c.is_null() {
+            Err(log)
+        } else {
+            Ok(Fmu { c, log })
+        }
     }
 
     /// `Err(log)` if instantiation returned NULL.
