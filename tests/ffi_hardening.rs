@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{vr_named, Fmu};
+use common::{closed_loop_bits, Fmu};
 use hdd_servo_fmu::fmi::model::{guid, Model};
 use hdd_servo_fmu::fmi::snapshot::{encode, BuildTag};
 use hdd_servo_fmu::fmi::types::*;
@@ -81,44 +81,19 @@ fn reset_after_1000_steps_reruns_bit_identically_for_every_model() {
     reset_reruns_like_a_fresh_instance::<PidFmu>();
 }
 
-/// The plant with a controller `C`, sampled-data, through the C functions: `x`, `u` of each
-/// step as bits.
-fn closed_loop<C: Model>(steps: usize) -> Vec<[u64; 2]> {
-    let plant = Fmu::product::<PlantFmu>("plant").initialized(0.0, None);
-    let controller = Fmu::product::<C>("controller").initialized(0.0, None);
-    let (px, pv, pu) = (
-        vr_named::<PlantFmu>("x"),
-        vr_named::<PlantFmu>("v"),
-        vr_named::<PlantFmu>("u"),
-    );
-    let (cx, cv, cu) = (vr_named::<C>("x"), vr_named::<C>("v"), vr_named::<C>("u"));
-    (0..steps)
-        .map(|k| {
-            let t = k as f64 * STEP;
-            let measured = plant.reals(&[px, pv]);
-            assert_eq!(controller.set_reals(&[cx, cv], &measured), fmi2OK);
-            let u = controller.real(cu);
-            assert_eq!(plant.set_real(pu, u), fmi2OK);
-            assert_eq!(controller.step(t, STEP), fmi2OK);
-            assert_eq!(plant.step(t, STEP), fmi2OK, "{:?}", plant.log.last());
-            [measured[0].to_bits(), u.to_bits()]
-        })
-        .collect()
-}
-
 #[test]
 fn sixteen_threads_reproduce_the_single_threaded_closed_loops_bit_for_bit() {
     const STEPS: usize = 2000;
-    let adaptive = closed_loop::<AdaptiveFmu>(STEPS);
-    let pid = closed_loop::<PidFmu>(STEPS);
+    let adaptive = closed_loop_bits::<AdaptiveFmu>(STEPS, STEP);
+    let pid = closed_loop_bits::<PidFmu>(STEPS, STEP);
     assert_ne!(adaptive, pid, "the two controllers give different loops");
     let runs: Vec<_> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..16)
             .map(|_| {
                 scope.spawn(|| {
                     (
-                        closed_loop::<AdaptiveFmu>(STEPS),
-                        closed_loop::<PidFmu>(STEPS),
+                        closed_loop_bits::<AdaptiveFmu>(STEPS, STEP),
+                        closed_loop_bits::<PidFmu>(STEPS, STEP),
                     )
                 })
             })

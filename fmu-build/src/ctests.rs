@@ -256,7 +256,36 @@ pub fn sanitize_command() -> Result<(), Error> {
     crate::package::package_fmus()?;
     let venv = crate::venv::ensure()?;
     let trace = crate::native::write_traces(&target_dir().join("native-traces"))?[0].clone();
-    address_sanitizer(&venv.fmi_headers, &trace)
+    address_sanitizer(&venv.fmi_headers, &trace)?;
+    thread_sanitizer()
+}
+
+/// ThreadSanitizer over `tests/threads_tsan.rs` (16 threads × both controllers through the C
+/// functions, a plain program without libtest): the library and the program built with
+/// `-Zsanitizer=thread` into their own target directory; any report fails the run.
+pub fn thread_sanitizer() -> Result<(), Error> {
+    const TRIPLE: &str = "x86_64-unknown-linux-gnu";
+    run(crate::workspace::cargo()
+        .args([
+            "test",
+            "--package",
+            "hdd-servo-fmu",
+            "--test",
+            "threads_tsan",
+            "--target",
+            TRIPLE,
+        ])
+        .arg("--target-dir")
+        .arg(target_dir().join("tsan"))
+        .env("RUSTC_BOOTSTRAP", "1")
+        // The standard library is not instrumented (no rust-src here for -Zbuild-std), so the
+        // check that refuses linking it with instrumented code is waived on purpose; the
+        // program has no libtest threads whose uninstrumented channel would report falsely.
+        .env(
+            "RUSTFLAGS",
+            "-Zsanitizer=thread -Cunsafe-allow-abi-mismatch=sanitizer",
+        )
+        .env("TSAN_OPTIONS", "halt_on_error=1"))
 }
 
 /// The ASan + LSan run (see [`sanitize_command`]).

@@ -67,7 +67,7 @@ struct Stage {
     run: fn(&mut Context) -> Result<(), Error>,
 }
 
-const STAGES: [Stage; 12] = [
+const STAGES: [Stage; 13] = [
     Stage {
         name: "fmt",
         what: "cargo fmt --all -- --check",
@@ -147,6 +147,11 @@ const STAGES: [Stage; 12] = [
             let adaptive = ctx.native_traces()?[0].clone();
             ctests::address_sanitizer(&headers, &adaptive)
         },
+    },
+    Stage {
+        name: "tsan",
+        what: "ThreadSanitizer: 16 threads of closed loops (tests/threads_tsan.rs) with -Zsanitizer=thread",
+        run: |_| ctests::thread_sanitizer(),
     },
     Stage {
         name: "fuzz",
@@ -282,8 +287,8 @@ mod tests {
         assert_eq!(
             names(&select(&[]).unwrap()),
             [
-                "fmt", "clippy", "test", "doc", "package", "venv", "c", "valgrind", "asan", "fuzz",
-                "pytest", "bench"
+                "fmt", "clippy", "test", "doc", "package", "venv", "c", "valgrind", "asan", "tsan",
+                "fuzz", "pytest", "bench"
             ]
         );
     }

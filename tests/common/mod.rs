@@ -780,3 +780,29 @@ impl Drop for Fmu {
         unsafe { fmi2FreeInstance(self.c) };
     }
 }
+
+/// The plant with a controller `C`, sampled-data, through the C functions: `x`, `u` of each
+/// step as bits.
+pub fn closed_loop_bits<C: Model>(steps: usize, step: f64) -> Vec<[u64; 2]> {
+    let plant =
+        Fmu::product::<hdd_servo_fmu::models::plant::PlantFmu>("plant").initialized(0.0, None);
+    let controller = Fmu::product::<C>("controller").initialized(0.0, None);
+    let (px, pv, pu) = (
+        vr_named::<hdd_servo_fmu::models::plant::PlantFmu>("x"),
+        vr_named::<hdd_servo_fmu::models::plant::PlantFmu>("v"),
+        vr_named::<hdd_servo_fmu::models::plant::PlantFmu>("u"),
+    );
+    let (cx, cv, cu) = (vr_named::<C>("x"), vr_named::<C>("v"), vr_named::<C>("u"));
+    (0..steps)
+        .map(|k| {
+            let t = k as f64 * step;
+            let measured = plant.reals(&[px, pv]);
+            assert_eq!(controller.set_reals(&[cx, cv], &measured), fmi2OK);
+            let u = controller.real(cu);
+            assert_eq!(plant.set_real(pu, u), fmi2OK);
+            assert_eq!(controller.step(t, step), fmi2OK);
+            assert_eq!(plant.step(t, step), fmi2OK, "{:?}", plant.log.last());
+            [measured[0].to_bits(), u.to_bits()]
+        })
+        .collect()
+}
