@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::Fmu;
+use common::{vr_named as vr, Fmu};
 use hdd_servo_fmu::fmi::model::Model;
 use hdd_servo_fmu::fmi::types::fmi2OK;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
@@ -47,14 +47,6 @@ static ALLOCATOR: Counting = Counting;
 
 fn allocations() -> usize {
     ALLOCATIONS.with(Cell::get)
-}
-
-fn vr<M: Model>(name: &str) -> u32 {
-    M::variables()
-        .iter()
-        .find(|v| v.name == name)
-        .unwrap()
-        .value_reference
 }
 
 /// Allocations during `steps` communication steps of plant + controller `C`.

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::Fmu;
+use common::{vr_named as vr, Fmu};
 use hdd_servo_fmu::closed_loop::{self, ControllerConfig, LoopConfig};
 use hdd_servo_fmu::fmi::exports::*;
 use hdd_servo_fmu::fmi::model::{Access, Causality, Model, Variability};
@@ -15,14 +15,6 @@ use hdd_servo_fmu::models::pid::PidFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
 use hdd_servo_fmu::plant::{friction_force, Plant, PlantParams, PlantState};
 use hdd_servo_fmu::{adaptive::AdaptiveParams, pid::PidParams};
-
-fn vr<M: Model>(name: &str) -> u32 {
-    M::variables()
-        .iter()
-        .find(|v| v.name == name)
-        .unwrap_or_else(|| panic!("{} has no `{name}`", M::MODEL_IDENTIFIER))
-        .value_reference
-}
 
 /// Reads every variable with its own type (OK) and with the other two (refused).
 fn check_types<M: Model>(fmu: &Fmu) {

@@ -377,11 +377,7 @@ fn a_crafted_controller_state_with_too_many_rbf_nodes_is_refused_by_the_model() 
 
 /// The value reference of the controller's variable `name`.
 fn vr_of(name: &str) -> u32 {
-    AdaptiveFmu::variables()
-        .iter()
-        .find(|v| v.name == name)
-        .unwrap_or_else(|| panic!("the controller has no `{name}`"))
-        .value_reference
+    common::vr_named::<AdaptiveFmu>(name)
 }
 
 #[test]
