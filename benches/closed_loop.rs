@@ -5,28 +5,18 @@
 //! the ratio is what closing the loop (controller, reference, recording) adds to the physics.
 //! Without `--bench` (as under `cargo test --benches`) every case runs once, as a smoke test.
 
+mod support;
+
 use hdd_servo_fmu::adaptive::AdaptiveParams;
 use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig};
 use hdd_servo_fmu::pid::PidParams;
 use hdd_servo_fmu::plant::Plant;
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+use support::median_and_fastest;
 
 /// Repetitions per case in bench mode.
 const REPETITIONS: usize = 9;
-
-/// Median and fastest of `repetitions` timed calls of `f`.
-fn time(repetitions: usize, mut f: impl FnMut()) -> (Duration, Duration) {
-    let mut times: Vec<Duration> = (0..repetitions)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed()
-        })
-        .collect();
-    times.sort();
-    (times[times.len() / 2], times[0])
-}
 
 /// The control force at every communication step of `config`'s closed loop.
 fn control_sequence(config: &LoopConfig) -> Vec<f64> {
@@ -72,10 +62,10 @@ fn main() {
     for (name, config) in cases {
         let controls = control_sequence(&config);
         let mut internal_steps = 0;
-        let (plant, plant_best) = time(repetitions, || {
+        let (plant, plant_best) = median_and_fastest(repetitions, || {
             internal_steps = open_loop(&config, &controls);
         });
-        let (closed, closed_best) = time(repetitions, || {
+        let (closed, closed_best) = median_and_fastest(repetitions, || {
             black_box(run(&config, |_| {}).expect("the paper's loop runs"));
         });
         println!(

@@ -13,6 +13,8 @@
 //! instructions of the hot path. Without `--bench` (as under `cargo test --benches`) every
 //! case runs once over 0.1 s as a smoke test.
 
+mod support;
+
 use hdd_servo_fmu::adaptive::{AdaptiveController, AdaptiveParams, Measurement};
 use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig};
 use hdd_servo_fmu::fmi::exports::*;
@@ -24,7 +26,8 @@ use hdd_servo_fmu::plant::Plant;
 use std::ffi::CString;
 use std::hint::black_box;
 use std::ptr;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+use support::median_and_fastest;
 
 /// Repetitions per case in bench mode.
 const REPETITIONS: usize = 9;
@@ -215,20 +218,6 @@ fn native_statistics(t_end: f64) -> (u64, u64) {
     (s.accepted, s.rejected)
 }
 
-/// Median and fastest of `repetitions` timed calls of `f`: on a shared machine the fastest is
-/// the least disturbed.
-fn median(repetitions: usize, mut f: impl FnMut()) -> (Duration, Duration) {
-    let mut times: Vec<Duration> = (0..repetitions)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed()
-        })
-        .collect();
-    times.sort();
-    (times[times.len() / 2], times[0])
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let bench_mode = args.iter().any(|a| a == "--bench");
@@ -272,8 +261,8 @@ fn main() {
             let (accepted, rejected) = native_statistics(t_end);
             println!("integrator: {accepted} accepted, {rejected} rejected internal steps");
             let mut controls = Vec::new();
-            let ffi = median(repetitions, || controls = ffi_loop(steps));
-            let native = median(repetitions, || native_loop(t_end));
+            let ffi = median_and_fastest(repetitions, || controls = ffi_loop(steps));
+            let native = median_and_fastest(repetitions, || native_loop(t_end));
             println!(
                 "loop (plant + adaptive 5x5), C ABI: {}, {}",
                 ns(ffi),
@@ -284,11 +273,11 @@ fn main() {
                 ns(native),
                 real_time(native)
             );
-            let plant = median(repetitions, || ffi_plant(&controls));
+            let plant = median_and_fastest(repetitions, || ffi_plant(&controls));
             println!("plant SetReal(u) + DoStep: {}", ns(plant));
             let mut per_node = Vec::new();
             for n in [3, 5, 7, 10] {
-                let controller = median(repetitions, || ffi_controller(n, steps));
+                let controller = median_and_fastest(repetitions, || ffi_controller(n, steps));
                 let nodes = (n * n) as f64;
                 println!(
                     "controller {n:>2}x{n:<2} SetReal(x, v) + GetReal(u) + DoStep: {}",
