@@ -318,6 +318,21 @@ fn a_state_of_another_build_is_refused_although_its_checksum_is_valid() {
     assert_unchanged(&fmu, &control);
 }
 
+/// `crafted`, resealed, is refused by the model: `fmi2Error`, no state, and a logged reason
+/// that names `needle`.
+fn assert_refused_by_the_model(target: &Fmu, crafted: Vec<u8>, needle: &str) {
+    let (status, state) = target.deserialize(&resealed(crafted));
+    assert_eq!(status, fmi2Error, "{:?}", target.log.last());
+    assert!(state.is_null());
+    assert!(
+        target.logged_error("fmi2DeSerializeFMUstate", "refused by the model"),
+        "{:?}",
+        target.log.last()
+    );
+    let reason = target.log.last().unwrap().message;
+    assert!(reason.contains(needle), "{reason}");
+}
+
 /// The serialised state of an initialised controller with `rbf_nodes = nodes`.
 fn controller_state(nodes: i32) -> Vec<u8> {
     let fmu = Fmu::product::<AdaptiveFmu>("donor");
@@ -353,16 +368,7 @@ fn a_crafted_controller_state_with_too_many_rbf_nodes_is_refused_by_the_model() 
     assert_eq!(target.set_real(x, 1e-3), fmi2OK);
     let before = (target.integer(vr_of("rbf_nodes")), target.real(u).to_bits());
 
-    let (status, state) = target.deserialize(&resealed(crafted));
-    assert_eq!(status, fmi2Error, "{:?}", target.log.last());
-    assert!(state.is_null());
-    assert!(
-        target.logged_error("fmi2DeSerializeFMUstate", "refused by the model"),
-        "{:?}",
-        target.log.last()
-    );
-    let reason = target.log.last().unwrap().message;
-    assert!(reason.contains("`rbf_nodes` = 50"), "{reason}");
+    assert_refused_by_the_model(&target, crafted, "`rbf_nodes` = 50");
     let after = (target.integer(vr_of("rbf_nodes")), target.real(u).to_bits());
     assert_eq!(after, before, "the instance is unchanged");
     assert_eq!(target.step(0.0, 1e-3), fmi2OK);
@@ -441,16 +447,7 @@ fn a_crafted_non_finite_held_u_is_refused<M: Model>() {
     let mut crafted = bytes.clone();
     crafted[at[0]..at[0] + 8].copy_from_slice(&f64::NAN.to_le_bytes());
     let target = Fmu::product::<M>("target").initialized(0.0, None);
-    let (status, state) = target.deserialize(&resealed(crafted));
-    assert_eq!(status, fmi2Error, "{:?}", target.log.last());
-    assert!(state.is_null());
-    assert!(
-        target.logged_error("fmi2DeSerializeFMUstate", "refused by the model"),
-        "{:?}",
-        target.log.last()
-    );
-    let reason = target.log.last().unwrap().message;
-    assert!(reason.contains("`u`"), "{reason}");
+    assert_refused_by_the_model(&target, crafted, "`u`");
     // Untouched, the same bytes restore and show the held u again.
     let (status, mut state) = target.deserialize(&resealed(bytes));
     assert_eq!(status, fmi2OK, "{:?}", target.log.last());
