@@ -13,6 +13,9 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerance for matching a communication point to the instance's time.
 const TIME_TOLERANCE: f64 = 1e-9;
 
+/// Setters a set call keeps from checking its references to writing its values.
+const SETTERS_KEPT: usize = 8;
+
 /// What the exported functions call, for any model.
 pub trait Component {
     fn state(&self) -> State;
@@ -205,11 +208,20 @@ impl<M: Model> Instance<M> {
         vr: &[ValueReference],
         value: impl Iterator<Item = T>,
     ) -> Result<(), FmiError> {
-        for &r in vr {
-            self.writer::<T>(r)?;
-        }
-        for (&r, v) in vr.iter().zip(value) {
+        // A master's per-step calls set a few values: their setters are looked up once and
+        // kept on the stack; longer calls look each one up again after checking them all.
+        let mut setters = [None; SETTERS_KEPT];
+        for (i, &r) in vr.iter().enumerate() {
             let set = self.writer::<T>(r)?;
+            if let Some(slot) = setters.get_mut(i) {
+                *slot = Some(set);
+            }
+        }
+        for (i, (&r, v)) in vr.iter().zip(value).enumerate() {
+            let set = match setters.get(i) {
+                Some(&Some(set)) => set,
+                _ => self.writer::<T>(r)?,
+            };
             set(&mut self.current.model, v)?;
         }
         Ok(())

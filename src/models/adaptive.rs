@@ -7,7 +7,8 @@
 //! the current time. `table::LawOutputs` keeps that record.
 
 use super::table::{
-    boolean_parameter, input, integer_parameter, output, parameter, LawOutputs, ReferenceInputs,
+    boolean_parameter, input, integer_parameter, output, parameter, Law, LawOutputs,
+    ReferenceInputs,
 };
 use crate::adaptive::{
     AdaptiveController, AdaptiveParams, Evaluation, InitialEstimates, Measurement,
@@ -35,6 +36,44 @@ pub struct AdaptiveFmu {
     /// What `u`, `e`, `r`, `x_ref` show: the law held over the last step until an input is
     /// set, then the law at `time` on the inputs (see [`LawOutputs`]).
     law: LawOutputs<Evaluation>,
+}
+
+/// What the outputs `u`, `e`, `r`, `x_ref` show of one evaluation of the law: a held step
+/// keeps only these, not the basis that only the adaptation uses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LawSignals {
+    pub control: f64,
+    pub error: f64,
+    pub filtered_error: f64,
+    pub reference_position: f64,
+}
+
+impl Law for Evaluation {
+    type Outputs = LawSignals;
+
+    fn outputs(&self) -> LawSignals {
+        LawSignals {
+            control: self.control,
+            error: self.error,
+            filtered_error: self.filtered_error,
+            reference_position: self.reference.position,
+        }
+    }
+}
+
+impl LawSignals {
+    /// Checks signals that came from a decoded FMU state: every one finite.
+    fn validate(&self) -> Result<(), ParameterError> {
+        for (name, value) in [
+            ("u", self.control),
+            ("e", self.error),
+            ("r", self.filtered_error),
+            ("x_ref", self.reference_position),
+        ] {
+            check(name, value, Rule::Finite)?;
+        }
+        Ok(())
+    }
 }
 
 impl AdaptiveFmu {
@@ -71,8 +110,8 @@ impl AdaptiveFmu {
     }
 
     /// One signal of the law the outputs show (held over the last step, or current).
-    fn read_law(&self, signal: fn(&Evaluation) -> f64) -> f64 {
-        signal(&self.law.get(|| self.evaluation()))
+    fn read_law(&self, signal: fn(&LawSignals) -> f64) -> f64 {
+        self.law.read(signal, || self.evaluation())
     }
 
     fn set_rbf_nodes(&mut self, nodes: i32) -> Result<(), ModelError> {
@@ -163,7 +202,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         8,
         Some("m"),
         "Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd",
-        |s| s.read_law(|law| law.reference.position),
+        |s| s.read_law(|law| law.reference_position),
         &[XD],
     ),
     output(
@@ -429,7 +468,7 @@ impl Model for AdaptiveFmu {
         check("v", self.measurement.velocity, Rule::Finite)?;
         check("time", self.time, Rule::Finite)?;
         if let Some(held) = self.law.held() {
-            held.validate(&self.params.lattice)?;
+            held.validate()?;
         }
         Ok(())
     }
@@ -438,11 +477,19 @@ impl Model for AdaptiveFmu {
     /// adapts the estimates to `t + h`; the law outputs then show the held evaluation.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        let law = self.law.for_step(t == self.time, || {
-            self.controller.evaluate(t, self.measurement)
-        });
-        self.controller.adapt(&law, self.measurement.velocity, h);
-        self.law.hold(law);
+        let fresh;
+        let law = match self.law.current() {
+            Some(current) if t == self.time => current,
+            // `t` may be a hair off the FMU's time (the layer's tolerance): only the law at
+            // `t` is exactly the law there.
+            _ => {
+                fresh = self.controller.evaluate(t, self.measurement);
+                &fresh
+            }
+        };
+        self.controller.adapt(law, self.measurement.velocity, h);
+        let held = law.outputs();
+        self.law.hold(held);
         self.time = t + h;
         Ok(())
     }

@@ -5,7 +5,7 @@
 //! the sample at `t_k` until an input is set; then (and before the first step) they are the law
 //! at the current time on the inputs, with the integral at the current time (`table::LawOutputs`).
 
-use super::table::{boolean_parameter, input, output, parameter, LawOutputs, ReferenceInputs};
+use super::table::{boolean_parameter, input, output, parameter, Law, LawOutputs, ReferenceInputs};
 use crate::adaptive::Measurement;
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, Rule};
@@ -29,6 +29,15 @@ pub struct PidFmu {
     /// What `u`, `e`, `x_ref` show: the law held over the last step until an input is set,
     /// then the law at `time` on the inputs (see [`LawOutputs`]).
     law: LawOutputs<PidEvaluation>,
+}
+
+/// The PID's evaluation is small: a held step keeps all of it.
+impl Law for PidEvaluation {
+    type Outputs = PidEvaluation;
+
+    fn outputs(&self) -> PidEvaluation {
+        *self
+    }
 }
 
 impl PidFmu {
@@ -61,7 +70,7 @@ impl PidFmu {
 
     /// One signal of the law the outputs show (held over the last step, or current).
     fn read_law(&self, signal: fn(&PidEvaluation) -> f64) -> f64 {
-        signal(&self.law.get(|| self.evaluation()))
+        self.law.read(signal, || self.evaluation())
     }
 }
 
@@ -227,9 +236,12 @@ impl Model for PidFmu {
     /// integrates `e` to `t + h`; the law outputs then show the held evaluation.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        let law = self.law.for_step(t == self.time, || {
-            self.controller.evaluate(t, self.measurement)
-        });
+        let law = match self.law.current() {
+            Some(current) if t == self.time => *current,
+            // `t` may be a hair off the FMU's time (the layer's tolerance): only the law at
+            // `t` is exactly the law there.
+            _ => self.controller.evaluate(t, self.measurement),
+        };
         self.controller.advance(&law, h);
         self.law.hold(law);
         self.time = t + h;

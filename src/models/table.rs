@@ -3,7 +3,7 @@
 use crate::fmi::model::{Access, Causality, ModelError, ValueReference, Variability, Variable};
 use crate::params::{check, Rule};
 use crate::reference::{Reference, ReferenceSample};
-use serde::{Deserialize, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 /// Signature of a Real setter.
 pub type SetReal<M> = fn(&mut M, f64) -> Result<(), ModelError>;
@@ -206,6 +206,15 @@ impl ReferenceInputs {
     }
 }
 
+/// One evaluation of a sampled-data controller's law, as [`LawOutputs`] keeps it.
+pub trait Law: Copy {
+    /// What the law outputs (`u`, `e`, ...) show of an evaluation: all a held step needs to
+    /// keep, without what only the step itself uses (the adaptive law's basis).
+    type Outputs: Copy + Serialize + DeserializeOwned;
+
+    fn outputs(&self) -> Self::Outputs;
+}
+
 /// What a sampled-data controller's law outputs (`u`, `e`, `r`, `x_ref`) show, and the law a
 /// step holds. `E` is one evaluation of the law.
 ///
@@ -217,18 +226,21 @@ impl ReferenceInputs {
 ///   on the current inputs and estimates, computed once on demand and cached. So set `x`, `v` →
 ///   get `u` gives the same number as the sequence above, and the step after it holds that value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(bound(serialize = "E: Serialize", deserialize = "E: Deserialize<'de>"))]
-pub struct LawOutputs<E> {
-    /// The law held over the step just taken; part of the FMU state, so a restored or
-    /// deserialized state reads the same outputs.
-    held: Option<E>,
+#[serde(bound(
+    serialize = "E::Outputs: Serialize",
+    deserialize = "E::Outputs: DeserializeOwned"
+))]
+pub struct LawOutputs<E: Law> {
+    /// The outputs of the law held over the step just taken; part of the FMU state, so a
+    /// restored or deserialized state reads the same outputs.
+    held: Option<E::Outputs>,
     /// The law at the current time on the current inputs, once computed. Derived, so serde
     /// skips it: a decoded state recomputes it.
     #[serde(skip)]
     current: Option<E>,
 }
 
-impl<E: Copy> LawOutputs<E> {
+impl<E: Law> LawOutputs<E> {
     /// Nothing held or computed: the outputs are the law at the current time.
     pub const fn new() -> Self {
         Self {
@@ -240,7 +252,8 @@ impl<E: Copy> LawOutputs<E> {
     /// An input, a parameter or the time changed: the outputs become the law at the current
     /// time on the current inputs again.
     pub fn changed(&mut self) {
-        *self = Self::new();
+        self.held = None;
+        self.current = None;
     }
 
     /// Stores a measured input of the law (finite only); a refused value changes nothing,
@@ -256,12 +269,12 @@ impl<E: Copy> LawOutputs<E> {
         Ok(())
     }
 
-    /// The evaluation the outputs show now; `evaluate` is the law at the current time.
-    pub fn get(&self, evaluate: impl FnOnce() -> E) -> E {
-        match (self.held, self.current) {
-            (Some(held), _) => held,
-            (None, Some(current)) => current,
-            (None, None) => evaluate(),
+    /// One signal of what the outputs show now; `evaluate` is the law at the current time.
+    pub fn read(&self, signal: fn(&E::Outputs) -> f64, evaluate: impl FnOnce() -> E) -> f64 {
+        match (&self.held, &self.current) {
+            (Some(held), _) => signal(held),
+            (None, Some(current)) => signal(&current.outputs()),
+            (None, None) => signal(&evaluate().outputs()),
         }
     }
 
@@ -272,25 +285,21 @@ impl<E: Copy> LawOutputs<E> {
         }
     }
 
-    /// The law a step from the current time holds: the one read already, if any, so the
-    /// outputs and the step use one evaluation. `at_current_time` is false when the step's
-    /// `t` is a hair off the FMU's time (the layer's tolerance), where only `evaluate` at `t`
-    /// is exactly the law there.
-    pub fn for_step(&self, at_current_time: bool, evaluate: impl FnOnce() -> E) -> E {
-        match self.current {
-            Some(current) if at_current_time => current,
-            _ => evaluate(),
-        }
+    /// The law computed at the current time, if any: what a step from the current time holds,
+    /// so that the outputs read and the step use one evaluation.
+    pub fn current(&self) -> Option<&E> {
+        self.current.as_ref()
     }
 
-    /// The law held over the step just taken, if any.
-    pub fn held(&self) -> Option<&E> {
+    /// The outputs held over the step just taken, if any.
+    pub fn held(&self) -> Option<&E::Outputs> {
         self.held.as_ref()
     }
 
-    /// After a step: the outputs show `law` until an input is set.
-    pub fn hold(&mut self, law: E) {
-        self.held = Some(law);
+    /// After a step: the outputs show `held`, the outputs of the law it held, until an input
+    /// is set.
+    pub fn hold(&mut self, held: E::Outputs) {
+        self.held = Some(held);
         self.current = None;
     }
 }

@@ -261,13 +261,10 @@ mod tests {
     use crate::sweep::design::tests::design;
     use crate::sweep::records::{read_results, Status};
     use clap::Parser;
-    use std::sync::OnceLock;
 
     fn fmus(test: &str) -> FmuLoop {
-        static PACKAGED: OnceLock<()> = OnceLock::new();
-        PACKAGED.get_or_init(|| {
-            package_fmus().expect("the FMUs package");
-        });
+        // The one packaging of this test process: two at once would race on the archives.
+        crate::package::tests::packaged();
         let dir = target_dir()
             .join("fmu-unpacked-tests")
             .join(format!("sweep-{test}-{}", std::process::id()));
