@@ -3,7 +3,7 @@
 use crate::fmi::error::FmiError;
 use crate::fmi::instance::Component;
 use crate::fmi::logging::Logger;
-use crate::fmi::state::{Call, State};
+use crate::fmi::state::{Call, Interface, State};
 use crate::fmi::types::{fmi2Component, fmi2OK, fmi2Status};
 use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -13,6 +13,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 pub struct Handle {
     logger: Logger,
     component: Box<dyn Component>,
+    /// The component's interface, fixed at instantiation; kept here so that the state check
+    /// of every call asks the component one thing, not two.
+    interface: Interface,
     poisoned: bool,
 }
 
@@ -20,6 +23,7 @@ impl Handle {
     pub fn new(logger: Logger, component: Box<dyn Component>) -> Box<Self> {
         Box::new(Self {
             logger,
+            interface: component.interface(),
             component,
             poisoned: false,
         })
@@ -71,7 +75,7 @@ impl Handle {
         } else {
             self.component.state()
         };
-        if !call.allowed(self.component.interface(), state) {
+        if !call.allowed(self.interface, state) {
             return self
                 .logger
                 .report(call.name(), &FmiError::IllegalCallSequence { state });
