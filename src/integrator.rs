@@ -21,20 +21,32 @@ use std::time::{Duration, Instant};
 /// `f` and `J` at one state share work (for the plant: the Stribeck exponential and the
 /// friction terms), so a system first evaluates a [`StiffSystem::Point`] at `y`, from which
 /// both follow. It depends on `y` alone, not on `t` or on inputs held over a step, so the
-/// last stage of one step serves the next step and the next communication step too.
+/// last stage of one step serves the next step and the next communication step too. What `f`
+/// takes from `t` alone is a [`StiffSystem::Forcing`], evaluated once per time point; where
+/// `∂f/∂t` is needed too it comes with it (for the plant: sine and cosine of one phase).
 pub trait StiffSystem<const N: usize> {
     /// What `f(t, y)` and `∂f/∂y` at `y` have in common.
     type Point: Copy;
+    /// What `f(t, y)` takes from `t`.
+    type Forcing: Copy;
     /// Solves with `W = I − γ·h·J`; [`Lu`] for a system without structure to exploit.
     type Factors: Solve<N>;
     /// The shared part at `y`.
     fn point(&self, y: &SVector<f64, N>) -> Self::Point;
-    /// `f(t, y)`, with `point` evaluated at `y`.
-    fn rhs(&self, t: f64, y: &SVector<f64, N>, point: &Self::Point) -> SVector<f64, N>;
+    /// The forcing at `t`.
+    fn forcing(&self, t: f64) -> Self::Forcing;
+    /// The forcing at `t` with `∂f/∂t` there (the systems here are affine in a forcing of `t`
+    /// alone, so `∂f/∂t` does not depend on `y`).
+    fn forcing_and_rate(&self, t: f64) -> (Self::Forcing, SVector<f64, N>);
+    /// `f(t, y)`, with `point` evaluated at `y` and `forcing` at `t`.
+    fn rhs(
+        &self,
+        y: &SVector<f64, N>,
+        point: &Self::Point,
+        forcing: &Self::Forcing,
+    ) -> SVector<f64, N>;
     /// `∂f/∂y` at `y`, with `point` evaluated at `y`.
     fn jacobian(&self, y: &SVector<f64, N>, point: &Self::Point) -> SMatrix<f64, N, N>;
-    /// `∂f/∂t` at `t` (the systems here are affine in a forcing of `t` alone).
-    fn time_derivative(&self, t: f64) -> SVector<f64, N>;
     /// Factors `W = I − gamma_h·J`; `None` if it is singular.
     fn factor(&self, jac: &SMatrix<f64, N, N>, gamma_h: f64) -> Option<Self::Factors>;
 }
@@ -158,65 +170,107 @@ const MAX_TIME_PER_CALL: Duration = Duration::from_secs(5);
 /// How many internal steps pass between two looks at the clock.
 const STEPS_PER_CLOCK_CHECK: u32 = 1024;
 
-/// `y` at `t` with what the next step needs of it: `f(t, y)` and the point it was evaluated from.
-#[derive(Debug, Clone, Copy)]
-pub struct Stage<const N: usize, P> {
+/// The forcing at `t` with `∂f/∂t` there: what a stage takes from its time point alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimePoint<const N: usize, F> {
     pub t: f64,
+    pub forcing: F,
+    /// `∂f/∂t` at `t`.
+    pub rate: SVector<f64, N>,
+}
+
+impl<const N: usize, F: Copy> TimePoint<N, F> {
+    pub fn at<S: StiffSystem<N, Forcing = F>>(system: &S, t: f64) -> Self {
+        let (forcing, rate) = system.forcing_and_rate(t);
+        Self { t, forcing, rate }
+    }
+}
+
+/// `y` at `t` with what the next step needs of it: `f(t, y)`, the point it was evaluated from
+/// and the time point.
+#[derive(Debug, Clone, Copy)]
+pub struct Stage<const N: usize, P, F> {
+    pub time: TimePoint<N, F>,
     pub y: SVector<f64, N>,
     pub f: SVector<f64, N>,
     pub point: P,
 }
 
-impl<const N: usize, P: Copy> Stage<N, P> {
-    /// The stage at `(t, y)`, reusing `point` when it was evaluated at exactly this `y`.
-    pub fn at<S: StiffSystem<N, Point = P>>(
+impl<const N: usize, P: Copy, F: Copy> Stage<N, P, F> {
+    /// The stage at `(t, y)`, reusing `point` when it was evaluated at exactly this `y` and
+    /// `time` when it is exactly at `t`.
+    pub fn at<S: StiffSystem<N, Point = P, Forcing = F>>(
         system: &S,
         t: f64,
         y: SVector<f64, N>,
         point: Option<P>,
+        time: Option<TimePoint<N, F>>,
     ) -> Self {
         let point = point.unwrap_or_else(|| system.point(&y));
+        let time = time
+            .filter(|time| time.t.to_bits() == t.to_bits())
+            .unwrap_or_else(|| TimePoint::at(system, t));
         Self {
-            t,
+            time,
             y,
-            f: system.rhs(t, &y, &point),
+            f: system.rhs(&y, &point, &time.forcing),
             point,
         }
+    }
+
+    pub fn t(&self) -> f64 {
+        self.time.t
     }
 }
 
 /// Result of one trial step: the new stage (`f` at the step's end, for FSAL) and the error estimate.
-pub struct TrialStep<const N: usize, P> {
-    pub end: Stage<N, P>,
+pub struct TrialStep<const N: usize, P, F> {
+    pub end: Stage<N, P, F>,
     pub error: SVector<f64, N>,
 }
 
 /// One step of size `h` from `start`, without error control.
 pub fn trial_step<const N: usize, S: StiffSystem<N>>(
     system: &S,
-    start: &Stage<N, S::Point>,
+    start: &Stage<N, S::Point, S::Forcing>,
     h: f64,
-) -> Result<TrialStep<N, S::Point>, IntegrationError> {
-    let Stage { t, y, f: f0, point } = *start;
+) -> Result<TrialStep<N, S::Point, S::Forcing>, IntegrationError> {
+    trial_step_to(system, start, h, start.t() + h)
+}
+
+/// One step of size `h` from `start` to `t_new` (`start.t + h`, or the end of the interval the
+/// step closes, which that sum may miss by rounding), without error control.
+fn trial_step_to<const N: usize, S: StiffSystem<N>>(
+    system: &S,
+    start: &Stage<N, S::Point, S::Forcing>,
+    h: f64,
+    t_new: f64,
+) -> Result<TrialStep<N, S::Point, S::Forcing>, IntegrationError> {
+    let Stage {
+        time,
+        y,
+        f: f0,
+        point,
+    } = *start;
+    let (t, dfdt) = (time.t, time.rate);
     let jac = system.jacobian(&y, &point);
-    let dfdt = system.time_derivative(t);
     let w = system
         .factor(&jac, h * D)
         .ok_or(IntegrationError::SingularMatrix { t })?;
 
     let k1 = w.solve(&(f0 + dfdt * (h * D)));
     let y1 = y + k1 * (0.5 * h);
-    let f1 = system.rhs(t + 0.5 * h, &y1, &system.point(&y1));
+    let f1 = system.rhs(&y1, &system.point(&y1), &system.forcing(t + 0.5 * h));
     let k2 = w.solve(&(f1 - k1)) + k1;
     let y_new = y + k2 * h;
     let point_new = system.point(&y_new);
-    let t_new = t + h;
-    let f2 = system.rhs(t_new, &y_new, &point_new);
+    let time_new = TimePoint::at(system, t_new);
+    let f2 = system.rhs(&y_new, &point_new, &time_new.forcing);
     let k3 = w.solve(&(f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0 + dfdt * (h * D)));
     let error = (k1 - k2 * 2.0 + k3) * (h / 6.0);
     Ok(TrialStep {
         end: Stage {
-            t: t_new,
+            time: time_new,
             y: y_new,
             f: f2,
             point: point_new,
@@ -274,23 +328,24 @@ impl<const N: usize> Rosenbrock23<N> {
     }
 
     /// Advances from `start` to `t_end` (> `start.t`) with error control, landing exactly on
-    /// `t_end`. Returns the state there with the point it was evaluated at, which a caller may
-    /// hand to [`Stage::at`] for the next call (first same as last).
+    /// `t_end`. Returns the stage there, whose point and time point a caller may hand to
+    /// [`Stage::at`] for the next call (first same as last); its `f` is that of this call's
+    /// system.
     pub fn advance<S: StiffSystem<N>>(
         &mut self,
         system: &S,
-        start: Stage<N, S::Point>,
+        start: Stage<N, S::Point, S::Forcing>,
         t_end: f64,
-    ) -> Result<(SVector<f64, N>, S::Point), IntegrationError> {
-        let span = t_end - start.t;
+    ) -> Result<Stage<N, S::Point, S::Forcing>, IntegrationError> {
+        let span = t_end - start.t();
         let mut stage = start;
         let mut h = self.next_step.unwrap_or(span).min(span);
         let mut steps = 0;
         // The clock is read first at the first budget check, so a call that ends sooner (every
         // call of an ordinary communication step) never reads it.
         let mut started: Option<Instant> = None;
-        while stage.t < t_end {
-            let t = stage.t;
+        while stage.t() < t_end {
+            let t = stage.t();
             steps += 1;
             if steps > MAX_STEPS_PER_CALL {
                 return Err(IntegrationError::TooManySteps {
@@ -314,7 +369,8 @@ impl<const N: usize> Rosenbrock23<N> {
                 return Err(IntegrationError::StepSizeUnderflow { t, h: h_try });
             }
             self.statistics.jacobians += 1;
-            let trial = trial_step(system, &stage, h_try)?;
+            let t_new = if last { t_end } else { t + h_try };
+            let trial = trial_step_to(system, &stage, h_try, t_new)?;
             let err = self.error_norm(&trial.error, &stage.y, &trial.end.y);
             if !err.is_finite() || !trial.end.y.iter().all(|v| v.is_finite()) {
                 // A blown-up trial is treated as a very large error: shrink hard and retry.
@@ -326,11 +382,8 @@ impl<const N: usize> Rosenbrock23<N> {
             if err <= 1.0 {
                 self.statistics.accepted += 1;
                 // FSAL: the trial's last stage is the next step's first, `f` included, as
-                // `t + h_try` is the next step's `t`; the last step lands on `t_end` instead.
+                // its time is the next step's `t` (the last step's is `t_end`).
                 stage = trial.end;
-                if last {
-                    stage.t = t_end;
-                }
                 // Remember the controller's proposal, not the shortened last step.
                 h = if last {
                     h.max(h_try) * factor
@@ -343,10 +396,10 @@ impl<const N: usize> Rosenbrock23<N> {
             }
         }
         if !stage.y.iter().all(|v| v.is_finite()) {
-            return Err(IntegrationError::NonFinite { t: stage.t });
+            return Err(IntegrationError::NonFinite { t: stage.t() });
         }
         self.next_step = Some(h);
-        Ok((stage.y, stage.point))
+        Ok(stage)
     }
 }
 
@@ -363,16 +416,21 @@ mod tests {
 
     impl StiffSystem<2> for Linear {
         type Point = ();
+        /// `cos(t)`.
+        type Forcing = f64;
         type Factors = Lu<2>;
         fn point(&self, _y: &Vector2<f64>) {}
-        fn rhs(&self, t: f64, y: &Vector2<f64>, _: &()) -> Vector2<f64> {
-            self.a * y + self.b * t.cos()
+        fn forcing(&self, t: f64) -> f64 {
+            t.cos()
+        }
+        fn forcing_and_rate(&self, t: f64) -> (f64, Vector2<f64>) {
+            (t.cos(), -self.b * t.sin())
+        }
+        fn rhs(&self, y: &Vector2<f64>, _: &(), cos: &f64) -> Vector2<f64> {
+            self.a * y + self.b * *cos
         }
         fn jacobian(&self, _y: &Vector2<f64>, _: &()) -> Matrix2<f64> {
             self.a
-        }
-        fn time_derivative(&self, t: f64) -> Vector2<f64> {
-            -self.b * t.sin()
         }
         fn factor(&self, jac: &Matrix2<f64>, gamma_h: f64) -> Option<Lu<2>> {
             Lu::of(jac, gamma_h)
@@ -409,9 +467,9 @@ mod tests {
         for k in 0..20 {
             let t = k as f64 * 0.1;
             y = integ
-                .advance(&sys, Stage::at(&sys, t, y, None), t + 0.1)
+                .advance(&sys, Stage::at(&sys, t, y, None, None), t + 0.1)
                 .unwrap()
-                .0;
+                .y;
         }
         let t = 2.0;
         let e1 = (y[0] - exact(-1.0, 1.0, 1.0, t)).abs();
@@ -464,7 +522,7 @@ mod tests {
             let h = 1.0 / n as f64;
             let mut y = y0;
             for k in 0..n {
-                let start = Stage::at(&sys, k as f64 * h, y, None);
+                let start = Stage::at(&sys, k as f64 * h, y, None, None);
                 y = trial_step(&sys, &start, h).unwrap().end.y;
             }
             y
@@ -485,7 +543,7 @@ mod tests {
         let sys = stiff_problem();
         let y0 = Vector2::new(1.0, 2.0);
         let h = 1e-3;
-        let step = trial_step(&sys, &Stage::at(&sys, 0.0, y0, None), h).unwrap();
+        let step = trial_step(&sys, &Stage::at(&sys, 0.0, y0, None, None), h).unwrap();
         let true_err = (step.end.y[0] - exact(-1.0, 1.0, 1.0, h)).abs();
         let est = step.error[0].abs();
         assert!(
@@ -509,17 +567,23 @@ mod budget_tests {
 
     impl StiffSystem<1> for Slow {
         type Point = ();
+        /// `cos(ω·t)`.
+        type Forcing = f64;
         type Factors = Lu<1>;
         fn point(&self, _y: &Vector1<f64>) {}
-        fn rhs(&self, t: f64, _y: &Vector1<f64>, _: &()) -> Vector1<f64> {
+        fn forcing(&self, t: f64) -> f64 {
+            (self.omega * t).cos()
+        }
+        fn forcing_and_rate(&self, t: f64) -> (f64, Vector1<f64>) {
+            let (sin, cos) = (self.omega * t).sin_cos();
+            (cos, Vector1::new(-self.omega * sin))
+        }
+        fn rhs(&self, _y: &Vector1<f64>, _: &(), cos: &f64) -> Vector1<f64> {
             std::thread::sleep(self.delay);
-            Vector1::new((self.omega * t).cos())
+            Vector1::new(*cos)
         }
         fn jacobian(&self, _y: &Vector1<f64>, _: &()) -> Matrix1<f64> {
             Matrix1::zeros()
-        }
-        fn time_derivative(&self, t: f64) -> Vector1<f64> {
-            Vector1::new(-self.omega * (self.omega * t).sin())
         }
         fn factor(&self, jac: &Matrix1<f64>, gamma_h: f64) -> Option<Lu<1>> {
             Lu::of(jac, gamma_h)
@@ -539,7 +603,7 @@ mod budget_tests {
             absolute: Vector1::repeat(1e-14),
         });
         let started = Instant::now();
-        let start = Stage::at(&system, 0.0, Vector1::zeros(), None);
+        let start = Stage::at(&system, 0.0, Vector1::zeros(), None, None);
         let result = integrator.advance(&system, start, 10.0);
         let elapsed = started.elapsed();
         let Err(IntegrationError::TimeBudgetExceeded { t, seconds }) = result else {

@@ -1,6 +1,8 @@
 //! The VCM actuator with LuGre pivot friction (paper eq. 1–4, SPEC §1).
 
-use crate::integrator::{IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, Tolerances};
+use crate::integrator::{
+    IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, TimePoint, Tolerances,
+};
 use crate::params::{check, ParameterError, Rule};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -245,15 +247,32 @@ impl Solve<3> for ReducedW {
 
 impl StiffSystem<3> for HeldInputs<'_> {
     type Point = Friction;
+    /// The built-in disturbance `d(t)`.
+    type Forcing = f64;
     type Factors = ReducedW;
 
     fn point(&self, y: &Vector3<f64>) -> Friction {
         Friction::at(self.params, &PlantState::from_vector(y))
     }
 
-    fn rhs(&self, t: f64, y: &Vector3<f64>, friction: &Friction) -> Vector3<f64> {
+    fn forcing(&self, t: f64) -> f64 {
+        self.params.disturbance(t)
+    }
+
+    /// `d(t)` and `∂f/∂t = (0, −ḋ(t)/m, 0)` from one sine-and-cosine of the phase.
+    fn forcing_and_rate(&self, t: f64) -> (f64, Vector3<f64>) {
         let p = self.params;
-        let accel = (self.net_input - friction.force - p.disturbance(t)) / p.mass;
+        let (sin, cos) = (p.disturbance_omega * t).sin_cos();
+        let d_dot = p.disturbance_amplitude * p.disturbance_omega * cos;
+        (
+            p.disturbance_amplitude * sin,
+            Vector3::new(0.0, -d_dot / p.mass, 0.0),
+        )
+    }
+
+    fn rhs(&self, y: &Vector3<f64>, friction: &Friction, disturbance: &f64) -> Vector3<f64> {
+        let p = self.params;
+        let accel = (self.net_input - friction.force - disturbance) / p.mass;
         Vector3::new(y[1], accel, friction.bristle_rate)
     }
 
@@ -294,12 +313,6 @@ impl StiffSystem<3> for HeldInputs<'_> {
         )
     }
 
-    fn time_derivative(&self, t: f64) -> Vector3<f64> {
-        let p = self.params;
-        let d_dot = p.disturbance_amplitude * p.disturbance_omega * (p.disturbance_omega * t).cos();
-        Vector3::new(0.0, -d_dot / p.mass, 0.0)
-    }
-
     fn factor(&self, jac: &Matrix3<f64>, gamma_h: f64) -> Option<ReducedW> {
         ReducedW::of(jac, gamma_h)
     }
@@ -320,11 +333,20 @@ pub struct Plant {
     params: PlantParams,
     state: PlantState,
     integrator: Rosenbrock23<3>,
-    /// The friction terms at the end of the last step, with the state they were evaluated at:
-    /// the next step starts from them (they depend on neither `u` nor `t`). Derived, so not
-    /// serialised; a restored plant evaluates them afresh, to the same bits.
+    /// What the end of the last step evaluated that the next step can start from: derived, so
+    /// not serialised; a restored plant evaluates it afresh, to the same bits.
     #[serde(skip)]
-    last_friction: Option<(PlantState, Friction)>,
+    last_end: Option<LastEnd>,
+}
+
+/// The parts of the last step's final stage that depend on neither `u` nor `d_ext`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LastEnd {
+    /// The friction terms, with the state they were evaluated at.
+    state: PlantState,
+    friction: Friction,
+    /// The disturbance and `∂f/∂t` at the step's end time.
+    time: TimePoint<3, f64>,
 }
 
 impl Plant {
@@ -346,7 +368,7 @@ impl Plant {
             params,
             state: initial,
             integrator: Rosenbrock23::new(tolerances),
-            last_friction: None,
+            last_end: None,
         })
     }
 
@@ -383,13 +405,19 @@ impl Plant {
         let bits =
             |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
         let friction = self
-            .last_friction
-            .filter(|(at, _)| bits(at) == bits(&self.state))
-            .map(|(_, friction)| friction);
-        let start = Stage::at(&system, t, self.state.to_vector(), friction);
-        let (y, friction) = self.integrator.advance(&system, start, t + h)?;
-        self.state = PlantState::from_vector(&y);
-        self.last_friction = Some((self.state, friction));
+            .last_end
+            .filter(|last| bits(&last.state) == bits(&self.state))
+            .map(|last| last.friction);
+        // `Stage::at` reuses the time point only at exactly the same `t`.
+        let time = self.last_end.map(|last| last.time);
+        let start = Stage::at(&system, t, self.state.to_vector(), friction, time);
+        let end = self.integrator.advance(&system, start, t + h)?;
+        self.state = PlantState::from_vector(&end.y);
+        self.last_end = Some(LastEnd {
+            state: self.state,
+            friction: end.point,
+            time: end.time,
+        });
         Ok(())
     }
 }
@@ -404,7 +432,7 @@ pub fn state_derivative(
 ) -> Vector3<f64> {
     let system = HeldInputs { params, net_input };
     let y = state.to_vector();
-    system.rhs(t, &y, &system.point(&y))
+    system.rhs(&y, &system.point(&y), &system.forcing(t))
 }
 
 /// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
@@ -536,7 +564,7 @@ mod tests {
                 let mut ym = y;
                 yp[j] += step;
                 ym[j] -= step;
-                let f = |y: &Vector3<f64>| sys.rhs(0.2, y, &sys.point(y));
+                let f = |y: &Vector3<f64>| sys.rhs(y, &sys.point(y), &sys.forcing(0.2));
                 let fd = (f(&yp) - f(&ym)) / (2.0 * step);
                 for i in 0..3 {
                     let scale = jac[(i, j)].abs().max(1.0);
@@ -570,20 +598,23 @@ mod tests {
 
     impl StiffSystem<1> for FrozenMotion<'_> {
         type Point = ();
+        type Forcing = ();
         type Factors = crate::integrator::Lu<1>;
         fn point(&self, _y: &nalgebra::Vector1<f64>) {}
 
-        fn rhs(&self, _t: f64, y: &nalgebra::Vector1<f64>, _: &()) -> nalgebra::Vector1<f64> {
+        fn forcing(&self, _t: f64) {}
+
+        fn forcing_and_rate(&self, _t: f64) -> ((), nalgebra::Vector1<f64>) {
+            ((), nalgebra::Vector1::zeros())
+        }
+
+        fn rhs(&self, y: &nalgebra::Vector1<f64>, _: &(), _: &()) -> nalgebra::Vector1<f64> {
             nalgebra::Vector1::new(bristle_rate(self.params, &self.state(y[0])))
         }
 
         fn jacobian(&self, _y: &nalgebra::Vector1<f64>, _: &()) -> nalgebra::Matrix1<f64> {
             let rate = self.params.alpha(self.position, self.velocity) * self.velocity.abs();
             nalgebra::Matrix1::new(-rate)
-        }
-
-        fn time_derivative(&self, _t: f64) -> nalgebra::Vector1<f64> {
-            nalgebra::Vector1::zeros()
         }
 
         fn factor(
@@ -673,8 +704,8 @@ mod tests {
             // Out to 20 time constants, checking the transient on the way.
             let dt = 0.5 / rate;
             for _ in 0..40 {
-                let start = crate::integrator::Stage::at(&system, t, z, None);
-                z = integrator.advance(&system, start, t + dt).unwrap().0;
+                let start = crate::integrator::Stage::at(&system, t, z, None, None);
+                z = integrator.advance(&system, start, t + dt).unwrap().y;
                 t += dt;
                 let exact = z_ss + (z0 - z_ss) * (-rate * t).exp();
                 assert!(
