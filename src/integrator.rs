@@ -253,6 +253,10 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         point,
     } = *start;
     let (t, dfdt) = (time.t, time.rate);
+    // What the stages take from `t` alone first: across these calls (libm's sine and cosine
+    // for the plant) every floating-point register is caller-saved, and now few are live.
+    let forcing_mid = system.forcing(t + 0.5 * h);
+    let time_new = TimePoint::at(system, t_new);
     let jac = system.jacobian(&y, &point);
     let w = system
         .factor(&jac, h * D)
@@ -260,11 +264,10 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
 
     let k1 = w.solve(&(f0 + dfdt * (h * D)));
     let y1 = y + k1 * (0.5 * h);
-    let f1 = system.rhs(&y1, &system.point(&y1), &system.forcing(t + 0.5 * h));
+    let f1 = system.rhs(&y1, &system.point(&y1), &forcing_mid);
     let k2 = w.solve(&(f1 - k1)) + k1;
     let y_new = y + k2 * h;
     let point_new = system.point(&y_new);
-    let time_new = TimePoint::at(system, t_new);
     let f2 = system.rhs(&y_new, &point_new, &time_new.forcing);
     let k3 = w.solve(&(f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0 + dfdt * (h * D)));
     let error = (k1 - k2 * 2.0 + k3) * (h / 6.0);

@@ -92,8 +92,22 @@ impl PlantParams {
 
     /// Position factor `1 + κ·x²/(1 + x²)` of α (Remark 1).
     fn position_factor(&self, position: f64) -> f64 {
+        // Plain LuGre (κ = 0) gives exactly 1 at every finite x: skip the division.
+        if self.kappa == 0.0 {
+            return 1.0;
+        }
         let x2 = position * position;
         1.0 + self.kappa * x2 / (1.0 + x2)
+    }
+
+    /// `∂α/∂x = σ0/g·κ·2x/(1 + x²)²`, with `g = g(ẋ)`.
+    fn dalpha_dx(&self, position: f64, stribeck: f64) -> f64 {
+        // Exactly ±0 at every finite x for plain LuGre (κ = 0): skip the division.
+        if self.kappa == 0.0 {
+            return 0.0;
+        }
+        let x = position;
+        self.sigma0 / stribeck * self.kappa * 2.0 * x / (1.0 + x * x).powi(2)
     }
 
     /// `α(x, ẋ) = σ0/g(ẋ)·(1 + κ·x²/(1 + x²))` (eq. 2, generalised).
@@ -289,7 +303,7 @@ impl StiffSystem<3> for HeldInputs<'_> {
             * stribeck_shape
             * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
         let dalpha_dv = -alpha / g * dg_dv;
-        let dalpha_dx = p.sigma0 / g * p.kappa * 2.0 * x / (1.0 + x * x).powi(2);
+        let dalpha_dx = p.dalpha_dx(x, g);
         // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
         let abs_v = v.abs();
         let dzdot_dx = -dalpha_dx * abs_v * z;
