@@ -188,7 +188,7 @@ impl<const N: usize, F: Copy> TimePoint<N, F> {
 
 /// `y` at `t` with what the next step needs of it: `f(t, y)`, the point it was evaluated from
 /// and the time point.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stage<const N: usize, P, F> {
     pub time: TimePoint<N, F>,
     pub y: SVector<f64, N>,
@@ -330,18 +330,18 @@ impl<const N: usize> Rosenbrock23<N> {
         (sum / N as f64).sqrt()
     }
 
-    /// Advances from `start` to `t_end` (> `start.t`) with error control, landing exactly on
-    /// `t_end`. Returns the stage there, whose point and time point a caller may hand to
-    /// [`Stage::at`] for the next call (first same as last); its `f` is that of this call's
-    /// system.
+    /// Advances `stage` to `t_end` (> `stage.t`) with error control, landing exactly on `t_end`:
+    /// on success `stage` is the stage there, whose point and time point a caller may hand to
+    /// [`Stage::at`] for the next call (first same as last; its `f` is that of this call's
+    /// system). Advanced in place, as the stage is most of what a step moves through memory; on
+    /// an error it is the last accepted stage before it.
     pub fn advance<S: StiffSystem<N>>(
         &mut self,
         system: &S,
-        start: Stage<N, S::Point, S::Forcing>,
+        stage: &mut Stage<N, S::Point, S::Forcing>,
         t_end: f64,
-    ) -> Result<Stage<N, S::Point, S::Forcing>, IntegrationError> {
-        let span = t_end - start.t();
-        let mut stage = start;
+    ) -> Result<(), IntegrationError> {
+        let span = t_end - stage.t();
         let mut h = self.next_step.unwrap_or(span).min(span);
         let mut steps = 0;
         // The clock is read first at the first budget check, so a call that ends sooner (every
@@ -373,7 +373,7 @@ impl<const N: usize> Rosenbrock23<N> {
             }
             self.statistics.jacobians += 1;
             let t_new = if last { t_end } else { t + h_try };
-            let trial = trial_step_to(system, &stage, h_try, t_new)?;
+            let trial = trial_step_to(system, stage, h_try, t_new)?;
             let err = self.error_norm(&trial.error, &stage.y, &trial.end.y);
             if !err.is_finite() || !trial.end.y.iter().all(|v| v.is_finite()) {
                 // A blown-up trial is treated as a very large error: shrink hard and retry.
@@ -386,7 +386,7 @@ impl<const N: usize> Rosenbrock23<N> {
                 self.statistics.accepted += 1;
                 // FSAL: the trial's last stage is the next step's first, `f` included, as
                 // its time is the next step's `t` (the last step's is `t_end`).
-                stage = trial.end;
+                *stage = trial.end;
                 // Remember the controller's proposal, not the shortened last step.
                 h = if last {
                     h.max(h_try) * factor
@@ -402,7 +402,7 @@ impl<const N: usize> Rosenbrock23<N> {
             return Err(IntegrationError::NonFinite { t: stage.t() });
         }
         self.next_step = Some(h);
-        Ok(stage)
+        Ok(())
     }
 }
 
@@ -469,10 +469,9 @@ mod tests {
         // Communication steps of 0.1 s are 5·10⁴ times the stiff time constant.
         for k in 0..20 {
             let t = k as f64 * 0.1;
-            y = integ
-                .advance(&sys, Stage::at(&sys, t, y, None, None), t + 0.1)
-                .unwrap()
-                .y;
+            let mut stage = Stage::at(&sys, t, y, None, None);
+            integ.advance(&sys, &mut stage, t + 0.1).unwrap();
+            y = stage.y;
         }
         let t = 2.0;
         let e1 = (y[0] - exact(-1.0, 1.0, 1.0, t)).abs();
@@ -606,8 +605,8 @@ mod budget_tests {
             absolute: Vector1::repeat(1e-14),
         });
         let started = Instant::now();
-        let start = Stage::at(&system, 0.0, Vector1::zeros(), None, None);
-        let result = integrator.advance(&system, start, 10.0);
+        let mut stage = Stage::at(&system, 0.0, Vector1::zeros(), None, None);
+        let result = integrator.advance(&system, &mut stage, 10.0);
         let elapsed = started.elapsed();
         let Err(IntegrationError::TimeBudgetExceeded { t, seconds }) = result else {
             panic!("expected the time budget to stop the call, got {result:?}");

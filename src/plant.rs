@@ -1,8 +1,6 @@
 //! The VCM actuator with LuGre pivot friction (paper eq. 1–4, SPEC §1).
 
-use crate::integrator::{
-    IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, TimePoint, Tolerances,
-};
+use crate::integrator::{IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, Tolerances};
 use crate::params::{check, ParameterError, Rule};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -347,20 +345,12 @@ pub struct Plant {
     params: PlantParams,
     state: PlantState,
     integrator: Rosenbrock23<3>,
-    /// What the end of the last step evaluated that the next step can start from: derived, so
-    /// not serialised; a restored plant evaluates it afresh, to the same bits.
+    /// The last step's final stage, from which the next step starts where it can: its friction
+    /// terms if the state is still bit for bit the same, its disturbance and `∂f/∂t` if it
+    /// starts at the same time (neither depends on `u` or `d_ext`). Derived, so not serialised;
+    /// a restored plant evaluates them afresh, to the same bits.
     #[serde(skip)]
-    last_end: Option<LastEnd>,
-}
-
-/// The parts of the last step's final stage that depend on neither `u` nor `d_ext`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct LastEnd {
-    /// The friction terms, with the state they were evaluated at.
-    state: PlantState,
-    friction: Friction,
-    /// The disturbance and `∂f/∂t` at the step's end time.
-    time: TimePoint<3, f64>,
+    last_end: Option<Stage<3, Friction, f64>>,
 }
 
 impl Plant {
@@ -418,20 +408,21 @@ impl Plant {
         // Bit for bit the state the friction was evaluated at (so also −0.0 ≠ 0.0).
         let bits =
             |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
+        let y = self.state.to_vector();
         let friction = self
             .last_end
-            .filter(|last| bits(&last.state) == bits(&self.state))
-            .map(|last| last.friction);
+            .filter(|last| bits(&PlantState::from_vector(&last.y)) == bits(&self.state))
+            .map(|last| last.point);
         // `Stage::at` reuses the time point only at exactly the same `t`.
         let time = self.last_end.map(|last| last.time);
-        let start = Stage::at(&system, t, self.state.to_vector(), friction, time);
-        let end = self.integrator.advance(&system, start, t + h)?;
-        self.state = PlantState::from_vector(&end.y);
-        self.last_end = Some(LastEnd {
-            state: self.state,
-            friction: end.point,
-            time: end.time,
-        });
+        let stage = self
+            .last_end
+            .insert(Stage::at(&system, t, y, friction, time));
+        if let Err(error) = self.integrator.advance(&system, stage, t + h) {
+            self.last_end = None;
+            return Err(error);
+        }
+        self.state = PlantState::from_vector(&stage.y);
         Ok(())
     }
 }
@@ -718,8 +709,9 @@ mod tests {
             // Out to 20 time constants, checking the transient on the way.
             let dt = 0.5 / rate;
             for _ in 0..40 {
-                let start = crate::integrator::Stage::at(&system, t, z, None, None);
-                z = integrator.advance(&system, start, t + dt).unwrap().y;
+                let mut stage = crate::integrator::Stage::at(&system, t, z, None, None);
+                integrator.advance(&system, &mut stage, t + dt).unwrap();
+                z = stage.y;
                 t += dt;
                 let exact = z_ss + (z0 - z_ss) * (-rate * t).exp();
                 assert!(
