@@ -213,6 +213,19 @@ struct HeldInputs<'a> {
     params: &'a PlantParams,
     /// Control force `u` plus the negated external disturbance: `u − d_ext`.
     net_input: f64,
+    /// `1/m`, once per step rather than a division in each of the six places that scale by it
+    /// (a product rounds differently from the quotient, by at most an ulp; exact for m = 1).
+    inverse_mass: f64,
+}
+
+impl<'a> HeldInputs<'a> {
+    fn new(params: &'a PlantParams, net_input: f64) -> Self {
+        Self {
+            params,
+            net_input,
+            inverse_mass: 1.0 / params.mass,
+        }
+    }
 }
 
 /// `W = I − c·J` factored for the plant's Jacobian, whose first row is `(0, 1, 0)` (`ẋ = v`
@@ -223,8 +236,8 @@ pub struct ReducedW {
     /// `J10`, `J20`: how `k0` enters the two remaining equations.
     j10: f64,
     j20: f64,
-    /// Inverse of the 2×2 system. Cramer's rule (nalgebra's closed-form 2×2 inverse) is
-    /// forward stable for 2×2 systems, so it needs neither pivoting nor a loop.
+    /// Inverse of the 2×2 system. Cramer's rule (the closed-form 2×2 inverse) is forward
+    /// stable for 2×2 systems, so it needs neither pivoting nor a loop.
     inverse: Matrix2<f64>,
 }
 
@@ -238,7 +251,18 @@ impl ReducedW {
             -c * jac[(2, 1)] - c * c * j20,
             1.0 - c * jac[(2, 2)],
         );
-        let inverse = reduced.try_inverse()?;
+        // One division by the determinant rather than four (nalgebra's `try_inverse`).
+        let determinant = reduced.determinant();
+        if determinant == 0.0 {
+            return None;
+        }
+        let scale = 1.0 / determinant;
+        let inverse = Matrix2::new(
+            reduced[(1, 1)] * scale,
+            -reduced[(0, 1)] * scale,
+            -reduced[(1, 0)] * scale,
+            reduced[(0, 0)] * scale,
+        );
         Some(Self {
             c,
             j10,
@@ -278,13 +302,12 @@ impl StiffSystem<3> for HeldInputs<'_> {
         let d_dot = p.disturbance_amplitude * p.disturbance_omega * cos;
         (
             p.disturbance_amplitude * sin,
-            Vector3::new(0.0, -d_dot / p.mass, 0.0),
+            Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0),
         )
     }
 
     fn rhs(&self, y: &Vector3<f64>, friction: &Friction, disturbance: &f64) -> Vector3<f64> {
-        let p = self.params;
-        let accel = (self.net_input - friction.force - disturbance) / p.mass;
+        let accel = (self.net_input - friction.force - disturbance) * self.inverse_mass;
         Vector3::new(y[1], accel, friction.bristle_rate)
     }
 
@@ -311,14 +334,14 @@ impl StiffSystem<3> for HeldInputs<'_> {
         let dh_dx = p.sigma1 * dzdot_dx;
         let dh_dv = p.sigma1 * dzdot_dv + p.sigma2;
         let dh_dz = p.sigma0 + p.sigma1 * dzdot_dz;
-        let m = p.mass;
+        let inverse_mass = self.inverse_mass;
         Matrix3::new(
             0.0,
             1.0,
             0.0,
-            -dh_dx / m,
-            -dh_dv / m,
-            -dh_dz / m,
+            -dh_dx * inverse_mass,
+            -dh_dv * inverse_mass,
+            -dh_dz * inverse_mass,
             dzdot_dx,
             dzdot_dv,
             dzdot_dz,
@@ -401,10 +424,7 @@ impl Plant {
         control: f64,
         external_disturbance: f64,
     ) -> Result<(), IntegrationError> {
-        let system = HeldInputs {
-            params: &self.params,
-            net_input: control - external_disturbance,
-        };
+        let system = HeldInputs::new(&self.params, control - external_disturbance);
         // Bit for bit the state the friction was evaluated at (so also −0.0 ≠ 0.0).
         let bits =
             |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
@@ -435,7 +455,7 @@ pub fn state_derivative(
     t: f64,
     net_input: f64,
 ) -> Vector3<f64> {
-    let system = HeldInputs { params, net_input };
+    let system = HeldInputs::new(params, net_input);
     let y = state.to_vector();
     system.rhs(&y, &system.point(&y), &system.forcing(t))
 }
@@ -443,10 +463,7 @@ pub fn state_derivative(
 /// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
 /// the input; `∂f/∂u = (0, 1/m, 0)`). At `ẋ = 0` it takes `d|ẋ|/dẋ = 0`.
 pub fn state_jacobian(params: &PlantParams, state: &PlantState) -> Matrix3<f64> {
-    let system = HeldInputs {
-        params,
-        net_input: 0.0,
-    };
+    let system = HeldInputs::new(params, 0.0);
     let y = state.to_vector();
     system.jacobian(&y, &system.point(&y))
 }
@@ -547,10 +564,7 @@ mod tests {
 
     /// The ODE of `params` under a constant net input.
     fn held(params: &PlantParams) -> HeldInputs<'_> {
-        HeldInputs {
-            params,
-            net_input: 1.3,
-        }
+        HeldInputs::new(params, 1.3)
     }
 
     #[test]
