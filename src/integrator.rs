@@ -323,8 +323,11 @@ impl<const N: usize> Rosenbrock23<N> {
     ) -> f64 {
         let mut sum = 0.0;
         for i in 0..N {
-            let scale = self.tolerances.absolute[i]
-                + self.tolerances.relative * y[i].abs().max(y_new[i].abs());
+            // A plain comparison rather than `f64::max`'s NaN rule: a NaN in `y_new` comes
+            // with one in `error`, and the norm is NaN (a rejected step) either way.
+            let (a, b) = (y[i].abs(), y_new[i].abs());
+            let size = if a >= b { a } else { b };
+            let scale = self.tolerances.absolute[i] + self.tolerances.relative * size;
             sum += (error[i] / scale).powi(2);
         }
         (sum / N as f64).sqrt()

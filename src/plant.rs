@@ -164,8 +164,6 @@ pub struct Friction {
     stribeck_shape: f64,
     /// `g(ẋ)`.
     stribeck: f64,
-    /// `1 + κ·x²/(1 + x²)`.
-    position_factor: f64,
     /// `α(x, ẋ)`.
     alpha: f64,
     /// `ż` (4).
@@ -190,7 +188,6 @@ impl Friction {
         Self {
             stribeck_shape,
             stribeck,
-            position_factor,
             alpha,
             bristle_rate,
             force: p.sigma0 * z + p.sigma1 * bristle_rate + p.sigma2 * v,
@@ -328,7 +325,14 @@ impl StiffSystem<3> for HeldInputs<'_> {
         // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
         let abs_v = v.abs();
         let dzdot_dx = -dalpha_dx * abs_v * z;
-        let sgn_v = if v == 0.0 { 0.0 } else { v.signum() };
+        // sgn(ẋ), with sgn(0) = 0 (NaN cannot reach here: the state is finite).
+        let sgn_v = if v > 0.0 {
+            1.0
+        } else if v < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
         let dzdot_dv = 1.0 - z * (dalpha_dv * abs_v + alpha * sgn_v);
         let dzdot_dz = -alpha * abs_v;
         let dh_dx = p.sigma1 * dzdot_dx;
