@@ -317,14 +317,8 @@ impl StiffSystem<3> for HeldInputs<'_> {
             alpha,
             ..
         } = *friction;
-        let dg_dv = (p.stiction - p.coulomb)
-            * stribeck_shape
-            * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
-        let dalpha_dv = -alpha / g * dg_dv;
-        let dalpha_dx = p.dalpha_dx(x, g);
         // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
         let abs_v = v.abs();
-        let dzdot_dx = -dalpha_dx * abs_v * z;
         // sgn(ẋ), with sgn(0) = 0 (NaN cannot reach here: the state is finite).
         let sgn_v = if v > 0.0 {
             1.0
@@ -333,7 +327,20 @@ impl StiffSystem<3> for HeldInputs<'_> {
         } else {
             0.0
         };
-        let dzdot_dv = 1.0 - z * (dalpha_dv * abs_v + alpha * sgn_v);
+        // ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is exactly 0, so
+        // is ∂α/∂ẋ, and |ẋ| > 0 makes α·sgn(ẋ) nonzero: adding ±0 to it changes no bit.
+        let dzdot_dv_factor = if stribeck_shape == 0.0 {
+            alpha * sgn_v
+        } else {
+            let dg_dv = (p.stiction - p.coulomb)
+                * stribeck_shape
+                * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
+            let dalpha_dv = -alpha / g * dg_dv;
+            dalpha_dv * abs_v + alpha * sgn_v
+        };
+        let dalpha_dx = p.dalpha_dx(x, g);
+        let dzdot_dx = -dalpha_dx * abs_v * z;
+        let dzdot_dv = 1.0 - z * dzdot_dv_factor;
         let dzdot_dz = -alpha * abs_v;
         let dh_dx = p.sigma1 * dzdot_dx;
         let dh_dv = p.sigma1 * dzdot_dv + p.sigma2;
