@@ -327,9 +327,9 @@ impl StiffSystem<3> for HeldInputs<'_> {
         } else {
             0.0
         };
-        // ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is exactly 0, so
+        // ∂(α·|ẋ|)/∂ẋ = ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is exactly 0, so
         // is ∂α/∂ẋ, and |ẋ| > 0 makes α·sgn(ẋ) nonzero: adding ±0 to it changes no bit.
-        let dzdot_dv_factor = if stribeck_shape == 0.0 {
+        let dalpha_abs_v_dv = if stribeck_shape == 0.0 {
             alpha * sgn_v
         } else {
             let dg_dv = (p.stiction - p.coulomb)
@@ -340,7 +340,7 @@ impl StiffSystem<3> for HeldInputs<'_> {
         };
         let dalpha_dx = p.dalpha_dx(x, g);
         let dzdot_dx = -dalpha_dx * abs_v * z;
-        let dzdot_dv = 1.0 - z * dzdot_dv_factor;
+        let dzdot_dv = 1.0 - z * dalpha_abs_v_dv;
         let dzdot_dz = -alpha * abs_v;
         let dh_dx = p.sigma1 * dzdot_dx;
         let dh_dv = p.sigma1 * dzdot_dv + p.sigma2;
