@@ -327,8 +327,8 @@ impl StiffSystem<3> for HeldInputs<'_> {
         } else {
             0.0
         };
-        // ∂(α·|ẋ|)/∂ẋ = ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is exactly 0, so
-        // is ∂α/∂ẋ, and |ẋ| > 0 makes α·sgn(ẋ) nonzero: adding ±0 to it changes no bit.
+        // ∂(α·|ẋ|)/∂ẋ = ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is
+        // exactly 0, so is ∂α/∂ẋ, and |ẋ| > 0 makes α·sgn(ẋ) nonzero: adding ±0 changes no bit.
         let dalpha_abs_v_dv = if stribeck_shape == 0.0 {
             alpha * sgn_v
         } else {
