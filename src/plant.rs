@@ -233,8 +233,8 @@ pub struct ReducedW {
     /// `J10`, `J20`: how `k0` enters the two remaining equations.
     j10: f64,
     j20: f64,
-    /// Inverse of the 2×2 system. Cramer's rule (the closed-form 2×2 inverse) is forward
-    /// stable for 2×2 systems, so it needs neither pivoting nor a loop.
+    /// Inverse of the 2×2 system. Cramer's rule (nalgebra's closed-form 2×2 inverse) is
+    /// forward stable for 2×2 systems, so it needs neither pivoting nor a loop.
     inverse: Matrix2<f64>,
 }
 
@@ -248,18 +248,7 @@ impl ReducedW {
             -c * jac[(2, 1)] - c * c * j20,
             1.0 - c * jac[(2, 2)],
         );
-        // One division by the determinant rather than four (nalgebra's `try_inverse`).
-        let determinant = reduced.determinant();
-        if determinant == 0.0 {
-            return None;
-        }
-        let scale = 1.0 / determinant;
-        let inverse = Matrix2::new(
-            reduced[(1, 1)] * scale,
-            -reduced[(0, 1)] * scale,
-            -reduced[(1, 0)] * scale,
-            reduced[(0, 0)] * scale,
-        );
+        let inverse = reduced.try_inverse()?;
         Some(Self {
             c,
             j10,
