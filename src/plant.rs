@@ -811,6 +811,46 @@ mod tests {
         );
     }
 
+    #[test]
+    fn starting_from_the_last_end_stage_changes_no_bit() {
+        // One plant reuses its last step's friction terms and time point; the other forgets
+        // them before every step. With t = k·h as an importer passes it, t + h of the previous
+        // step sometimes is and sometimes is not the next t bit for bit: both paths are taken.
+        let params = PlantParams {
+            mass: 0.37,
+            ..PlantParams::default()
+        };
+        let mut reusing = Plant::new(params, PlantState::default()).unwrap();
+        let mut fresh = reusing;
+        let h = 1e-4;
+        let (mut same_time, mut other_time) = (0, 0);
+        for k in 0..5000 {
+            let t = k as f64 * h;
+            match reusing.last_end {
+                Some(last) if last.time.t.to_bits() == t.to_bits() => same_time += 1,
+                Some(_) => other_time += 1,
+                None => {}
+            }
+            let u = 3.0 * (40.0 * t).sin();
+            reusing.advance(t, h, u, 0.05).unwrap();
+            fresh.last_end = None;
+            fresh.advance(t, h, u, 0.05).unwrap();
+            let bits = |p: &Plant| {
+                let s = p.state();
+                [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits)
+            };
+            assert_eq!(bits(&reusing), bits(&fresh), "step {k}");
+        }
+        assert_eq!(
+            reusing.integrator().statistics,
+            fresh.integrator().statistics
+        );
+        assert!(
+            same_time > 1000 && other_time > 100,
+            "{same_time} / {other_time}"
+        );
+    }
+
     /// Runs the plant under u = 2 sin(5t) with communication step `h` to t_end.
     fn forced_run(h: f64, t_end: f64, tolerances: Tolerances<3>) -> PlantState {
         let mut plant =
