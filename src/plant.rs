@@ -90,8 +90,22 @@ impl PlantParams {
 
     /// Position factor `1 + κ·x²/(1 + x²)` of α (Remark 1).
     fn position_factor(&self, position: f64) -> f64 {
+        // Plain LuGre (κ = 0) gives exactly 1 at every finite x: skip the division.
+        if self.kappa == 0.0 {
+            return 1.0;
+        }
         let x2 = position * position;
         1.0 + self.kappa * x2 / (1.0 + x2)
+    }
+
+    /// `∂α/∂x = σ0/g·κ·2x/(1 + x²)²`, with `g = g(ẋ)`.
+    fn dalpha_dx(&self, position: f64, stribeck: f64) -> f64 {
+        // Exactly ±0 at every finite x for plain LuGre (κ = 0): skip the division.
+        if self.kappa == 0.0 {
+            return 0.0;
+        }
+        let x = position;
+        self.sigma0 / stribeck * self.kappa * 2.0 * x / (1.0 + x * x).powi(2)
     }
 
     /// `α(x, ẋ) = σ0/g(ẋ)·(1 + κ·x²/(1 + x²))` (eq. 2, generalised).
@@ -150,8 +164,6 @@ pub struct Friction {
     stribeck_shape: f64,
     /// `g(ẋ)`.
     stribeck: f64,
-    /// `1 + κ·x²/(1 + x²)`.
-    position_factor: f64,
     /// `α(x, ẋ)`.
     alpha: f64,
     /// `ż` (4).
@@ -176,7 +188,6 @@ impl Friction {
         Self {
             stribeck_shape,
             stribeck,
-            position_factor,
             alpha,
             bristle_rate,
             force: p.sigma0 * z + p.sigma1 * bristle_rate + p.sigma2 * v,
@@ -199,6 +210,19 @@ struct HeldInputs<'a> {
     params: &'a PlantParams,
     /// Control force `u` plus the negated external disturbance: `u − d_ext`.
     net_input: f64,
+    /// `1/m`, once per step rather than a division in each of the six places that scale by it
+    /// (a product rounds differently from the quotient, by at most an ulp; exact for m = 1).
+    inverse_mass: f64,
+}
+
+impl<'a> HeldInputs<'a> {
+    fn new(params: &'a PlantParams, net_input: f64) -> Self {
+        Self {
+            params,
+            net_input,
+            inverse_mass: 1.0 / params.mass,
+        }
+    }
 }
 
 /// `W = I − c·J` factored for the plant's Jacobian, whose first row is `(0, 1, 0)` (`ẋ = v`
@@ -245,15 +269,31 @@ impl Solve<3> for ReducedW {
 
 impl StiffSystem<3> for HeldInputs<'_> {
     type Point = Friction;
+    /// The built-in disturbance `d(t)`.
+    type Forcing = f64;
     type Factors = ReducedW;
 
     fn point(&self, y: &Vector3<f64>) -> Friction {
         Friction::at(self.params, &PlantState::from_vector(y))
     }
 
-    fn rhs(&self, t: f64, y: &Vector3<f64>, friction: &Friction) -> Vector3<f64> {
+    fn forcing(&self, t: f64) -> f64 {
+        self.params.disturbance(t)
+    }
+
+    /// `d(t)` and `∂f/∂t = (0, −ḋ(t)/m, 0)` from one sine-and-cosine of the phase.
+    fn forcing_and_rate(&self, t: f64) -> (f64, Vector3<f64>) {
         let p = self.params;
-        let accel = (self.net_input - friction.force - p.disturbance(t)) / p.mass;
+        let (sin, cos) = (p.disturbance_omega * t).sin_cos();
+        let d_dot = p.disturbance_amplitude * p.disturbance_omega * cos;
+        (
+            p.disturbance_amplitude * sin,
+            Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0),
+        )
+    }
+
+    fn rhs(&self, y: &Vector3<f64>, friction: &Friction, disturbance: &f64) -> Vector3<f64> {
+        let accel = (self.net_input - friction.force - disturbance) * self.inverse_mass;
         Vector3::new(y[1], accel, friction.bristle_rate)
     }
 
@@ -266,38 +306,46 @@ impl StiffSystem<3> for HeldInputs<'_> {
             alpha,
             ..
         } = *friction;
-        let dg_dv = (p.stiction - p.coulomb)
-            * stribeck_shape
-            * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
-        let dalpha_dv = -alpha / g * dg_dv;
-        let dalpha_dx = p.sigma0 / g * p.kappa * 2.0 * x / (1.0 + x * x).powi(2);
         // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
         let abs_v = v.abs();
+        // sgn(ẋ), with sgn(0) = 0 (NaN cannot reach here: the state is finite).
+        let sgn_v = if v > 0.0 {
+            1.0
+        } else if v < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        // ∂(α·|ẋ|)/∂ẋ = ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is
+        // exactly 0, so is ∂α/∂ẋ, and |ẋ| > 0 makes α·sgn(ẋ) nonzero: adding ±0 changes no bit.
+        let dalpha_abs_v_dv = if stribeck_shape == 0.0 {
+            alpha * sgn_v
+        } else {
+            let dg_dv = (p.stiction - p.coulomb)
+                * stribeck_shape
+                * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
+            let dalpha_dv = -alpha / g * dg_dv;
+            dalpha_dv * abs_v + alpha * sgn_v
+        };
+        let dalpha_dx = p.dalpha_dx(x, g);
         let dzdot_dx = -dalpha_dx * abs_v * z;
-        let sgn_v = if v == 0.0 { 0.0 } else { v.signum() };
-        let dzdot_dv = 1.0 - z * (dalpha_dv * abs_v + alpha * sgn_v);
+        let dzdot_dv = 1.0 - z * dalpha_abs_v_dv;
         let dzdot_dz = -alpha * abs_v;
         let dh_dx = p.sigma1 * dzdot_dx;
         let dh_dv = p.sigma1 * dzdot_dv + p.sigma2;
         let dh_dz = p.sigma0 + p.sigma1 * dzdot_dz;
-        let m = p.mass;
+        let inverse_mass = self.inverse_mass;
         Matrix3::new(
             0.0,
             1.0,
             0.0,
-            -dh_dx / m,
-            -dh_dv / m,
-            -dh_dz / m,
+            -dh_dx * inverse_mass,
+            -dh_dv * inverse_mass,
+            -dh_dz * inverse_mass,
             dzdot_dx,
             dzdot_dv,
             dzdot_dz,
         )
-    }
-
-    fn time_derivative(&self, t: f64) -> Vector3<f64> {
-        let p = self.params;
-        let d_dot = p.disturbance_amplitude * p.disturbance_omega * (p.disturbance_omega * t).cos();
-        Vector3::new(0.0, -d_dot / p.mass, 0.0)
     }
 
     fn factor(&self, jac: &Matrix3<f64>, gamma_h: f64) -> Option<ReducedW> {
@@ -320,11 +368,12 @@ pub struct Plant {
     params: PlantParams,
     state: PlantState,
     integrator: Rosenbrock23<3>,
-    /// The friction terms at the end of the last step, with the state they were evaluated at:
-    /// the next step starts from them (they depend on neither `u` nor `t`). Derived, so not
-    /// serialised; a restored plant evaluates them afresh, to the same bits.
+    /// The last step's final stage, from which the next step starts where it can: its friction
+    /// terms if the state is still bit for bit the same, its disturbance and `∂f/∂t` if it
+    /// starts at the same time (neither depends on `u` or `d_ext`). Derived, so not serialised;
+    /// a restored plant evaluates them afresh, to the same bits.
     #[serde(skip)]
-    last_friction: Option<(PlantState, Friction)>,
+    last_end: Option<Stage<3, Friction, f64>>,
 }
 
 impl Plant {
@@ -346,7 +395,7 @@ impl Plant {
             params,
             state: initial,
             integrator: Rosenbrock23::new(tolerances),
-            last_friction: None,
+            last_end: None,
         })
     }
 
@@ -375,21 +424,25 @@ impl Plant {
         control: f64,
         external_disturbance: f64,
     ) -> Result<(), IntegrationError> {
-        let system = HeldInputs {
-            params: &self.params,
-            net_input: control - external_disturbance,
-        };
+        let system = HeldInputs::new(&self.params, control - external_disturbance);
         // Bit for bit the state the friction was evaluated at (so also −0.0 ≠ 0.0).
         let bits =
             |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
+        let y = self.state.to_vector();
         let friction = self
-            .last_friction
-            .filter(|(at, _)| bits(at) == bits(&self.state))
-            .map(|(_, friction)| friction);
-        let start = Stage::at(&system, t, self.state.to_vector(), friction);
-        let (y, friction) = self.integrator.advance(&system, start, t + h)?;
-        self.state = PlantState::from_vector(&y);
-        self.last_friction = Some((self.state, friction));
+            .last_end
+            .filter(|last| bits(&PlantState::from_vector(&last.y)) == bits(&self.state))
+            .map(|last| last.point);
+        // `Stage::at` reuses the time point only at exactly the same `t`.
+        let time = self.last_end.map(|last| last.time);
+        let stage = self
+            .last_end
+            .insert(Stage::at(&system, t, y, friction, time));
+        if let Err(error) = self.integrator.advance(&system, stage, t + h) {
+            self.last_end = None;
+            return Err(error);
+        }
+        self.state = PlantState::from_vector(&stage.y);
         Ok(())
     }
 }
@@ -402,18 +455,15 @@ pub fn state_derivative(
     t: f64,
     net_input: f64,
 ) -> Vector3<f64> {
-    let system = HeldInputs { params, net_input };
+    let system = HeldInputs::new(params, net_input);
     let y = state.to_vector();
-    system.rhs(t, &y, &system.point(&y))
+    system.rhs(&y, &system.point(&y), &system.forcing(t))
 }
 
 /// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
 /// the input; `∂f/∂u = (0, 1/m, 0)`). At `ẋ = 0` it takes `d|ẋ|/dẋ = 0`.
 pub fn state_jacobian(params: &PlantParams, state: &PlantState) -> Matrix3<f64> {
-    let system = HeldInputs {
-        params,
-        net_input: 0.0,
-    };
+    let system = HeldInputs::new(params, 0.0);
     let y = state.to_vector();
     system.jacobian(&y, &system.point(&y))
 }
@@ -514,10 +564,7 @@ mod tests {
 
     /// The ODE of `params` under a constant net input.
     fn held(params: &PlantParams) -> HeldInputs<'_> {
-        HeldInputs {
-            params,
-            net_input: 1.3,
-        }
+        HeldInputs::new(params, 1.3)
     }
 
     #[test]
@@ -536,7 +583,7 @@ mod tests {
                 let mut ym = y;
                 yp[j] += step;
                 ym[j] -= step;
-                let f = |y: &Vector3<f64>| sys.rhs(0.2, y, &sys.point(y));
+                let f = |y: &Vector3<f64>| sys.rhs(y, &sys.point(y), &sys.forcing(0.2));
                 let fd = (f(&yp) - f(&ym)) / (2.0 * step);
                 for i in 0..3 {
                     let scale = jac[(i, j)].abs().max(1.0);
@@ -570,20 +617,23 @@ mod tests {
 
     impl StiffSystem<1> for FrozenMotion<'_> {
         type Point = ();
+        type Forcing = ();
         type Factors = crate::integrator::Lu<1>;
         fn point(&self, _y: &nalgebra::Vector1<f64>) {}
 
-        fn rhs(&self, _t: f64, y: &nalgebra::Vector1<f64>, _: &()) -> nalgebra::Vector1<f64> {
+        fn forcing(&self, _t: f64) {}
+
+        fn forcing_and_rate(&self, _t: f64) -> ((), nalgebra::Vector1<f64>) {
+            ((), nalgebra::Vector1::zeros())
+        }
+
+        fn rhs(&self, y: &nalgebra::Vector1<f64>, _: &(), _: &()) -> nalgebra::Vector1<f64> {
             nalgebra::Vector1::new(bristle_rate(self.params, &self.state(y[0])))
         }
 
         fn jacobian(&self, _y: &nalgebra::Vector1<f64>, _: &()) -> nalgebra::Matrix1<f64> {
             let rate = self.params.alpha(self.position, self.velocity) * self.velocity.abs();
             nalgebra::Matrix1::new(-rate)
-        }
-
-        fn time_derivative(&self, _t: f64) -> nalgebra::Vector1<f64> {
-            nalgebra::Vector1::zeros()
         }
 
         fn factor(
@@ -673,8 +723,9 @@ mod tests {
             // Out to 20 time constants, checking the transient on the way.
             let dt = 0.5 / rate;
             for _ in 0..40 {
-                let start = crate::integrator::Stage::at(&system, t, z, None);
-                z = integrator.advance(&system, start, t + dt).unwrap().0;
+                let mut stage = crate::integrator::Stage::at(&system, t, z, None, None);
+                integrator.advance(&system, &mut stage, t + dt).unwrap();
+                z = stage.y;
                 t += dt;
                 let exact = z_ss + (z0 - z_ss) * (-rate * t).exp();
                 assert!(
@@ -757,6 +808,46 @@ mod tests {
             s.position >= spring && s.position < 1.2 * spring,
             "x = {:e}",
             s.position
+        );
+    }
+
+    #[test]
+    fn starting_from_the_last_end_stage_changes_no_bit() {
+        // One plant reuses its last step's friction terms and time point; the other forgets
+        // them before every step. With t = k·h as an importer passes it, t + h of the previous
+        // step sometimes is and sometimes is not the next t bit for bit: both paths are taken.
+        let params = PlantParams {
+            mass: 0.37,
+            ..PlantParams::default()
+        };
+        let mut reusing = Plant::new(params, PlantState::default()).unwrap();
+        let mut fresh = reusing;
+        let h = 1e-4;
+        let (mut same_time, mut other_time) = (0, 0);
+        for k in 0..5000 {
+            let t = k as f64 * h;
+            match reusing.last_end {
+                Some(last) if last.time.t.to_bits() == t.to_bits() => same_time += 1,
+                Some(_) => other_time += 1,
+                None => {}
+            }
+            let u = 3.0 * (40.0 * t).sin();
+            reusing.advance(t, h, u, 0.05).unwrap();
+            fresh.last_end = None;
+            fresh.advance(t, h, u, 0.05).unwrap();
+            let bits = |p: &Plant| {
+                let s = p.state();
+                [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits)
+            };
+            assert_eq!(bits(&reusing), bits(&fresh), "step {k}");
+        }
+        assert_eq!(
+            reusing.integrator().statistics,
+            fresh.integrator().statistics
+        );
+        assert!(
+            same_time > 1000 && other_time > 100,
+            "{same_time} / {other_time}"
         );
     }
 
