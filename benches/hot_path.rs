@@ -5,7 +5,7 @@
 //!   `fmi2SetReal` and `fmi2DoStep`, as ns per step and as a real-time factor, next to the same
 //!   loop run natively (`closed_loop::run`);
 //! - the plant alone: one `fmi2DoStep` (with `fmi2SetReal(u)`) replaying that loop's `u(t)`;
-//! - the controller alone: set x, v; get u; `fmi2DoStep`, for 3×3 … 10×10 RBF nodes, with the
+//! - the controller alone: set x, v; get u; `fmi2DoStep`, for 3×3 … 21×21 RBF nodes, with the
 //!   cost per node so linearity in the node count can be read off.
 //!
 //! `--case loop|plant|controller5|native` runs only that case, once, without timing: for
@@ -276,7 +276,7 @@ fn main() {
             let plant = median_and_fastest(repetitions, || ffi_plant(&controls));
             println!("plant SetReal(u) + DoStep: {}", ns(plant));
             let mut per_node = Vec::new();
-            for n in [3, 5, 7, 10] {
+            for n in [3, 5, 7, 10, 11, 21] {
                 let controller = median_and_fastest(repetitions, || ffi_controller(n, steps));
                 let nodes = (n * n) as f64;
                 println!(

@@ -107,7 +107,7 @@
     <ScalarVariable name="sigma_w" valueReference="22" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_nodes" valueReference="23" description="Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 10" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_nodes" valueReference="23" description="Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 21" causality="parameter" variability="fixed" initial="exact">
       <Integer start="5"/>
     </ScalarVariable>
     <ScalarVariable name="rbf_x_span" valueReference="24" description="Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">

@@ -254,16 +254,16 @@ impl Relaxation {
 
 impl Relaxation {
     /// [`Relaxation::apply`] to every weight `ŵ_i` with `c_i = drive·s_i`: `c_i/a` is
-    /// `s_i·(drive/a)`, one division per step instead of one per node.
+    /// `s_i·(drive/a)`, one division per step instead of one per node, and the factor is
+    /// applied once per row of the lattice.
     fn apply_each(&self, basis: &Basis, weights: &mut NodeVector, drive: f64) {
         match self.decay {
             None => {
-                let rate = drive * self.h;
-                basis.update_weights(weights, |w, s| *w += s * rate);
+                basis.update_weights_scaled(weights, drive * self.h, |w, s| *w += s);
             }
             Some(decay) => {
                 let target = drive / self.a;
-                basis.update_weights(weights, |w, s| *w += (s * target - *w) * decay);
+                basis.update_weights_scaled(weights, target, |w, s| *w += (s - *w) * decay);
             }
         }
     }
@@ -455,6 +455,53 @@ mod tests {
     }
 
     #[test]
+    fn each_weight_follows_eq_21_with_its_own_gaussian_on_every_lattice_size() {
+        for n in [1, 5, 11, crate::rbf::MAX_NODES_PER_AXIS] {
+            let lattice = RbfLattice {
+                nodes_per_axis: n,
+                ..RbfLattice::default()
+            };
+            let params = AdaptiveParams {
+                lattice,
+                ..Default::default()
+            };
+            let initial = InitialEstimates {
+                weight: 0.25,
+                ..Default::default()
+            };
+            let mut c =
+                AdaptiveController::with_initial(params, Reference::default(), initial).unwrap();
+            let y = Measurement {
+                position: 0.3,
+                velocity: -1.7,
+            };
+            let h = 1e-3;
+            let eval = c.step(0.0, y, h);
+            let abs_r = eval.filtered_error.abs();
+            // ŵ' = γ(s_i|r| − σ_w ŵ), solved exactly over h from 0.25, s_i from eq. (6).
+            let a = params.gamma * params.sigma_w;
+            let weights = &c.estimates().weights;
+            for i in 0..MAX_NODES {
+                let expected = if i < lattice.node_count() {
+                    let (cx, cv) = lattice.centre_of(i);
+                    let d2 = (y.position - cx).powi(2) + (y.velocity - cv).powi(2);
+                    let s = (-d2 / lattice.width.powi(2)).exp();
+                    let target = params.gamma * s * abs_r / a;
+                    target + (0.25 - target) * (-a * h).exp()
+                } else {
+                    0.0
+                };
+                let tolerance = 1e-14 * expected.abs().max(1e-300);
+                assert!(
+                    (weights[i] - expected).abs() <= tolerance,
+                    "{n}x{n}, node {i}: {} vs {expected}",
+                    weights[i]
+                );
+            }
+        }
+    }
+
+    #[test]
     fn leakage_bounds_the_estimates_under_persistent_error() {
         // With r held the estimates converge to c/a, the σ-modification equilibrium.
         let mut c = controller();
@@ -494,7 +541,7 @@ mod tests {
     #[test]
     fn oversized_lattice_is_an_error_not_a_panic() {
         let lattice = RbfLattice {
-            nodes_per_axis: 11,
+            nodes_per_axis: crate::rbf::MAX_NODES_PER_AXIS + 1,
             ..Default::default()
         };
         let params = AdaptiveParams {

@@ -4,9 +4,11 @@ use crate::params::{check, ParameterError, Rule};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-/// Largest lattice size per input dimension.
-pub const MAX_NODES_PER_AXIS: usize = 10;
-/// Capacity of the fixed-size basis and weight vectors.
+/// Largest lattice size per input dimension: the 21×21 lattice is the largest the issue
+/// benchmarks. A step touches only the n² nodes in use, so the capacity costs no time, only
+/// the weights' memory (3.5 KB per controller).
+pub const MAX_NODES_PER_AXIS: usize = 21;
+/// Capacity of the fixed-size weight vector.
 pub const MAX_NODES: usize = MAX_NODES_PER_AXIS * MAX_NODES_PER_AXIS;
 
 /// A vector over the network's nodes; only the first `node_count()` entries are used.
@@ -99,7 +101,14 @@ struct Axis {
     /// `exp(−2Δ²/η²)`: the factor by which the ratio of neighbouring Gaussians shrinks from
     /// one pair of nodes to the next.
     ratio_step: f64,
+    /// `ratio_step^(k·RESTART_EVERY)` for k = 1, 2, …, each from its own exponential.
+    jumps: [f64; RESTARTS],
 }
+
+/// Nodes a walk's ratio recurrence runs before its ratio is taken afresh from the first one.
+const RESTART_EVERY: usize = 8;
+/// Fresh ratios a walk over [`MAX_NODES_PER_AXIS`] − 1 nodes on one side needs.
+const RESTARTS: usize = (MAX_NODES_PER_AXIS - 2) / RESTART_EVERY;
 
 /// Below this `ratio_step`, the ratio on one side of the nearest node is computed directly
 /// rather than as `ratio_step` over the other side's, which could underflow to 0.
@@ -112,46 +121,37 @@ impl Axis {
         } else {
             0.0
         };
+        let exponent = -2.0 * spacing * spacing * inv_width2;
         Self {
             span,
             spacing,
             inv_spacing: if spacing > 0.0 { 1.0 / spacing } else { 0.0 },
-            ratio_step: (-2.0 * spacing * spacing * inv_width2).exp(),
+            ratio_step: exponent.exp(),
+            jumps: std::array::from_fn(|k| (((k + 1) * RESTART_EVERY) as f64 * exponent).exp()),
         }
     }
 
-    /// `exp(−(input − c_i)²/η²)` for the first `n` centres `c_i`, into `out`.
+    /// The walk over this axis's `n ≥ 1` Gaussians `exp(−(input − c_i)²/η²)` outwards from
+    /// the centre nearest `input`, and `input`'s distance `d` to that centre.
     ///
-    /// The Gaussian of the nearest centre is computed directly, the others by the recurrence of
-    /// a uniform lattice: with `d = input − c_i`, `g_{i+1}/g_i = exp((2dΔ − Δ²)/η²)`, and
-    /// moving one node on multiplies that ratio by `exp(−2Δ²/η²)`. Going outwards from the
-    /// nearest centre every ratio is at most 1, so nothing overflows, and two exponentials per
-    /// axis (three when a tiny `ratio_step` could underflow) replace one per node.
-    fn gaussians(
-        &self,
-        n: usize,
-        input: f64,
-        inv_width2: f64,
-        out: &mut [f64; MAX_NODES_PER_AXIS],
-    ) {
-        let n = n.min(MAX_NODES_PER_AXIS);
-        if n == 0 {
-            return;
-        }
-        let last = n - 1;
+    /// With `d = input − c_i`, `g_{i+1}/g_i = exp((2dΔ − Δ²)/η²)`, and moving one node on
+    /// multiplies that ratio by `exp(−2Δ²/η²)`. Going outwards from the nearest centre every
+    /// ratio is at most 1, so nothing overflows, and one exponential (two when a tiny
+    /// `ratio_step` could underflow) replaces one per node.
+    #[inline(always)]
+    fn walk(&self, n: usize, input: f64, inv_width2: f64) -> (Walk, f64) {
+        let last = n.max(1) - 1;
         // NaN saturates to 0 in the cast: any node then, as every value is NaN anyway.
         // Rounded by truncating after the clamp to [0, last] (`round` is a libm call on
         // baseline x86-64); any node would do, the nearest keeps the recurrence short.
         let nearest =
             ((input + self.span) * self.inv_spacing + 0.5).clamp(0.0, last as f64) as usize;
         let d = input - centre(n, nearest, self.span);
-        out[nearest] = (-d * d * inv_width2).exp();
-        if n == 1 {
-            return;
-        }
         let (spacing, step) = (self.spacing, self.ratio_step);
         let exponent = |sign: f64| (sign * 2.0 * d - spacing) * spacing * inv_width2;
-        let (up, down) = if nearest == 0 {
+        let (up, down) = if last == 0 {
+            (0.0, 0.0)
+        } else if nearest == 0 {
             (exponent(1.0).exp(), 0.0)
         } else if nearest == last {
             (0.0, exponent(-1.0).exp())
@@ -165,16 +165,85 @@ impl Axis {
             let down = exponent(-1.0).exp();
             (step / down, down)
         };
-        let mut ratio = up;
-        for i in nearest + 1..n {
-            out[i] = out[i - 1] * ratio;
-            ratio *= step;
+        let walk = Walk {
+            nearest,
+            up,
+            down,
+            step,
+            jumps: self.jumps,
+        };
+        (walk, d)
+    }
+}
+
+/// One axis of `S` in the recurrence's form: from the node `nearest`, each neighbour's
+/// Gaussian is the previous one times a ratio that shrinks by `step` per node.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct Walk {
+    nearest: usize,
+    /// `g_{nearest+1}/g_nearest`.
+    up: f64,
+    /// `g_{nearest−1}/g_nearest`.
+    down: f64,
+    /// `exp(−2Δ²/η²)`.
+    step: f64,
+    /// `step^(k·RESTART_EVERY)`, k = 1, 2, …: every product of the ratio's recurrence adds a
+    /// rounding that all later nodes inherit, so its error grows with the square of the
+    /// walk's length; a long walk takes its ratio afresh as the first ratio times these.
+    jumps: [f64; RESTARTS],
+}
+
+impl Walk {
+    /// `start·g_i/g_nearest` for every node `i < out.len()`, into `out`.
+    #[inline]
+    fn fill(&self, out: &mut [f64], start: f64) {
+        let n = out.len();
+        if n == 0 {
+            return;
         }
-        let mut ratio = down;
-        for i in (0..nearest).rev() {
-            out[i] = out[i + 1] * ratio;
-            ratio *= step;
+        let nearest = self.nearest.min(n - 1);
+        out[nearest] = start;
+        // Outwards in segments of `RESTART_EVERY` nodes, each segment's first ratio fresh.
+        let (mut value, mut from, mut k) = (start, nearest + 1, 0);
+        while from < n {
+            let to = (from + RESTART_EVERY).min(n);
+            let mut ratio = self.up * self.jump(k);
+            for g in &mut out[from..to] {
+                value *= ratio;
+                ratio *= self.step;
+                *g = value;
+            }
+            (from, k) = (to, k + 1);
         }
+        let (mut value, mut to, mut k) = (start, nearest, 0);
+        while to > 0 {
+            let from = to.saturating_sub(RESTART_EVERY);
+            let mut ratio = self.down * self.jump(k);
+            for g in out[from..to].iter_mut().rev() {
+                value *= ratio;
+                ratio *= self.step;
+                *g = value;
+            }
+            (to, k) = (from, k + 1);
+        }
+    }
+
+    /// `step^(k·RESTART_EVERY)`.
+    #[inline(always)]
+    fn jump(&self, k: usize) -> f64 {
+        match k {
+            0 => 1.0,
+            // A decoded walk longer than the capacity is never filled: the basis caps n.
+            _ => self.jumps[(k - 1).min(RESTARTS - 1)],
+        }
+    }
+
+    /// `start·g_i/g_nearest` for the first `n` nodes; zero past them.
+    #[inline(always)]
+    fn values(&self, n: usize, start: f64) -> AxisValues {
+        let mut out = [0.0; MAX_NODES_PER_AXIS];
+        self.fill(&mut out[..n.min(MAX_NODES_PER_AXIS)], start);
+        out
     }
 }
 
@@ -203,31 +272,37 @@ impl RbfNetwork {
 
     /// `S(x, ẋ)` of eq. (6).
     pub fn basis(&self, position: f64, velocity: f64) -> Basis {
-        // The Gaussian of a squared distance factorises over the two inputs, so 2n
-        // one-dimensional Gaussians give all n² node values.
+        // The Gaussian of a squared distance factorises over the two inputs: every node is
+        // the nearest node's value, one exponential of both distances, times one ratio of
+        // each axis's walk.
         let n = self.nodes_per_axis;
-        let mut basis = Basis {
+        let (along_x, dx) = self.x.walk(n, position, self.inv_width2);
+        let (along_v, dv) = self.v.walk(n, velocity, self.inv_width2);
+        Basis {
             nodes_per_axis: n,
-            along_x: [0.0; MAX_NODES_PER_AXIS],
-            along_v: [0.0; MAX_NODES_PER_AXIS],
-        };
-        self.x
-            .gaussians(n, position, self.inv_width2, &mut basis.along_x);
-        self.v
-            .gaussians(n, velocity, self.inv_width2, &mut basis.along_v);
-        basis
+            peak: (-(dx * dx + dv * dv) * self.inv_width2).exp(),
+            along_x,
+            along_v,
+        }
     }
 }
 
-/// `S(x, ẋ)` in factored form: node `i = ix·n + iv` is `s_i = along_x[ix]·along_v[iv]`.
+/// `S(x, ẋ)` in factored form: node `i = ix·n + iv` is `s_i = s_x[ix]·s_v[iv]`, where the
+/// walk along `x` starts from the nearest node's value `peak` and the walk along `ẋ` from 1.
+/// Its size does not depend on `n`: an evaluation holds and copies only these few numbers.
 ///
 /// Serialisable because a controller FMU's state holds the evaluation its `u` was held from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Basis {
     nodes_per_axis: usize,
-    along_x: [f64; MAX_NODES_PER_AXIS],
-    along_v: [f64; MAX_NODES_PER_AXIS],
+    /// `s` of the node nearest `(x, ẋ)`.
+    peak: f64,
+    along_x: Walk,
+    along_v: Walk,
 }
+
+/// One axis's factors, the first `n` entries used.
+type AxisValues = [f64; MAX_NODES_PER_AXIS];
 
 impl Basis {
     /// Nodes per input dimension `n`.
@@ -240,39 +315,70 @@ impl Basis {
         self.nodes_per_axis * self.nodes_per_axis
     }
 
-    /// `s_i` for every node in order.
-    pub fn nodes(&self) -> impl Iterator<Item = f64> + '_ {
-        let n = self.nodes_per_axis;
-        self.along_x[..n]
-            .iter()
-            .flat_map(move |&sx| self.along_v[..n].iter().map(move |&sv| sx * sv))
+    /// `n` as far as the capacity holds it (a decoded basis may claim more nodes).
+    fn held_per_axis(&self) -> usize {
+        self.nodes_per_axis.min(MAX_NODES_PER_AXIS)
     }
 
-    /// Calls `update(ŵ_i, s_i)` for every node `i` in order.
-    pub fn update_weights(&self, weights: &mut NodeVector, mut update: impl FnMut(&mut f64, f64)) {
-        let n = self.nodes_per_axis;
+    /// `s_i` for every node in order.
+    pub fn nodes(&self) -> impl Iterator<Item = f64> {
+        let n = self.held_per_axis();
+        let along_x = self.along_x.values(n, self.peak);
+        let along_v = self.along_v.values(n, 1.0);
+        (0..n).flat_map(move |ix| (0..n).map(move |iv| along_x[ix] * along_v[iv]))
+    }
+
+    /// Calls `update(ŵ_i, s_i)` for every node `i`.
+    pub fn update_weights(&self, weights: &mut NodeVector, update: impl FnMut(&mut f64, f64)) {
+        self.update_weights_scaled(weights, 1.0, update);
+    }
+
+    /// Calls `update(ŵ_i, (scale·s_x)·s_v)` for every node `i` in order (`scale·s_i` up to
+    /// rounding), with the scale applied once per row of the lattice rather than per node.
+    pub fn update_weights_scaled(
+        &self,
+        weights: &mut NodeVector,
+        scale: f64,
+        mut update: impl FnMut(&mut f64, f64),
+    ) {
+        let n = self.held_per_axis();
         if n == 0 {
             return;
         }
-        let rows = weights.as_mut_slice()[..n * n].chunks_exact_mut(n);
-        for (row, &sx) in rows.zip(&self.along_x[..n]) {
-            for (w, &sv) in row.iter_mut().zip(&self.along_v[..n]) {
-                update(w, sx * sv);
+        let (mut along_x, mut along_v) = ([0.0; MAX_NODES_PER_AXIS], [0.0; MAX_NODES_PER_AXIS]);
+        self.along_x.fill(&mut along_x[..n], self.peak);
+        self.along_v.fill(&mut along_v[..n], 1.0);
+        let (along_x, along_v) = (&along_x[..n], &along_v[..n]);
+        let weights = &mut weights.as_mut_slice()[..n * n];
+        for ix in 0..n {
+            let c = along_x[ix] * scale;
+            let row = &mut weights[ix * n..][..n];
+            for iv in 0..n {
+                update(&mut row[iv], c * along_v[iv]);
             }
         }
     }
 
-    /// `Ŵᵀ·S` over the used nodes, one partial sum per row of the lattice.
+    /// `Ŵᵀ·S` over the used nodes: per row of the lattice, the weights against the factors
+    /// along `ẋ`, times the row's factor along `x`.
     pub fn dot(&self, weights: &NodeVector) -> f64 {
-        let n = self.nodes_per_axis;
+        let n = self.held_per_axis();
+        if n == 0 {
+            return 0.0;
+        }
+        let (mut along_x, mut along_v) = ([0.0; MAX_NODES_PER_AXIS], [0.0; MAX_NODES_PER_AXIS]);
+        self.along_x.fill(&mut along_x[..n], self.peak);
+        self.along_v.fill(&mut along_v[..n], 1.0);
+        let (along_x, along_v) = (&along_x[..n], &along_v[..n]);
+        let weights = &weights.as_slice()[..n * n];
         let mut total = 0.0;
-        for (ix, &sx) in self.along_x[..n].iter().enumerate() {
-            let row = &weights.as_slice()[ix * n..(ix + 1) * n];
+        for ix in 0..n {
+            let row = &weights[ix * n..][..n];
             let mut partial = 0.0;
-            for (w, &sv) in row.iter().zip(&self.along_v[..n]) {
-                partial += w * (sx * sv);
+            for iv in 0..n {
+                partial += row[iv] * along_v[iv];
             }
-            total += partial;
+            total += along_x[ix] * partial;
         }
         total
     }
@@ -308,33 +414,48 @@ mod tests {
             .all(|&e| e == 0.0));
     }
 
+    /// `exp(−‖(x, ẋ) − μ_i‖²/η²)` of eq. (6) for node `i`, straight from the formula.
+    fn direct(lattice: &RbfLattice, node: usize, x: f64, v: f64) -> f64 {
+        let (cx, cv) = lattice.centre_of(node);
+        let d2 = (x - cx).powi(2) + (v - cv).powi(2);
+        (-d2 / lattice.width.powi(2)).exp()
+    }
+
+    /// Inputs inside and far outside `lattice`: each input swept across three times its span
+    /// plus five widths, the other held at the origin, inside and outside.
+    fn inputs(lattice: &RbfLattice, steps: usize) -> Vec<(f64, f64)> {
+        let reach = |span: f64| 3.0 * span + 5.0 * lattice.width;
+        let sweep = |span: f64| {
+            (0..=steps).map(move |k| -reach(span) + 2.0 * reach(span) * k as f64 / steps as f64)
+        };
+        let (rx, rv) = (reach(lattice.x_span), reach(lattice.v_span));
+        let mut inputs = Vec::new();
+        for held in [0.0, 0.37, -1.0] {
+            inputs.extend(sweep(lattice.x_span).map(|x| (x, held * rv)));
+            inputs.extend(sweep(lattice.v_span).map(|v| (held * rx, v)));
+        }
+        inputs
+    }
+
     /// The largest deviation of the recurrence from `exp` node by node, relative to the value
-    /// and to `exp`'s own condition `max(1, |ln g|)` (an argument rounded by one ulp moves
-    /// `g = exp(−a)` by `a` ulps), over inputs inside and far outside `lattice` where the direct
-    /// value is a normal number; and the plain relative deviation of the values above 10⁻⁶.
+    /// and to `exp`'s own condition `max(1, |ln s|)` (an argument rounded by one ulp moves
+    /// `s = exp(−a)` by `a` ulps), over [`inputs`] where the direct value is a normal number;
+    /// and the plain relative deviation of the values above 10⁻⁶.
     fn recurrence_deviation(lattice: &RbfLattice) -> (f64, f64) {
         let network = lattice.network();
-        let n = lattice.nodes_per_axis;
-        let inv_width2 = 1.0 / (lattice.width * lattice.width);
         let (mut conditioned, mut significant): (f64, f64) = (0.0, 0.0);
-        for (axis, span) in [(network.x, lattice.x_span), (network.v, lattice.v_span)] {
-            let reach = 3.0 * span + 5.0 * lattice.width;
-            for k in 0..=4000 {
-                let input = -reach + 2.0 * reach * k as f64 / 4000.0;
-                let mut out = [f64::NAN; MAX_NODES_PER_AXIS];
-                axis.gaussians(n, input, inv_width2, &mut out);
-                for (i, &value) in out.iter().enumerate().take(n) {
-                    let d = input - centre(n, i, span);
-                    let direct = (-d * d * inv_width2).exp();
-                    if direct > 1e-290 {
-                        let relative = (value - direct).abs() / direct;
-                        conditioned = conditioned.max(relative / direct.ln().abs().max(1.0));
-                        if direct >= 1e-6 {
-                            significant = significant.max(relative);
-                        }
-                    } else {
-                        assert!(value.abs() <= 1e-280, "{value:e} vs {direct:e}");
+        for (x, v) in inputs(lattice, 1000) {
+            let s = network.basis(x, v).to_vector();
+            for (i, &value) in s.iter().enumerate().take(lattice.node_count()) {
+                let direct = direct(lattice, i, x, v);
+                if direct > 1e-290 {
+                    let relative = (value - direct).abs() / direct;
+                    conditioned = conditioned.max(relative / direct.ln().abs().max(1.0));
+                    if direct >= 1e-6 {
+                        significant = significant.max(relative);
                     }
+                } else {
+                    assert!(value.abs() <= 1e-280, "{value:e} vs {direct:e}");
                 }
             }
         }
@@ -344,20 +465,17 @@ mod tests {
     #[test]
     fn gaussian_recurrence_agrees_with_direct_exponentials() {
         let default = RbfLattice::default();
+        let sized = |nodes_per_axis| RbfLattice {
+            nodes_per_axis,
+            ..default
+        };
         for lattice in [
             default,
-            RbfLattice {
-                nodes_per_axis: 10,
-                ..default
-            },
-            RbfLattice {
-                nodes_per_axis: 2,
-                ..default
-            },
-            RbfLattice {
-                nodes_per_axis: 1,
-                ..default
-            },
+            sized(10),
+            sized(11),
+            sized(MAX_NODES_PER_AXIS),
+            sized(2),
+            sized(1),
             // Narrow Gaussians: the ratio step is ~1e-100 (divided) and ~1e-196 (direct).
             RbfLattice {
                 nodes_per_axis: 7,
@@ -371,7 +489,7 @@ mod tests {
             },
             // Wide Gaussians, and all centres at the origin.
             RbfLattice {
-                nodes_per_axis: 10,
+                nodes_per_axis: 21,
                 width: 50.0,
                 ..default
             },
@@ -389,6 +507,49 @@ mod tests {
             );
             assert!(significant < 1e-14, "{lattice:?}: {significant:e}");
             assert!(conditioned < 1e-14, "{lattice:?}: {conditioned:e}");
+        }
+    }
+
+    #[test]
+    fn dot_and_update_weights_agree_with_the_formula_node_by_node() {
+        for n in [1, 5, 7, 11, MAX_NODES_PER_AXIS] {
+            let lattice = RbfLattice {
+                nodes_per_axis: n,
+                ..RbfLattice::default()
+            };
+            let l = lattice.node_count();
+            let weights =
+                NodeVector::from_fn(|i, _| if i < l { (i as f64 * 0.37).sin() } else { 0.0 });
+            for (x, v) in inputs(&lattice, 40) {
+                let basis = lattice.basis(x, v);
+                let s: Vec<f64> = (0..l).map(|i| direct(&lattice, i, x, v)).collect();
+                let expected: f64 = (0..l).map(|i| weights[i] * s[i]).sum();
+                let scale: f64 = s
+                    .iter()
+                    .map(|s| s.abs())
+                    .sum::<f64>()
+                    .max(f64::MIN_POSITIVE);
+                let dot = basis.dot(&weights);
+                assert!(
+                    (dot - expected).abs() <= 1e-14 * scale,
+                    "{n}x{n} at ({x}, {v}): {dot:e} vs {expected:e}"
+                );
+
+                // Each node visited once, with its own s_i (times the scale).
+                let mut visited = NodeVector::zeros();
+                basis.update_weights_scaled(&mut visited, 3.0, |w, s| *w += s + 1.0);
+                for i in 0..MAX_NODES {
+                    let want = if i < l { 3.0 * s[i] + 1.0 } else { 0.0 };
+                    assert!(
+                        (visited[i] - want).abs() <= 1e-14 * want.abs(),
+                        "{n}x{n} node {i}: {} vs {want}",
+                        visited[i]
+                    );
+                }
+                let mut unscaled = NodeVector::zeros();
+                basis.update_weights(&mut unscaled, |w, s| *w = s);
+                assert_eq!(unscaled, basis.to_vector());
+            }
         }
     }
 
@@ -428,7 +589,7 @@ mod tests {
             ),
             (
                 RbfLattice {
-                    nodes_per_axis: 11,
+                    nodes_per_axis: MAX_NODES_PER_AXIS + 1,
                     ..Default::default()
                 },
                 "rbf_nodes",

@@ -266,7 +266,7 @@ fn out_of_range_parameters_are_rejected_by_name() {
         reject::<AdaptiveFmu>(name, value);
     }
     reject::<PidFmu>("u_max", -1.0);
-    for nodes in [0, 11, -3] {
+    for nodes in [0, 22, -3] {
         let mut model = AdaptiveFmu::new();
         let e = parameter_error(set_integer(&mut model, "rbf_nodes", nodes));
         assert_eq!(e.name, "rbf_nodes");
@@ -499,6 +499,33 @@ fn initial_estimates_and_lattice_size_reach_the_outputs() {
     // One step under r = −5: φ̂' = k_φ(|r| − σ_φ φ̂) > 0, so φ̂ grows.
     model.do_step(0.0, 1e-3).unwrap();
     assert!(get(&model, "phi_hat") > 0.125);
+}
+
+#[test]
+fn every_lattice_up_to_the_cap_runs_and_its_description_names_the_cap() {
+    use hdd_servo_fmu::rbf::MAX_NODES_PER_AXIS;
+    let cap = i32::try_from(MAX_NODES_PER_AXIS).unwrap();
+    assert!(
+        row::<AdaptiveFmu>("rbf_nodes")
+            .description
+            .ends_with(&format!("1 to {cap}")),
+        "the description states the accepted range"
+    );
+    for nodes in [1, 11, cap] {
+        let mut model = AdaptiveFmu::new();
+        set_integer(&mut model, "rbf_nodes", nodes).unwrap();
+        set(&mut model, "W0", 0.5).unwrap();
+        model.initialize(0.0, None).unwrap();
+        // ‖Ŵ(0)‖ counts exactly n² weights of 0.5.
+        let expected = 0.5 * f64::from(nodes);
+        assert!((get(&model, "W_norm") - expected).abs() < 1e-13, "{nodes}");
+        model.do_step(0.0, 1e-3).unwrap();
+        assert!(get(&model, "u").is_finite(), "{nodes}");
+        assert!(
+            get(&model, "W_norm") != expected,
+            "{nodes}: the weights adapted"
+        );
+    }
 }
 
 /// Runs plant and controller through the trait as an FMI master would, for `t_end` at `h`,

@@ -281,7 +281,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     integer_parameter(
         "rbf_nodes",
         23,
-        "Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 10",
+        "Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 21",
         |s| s.params.lattice.nodes_per_axis as i32,
         |s, n| s.set_rbf_nodes(n),
     ),
