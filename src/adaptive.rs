@@ -149,8 +149,10 @@ pub struct InitialEstimates {
 }
 
 /// Everything the law computes from one sample: its output and the signals the adaptation holds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Evaluation {
+    /// The measured `x`, `ẋ` the law was evaluated on.
+    pub measurement: Measurement,
     pub reference: ReferenceSample,
     /// Tracking error `e = x − x_d` (8).
     pub error: f64,
@@ -162,6 +164,8 @@ pub struct Evaluation {
     pub reference_acceleration: f64,
     /// `S(x, ẋ)` (6).
     pub basis: Basis,
+    /// The network's output `Ŵᵀ·S` (15).
+    pub network_output: f64,
     /// Control force `u` (15), after the actuator limit.
     pub control: f64,
 }
@@ -352,28 +356,50 @@ impl AdaptiveController {
 
     /// Evaluates the law (15) at time `t` for measurement `y`, with the current estimates.
     pub fn evaluate(&self, t: f64, y: Measurement) -> Evaluation {
+        let mut eval = Evaluation::default();
+        self.evaluate_into(t, y, &mut eval);
+        eval
+    }
+
+    /// [`AdaptiveController::evaluate`] written into `eval` in place: the basis is most of an
+    /// evaluation's bytes, and a sampled-data step should not copy them.
+    pub fn evaluate_into(&self, t: f64, y: Measurement, eval: &mut Evaluation) {
+        eval.measurement = y;
+        self.network
+            .basis_into(&mut eval.basis, y.position, y.velocity);
+        eval.network_output = eval.basis.dot(&self.estimates.weights);
+        self.complete(t, eval);
+    }
+
+    /// Turns `eval`, evaluated on the current estimates, into the law (15) at time `t` on the
+    /// same measurement: what [`AdaptiveController::evaluate`] gives there, bit for bit, with
+    /// the network's output `Ŵᵀ·S` (which does not depend on time) kept.
+    pub fn evaluate_again(&self, t: f64, eval: &mut Evaluation) {
+        self.complete(t, eval);
+    }
+
+    /// The time-dependent rest of (8)–(15), given the measurement and `Ŵᵀ·S`.
+    #[inline(always)]
+    fn complete(&self, t: f64, eval: &mut Evaluation) {
         let p = &self.params;
         let est = &self.estimates;
+        let y = eval.measurement;
         let reference = self.reference.sample(t);
         let error = y.position - reference.position;
         let error_rate = y.velocity - reference.velocity;
         let filtered_error = error_rate + p.lambda * error;
         let reference_acceleration = reference.acceleration - p.lambda * error_rate;
-        let basis = self.network.basis(y.position, y.velocity);
         let switch = p.switch(filtered_error);
         let u =
             -p.k * filtered_error + est.sigma_hat * y.velocity + est.m_hat * reference_acceleration
-                - basis.dot(&est.weights) * switch
+                - eval.network_output * switch
                 - est.phi_hat * switch;
-        Evaluation {
-            reference,
-            error,
-            error_rate,
-            filtered_error,
-            reference_acceleration,
-            basis,
-            control: saturate(u, p.u_max),
-        }
+        eval.reference = reference;
+        eval.error = error;
+        eval.error_rate = error_rate;
+        eval.filtered_error = filtered_error;
+        eval.reference_acceleration = reference_acceleration;
+        eval.control = saturate(u, p.u_max);
     }
 
     /// Advances the estimates over `[t, t + h]` by (18)–(21), holding the signals of `eval`

@@ -36,7 +36,7 @@ impl PidParams {
 }
 
 /// What the PID computes from one sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PidEvaluation {
     pub reference: ReferenceSample,
     pub error: f64,

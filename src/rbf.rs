@@ -178,7 +178,7 @@ impl Axis {
 
 /// One axis of `S` in the recurrence's form: from the node `nearest`, each neighbour's
 /// Gaussian is the previous one times a ratio that shrinks by `step` per node.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Walk {
     nearest: usize,
     /// `g_{nearest+1}/g_nearest`.
@@ -237,14 +237,6 @@ impl Walk {
             _ => self.jumps[(k - 1).min(RESTARTS - 1)],
         }
     }
-
-    /// `start·g_i/g_nearest` for the first `n` nodes; zero past them.
-    #[inline(always)]
-    fn values(&self, n: usize, start: f64) -> AxisValues {
-        let mut out = [0.0; MAX_NODES_PER_AXIS];
-        self.fill(&mut out[..n.min(MAX_NODES_PER_AXIS)], start);
-        out
-    }
 }
 
 /// The RBF network of a lattice: its geometry and the constants derived from it once.
@@ -272,39 +264,62 @@ impl RbfNetwork {
 
     /// `S(x, ẋ)` of eq. (6).
     pub fn basis(&self, position: f64, velocity: f64) -> Basis {
+        let mut basis = Basis::EMPTY;
+        self.basis_into(&mut basis, position, velocity);
+        basis
+    }
+
+    /// [`RbfNetwork::basis`] written into `basis` in place: an evaluation holds its basis,
+    /// and building it there saves copying a few hundred bytes per evaluation.
+    pub fn basis_into(&self, basis: &mut Basis, position: f64, velocity: f64) {
         // The Gaussian of a squared distance factorises over the two inputs: every node is
         // the nearest node's value, one exponential of both distances, times one ratio of
         // each axis's walk.
         let n = self.nodes_per_axis;
-        let (along_x, dx) = self.x.walk(n, position, self.inv_width2);
-        let (along_v, dv) = self.v.walk(n, velocity, self.inv_width2);
-        Basis {
-            nodes_per_axis: n,
-            peak: (-(dx * dx + dv * dv) * self.inv_width2).exp(),
-            along_x,
-            along_v,
+        let (walk_x, dx) = self.x.walk(n, position, self.inv_width2);
+        let (walk_v, dv) = self.v.walk(n, velocity, self.inv_width2);
+        let peak = (-(dx * dx + dv * dv) * self.inv_width2).exp();
+        let n = n.min(MAX_NODES_PER_AXIS);
+        if basis.nodes_per_axis != n {
+            // Another lattice wrote here: past `n` nothing may be left of it.
+            *basis = Basis::EMPTY;
+            basis.nodes_per_axis = n;
         }
+        walk_x.fill(&mut basis.along_x[..n], peak);
+        walk_v.fill(&mut basis.along_v[..n], 1.0);
     }
 }
 
 /// `S(x, ẋ)` in factored form: node `i = ix·n + iv` is `s_i = s_x[ix]·s_v[iv]`, where the
-/// walk along `x` starts from the nearest node's value `peak` and the walk along `ẋ` from 1.
-/// Its size does not depend on `n`: an evaluation holds and copies only these few numbers.
-///
-/// Serialisable because a controller FMU's state holds the evaluation its `u` was held from.
+/// factors along `x` start from the nearest node's value and those along `ẋ` from 1. Each
+/// axis is expanded once, when the basis is computed: the law's dot product and the weights'
+/// update then read the `2n` factors, never the walks.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Basis {
     nodes_per_axis: usize,
-    /// `s` of the node nearest `(x, ẋ)`.
-    peak: f64,
-    along_x: Walk,
-    along_v: Walk,
+    /// `s_x`, the first `n` entries used, the rest 0.
+    along_x: AxisValues,
+    /// `s_v`, likewise.
+    along_v: AxisValues,
 }
 
 /// One axis's factors, the first `n` entries used.
 type AxisValues = [f64; MAX_NODES_PER_AXIS];
 
+impl Default for Basis {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
 impl Basis {
+    /// No nodes: what [`RbfNetwork::basis_into`] writes over.
+    pub const EMPTY: Self = Self {
+        nodes_per_axis: 0,
+        along_x: [0.0; MAX_NODES_PER_AXIS],
+        along_v: [0.0; MAX_NODES_PER_AXIS],
+    };
+
     /// Nodes per input dimension `n`.
     pub fn nodes_per_axis(&self) -> usize {
         self.nodes_per_axis
@@ -315,17 +330,20 @@ impl Basis {
         self.nodes_per_axis * self.nodes_per_axis
     }
 
-    /// `n` as far as the capacity holds it (a decoded basis may claim more nodes).
-    fn held_per_axis(&self) -> usize {
-        self.nodes_per_axis.min(MAX_NODES_PER_AXIS)
+    /// The two axes' factors over the `n` nodes the capacity holds (a decoded basis may
+    /// claim more).
+    #[inline(always)]
+    fn axes(&self) -> (&[f64], &[f64]) {
+        let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
+        (&self.along_x[..n], &self.along_v[..n])
     }
 
     /// `s_i` for every node in order.
-    pub fn nodes(&self) -> impl Iterator<Item = f64> {
-        let n = self.held_per_axis();
-        let along_x = self.along_x.values(n, self.peak);
-        let along_v = self.along_v.values(n, 1.0);
-        (0..n).flat_map(move |ix| (0..n).map(move |iv| along_x[ix] * along_v[iv]))
+    pub fn nodes(&self) -> impl Iterator<Item = f64> + '_ {
+        let (along_x, along_v) = self.axes();
+        along_x
+            .iter()
+            .flat_map(move |&sx| along_v.iter().map(move |&sv| sx * sv))
     }
 
     /// Calls `update(ŵ_i, s_i)` for every node `i`.
@@ -335,50 +353,38 @@ impl Basis {
 
     /// Calls `update(ŵ_i, (scale·s_x)·s_v)` for every node `i` in order (`scale·s_i` up to
     /// rounding), with the scale applied once per row of the lattice rather than per node.
+    #[inline]
     pub fn update_weights_scaled(
         &self,
         weights: &mut NodeVector,
         scale: f64,
         mut update: impl FnMut(&mut f64, f64),
     ) {
-        let n = self.held_per_axis();
-        if n == 0 {
-            return;
-        }
-        let (mut along_x, mut along_v) = ([0.0; MAX_NODES_PER_AXIS], [0.0; MAX_NODES_PER_AXIS]);
-        self.along_x.fill(&mut along_x[..n], self.peak);
-        self.along_v.fill(&mut along_v[..n], 1.0);
-        let (along_x, along_v) = (&along_x[..n], &along_v[..n]);
-        let weights = &mut weights.as_mut_slice()[..n * n];
-        for ix in 0..n {
-            let c = along_x[ix] * scale;
-            let row = &mut weights[ix * n..][..n];
-            for iv in 0..n {
-                update(&mut row[iv], c * along_v[iv]);
+        let (along_x, along_v) = self.axes();
+        let n = along_v.len();
+        let rows = weights.as_mut_slice()[..n * n].chunks_exact_mut(n.max(1));
+        for (row, &sx) in rows.zip(along_x) {
+            let c = sx * scale;
+            for (w, &sv) in row.iter_mut().zip(along_v) {
+                update(w, c * sv);
             }
         }
     }
 
     /// `Ŵᵀ·S` over the used nodes: per row of the lattice, the weights against the factors
     /// along `ẋ`, times the row's factor along `x`.
+    #[inline]
     pub fn dot(&self, weights: &NodeVector) -> f64 {
-        let n = self.held_per_axis();
-        if n == 0 {
-            return 0.0;
-        }
-        let (mut along_x, mut along_v) = ([0.0; MAX_NODES_PER_AXIS], [0.0; MAX_NODES_PER_AXIS]);
-        self.along_x.fill(&mut along_x[..n], self.peak);
-        self.along_v.fill(&mut along_v[..n], 1.0);
-        let (along_x, along_v) = (&along_x[..n], &along_v[..n]);
-        let weights = &weights.as_slice()[..n * n];
+        let (along_x, along_v) = self.axes();
+        let n = along_v.len();
+        let rows = weights.as_slice()[..n * n].chunks_exact(n.max(1));
         let mut total = 0.0;
-        for ix in 0..n {
-            let row = &weights[ix * n..][..n];
+        for (row, &sx) in rows.zip(along_x) {
             let mut partial = 0.0;
-            for iv in 0..n {
-                partial += row[iv] * along_v[iv];
+            for (w, &sv) in row.iter().zip(along_v) {
+                partial += w * sv;
             }
-            total += along_x[ix] * partial;
+            total += sx * partial;
         }
         total
     }

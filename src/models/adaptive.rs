@@ -477,26 +477,26 @@ impl Model for AdaptiveFmu {
     /// adapts the estimates to `t + h`; the law outputs then show the held evaluation.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        let fresh;
-        let law = match self.law.current() {
-            Some(current) if t == self.time => current,
-            // `t` may be a hair off the FMU's time (the layer's tolerance): only the law at
-            // `t` is exactly the law there.
-            _ => {
-                fresh = self.controller.evaluate(t, self.measurement);
-                &fresh
+        let (controller, measurement, time) = (&mut self.controller, self.measurement, self.time);
+        self.law.step(|law, current| {
+            if !current {
+                controller.evaluate_into(t, measurement, law);
+            } else if t != time {
+                // `t` may be a hair off the FMU's time (the layer's tolerance): only the law
+                // at `t` is exactly the law there. It shares the network's output with the
+                // one read, which the inputs and estimates alone determine.
+                controller.evaluate_again(t, law);
             }
-        };
-        self.controller.adapt(law, self.measurement.velocity, h);
-        let held = law.outputs();
-        self.law.hold(held);
+            controller.adapt(law, measurement.velocity, h);
+        });
         self.time = t + h;
         Ok(())
     }
 
     fn update_outputs(&mut self) {
         let (controller, time, measurement) = (&self.controller, self.time, self.measurement);
-        self.law.compute(|| controller.evaluate(time, measurement));
+        self.law
+            .compute(|law| controller.evaluate_into(time, measurement, law));
     }
 
     fn documentation() -> &'static str {

@@ -236,21 +236,23 @@ impl Model for PidFmu {
     /// integrates `e` to `t + h`; the law outputs then show the held evaluation.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
-        let law = match self.law.current() {
-            Some(current) if t == self.time => *current,
-            // `t` may be a hair off the FMU's time (the layer's tolerance): only the law at
-            // `t` is exactly the law there.
-            _ => self.controller.evaluate(t, self.measurement),
-        };
-        self.controller.advance(&law, h);
-        self.law.hold(law);
+        let (controller, measurement, time) = (&mut self.controller, self.measurement, self.time);
+        self.law.step(|law, current| {
+            // Only the law at `t` is exactly the law there; the one read is reused when `t`
+            // is the FMU's time to the bit.
+            if !current || t != time {
+                *law = controller.evaluate(t, measurement);
+            }
+            controller.advance(law, h);
+        });
         self.time = t + h;
         Ok(())
     }
 
     fn update_outputs(&mut self) {
         let (controller, time, measurement) = (&self.controller, self.time, self.measurement);
-        self.law.compute(|| controller.evaluate(time, measurement));
+        self.law
+            .compute(|law| *law = controller.evaluate(time, measurement));
     }
 
     fn validate_restored(&self) -> Result<(), ModelError> {

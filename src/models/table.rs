@@ -207,7 +207,7 @@ impl ReferenceInputs {
 }
 
 /// One evaluation of a sampled-data controller's law, as [`LawOutputs`] keeps it.
-pub trait Law: Copy {
+pub trait Law: Copy + Default {
     /// What the law outputs (`u`, `e`, ...) show of an evaluation: all a held step needs to
     /// keep, without what only the step itself uses (the adaptive law's basis).
     type Outputs: Copy + Serialize + DeserializeOwned;
@@ -225,6 +225,9 @@ pub trait Law: Copy {
 /// - Before the first step, and as soon as an input is set: the law at the FMU's current time
 ///   on the current inputs and estimates, computed once on demand and cached. So set `x`, `v` →
 ///   get `u` gives the same number as the sequence above, and the step after it holds that value.
+///
+/// The law is computed in place, in one slot the outputs and the step share: an adaptive
+/// evaluation is a few hundred bytes, and a step should not copy it around.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(bound(
     serialize = "E::Outputs: Serialize",
@@ -234,18 +237,22 @@ pub struct LawOutputs<E: Law> {
     /// The outputs of the law held over the step just taken; part of the FMU state, so a
     /// restored or deserialized state reads the same outputs.
     held: Option<E::Outputs>,
-    /// The law at the current time on the current inputs, once computed. Derived, so serde
-    /// skips it: a decoded state recomputes it.
+    /// The slot the law is computed in. Derived, so serde skips it: a decoded state
+    /// recomputes it.
     #[serde(skip)]
-    current: Option<E>,
+    law: E,
+    /// Whether `law` is the law at the current time on the current inputs.
+    #[serde(skip)]
+    current: bool,
 }
 
 impl<E: Law> LawOutputs<E> {
     /// Nothing held or computed: the outputs are the law at the current time.
-    pub const fn new() -> Self {
+    pub fn new() -> Self {
         Self {
             held: None,
-            current: None,
+            law: E::default(),
+            current: false,
         }
     }
 
@@ -253,7 +260,7 @@ impl<E: Law> LawOutputs<E> {
     /// time on the current inputs again.
     pub fn changed(&mut self) {
         self.held = None;
-        self.current = None;
+        self.current = false;
     }
 
     /// Stores a measured input of the law (finite only); a refused value changes nothing,
@@ -271,35 +278,38 @@ impl<E: Law> LawOutputs<E> {
 
     /// One signal of what the outputs show now; `evaluate` is the law at the current time.
     pub fn read(&self, signal: fn(&E::Outputs) -> f64, evaluate: impl FnOnce() -> E) -> f64 {
-        match (&self.held, &self.current) {
-            (Some(held), _) => signal(held),
-            (None, Some(current)) => signal(&current.outputs()),
-            (None, None) => signal(&evaluate().outputs()),
+        match &self.held {
+            Some(held) => signal(held),
+            None if self.current => signal(&self.law.outputs()),
+            None => signal(&evaluate().outputs()),
         }
     }
 
-    /// Computes the current law once, for several outputs read in one call.
-    pub fn compute(&mut self, evaluate: impl FnOnce() -> E) {
-        if self.held.is_none() && self.current.is_none() {
-            self.current = Some(evaluate());
+    /// Computes the current law once, in place, for several outputs read in one call.
+    pub fn compute(&mut self, evaluate_into: impl FnOnce(&mut E)) {
+        if self.held.is_none() && !self.current {
+            evaluate_into(&mut self.law);
+            self.current = true;
         }
     }
 
-    /// The law computed at the current time, if any: what a step from the current time holds,
-    /// so that the outputs read and the step use one evaluation.
-    pub fn current(&self) -> Option<&E> {
-        self.current.as_ref()
+    /// A step from the current time: `step` gets the slot and whether it holds the current
+    /// law already (read since the last change), leaves in it the law the step holds and
+    /// advances the controller; the outputs then show that law until an input is set.
+    pub fn step(&mut self, step: impl FnOnce(&mut E, bool)) {
+        step(&mut self.law, self.current && self.held.is_none());
+        self.held = Some(self.law.outputs());
+        self.current = false;
     }
 
     /// The outputs held over the step just taken, if any.
     pub fn held(&self) -> Option<&E::Outputs> {
         self.held.as_ref()
     }
+}
 
-    /// After a step: the outputs show `held`, the outputs of the law it held, until an input
-    /// is set.
-    pub fn hold(&mut self, held: E::Outputs) {
-        self.held = Some(held);
-        self.current = None;
+impl<E: Law> Default for LawOutputs<E> {
+    fn default() -> Self {
+        Self::new()
     }
 }
