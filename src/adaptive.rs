@@ -405,16 +405,20 @@ impl AdaptiveController {
     /// Advances the estimates over `[t, t + h]` by (18)–(21), holding the signals of `eval`
     /// and the measured velocity (sampled-data semantics of SPEC §4).
     pub fn adapt(&mut self, eval: &Evaluation, velocity: f64, h: f64) {
-        let p = self.params;
+        let Self {
+            params: p,
+            estimates: est,
+            relaxations,
+            ..
+        } = self;
         let r = eval.filtered_error;
         // |r| = r·sgn(r); with a boundary layer the same substitution keeps the Lyapunov
         // cancellation of the switching terms.
         let abs_r = r * p.switch(r);
-        let relax = match self.relaxations {
-            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => cached,
-            _ => *self.relaxations.insert(Relaxations::new(&p, h)),
+        let relax = match relaxations {
+            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => *cached,
+            _ => *relaxations.insert(Relaxations::new(p, h)),
         };
-        let est = &mut self.estimates;
         est.sigma_hat = relax.sigma.apply(est.sigma_hat, -p.k_sigma * velocity * r);
         est.m_hat = relax
             .m

@@ -4,7 +4,7 @@
 //! outputs at `t`, let the controller evaluate `u` there, hold `u`, advance both to `t + h`.
 
 pub use crate::adaptive::InitialEstimates;
-use crate::adaptive::{AdaptiveController, AdaptiveParams, Measurement};
+use crate::adaptive::{AdaptiveController, AdaptiveParams, Evaluation, Measurement};
 use crate::integrator::IntegrationError;
 use crate::params::{check, ParameterError, Rule};
 use crate::pid::{PidController, PidParams};
@@ -280,6 +280,8 @@ pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopRes
     let h = config.step;
     let mut recorder = Recorder::new(config.record_stride(), n + 1);
     let report_every = (n / 100).max(1);
+    // The adaptive law is evaluated in place: an evaluation holds the basis.
+    let mut evaluation = Evaluation::default();
     for k in 0..=n {
         let t = k as f64 * h;
         let state = *plant.state();
@@ -297,8 +299,8 @@ pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopRes
         };
         match &mut controller {
             Controller::Adaptive(c) => {
-                let eval = c.evaluate(t, y);
-                let est = *c.estimates();
+                c.evaluate_into(t, y, &mut evaluation);
+                let (eval, est) = (&evaluation, c.estimates());
                 sample.xd = eval.reference.position;
                 sample.e = eval.error;
                 sample.u = eval.control;
@@ -307,7 +309,7 @@ pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopRes
                 sample.m_hat = est.m_hat;
                 sample.phi_hat = est.phi_hat;
                 if advance > 0.0 {
-                    c.adapt(&eval, y.velocity, advance);
+                    c.adapt(eval, y.velocity, advance);
                 }
             }
             Controller::Pid(c) => {
