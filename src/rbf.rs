@@ -103,6 +103,9 @@ struct Axis {
     ratio_step: f64,
     /// `ratio_step^(k·RESTART_EVERY)` for k = 1, 2, …, each from its own exponential.
     jumps: [f64; RESTARTS],
+    /// The centres `c_i`, as [`centre`] gives them: a lookup rather than a division per
+    /// evaluation.
+    centres: [f64; MAX_NODES_PER_AXIS],
 }
 
 /// Nodes a walk's ratio recurrence runs before its ratio is taken afresh from the first one.
@@ -128,6 +131,7 @@ impl Axis {
             inv_spacing: if spacing > 0.0 { 1.0 / spacing } else { 0.0 },
             ratio_step: exponent.exp(),
             jumps: std::array::from_fn(|k| (((k + 1) * RESTART_EVERY) as f64 * exponent).exp()),
+            centres: std::array::from_fn(|i| centre(n, i, span)),
         }
     }
 
@@ -146,7 +150,7 @@ impl Axis {
         // baseline x86-64); any node would do, the nearest keeps the recurrence short.
         let nearest =
             ((input + self.span) * self.inv_spacing + 0.5).clamp(0.0, last as f64) as usize;
-        let d = input - centre(n, nearest, self.span);
+        let d = input - self.centres[nearest];
         let (spacing, step) = (self.spacing, self.ratio_step);
         let exponent = |sign: f64| (sign * 2.0 * d - spacing) * spacing * inv_width2;
         let (up, down) = if last == 0 {
