@@ -238,6 +238,11 @@ fn loop_bench(b: &mut Bench, fmus: &LoopFmus) {
     };
     let native_rms = run(&config, |_| {}).unwrap().metrics.rms_error;
     let abi_rms = fmus.run(H, steps).unwrap();
+    // The same loop: the native RMS also counts the sample at t_end, so only nearly equal.
+    assert!(
+        (abi_rms - native_rms).abs() <= 1e-3 * native_rms,
+        "RMS e through the C ABI {abi_rms} against native {native_rms}"
+    );
     let mut group = b.c.benchmark_group("loop");
     group.sampling_mode(SamplingMode::Flat).sample_size(10);
     group.bench_function("abi", |bencher| {

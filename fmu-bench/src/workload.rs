@@ -113,8 +113,9 @@ impl LoopFmus {
         })
     }
 
-    /// The paper's loop through the C ABI for `steps` steps of `h`; returns the RMS of
-    /// `x − sin(5t)` over the communication points, to check it against the native loop.
+    /// The paper's loop through the C ABI for `steps` steps of `h`; returns the RMS of the
+    /// controller's `e = x − x_d` over the communication points, to check it against the
+    /// native loop. A master that logs the error reads it with `u`, in the same call.
     ///
     /// Per point: plant outputs → controller inputs → controller `fmi2DoStep` → controller
     /// `u` → plant input → plant `fmi2DoStep` (the controller's `u` after its step is the
@@ -127,17 +128,16 @@ impl LoopFmus {
         let plant_y = [vr::<PlantFmu>("x")?, vr::<PlantFmu>("v")?];
         let plant_u = [vr::<PlantFmu>("u")?];
         let controller_y = [vr::<AdaptiveFmu>("x")?, vr::<AdaptiveFmu>("v")?];
-        let controller_u = [vr::<AdaptiveFmu>("u")?];
+        let controller_out = [vr::<AdaptiveFmu>("u")?, vr::<AdaptiveFmu>("e")?];
         let mut squares = 0.0;
         for k in 0..steps {
             let t = k as f64 * h;
             let y = plant.get_reals(&plant_y)?;
-            let e = y[0] - (5.0 * t).sin();
-            squares += e * e;
             controller.set_reals(&controller_y, &y)?;
             controller.do_step(t, h)?;
-            let u = controller.get_reals(&controller_u)?;
-            plant.set_reals(&plant_u, &u)?;
+            let [u, e] = controller.get_reals(&controller_out)?;
+            squares += e * e;
+            plant.set_reals(&plant_u, &[u])?;
             plant.do_step(t, h)?;
         }
         Ok((squares / steps as f64).sqrt())
