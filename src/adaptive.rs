@@ -448,6 +448,25 @@ mod tests {
     }
 
     #[test]
+    fn evaluating_again_at_another_time_is_evaluating_there_bit_for_bit() {
+        let mut c = controller();
+        let y = Measurement {
+            position: 0.3,
+            velocity: -1.2,
+        };
+        // Adapted estimates, so that every term of (15) contributes.
+        c.step(0.0, y, 1e-3);
+        let read = c.evaluate(0.1234, y);
+        for t in [0.1234 + f64::EPSILON * 0.125, 0.1234 - 1e-12, 2.5] {
+            let mut again = read;
+            c.evaluate_again(t, &mut again);
+            let fresh = c.evaluate(t, y);
+            assert_eq!(again, fresh, "t = {t}");
+            assert_eq!(again.control.to_bits(), fresh.control.to_bits());
+        }
+    }
+
+    #[test]
     fn initial_output_is_minus_k_r() {
         // At t = 0 with x = ẋ = 0: e = 0, ė = −5, r = −5, all estimates zero ⇒ u = 50.
         let eval = controller().evaluate(0.0, Measurement::default());

@@ -564,6 +564,21 @@ mod tests {
     }
 
     #[test]
+    fn a_basis_written_over_another_lattices_keeps_nothing_of_it() {
+        let sized = |nodes_per_axis| RbfLattice {
+            nodes_per_axis,
+            ..RbfLattice::default()
+        };
+        let (x, v) = (0.21, -3.4);
+        for (before, after) in [(7, 5), (5, 7), (21, 1), (1, 21), (5, 5)] {
+            let mut basis = sized(before).network().basis(-1.0, 6.0);
+            sized(after).network().basis_into(&mut basis, x, v);
+            assert_eq!(basis, sized(after).basis(x, v), "{before} then {after}");
+            assert_eq!(basis.to_vector(), sized(after).basis(x, v).to_vector());
+        }
+    }
+
+    #[test]
     fn dot_and_nodes_agree_with_the_whole_vector() {
         let lattice = RbfLattice {
             nodes_per_axis: 7,
