@@ -49,10 +49,30 @@ fn allocations() -> usize {
     ALLOCATIONS.with(Cell::get)
 }
 
-/// Allocations during `steps` communication steps of plant + controller `C`.
-fn allocations_per_window<C: Model>(steps: usize) -> usize {
+/// The order of a master's calls at each communication point.
+#[derive(Clone, Copy, Debug)]
+enum Order {
+    /// Set x, v; get u; step (Set-then-Get).
+    GetBeforeStep,
+    /// Set x, v; step; get u (the standard's Gauss–Seidel sequence).
+    StepBeforeGet,
+}
+
+/// Allocations during `steps` communication steps of plant + controller `C`, the controller's
+/// Integer parameters set to `integers` first.
+fn allocations_per_window<C: Model>(steps: usize, integers: &[(&str, i32)], order: Order) -> usize {
     let plant = Fmu::product::<PlantFmu>("plant").initialized(0.0, None);
-    let controller = Fmu::product::<C>("controller").initialized(0.0, None);
+    let controller = Fmu::product::<C>("controller");
+    assert_eq!(controller.setup(0.0, None), fmi2OK);
+    assert_eq!(controller.enter_init(), fmi2OK);
+    for &(name, value) in integers {
+        assert_eq!(
+            controller.set_integer(vr::<C>(name), value),
+            fmi2OK,
+            "{name}"
+        );
+    }
+    assert_eq!(controller.exit_init(), fmi2OK);
     let plant_out = [vr::<PlantFmu>("x"), vr::<PlantFmu>("v")];
     let plant_u = [vr::<PlantFmu>("u")];
     let controller_in = [vr::<C>("x"), vr::<C>("v")];
@@ -68,9 +88,20 @@ fn allocations_per_window<C: Model>(steps: usize) -> usize {
                 use hdd_servo_fmu::fmi::exports::*;
                 let mut ok = fmi2GetReal(plant.c, plant_out.as_ptr(), 2, y.as_mut_ptr()) == fmi2OK;
                 ok &= fmi2SetReal(controller.c, controller_in.as_ptr(), 2, y.as_ptr()) == fmi2OK;
-                ok &= fmi2GetReal(controller.c, controller_u.as_ptr(), 1, u.as_mut_ptr()) == fmi2OK;
+                let get_u = |u: &mut [f64; 1]| {
+                    fmi2GetReal(controller.c, controller_u.as_ptr(), 1, u.as_mut_ptr()) == fmi2OK
+                };
+                match order {
+                    Order::GetBeforeStep => {
+                        ok &= get_u(&mut u);
+                        ok &= fmi2DoStep(controller.c, t, h, 1) == fmi2OK;
+                    }
+                    Order::StepBeforeGet => {
+                        ok &= fmi2DoStep(controller.c, t, h, 1) == fmi2OK;
+                        ok &= get_u(&mut u);
+                    }
+                }
                 ok &= fmi2SetReal(plant.c, plant_u.as_ptr(), 1, u.as_ptr()) == fmi2OK;
-                ok &= fmi2DoStep(controller.c, t, h, 1) == fmi2OK;
                 ok &= fmi2DoStep(plant.c, t, h, 1) == fmi2OK;
                 assert!(ok, "step {k}");
             }
@@ -83,12 +114,20 @@ fn allocations_per_window<C: Model>(steps: usize) -> usize {
 
 #[test]
 fn the_co_simulation_hot_path_does_not_allocate() {
-    assert_eq!(
-        allocations_per_window::<AdaptiveFmu>(1000),
-        0,
-        "adaptive loop"
-    );
-    assert_eq!(allocations_per_window::<PidFmu>(1000), 0, "PID loop");
+    for order in [Order::GetBeforeStep, Order::StepBeforeGet] {
+        for nodes in [5, 21] {
+            assert_eq!(
+                allocations_per_window::<AdaptiveFmu>(1000, &[("rbf_nodes", nodes)], order),
+                0,
+                "adaptive loop, {nodes}x{nodes} nodes, {order:?}"
+            );
+        }
+        assert_eq!(
+            allocations_per_window::<PidFmu>(1000, &[], order),
+            0,
+            "PID loop, {order:?}"
+        );
+    }
 }
 
 #[test]
