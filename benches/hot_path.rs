@@ -8,7 +8,8 @@
 //! - the controller alone: set x, v; get u; `fmi2DoStep`, for 3×3 … 21×21 RBF nodes, with the
 //!   cost per node so linearity in the node count can be read off.
 //!
-//! `--case loop|plant|controller5|native` runs only that case, once, without timing: for
+//! `--case loop|plant|controllerN|native` (N nodes per axis, e.g. `controller5`) runs only that
+//! case, once, without timing: for
 //! `valgrind --tool=callgrind --toggle-collect='*measured*'`, which then counts exactly the
 //! instructions of the hot path. Without `--bench` (as under `cargo test --benches`) every
 //! case runs once over 0.1 s as a smoke test.
@@ -234,9 +235,13 @@ fn main() {
     match case {
         Some("loop") => drop(ffi_loop(steps)),
         Some("plant") => ffi_plant(&controls(t_end)),
-        Some("controller5") => ffi_controller(5, steps),
         Some("native") => native_loop(t_end),
-        Some(other) => panic!("unknown case {other}: loop, plant, controller5, native"),
+        Some(other) => match other.strip_prefix("controller").map(str::parse) {
+            Some(Ok(nodes)) => ffi_controller(nodes, steps),
+            _ => {
+                panic!("unknown case {other}: loop, plant, controllerN (N nodes per axis), native")
+            }
+        },
         None => {
             let repetitions = if bench_mode { REPETITIONS } else { 1 };
             let per_step = |d: Duration| d.as_secs_f64() * 1e9 / steps as f64;
