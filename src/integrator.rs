@@ -38,6 +38,11 @@ pub trait StiffSystem<const N: usize> {
     /// The forcing at `t` with `∂f/∂t` there (the systems here are affine in a forcing of `t`
     /// alone, so `∂f/∂t` does not depend on `y`).
     fn forcing_and_rate(&self, t: f64) -> (Self::Forcing, SVector<f64, N>);
+    /// The forcing at the midpoint `start.t + h/2` of a step from `start`; a system may
+    /// derive it from what `start` holds instead of evaluating it afresh.
+    fn midpoint_forcing(&self, start: &TimePoint<N, Self::Forcing>, h: f64) -> Self::Forcing {
+        self.forcing(start.t + 0.5 * h)
+    }
     /// `f(t, y)`, with `point` evaluated at `y` and `forcing` at `t`.
     fn rhs(
         &self,
@@ -255,8 +260,8 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
     let (t, dfdt) = (time.t, time.rate);
     // What the stages take from `t` alone first: across these calls (libm's sine and cosine
     // for the plant) every floating-point register is caller-saved, and now few are live.
-    let forcing_mid = system.forcing(t + 0.5 * h);
     let time_new = TimePoint::at(system, t_new);
+    let forcing_mid = system.midpoint_forcing(&time, h);
     let jac = system.jacobian(&y, &point);
     let w = system
         .factor(&jac, h * D)

@@ -1,6 +1,8 @@
 //! The VCM actuator with LuGre pivot friction (paper eq. 1–4, SPEC §1).
 
-use crate::integrator::{IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, Tolerances};
+use crate::integrator::{
+    IntegrationError, Rosenbrock23, Solve, Stage, StiffSystem, TimePoint, Tolerances,
+};
 use crate::params::{check, ParameterError, Rule};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -223,6 +225,31 @@ impl<'a> HeldInputs<'a> {
             inverse_mass: 1.0 / params.mass,
         }
     }
+
+    /// `f(t, y)` with the disturbance `d(t)` given.
+    fn derivative(&self, y: &Vector3<f64>, friction: &Friction, disturbance: f64) -> Vector3<f64> {
+        let accel = (self.net_input - friction.force - disturbance) * self.inverse_mass;
+        Vector3::new(y[1], accel, friction.bristle_rate)
+    }
+}
+
+/// Sine and cosine of the disturbance's phase `ω·t` at one time point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Phase {
+    sin: f64,
+    cos: f64,
+}
+
+/// Up to this angle [`small_angle_sin_cos`] is as accurate as libm.
+const SMALL_ANGLE: f64 = 1.0 / 128.0;
+
+/// `sin(b)` and `cos(b)` for `|b| ≤ 2⁻⁷` by their Taylor series: the first term left out is
+/// `b⁹/9!` (relative `b⁸/9! < 4·10⁻²³`) and `b⁸/8!` (`< 4·10⁻²²`), far below an ulp.
+fn small_angle_sin_cos(b: f64) -> (f64, f64) {
+    let b2 = b * b;
+    let sin = b + b * b2 * (-1.0 / 6.0 + b2 * (1.0 / 120.0 - b2 * (1.0 / 5040.0)));
+    let cos = 1.0 + b2 * (-0.5 + b2 * (1.0 / 24.0 - b2 * (1.0 / 720.0)));
+    (sin, cos)
 }
 
 /// `W = I − c·J` factored for the plant's Jacobian, whose first row is `(0, 1, 0)` (`ẋ = v`
@@ -269,32 +296,46 @@ impl Solve<3> for ReducedW {
 
 impl StiffSystem<3> for HeldInputs<'_> {
     type Point = Friction;
-    /// The built-in disturbance `d(t)`.
-    type Forcing = f64;
+    /// The phase of the built-in disturbance `d(t)`.
+    type Forcing = Phase;
     type Factors = ReducedW;
 
     fn point(&self, y: &Vector3<f64>) -> Friction {
         Friction::at(self.params, &PlantState::from_vector(y))
     }
 
-    fn forcing(&self, t: f64) -> f64 {
-        self.params.disturbance(t)
+    fn forcing(&self, t: f64) -> Phase {
+        let (sin, cos) = (self.params.disturbance_omega * t).sin_cos();
+        Phase { sin, cos }
     }
 
-    /// `d(t)` and `∂f/∂t = (0, −ḋ(t)/m, 0)` from one sine-and-cosine of the phase.
-    fn forcing_and_rate(&self, t: f64) -> (f64, Vector3<f64>) {
+    /// The phase and `∂f/∂t = (0, −ḋ(t)/m, 0)` from one sine-and-cosine.
+    fn forcing_and_rate(&self, t: f64) -> (Phase, Vector3<f64>) {
         let p = self.params;
-        let (sin, cos) = (p.disturbance_omega * t).sin_cos();
-        let d_dot = p.disturbance_amplitude * p.disturbance_omega * cos;
-        (
-            p.disturbance_amplitude * sin,
-            Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0),
-        )
+        let phase = self.forcing(t);
+        let d_dot = p.disturbance_amplitude * p.disturbance_omega * phase.cos;
+        (phase, Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0))
     }
 
-    fn rhs(&self, y: &Vector3<f64>, friction: &Friction, disturbance: &f64) -> Vector3<f64> {
-        let accel = (self.net_input - friction.force - disturbance) * self.inverse_mass;
-        Vector3::new(y[1], accel, friction.bristle_rate)
+    /// By angle addition from the start's phase and that of `ω·h/2`, which is small for
+    /// every step that resolves the disturbance: no libm call. Not bit for bit the sine of
+    /// `ω·(t + h/2)` (a few ulps), but as accurate: both round `ω·t` the same way.
+    fn midpoint_forcing(&self, start: &TimePoint<3, Phase>, h: f64) -> Phase {
+        let half = self.params.disturbance_omega * (0.5 * h);
+        // `!(… <= …)` also sends a NaN to the direct evaluation.
+        if !(half.abs() <= SMALL_ANGLE) {
+            return self.forcing(start.t + 0.5 * h);
+        }
+        let (sin_half, cos_half) = small_angle_sin_cos(half);
+        let Phase { sin, cos } = start.forcing;
+        Phase {
+            sin: sin * cos_half + cos * sin_half,
+            cos: cos * cos_half - sin * sin_half,
+        }
+    }
+
+    fn rhs(&self, y: &Vector3<f64>, friction: &Friction, phase: &Phase) -> Vector3<f64> {
+        self.derivative(y, friction, self.params.disturbance_amplitude * phase.sin)
     }
 
     fn jacobian(&self, y: &Vector3<f64>, friction: &Friction) -> Matrix3<f64> {
@@ -373,7 +414,7 @@ pub struct Plant {
     /// starts at the same time (neither depends on `u` or `d_ext`). Derived, so not serialised;
     /// a restored plant evaluates them afresh, to the same bits.
     #[serde(skip)]
-    last_end: Option<Stage<3, Friction, f64>>,
+    last_end: Option<Stage<3, Friction, Phase>>,
 }
 
 impl Plant {
@@ -457,7 +498,7 @@ pub fn state_derivative(
 ) -> Vector3<f64> {
     let system = HeldInputs::new(params, net_input);
     let y = state.to_vector();
-    system.rhs(&y, &system.point(&y), &system.forcing(t))
+    system.derivative(&y, &system.point(&y), params.disturbance(t))
 }
 
 /// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
@@ -849,6 +890,56 @@ mod tests {
             same_time > 1000 && other_time > 100,
             "{same_time} / {other_time}"
         );
+    }
+
+    #[test]
+    fn small_angle_sine_and_cosine_are_within_an_ulp_of_libm() {
+        let ulp = |x: f64| f64::from_bits(x.abs().to_bits() + 1) - x.abs();
+        let n: i32 = 20_000;
+        for k in -n..=n {
+            // Evenly over [−2⁻⁷, 2⁻⁷], and geometrically down to 1e-300.
+            let b = SMALL_ANGLE * k as f64 / n as f64;
+            let tiny = 1e-300_f64.powf(k.abs() as f64 / n as f64) * SMALL_ANGLE * k.signum() as f64;
+            for b in [b, tiny] {
+                let (sin, cos) = small_angle_sin_cos(b);
+                let (libm_sin, libm_cos) = b.sin_cos();
+                assert!((sin - libm_sin).abs() <= ulp(libm_sin), "sin({b:e})");
+                assert!((cos - libm_cos).abs() <= ulp(libm_cos), "cos({b:e})");
+            }
+        }
+    }
+
+    #[test]
+    fn midpoint_phase_agrees_with_the_sine_and_cosine_of_the_midpoint() {
+        let mut small_angles = 0;
+        for omega in [20.0, -3.0, 1e6] {
+            let params = PlantParams {
+                disturbance_omega: omega,
+                ..PlantParams::default()
+            };
+            let sys = held(&params);
+            for t in [0.0, 1e-4, 0.37, 2.5, 9.9999, 1e3] {
+                for h in [1e-12, 1e-7, 1e-4, 1e-3, 0.1, 2.0] {
+                    let start = TimePoint::at(&sys, t);
+                    let mid = sys.midpoint_forcing(&start, h);
+                    let direct = sys.forcing(t + 0.5 * h);
+                    // Beyond the small angles it is the direct evaluation itself.
+                    if (omega * 0.5 * h).abs() > SMALL_ANGLE {
+                        assert_eq!(mid, direct, "ω = {omega}, t = {t}, h = {h}");
+                        continue;
+                    }
+                    small_angles += 1;
+                    // Both round the phase ω·t (and ω·(t + h/2)) to within an ulp of it.
+                    let allowed = 8.0 * f64::EPSILON * (1.0 + (omega * (t + h)).abs());
+                    assert!(
+                        (mid.sin - direct.sin).abs() <= allowed
+                            && (mid.cos - direct.cos).abs() <= allowed,
+                        "ω = {omega}, t = {t}, h = {h}: {mid:?} vs {direct:?}"
+                    );
+                }
+            }
+        }
+        assert!(small_angles > 40, "{small_angles}");
     }
 
     /// Runs the plant under u = 2 sin(5t) with communication step `h` to t_end.
