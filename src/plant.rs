@@ -269,6 +269,8 @@ const INVERSE_FACTORIAL: [f64; 18] = {
 /// `x` is reduced by π/2 to `|r| ≤ π/4` (Cody–Waite, three parts of π/2), the Taylor series of
 /// both go to the first term below 10⁻¹⁷ (`r¹⁷/17!` and `r¹⁶/16!`); beyond
 /// [`REDUCTION_LIMIT`] (and for a NaN) it is libm's.
+// Inlined: a call would clobber every floating-point register of the step around it.
+#[inline(always)]
 fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() < REDUCTION_LIMIT) {
         return x.sin_cos();
