@@ -22,8 +22,8 @@ use std::time::{Duration, Instant};
 /// friction terms), so a system first evaluates a [`StiffSystem::Point`] at `y`, from which
 /// both follow. It depends on `y` alone, not on `t` or on inputs held over a step, so the
 /// last stage of one step serves the next step and the next communication step too. What `f`
-/// takes from `t` alone is a [`StiffSystem::Forcing`], evaluated once per time point; where
-/// `∂f/∂t` is needed too it comes with it (for the plant: sine and cosine of one phase).
+/// takes from `t` alone is a [`StiffSystem::Forcing`], evaluated once per time point, from
+/// which `∂f/∂t` follows too (for the plant: sine and cosine of one phase).
 pub trait StiffSystem<const N: usize> {
     /// What `f(t, y)` and `∂f/∂y` at `y` have in common.
     type Point: Copy;
@@ -35,12 +35,12 @@ pub trait StiffSystem<const N: usize> {
     fn point(&self, y: &SVector<f64, N>) -> Self::Point;
     /// The forcing at `t`.
     fn forcing(&self, t: f64) -> Self::Forcing;
-    /// The forcing at `t` with `∂f/∂t` there (the systems here are affine in a forcing of `t`
+    /// `∂f/∂t` at the time point of `forcing` (the systems here are affine in a forcing of `t`
     /// alone, so `∂f/∂t` does not depend on `y`).
-    fn forcing_and_rate(&self, t: f64) -> (Self::Forcing, SVector<f64, N>);
+    fn rate(&self, forcing: &Self::Forcing) -> SVector<f64, N>;
     /// The forcing at the midpoint `start.t + h/2` of a step from `start`; a system may
     /// derive it from what `start` holds instead of evaluating it afresh.
-    fn midpoint_forcing(&self, start: &TimePoint<N, Self::Forcing>, h: f64) -> Self::Forcing {
+    fn midpoint_forcing(&self, start: &TimePoint<Self::Forcing>, h: f64) -> Self::Forcing {
         self.forcing(start.t + 0.5 * h)
     }
     /// `f(t, y)`, with `point` evaluated at `y` and `forcing` at `t`.
@@ -175,19 +175,20 @@ const MAX_TIME_PER_CALL: Duration = Duration::from_secs(5);
 /// How many internal steps pass between two looks at the clock.
 const STEPS_PER_CLOCK_CHECK: u32 = 1024;
 
-/// The forcing at `t` with `∂f/∂t` there: what a stage takes from its time point alone.
+/// The forcing at `t`: what a stage takes from its time point alone. `∂f/∂t` is not kept with
+/// it but derived where needed, so the compiler sees the zeros a system's `∂f/∂t` has.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TimePoint<const N: usize, F> {
+pub struct TimePoint<F> {
     pub t: f64,
     pub forcing: F,
-    /// `∂f/∂t` at `t`.
-    pub rate: SVector<f64, N>,
 }
 
-impl<const N: usize, F: Copy> TimePoint<N, F> {
-    pub fn at<S: StiffSystem<N, Forcing = F>>(system: &S, t: f64) -> Self {
-        let (forcing, rate) = system.forcing_and_rate(t);
-        Self { t, forcing, rate }
+impl<F: Copy> TimePoint<F> {
+    pub fn at<const N: usize, S: StiffSystem<N, Forcing = F>>(system: &S, t: f64) -> Self {
+        Self {
+            t,
+            forcing: system.forcing(t),
+        }
     }
 }
 
@@ -195,7 +196,7 @@ impl<const N: usize, F: Copy> TimePoint<N, F> {
 /// and the time point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stage<const N: usize, P, F> {
-    pub time: TimePoint<N, F>,
+    pub time: TimePoint<F>,
     pub y: SVector<f64, N>,
     pub f: SVector<f64, N>,
     pub point: P,
@@ -209,7 +210,7 @@ impl<const N: usize, P: Copy, F: Copy> Stage<N, P, F> {
         t: f64,
         y: SVector<f64, N>,
         point: Option<P>,
-        time: Option<TimePoint<N, F>>,
+        time: Option<TimePoint<F>>,
     ) -> Self {
         let point = point.unwrap_or_else(|| system.point(&y));
         let time = time
@@ -257,7 +258,7 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         f: f0,
         point,
     } = *start;
-    let (t, dfdt) = (time.t, time.rate);
+    let (t, dfdt) = (time.t, system.rate(&time.forcing));
     // What the stages take from `t` alone first: across these calls (libm's sine and cosine
     // for the plant) every floating-point register is caller-saved, and now few are live.
     let time_new = TimePoint::at(system, t_new);
@@ -427,18 +428,18 @@ mod tests {
 
     impl StiffSystem<2> for Linear {
         type Point = ();
-        /// `cos(t)`.
-        type Forcing = f64;
+        /// `(sin(t), cos(t))`.
+        type Forcing = (f64, f64);
         type Factors = Lu<2>;
         fn point(&self, _y: &Vector2<f64>) {}
-        fn forcing(&self, t: f64) -> f64 {
-            t.cos()
+        fn forcing(&self, t: f64) -> (f64, f64) {
+            t.sin_cos()
         }
-        fn forcing_and_rate(&self, t: f64) -> (f64, Vector2<f64>) {
-            (t.cos(), -self.b * t.sin())
+        fn rate(&self, &(sin, _): &(f64, f64)) -> Vector2<f64> {
+            -self.b * sin
         }
-        fn rhs(&self, y: &Vector2<f64>, _: &(), cos: &f64) -> Vector2<f64> {
-            self.a * y + self.b * *cos
+        fn rhs(&self, y: &Vector2<f64>, _: &(), &(_, cos): &(f64, f64)) -> Vector2<f64> {
+            self.a * y + self.b * cos
         }
         fn jacobian(&self, _y: &Vector2<f64>, _: &()) -> Matrix2<f64> {
             self.a
@@ -577,20 +578,19 @@ mod budget_tests {
 
     impl StiffSystem<1> for Slow {
         type Point = ();
-        /// `cos(ω·t)`.
-        type Forcing = f64;
+        /// `(sin(ω·t), cos(ω·t))`.
+        type Forcing = (f64, f64);
         type Factors = Lu<1>;
         fn point(&self, _y: &Vector1<f64>) {}
-        fn forcing(&self, t: f64) -> f64 {
-            (self.omega * t).cos()
+        fn forcing(&self, t: f64) -> (f64, f64) {
+            (self.omega * t).sin_cos()
         }
-        fn forcing_and_rate(&self, t: f64) -> (f64, Vector1<f64>) {
-            let (sin, cos) = (self.omega * t).sin_cos();
-            (cos, Vector1::new(-self.omega * sin))
+        fn rate(&self, &(sin, _): &(f64, f64)) -> Vector1<f64> {
+            Vector1::new(-self.omega * sin)
         }
-        fn rhs(&self, _y: &Vector1<f64>, _: &(), cos: &f64) -> Vector1<f64> {
+        fn rhs(&self, _y: &Vector1<f64>, _: &(), &(_, cos): &(f64, f64)) -> Vector1<f64> {
             std::thread::sleep(self.delay);
-            Vector1::new(*cos)
+            Vector1::new(cos)
         }
         fn jacobian(&self, _y: &Vector1<f64>, _: &()) -> Matrix1<f64> {
             Matrix1::zeros()

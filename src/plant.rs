@@ -367,18 +367,17 @@ impl StiffSystem<3> for HeldInputs<'_> {
         Phase { sin, cos }
     }
 
-    /// The phase and `∂f/∂t = (0, −ḋ(t)/m, 0)` from one sine-and-cosine.
-    fn forcing_and_rate(&self, t: f64) -> (Phase, Vector3<f64>) {
+    /// `∂f/∂t = (0, −ḋ(t)/m, 0)`.
+    fn rate(&self, phase: &Phase) -> Vector3<f64> {
         let p = self.params;
-        let phase = self.forcing(t);
         let d_dot = p.disturbance_amplitude * p.disturbance_omega * phase.cos;
-        (phase, Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0))
+        Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0)
     }
 
     /// By angle addition from the start's phase and that of `ω·h/2`, which is small for
     /// every step that resolves the disturbance: no libm call. Not bit for bit the sine of
     /// `ω·(t + h/2)` (a few ulps), but as accurate: both round `ω·t` the same way.
-    fn midpoint_forcing(&self, start: &TimePoint<3, Phase>, h: f64) -> Phase {
+    fn midpoint_forcing(&self, start: &TimePoint<Phase>, h: f64) -> Phase {
         let half = self.params.disturbance_omega * (0.5 * h);
         // `!(… <= …)` also sends a NaN to the direct evaluation.
         if !(half.abs() <= SMALL_ANGLE) {
@@ -722,8 +721,8 @@ mod tests {
 
         fn forcing(&self, _t: f64) {}
 
-        fn forcing_and_rate(&self, _t: f64) -> ((), nalgebra::Vector1<f64>) {
-            ((), nalgebra::Vector1::zeros())
+        fn rate(&self, _: &()) -> nalgebra::Vector1<f64> {
+            nalgebra::Vector1::zeros()
         }
 
         fn rhs(&self, y: &nalgebra::Vector1<f64>, _: &(), _: &()) -> nalgebra::Vector1<f64> {
