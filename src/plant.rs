@@ -272,7 +272,9 @@ const INVERSE_FACTORIAL: [f64; 18] = {
 // Inlined: a call would clobber every floating-point register of the step around it.
 #[inline(always)]
 fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() < REDUCTION_LIMIT) {
+    // False for a NaN too, which libm's handles.
+    let reducible = x.abs() < REDUCTION_LIMIT;
+    if !reducible {
         return x.sin_cos();
     }
     let k = (x * std::f64::consts::FRAC_2_PI + ROUNDING_SHIFT) - ROUNDING_SHIFT;
@@ -379,8 +381,9 @@ impl StiffSystem<3> for HeldInputs<'_> {
     /// `ω·(t + h/2)` (a few ulps), but as accurate: both round `ω·t` the same way.
     fn midpoint_forcing(&self, start: &TimePoint<Phase>, h: f64) -> Phase {
         let half = self.params.disturbance_omega * (0.5 * h);
-        // `!(… <= …)` also sends a NaN to the direct evaluation.
-        if !(half.abs() <= SMALL_ANGLE) {
+        // False for a NaN too, which goes to the direct evaluation.
+        let small = half.abs() <= SMALL_ANGLE;
+        if !small {
             return self.forcing(start.t + 0.5 * h);
         }
         let (sin_half, cos_half) = small_angle_sin_cos(half);
