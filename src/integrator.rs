@@ -259,8 +259,8 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         point,
     } = *start;
     let (t, dfdt) = (time.t, system.rate(&time.forcing));
-    // What the stages take from `t` alone first: across these calls (libm's sine and cosine
-    // for the plant) every floating-point register is caller-saved, and now few are live.
+    // What the stages take from `t` alone first: where that is a call (to libm's sine and
+    // cosine, say), every floating-point register is caller-saved across it, and now few are live.
     let time_new = TimePoint::at(system, t_new);
     let forcing_mid = system.midpoint_forcing(&time, h);
     let jac = system.jacobian(&y, &point);

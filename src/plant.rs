@@ -980,8 +980,8 @@ mod tests {
             for x in [x, x * 1e-3, x * 1e-9, x * 1e-250] {
                 let (sin, cos) = sin_cos(x);
                 let (libm_sin, libm_cos) = x.sin_cos();
-                // In ulps of the larger of the value and 2⁻²⁶ (an absolute 1.5e-8 ulp near zeros,
-                // where the reduced angle's own rounding shows).
+                // In ulps of the value, or of 2⁻²⁶ near a zero of sin or cos, where the error is
+                // absolute (the reduced angle's rounding).
                 let scale = |v: f64| ulp(v.abs().max(2f64.powi(-26)));
                 worst_sin = worst_sin.max((sin - libm_sin).abs() / scale(libm_sin));
                 worst_cos = worst_cos.max((cos - libm_cos).abs() / scale(libm_cos));
