@@ -7,7 +7,9 @@
 
 use criterion::{Criterion, SamplingMode};
 use fmu_bench::cabi::{vr, AbiError, Fmu, Instance};
-use fmu_bench::results::{criterion_median_ns, duration, out_dir, write, Row};
+use fmu_bench::results::{
+    criterion_fastest_ns, criterion_median_ns, duration, out_dir, write, Row,
+};
 use fmu_bench::workload::{
     measurements, native_plant_pass, paper_config, quick, Controls, LoopFmus,
 };
@@ -35,6 +37,10 @@ struct Bench {
 impl Bench {
     fn median(&self, group: &str, id: &str) -> f64 {
         criterion_median_ns(&self.dir, group, id)
+    }
+
+    fn fastest(&self, group: &str, id: &str) -> f64 {
+        criterion_fastest_ns(&self.dir, group, id)
     }
 
     fn row(&mut self, item: u8, case: impl Into<String>, value: String, note: impl Into<String>) {
@@ -265,15 +271,19 @@ fn loop_bench(b: &mut Bench, fmus: &LoopFmus) {
     group.finish();
     let abi = b.median("loop", "abi");
     let native = b.median("loop", "native");
+    let fastest = b.fastest("loop", "abi");
     let rt = |ns: f64| t_end / (ns * 1e-9);
     b.row(
         3,
         format!("loop through the C ABI, {t_end} s at h = 1e-4"),
         duration(abi),
         format!(
-            "{:.0}× real time; {} per step; RMS e {abi_rms:.5} m (native {native_rms:.5})",
+            "{:.0}× real time; {} per step; fastest sample {} ({:.0}×); RMS e {abi_rms:.5} m \
+             (native {native_rms:.5})",
             rt(abi),
-            duration(abi / steps as f64)
+            duration(abi / steps as f64),
+            duration(fastest),
+            rt(fastest)
         ),
     );
     b.row(

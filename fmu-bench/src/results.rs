@@ -56,6 +56,27 @@ pub fn criterion_median_ns(criterion_dir: &Path, group: &str, id: &str) -> f64 {
         .unwrap_or_else(|| panic!("{}: no median", path.display()))
 }
 
+/// Criterion's fastest sample (ns per iteration) of `group/id`, from its `sample.json`: with the
+/// median, it shows how far this machine's timing spreads over one bench.
+pub fn criterion_fastest_ns(criterion_dir: &Path, group: &str, id: &str) -> f64 {
+    let path = criterion_dir.join(group).join(id).join("new/sample.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let json: serde_json::Value = serde_json::from_str(&text).expect("criterion writes JSON");
+    let column = |name: &str| -> Vec<f64> {
+        json[name]
+            .as_array()
+            .unwrap_or_else(|| panic!("{}: no {name}", path.display()))
+            .iter()
+            .map(|v| v.as_f64().expect("numbers"))
+            .collect()
+    };
+    column("times")
+        .iter()
+        .zip(column("iters"))
+        .map(|(time, iters)| time / iters)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// A duration in ns shown with a unit that keeps 3–4 significant figures.
 pub fn duration(ns: f64) -> String {
     if ns < 1e3 {
@@ -72,6 +93,21 @@ pub fn duration(ns: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fastest_sample_is_per_iteration() {
+        let dir = std::env::temp_dir().join(format!("fastest-{}", std::process::id()));
+        let samples = dir.join("g/id/new");
+        std::fs::create_dir_all(&samples).unwrap();
+        // Per iteration: 50, 30 and 40 ns; the largest total is not the slowest sample.
+        std::fs::write(
+            samples.join("sample.json"),
+            r#"{"sampling_mode":"Flat","iters":[2.0,10.0,4.0],"times":[100.0,300.0,160.0]}"#,
+        )
+        .unwrap();
+        assert_eq!(criterion_fastest_ns(&dir, "g", "id"), 30.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn durations_pick_their_unit() {
