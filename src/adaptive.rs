@@ -149,7 +149,7 @@ pub struct InitialEstimates {
 }
 
 /// Everything the law computes from one sample: its output and the signals the adaptation holds.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Evaluation {
     /// The measured `x`, `ẋ` the law was evaluated on.
     pub measurement: Measurement,
@@ -168,33 +168,6 @@ pub struct Evaluation {
     pub network_output: f64,
     /// Control force `u` (15), after the actuator limit.
     pub control: f64,
-}
-
-impl Evaluation {
-    /// Checks an evaluation that did not come from [`AdaptiveController::evaluate`] (a decoded
-    /// FMU state): every signal finite, the basis sized for `lattice`.
-    pub fn validate(&self, lattice: &RbfLattice) -> Result<(), ParameterError> {
-        self.reference.validate()?;
-        for (name, value) in [
-            ("e", self.error),
-            ("de/dt", self.error_rate),
-            ("r", self.filtered_error),
-            ("d2xr/dt2", self.reference_acceleration),
-            ("u", self.control),
-        ] {
-            check(name, value, Rule::Finite)?;
-        }
-        let n = lattice.nodes_per_axis as f64;
-        check(
-            "rbf_nodes",
-            self.basis.nodes_per_axis() as f64,
-            Rule::Within(n, n),
-        )?;
-        for s in self.basis.nodes() {
-            check("S", s, Rule::Finite)?;
-        }
-        Ok(())
-    }
 }
 
 /// The adaptive controller: design parameters, reference and current estimates.

@@ -470,7 +470,7 @@ pub struct Plant {
     state: PlantState,
     integrator: Rosenbrock23<3>,
     /// The last step's final stage, from which the next step starts where it can: its friction
-    /// terms if the state is still bit for bit the same, its disturbance and `∂f/∂t` if it
+    /// terms if the state is still bit for bit the same, its disturbance's phase if it
     /// starts at the same time (neither depends on `u` or `d_ext`). Derived, so not serialised;
     /// a restored plant evaluates them afresh, to the same bits.
     #[serde(skip)]

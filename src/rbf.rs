@@ -237,7 +237,8 @@ impl Walk {
     fn jump(&self, k: usize) -> f64 {
         match k {
             0 => 1.0,
-            // A decoded walk longer than the capacity is never filled: the basis caps n.
+            // k ≤ RESTARTS for any walk within the capacity (the network caps n); the `min`
+            // only keeps the index in bounds without a panic path.
             _ => self.jumps[(k - 1).min(RESTARTS - 1)],
         }
     }
@@ -298,7 +299,7 @@ impl RbfNetwork {
 /// factors along `x` start from the nearest node's value and those along `ẋ` from 1. Each
 /// axis is expanded once, when the basis is computed: the law's dot product and the weights'
 /// update then read the `2n` factors, never the walks.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Basis {
     nodes_per_axis: usize,
     /// `s_x`, the first `n` entries used, the rest 0.
