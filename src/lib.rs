@@ -12,6 +12,7 @@ pub mod pid;
 pub mod plant;
 pub mod rbf;
 pub mod reference;
+pub mod trig;
 
 pub mod fmi;
 pub mod models;

@@ -1,6 +1,7 @@
 //! The desired trajectory `x_d(t)` with its first two derivatives.
 
 use crate::params::{check, ParameterError, Rule};
+use crate::trig::sin_cos;
 use serde::{Deserialize, Serialize};
 
 /// `(x_d, ẋ_d, ẍ_d)` at one instant.
@@ -53,7 +54,7 @@ impl Reference {
     pub fn sample(&self, t: f64) -> ReferenceSample {
         match *self {
             Self::Sine { amplitude, omega } => {
-                let (sin, cos) = (omega * t).sin_cos();
+                let (sin, cos) = sin_cos(omega * t);
                 ReferenceSample {
                     position: amplitude * sin,
                     velocity: amplitude * omega * cos,
