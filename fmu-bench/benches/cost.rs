@@ -10,6 +10,7 @@ use fmu_bench::cabi::{vr, AbiError, Fmu, Instance};
 use fmu_bench::results::{
     criterion_fastest_ns, criterion_median_ns, duration, out_dir, write, Row,
 };
+use fmu_bench::rounds::{spread, summarise, Summary};
 use fmu_bench::workload::{
     measurements, native_plant_pass, paper_config, quick, Controls, LoopFmus,
 };
@@ -24,6 +25,10 @@ use std::time::{Duration, Instant};
 const H: f64 = 1e-4;
 /// Lattice sizes of the controller bench (nodes per axis; the network has n² nodes).
 const NODES: [usize; 6] = [3, 5, 7, 10, 11, 21];
+/// Issue 8's targets: the 10 s loop in at most 25 ms (400× real time), and the 5×5
+/// controller step in at most 150 ns.
+const LOOP_TARGET_NS: f64 = 25e6;
+const CONTROLLER_TARGET_NS: f64 = 150.0;
 /// Communication steps of the plant sweep (items 2 and 5).
 const PLANT_STEPS: [f64; 6] = [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1];
 
@@ -314,6 +319,99 @@ fn loop_bench(b: &mut Bench, fmus: &LoopFmus) {
     }
 }
 
+/// Items 1 and 3 again, in rounds spread over a minute or more (`fmu_bench::rounds`): the
+/// targets against the machine's slow and fast phases, which a criterion run does not span.
+fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
+    let (rounds, every, t_end, controller_steps) = if b.quick {
+        (3, Duration::ZERO, 0.1, 2_000)
+    } else {
+        (90, Duration::from_secs(1), 10.0, 20_000)
+    };
+    let steps = (t_end / H).round() as usize;
+    let loop_rounds = spread(rounds, every, || {
+        let start = Instant::now();
+        black_box(fmus.run(H, steps).unwrap());
+        start.elapsed()
+    });
+    let y_vr = [
+        vr::<AdaptiveFmu>("x").unwrap(),
+        vr::<AdaptiveFmu>("v").unwrap(),
+    ];
+    let u_vr = [vr::<AdaptiveFmu>("u").unwrap()];
+    let mut c = controller(&fmus.controller, 5).expect("5×5 is the default lattice");
+    let mut k = 0usize;
+    let controller_rounds = spread(rounds, every, || {
+        let start = Instant::now();
+        for _ in 0..controller_steps {
+            c.set_reals(&y_vr, &inputs[k % inputs.len()]).unwrap();
+            c.do_step(k as f64 * H, H).unwrap();
+            black_box(c.get_reals(&u_vr).unwrap());
+            k += 1;
+        }
+        start.elapsed()
+    });
+    let window = every.as_secs_f64() * rounds as f64;
+    // Per 10 s of simulated time, as the target is stated.
+    let scale = 10.0 / t_end;
+    let per_run: Vec<_> = loop_rounds
+        .iter()
+        .map(|r| fmu_bench::rounds::Round {
+            case_ns: r.case_ns * scale,
+            ..*r
+        })
+        .collect();
+    let s = summarise(&per_run, LOOP_TARGET_NS);
+    let rt = |ns: f64| 10.0 / (ns * 1e-9);
+    b.row(
+        3,
+        format!("loop through the C ABI, {rounds} rounds over {window:.0} s"),
+        duration(s.median_ns),
+        format!(
+            "per 10 s run: {:.0}× real time at the median; {}; {:.0} % of rounds within 25 ms \
+             (400×); at the fast phase {} ({:.0}×)",
+            rt(s.median_ns),
+            spread_note(&s),
+            s.within_target * 100.0,
+            duration(s.at_fast_phase_ns),
+            rt(s.at_fast_phase_ns),
+        ),
+    );
+    let per_step: Vec<_> = controller_rounds
+        .iter()
+        .map(|r| fmu_bench::rounds::Round {
+            case_ns: r.case_ns / controller_steps as f64,
+            ..*r
+        })
+        .collect();
+    let s = summarise(&per_step, CONTROLLER_TARGET_NS);
+    b.row(
+        1,
+        format!("5×5 nodes, {rounds} rounds over {window:.0} s"),
+        duration(s.median_ns),
+        format!(
+            "per step (set x, v; DoStep; get u) over {controller_steps} steps a round; {}; \
+             {:.0} % of rounds within 150 ns; at the fast phase {}",
+            spread_note(&s),
+            s.within_target * 100.0,
+            duration(s.at_fast_phase_ns),
+        ),
+    );
+}
+
+/// The rounds' spread, the phases' and how well the yardstick cancels them.
+fn spread_note(s: &Summary) -> String {
+    format!(
+        "fastest {}, slowest {}; the yardstick's slowest round {:.2}× its fastest; \
+         cost {:.3} yardsticks (10th–90th percentile {:.2}–{:.2}× that)",
+        duration(s.fastest_ns),
+        duration(s.slowest_ns),
+        s.phase_spread,
+        s.median_ratio,
+        s.ratio_band.0,
+        s.ratio_band.1,
+    )
+}
+
 fn main() {
     let quick = quick();
     let dir = out_dir().join("criterion");
@@ -340,6 +438,7 @@ fn main() {
     controller_bench(&mut b, &fmus.controller, &inputs);
     plant_bench(&mut b, &fmus.plant, &controls);
     loop_bench(&mut b, &fmus);
+    rounds_bench(&mut b, &fmus, &inputs);
     b.c.final_summary();
     write("cost", &b.rows);
 }

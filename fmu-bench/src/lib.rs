@@ -11,5 +11,6 @@ pub mod cvode;
 #[cfg(feature = "diffsol")]
 pub mod diffsol_solver;
 pub mod results;
+pub mod rounds;
 pub mod solvers;
 pub mod workload;
