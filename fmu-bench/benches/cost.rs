@@ -325,14 +325,14 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
     let (rounds, every, t_end, controller_steps) = if b.quick {
         (3, Duration::ZERO, 0.1, 2_000)
     } else {
-        (90, Duration::from_secs(1), 10.0, 20_000)
+        (60, Duration::from_secs(1), 10.0, 20_000)
     };
     let steps = (t_end / H).round() as usize;
-    let loop_rounds = spread(rounds, every, || {
+    let mut run_loop = || {
         let start = Instant::now();
         black_box(fmus.run(H, steps).unwrap());
         start.elapsed()
-    });
+    };
     let y_vr = [
         vr::<AdaptiveFmu>("x").unwrap(),
         vr::<AdaptiveFmu>("v").unwrap(),
@@ -340,7 +340,7 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
     let u_vr = [vr::<AdaptiveFmu>("u").unwrap()];
     let mut c = controller(&fmus.controller, 5).expect("5×5 is the default lattice");
     let mut k = 0usize;
-    let controller_rounds = spread(rounds, every, || {
+    let mut step_controller = || {
         let start = Instant::now();
         for _ in 0..controller_steps {
             c.set_reals(&y_vr, &inputs[k % inputs.len()]).unwrap();
@@ -349,7 +349,9 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
             k += 1;
         }
         start.elapsed()
-    });
+    };
+    let cases = spread(rounds, every, &mut [&mut run_loop, &mut step_controller]);
+    let (loop_rounds, controller_rounds) = (&cases[0], &cases[1]);
     let window = every.as_secs_f64() * rounds as f64;
     // Per 10 s of simulated time, as the target is stated.
     let scale = 10.0 / t_end;
@@ -370,7 +372,7 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
             "per 10 s run: {:.0}× real time at the median; {}; {:.0} % of rounds within 25 ms \
              (400×); at the fast phase {} ({:.0}×)",
             rt(s.median_ns),
-            spread_note(&s),
+            spread_note(&s, 1.0, "10 s run"),
             s.within_target * 100.0,
             duration(s.at_fast_phase_ns),
             rt(s.at_fast_phase_ns),
@@ -391,22 +393,23 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
         format!(
             "per step (set x, v; DoStep; get u) over {controller_steps} steps a round; {}; \
              {:.0} % of rounds within 150 ns; at the fast phase {}",
-            spread_note(&s),
+            spread_note(&s, 1e4, "10 000 steps"),
             s.within_target * 100.0,
             duration(s.at_fast_phase_ns),
         ),
     );
 }
 
-/// The rounds' spread, the phases' and how well the yardstick cancels them.
-fn spread_note(s: &Summary) -> String {
+/// The rounds' spread, the phases' and how well the yardstick cancels them; the cost in
+/// yardsticks is given for `per` of the summarised unit (`what`).
+fn spread_note(s: &Summary, per: f64, what: &str) -> String {
     format!(
         "fastest {}, slowest {}; the yardstick's slowest round {:.2}× its fastest; \
-         cost {:.3} yardsticks (10th–90th percentile {:.2}–{:.2}× that)",
+         cost {:.3} yardsticks per {what} (10th–90th percentile {:.2}–{:.2}× that)",
         duration(s.fastest_ns),
         duration(s.slowest_ns),
         s.phase_spread,
-        s.median_ratio,
+        s.median_ratio * per,
         s.ratio_band.0,
         s.ratio_band.1,
     )
