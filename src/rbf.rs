@@ -295,6 +295,28 @@ impl RbfNetwork {
     }
 }
 
+/// Evaluates `$body` with the const `$N` equal to the lattice width `$n` (1 ..= the
+/// capacity), or gives `$empty` for no nodes: a row's loop over a width known at compile time
+/// unrolls, where one over a width known only at run time spent more on its own bookkeeping
+/// than on the 5 nodes of the paper's rows.
+macro_rules! with_width {
+    ($n:expr, $empty:expr, |$N:ident| $body:expr) => {
+        with_width!(@arms $n, $empty, $N, $body;
+            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21)
+    };
+    (@arms $n:expr, $empty:expr, $N:ident, $body:expr; $($width:literal)*) => {
+        match $n {
+            $($width => {
+                const $N: usize = $width;
+                $body
+            })*
+            _ => $empty,
+        }
+    };
+}
+// `with_width!` lists every width up to the capacity.
+const _: () = assert!(MAX_NODES_PER_AXIS == 21);
+
 /// `S(x, ẋ)` in factored form: node `i = ix·n + iv` is `s_i = s_x[ix]·s_v[iv]`, where the
 /// factors along `x` start from the nearest node's value and those along `ẋ` from 1. Each
 /// axis is expanded once, when the basis is computed: the law's dot product and the weights'
@@ -365,33 +387,51 @@ impl Basis {
         scale: f64,
         mut update: impl FnMut(&mut f64, f64),
     ) {
-        let (along_x, along_v) = self.axes();
-        let n = along_v.len();
-        let rows = weights.as_mut_slice()[..n * n].chunks_exact_mut(n.max(1));
-        for (row, &sx) in rows.zip(along_x) {
-            let c = sx * scale;
-            for (w, &sv) in row.iter_mut().zip(along_v) {
-                update(w, c * sv);
+        let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
+        with_width!(n, (), |N| {
+            let (along_x, along_v) = self.fixed_axes::<N>();
+            let (rows, _) = weights.as_mut_slice()[..N * N].as_chunks_mut::<N>();
+            for (row, &sx) in rows.iter_mut().zip(along_x) {
+                let c = sx * scale;
+                for (w, &sv) in row.iter_mut().zip(along_v) {
+                    update(w, c * sv);
+                }
             }
-        }
+        })
     }
 
-    /// `Ŵᵀ·S` over the used nodes: per row of the lattice, the weights against the factors
-    /// along `ẋ`, times the row's factor along `x`.
+    /// `Ŵᵀ·S` over the used nodes: the weights of each lattice row times that row's factor
+    /// along `x`, summed column by column, then the columns against the factors along `ẋ`.
     #[inline]
     pub fn dot(&self, weights: &NodeVector) -> f64 {
-        let (along_x, along_v) = self.axes();
-        let n = along_v.len();
-        let rows = weights.as_slice()[..n * n].chunks_exact(n.max(1));
-        let mut total = 0.0;
-        for (row, &sx) in rows.zip(along_x) {
-            let mut partial = 0.0;
-            for (w, &sv) in row.iter().zip(along_v) {
-                partial += w * sv;
+        let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
+        with_width!(n, 0.0, |N| {
+            let (along_x, along_v) = self.fixed_axes::<N>();
+            let (rows, _) = weights.as_slice()[..N * N].as_chunks::<N>();
+            // Column sums are independent of each other, so a row's nodes are added side by
+            // side rather than one after the other.
+            let mut columns = [0.0; N];
+            for (row, &sx) in rows.iter().zip(along_x) {
+                for (column, &w) in columns.iter_mut().zip(row) {
+                    *column += sx * w;
+                }
             }
-            total += sx * partial;
+            let mut total = 0.0;
+            for (column, &sv) in columns.iter().zip(along_v) {
+                total += column * sv;
+            }
+            total
+        })
+    }
+
+    /// The two axes' first `N` factors, for a kernel of fixed width `N ≤ MAX_NODES_PER_AXIS`.
+    #[inline(always)]
+    fn fixed_axes<const N: usize>(&self) -> (&[f64; N], &[f64; N]) {
+        fn first<const N: usize>(axis: &AxisValues) -> &[f64; N] {
+            axis.first_chunk::<N>()
+                .expect("kernel widths are at most the capacity")
         }
-        total
+        (first(&self.along_x), first(&self.along_v))
     }
 
     /// The whole vector `S`; entries past `node_count()` are zero.
