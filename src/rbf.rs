@@ -101,8 +101,8 @@ struct Axis {
     /// `exp(−2Δ²/η²)`: the factor by which the ratio of neighbouring Gaussians shrinks from
     /// one pair of nodes to the next.
     ratio_step: f64,
-    /// `ratio_step^(k·RESTART_EVERY)` for k = 1, 2, …, each from its own exponential.
-    jumps: [f64; RESTARTS],
+    /// `ratio_step^(k·RESTART_EVERY)` for k = 0, 1, …, each from its own exponential.
+    jumps: [f64; SEGMENTS],
     /// The centres `c_i`, as [`centre`] gives them: a lookup rather than a division per
     /// evaluation.
     centres: [f64; MAX_NODES_PER_AXIS],
@@ -110,8 +110,8 @@ struct Axis {
 
 /// Nodes a walk's ratio recurrence runs before its ratio is taken afresh from the first one.
 const RESTART_EVERY: usize = 8;
-/// Fresh ratios a walk over [`MAX_NODES_PER_AXIS`] − 1 nodes on one side needs.
-const RESTARTS: usize = (MAX_NODES_PER_AXIS - 2) / RESTART_EVERY;
+/// Segments of a walk over up to [`MAX_NODES_PER_AXIS`] − 1 nodes on one side.
+const SEGMENTS: usize = (MAX_NODES_PER_AXIS - 2) / RESTART_EVERY + 1;
 
 /// Below this `ratio_step`, the ratio on one side of the nearest node is computed directly
 /// rather than as `ratio_step` over the other side's, which could underflow to 0.
@@ -130,7 +130,10 @@ impl Axis {
             spacing,
             inv_spacing: if spacing > 0.0 { 1.0 / spacing } else { 0.0 },
             ratio_step: exponent.exp(),
-            jumps: std::array::from_fn(|k| (((k + 1) * RESTART_EVERY) as f64 * exponent).exp()),
+            jumps: std::array::from_fn(|k| match k {
+                0 => 1.0,
+                _ => ((k * RESTART_EVERY) as f64 * exponent).exp(),
+            }),
             centres: std::array::from_fn(|i| centre(n, i, span)),
         }
     }
@@ -191,26 +194,25 @@ struct Walk {
     down: f64,
     /// `exp(−2Δ²/η²)`.
     step: f64,
-    /// `step^(k·RESTART_EVERY)`, k = 1, 2, …: every product of the ratio's recurrence adds a
+    /// `step^(k·RESTART_EVERY)`, k = 0, 1, …: every product of the ratio's recurrence adds a
     /// rounding that all later nodes inherit, so its error grows with the square of the
     /// walk's length; a long walk takes its ratio afresh as the first ratio times these.
-    jumps: [f64; RESTARTS],
+    jumps: [f64; SEGMENTS],
 }
 
 impl Walk {
     /// `start·g_i/g_nearest` for every node `i < out.len()`, into `out`.
     #[inline]
     fn fill(&self, out: &mut [f64], start: f64) {
-        let n = out.len();
-        if n == 0 {
+        let Some(last) = out.len().checked_sub(1) else {
             return;
-        }
-        let nearest = self.nearest.min(n - 1);
+        };
+        let nearest = self.nearest.min(last);
         out[nearest] = start;
         // Outwards in segments of `RESTART_EVERY` nodes, each segment's first ratio fresh.
         let (mut value, mut from, mut k) = (start, nearest + 1, 0);
-        while from < n {
-            let to = (from + RESTART_EVERY).min(n);
+        while from <= last {
+            let to = (from + RESTART_EVERY).min(last + 1);
             let mut ratio = self.up * self.jump(k);
             for g in &mut out[from..to] {
                 value *= ratio;
@@ -235,12 +237,9 @@ impl Walk {
     /// `step^(k·RESTART_EVERY)`.
     #[inline(always)]
     fn jump(&self, k: usize) -> f64 {
-        match k {
-            0 => 1.0,
-            // k ≤ RESTARTS for any walk within the capacity (the network caps n); the `min`
-            // only keeps the index in bounds without a panic path.
-            _ => self.jumps[(k - 1).min(RESTARTS - 1)],
-        }
+        // k < SEGMENTS for any walk within the capacity (the network caps n); the `min` only
+        // keeps the index in bounds without a panic path.
+        self.jumps[k.min(SEGMENTS - 1)]
     }
 }
 
