@@ -14,6 +14,28 @@ pub const MAX_NODES: usize = MAX_NODES_PER_AXIS * MAX_NODES_PER_AXIS;
 /// A vector over the network's nodes; only the first `node_count()` entries are used.
 pub type NodeVector = SVector<f64, MAX_NODES>;
 
+/// Evaluates `$body` with the const `$N` equal to the lattice width `$n` (1 ..= the
+/// capacity), or gives `$empty` for no nodes: a row's loop over a width known at compile time
+/// unrolls, where one over a width known only at run time spent more on its own bookkeeping
+/// than on the 5 nodes of the paper's rows.
+macro_rules! with_width {
+    ($n:expr, $empty:expr, |$N:ident| $body:expr) => {
+        with_width!(@arms $n, $empty, $N, $body;
+            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21)
+    };
+    (@arms $n:expr, $empty:expr, $N:ident, $body:expr; $($width:literal)*) => {
+        match $n {
+            $($width => {
+                const $N: usize = $width;
+                $body
+            })*
+            _ => $empty,
+        }
+    };
+}
+// `with_width!` lists every width up to the capacity.
+const _: () = assert!(MAX_NODES_PER_AXIS == 21);
+
 /// Lattice geometry: centres evenly spaced over `[−x_span, x_span] × [−v_span, v_span]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RbfLattice {
@@ -279,42 +301,22 @@ impl RbfNetwork {
         // The Gaussian of a squared distance factorises over the two inputs: every node is
         // the nearest node's value, one exponential of both distances, times one ratio of
         // each axis's walk.
+        // `nodes_per_axis` is capped at the capacity already.
         let n = self.nodes_per_axis;
-        let (walk_x, dx) = self.x.walk(n, position, self.inv_width2);
-        let (walk_v, dv) = self.v.walk(n, velocity, self.inv_width2);
-        let peak = (-(dx * dx + dv * dv) * self.inv_width2).exp();
-        let n = n.min(MAX_NODES_PER_AXIS);
         if basis.nodes_per_axis != n {
             // Another lattice wrote here: past `n` nothing may be left of it.
             *basis = Basis::EMPTY;
             basis.nodes_per_axis = n;
         }
-        walk_x.fill(&mut basis.along_x[..n], peak);
-        walk_v.fill(&mut basis.along_v[..n], 1.0);
+        with_width!(n, (), |N| {
+            let (walk_x, dx) = self.x.walk(N, position, self.inv_width2);
+            let (walk_v, dv) = self.v.walk(N, velocity, self.inv_width2);
+            let peak = (-(dx * dx + dv * dv) * self.inv_width2).exp();
+            walk_x.fill(&mut basis.along_x[..N], peak);
+            walk_v.fill(&mut basis.along_v[..N], 1.0);
+        })
     }
 }
-
-/// Evaluates `$body` with the const `$N` equal to the lattice width `$n` (1 ..= the
-/// capacity), or gives `$empty` for no nodes: a row's loop over a width known at compile time
-/// unrolls, where one over a width known only at run time spent more on its own bookkeeping
-/// than on the 5 nodes of the paper's rows.
-macro_rules! with_width {
-    ($n:expr, $empty:expr, |$N:ident| $body:expr) => {
-        with_width!(@arms $n, $empty, $N, $body;
-            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21)
-    };
-    (@arms $n:expr, $empty:expr, $N:ident, $body:expr; $($width:literal)*) => {
-        match $n {
-            $($width => {
-                const $N: usize = $width;
-                $body
-            })*
-            _ => $empty,
-        }
-    };
-}
-// `with_width!` lists every width up to the capacity.
-const _: () = assert!(MAX_NODES_PER_AXIS == 21);
 
 /// `S(x, ẋ)` in factored form: node `i = ix·n + iv` is `s_i = s_x[ix]·s_v[iv]`, where the
 /// factors along `x` start from the nearest node's value and those along `ẋ` from 1. Each
