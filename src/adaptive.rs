@@ -389,8 +389,8 @@ impl AdaptiveController {
         // cancellation of the switching terms.
         let abs_r = r * p.switch(r);
         let relax = match relaxations {
-            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => *cached,
-            _ => *relaxations.insert(Relaxations::new(p, h)),
+            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => cached,
+            _ => relaxations.insert(Relaxations::new(p, h)),
         };
         est.sigma_hat = relax.sigma.apply(est.sigma_hat, -p.k_sigma * velocity * r);
         est.m_hat = relax
