@@ -6,6 +6,7 @@
 
 pub mod adaptive;
 pub mod closed_loop;
+mod exponential;
 pub mod integrator;
 pub mod params;
 pub mod pid;

@@ -1,5 +1,6 @@
 //! The Gaussian RBF network `Ŵᵀ S(x, ẋ)` on a regular n×n lattice (paper eq. 5–6, SPEC §2).
 
+use crate::exponential::exp;
 use crate::params::{check, ParameterError, Rule};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
@@ -181,17 +182,17 @@ impl Axis {
         let (up, down) = if last == 0 {
             (0.0, 0.0)
         } else if nearest == 0 {
-            (exponent(1.0).exp(), 0.0)
+            (exp(exponent(1.0)), 0.0)
         } else if nearest == last {
-            (0.0, exponent(-1.0).exp())
+            (0.0, exp(exponent(-1.0)))
         } else if step < DIVIDED_RATIO_MIN {
-            (exponent(1.0).exp(), exponent(-1.0).exp())
+            (exp(exponent(1.0)), exp(exponent(-1.0)))
         } else if d >= 0.0 {
             // Both ratios lie in [step, 1] and multiply to `step`: divide into the larger.
-            let up = exponent(1.0).exp();
+            let up = exp(exponent(1.0));
             (up, step / up)
         } else {
-            let down = exponent(-1.0).exp();
+            let down = exp(exponent(-1.0));
             (step / down, down)
         };
         let walk = Walk {
@@ -311,7 +312,7 @@ impl RbfNetwork {
         with_width!(n, (), |N| {
             let (walk_x, dx) = self.x.walk(N, position, self.inv_width2);
             let (walk_v, dv) = self.v.walk(N, velocity, self.inv_width2);
-            let peak = (-(dx * dx + dv * dv) * self.inv_width2).exp();
+            let peak = exp(-(dx * dx + dv * dv) * self.inv_width2);
             walk_x.fill(&mut basis.along_x[..N], peak);
             walk_v.fill(&mut basis.along_v[..N], 1.0);
         })
