@@ -1,5 +1,7 @@
 //! `exp` without a libm call, for the RBF network's three exponentials per evaluation.
 
+use crate::trig::ROUNDING_SHIFT;
+
 /// Up to this `|x|` [`exp`] reduces `x` itself: `2^e` of the reduction is then a normal number.
 const REDUCTION_LIMIT: f64 = 708.0;
 /// `32/ln 2`.
@@ -7,9 +9,6 @@ const INV_LN2_32: f64 = 46.166_241_308_446_83;
 /// `ln 2/32` in two parts: its leading 32 bits (`k` times it is exact for `|k| < 2²¹`), the rest.
 const LN2_32_HIGH: f64 = 0.021_660_849_386_535_12;
 const LN2_32_LOW: f64 = 5.963_171_653_970_586_6e-12;
-/// `1.5·2⁵²`: adding it rounds a double below 2⁵¹ to an integer, which then stands in the low
-/// bits of the sum (no `round` call: no SSE4.1 in the baseline x86-64 target).
-const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
 /// `2^(j/32)` for `j = 0 … 31` as `t·(1 + c)`: `t` correctly rounded, `c` its relative
 /// rounding error, which [`exp`] adds back to keep the rounded table out of its result.
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]

@@ -1,6 +1,7 @@
 //! The Gaussian RBF network `Ŵᵀ S(x, ẋ)` on a regular n×n lattice (paper eq. 5–6, SPEC §2).
 
 use crate::exponential::exp;
+use crate::trig::ROUNDING_SHIFT;
 use crate::params::{check, ParameterError, Rule};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
@@ -171,11 +172,13 @@ impl Axis {
     #[inline(always)]
     fn walk(&self, n: usize, input: f64, inv_width2: f64) -> (Walk, f64) {
         let last = n.max(1) - 1;
-        // NaN saturates to 0 in the cast: any node then, as every value is NaN anyway.
-        // Rounded by truncating after the clamp to [0, last] (`round` is a libm call on
-        // baseline x86-64); any node would do, the nearest keeps the recurrence short.
-        let nearest =
-            ((input + self.span) * self.inv_spacing + 0.5).clamp(0.0, last as f64) as usize;
+        // Rounded by the shift's addition after the clamp to [0, last] (`round` is a libm call
+        // on baseline x86-64, a saturating cast a dozen instructions); any node would do, the
+        // nearest keeps the recurrence short. A NaN stays NaN through the clamp and ends at the
+        // integer `min`: any node then, as every value is NaN anyway.
+        let position = ((input + self.span) * self.inv_spacing).clamp(0.0, last as f64);
+        let rounded = (position + ROUNDING_SHIFT).to_bits();
+        let nearest = (rounded.wrapping_sub(ROUNDING_SHIFT.to_bits()) as usize).min(last);
         let d = input - self.centres[nearest];
         let (spacing, step) = (self.spacing, self.ratio_step);
         let exponent = |sign: f64| (sign * 2.0 * d - spacing) * spacing * inv_width2;
@@ -618,6 +621,27 @@ mod tests {
             sized(after).network().basis_into(&mut basis, x, v);
             assert_eq!(basis, sized(after).basis(x, v), "{before} then {after}");
             assert_eq!(basis.to_vector(), sized(after).basis(x, v).to_vector());
+        }
+    }
+
+    #[test]
+    fn non_finite_inputs_give_nan_or_zero_nodes_not_a_panic() {
+        for n in [1, 2, 5, MAX_NODES_PER_AXIS] {
+            let lattice = RbfLattice {
+                nodes_per_axis: n,
+                ..RbfLattice::default()
+            };
+            for (x, v) in [(f64::NAN, 0.3), (0.3, f64::NAN), (f64::NAN, f64::NAN)] {
+                let s = lattice.basis(x, v).to_vector();
+                assert!(s.iter().take(n * n).all(|s| s.is_nan()), "{n}x{n} at ({x}, {v})");
+            }
+            for (x, v) in [(f64::INFINITY, 0.3), (0.3, f64::NEG_INFINITY), (1e300, -1e300)] {
+                let s = lattice.basis(x, v).to_vector();
+                assert!(
+                    s.iter().take(n * n).all(|&s| s == 0.0 || s.is_nan()),
+                    "{n}x{n} at ({x}, {v})"
+                );
+            }
         }
     }
 

@@ -9,8 +9,9 @@ const FRAC_PI_2_HIGH: f64 = 1.570_796_326_734_125_6;
 const FRAC_PI_2_MID: f64 = 6.077_100_506_303_966e-11;
 const FRAC_PI_2_LOW: f64 = 2.022_266_248_795_950_6e-21;
 /// `1.5·2⁵²`: adding and subtracting it rounds a double below 2⁵¹ to the nearest integer,
-/// without a call to libm's `round` (no SSE4.1 in the baseline x86-64 target).
-const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
+/// without a call to libm's `round` (no SSE4.1 in the baseline x86-64 target); the sum's bits
+/// differ from the shift's by that integer.
+pub(crate) const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
 
 /// `1/n!` for `n ≤ 17`, each rounded once (the factorials are exact: 17! < 2⁵³).
 const INVERSE_FACTORIAL: [f64; 18] = {
