@@ -338,9 +338,12 @@ impl AdaptiveController {
     /// evaluation's bytes, and a sampled-data step should not copy them.
     pub fn evaluate_into(&self, t: f64, y: Measurement, eval: &mut Evaluation) {
         eval.measurement = y;
-        self.network
-            .basis_into(&mut eval.basis, y.position, y.velocity);
-        eval.network_output = eval.basis.dot(&self.estimates.weights);
+        eval.network_output = self.network.output_into(
+            &mut eval.basis,
+            &self.estimates.weights,
+            y.position,
+            y.velocity,
+        );
         self.complete(t, eval);
     }
 

@@ -305,6 +305,29 @@ impl RbfNetwork {
         // The Gaussian of a squared distance factorises over the two inputs: every node is
         // the nearest node's value, one exponential of both distances, times one ratio of
         // each axis's walk.
+        let n = self.claim(basis);
+        with_width!(n, (), |N| self.fill_basis::<N>(basis, position, velocity))
+    }
+
+    /// [`RbfNetwork::basis_into`] and the network's output `Ŵᵀ·S` on that basis
+    /// ([`Basis::dot`]), in one pass at the lattice's width.
+    pub fn output_into(
+        &self,
+        basis: &mut Basis,
+        weights: &NodeVector,
+        position: f64,
+        velocity: f64,
+    ) -> f64 {
+        let n = self.claim(basis);
+        with_width!(n, 0.0, |N| {
+            self.fill_basis::<N>(basis, position, velocity);
+            basis.dot_fixed::<N>(weights)
+        })
+    }
+
+    /// Makes `basis` one of this lattice's, and returns its width `n`.
+    #[inline(always)]
+    fn claim(&self, basis: &mut Basis) -> usize {
         // `nodes_per_axis` is capped at the capacity already.
         let n = self.nodes_per_axis;
         if basis.nodes_per_axis != n {
@@ -312,13 +335,17 @@ impl RbfNetwork {
             *basis = Basis::EMPTY;
             basis.nodes_per_axis = n;
         }
-        with_width!(n, (), |N| {
-            let (walk_x, dx) = self.x.walk(N, position, self.inv_width2);
-            let (walk_v, dv) = self.v.walk(N, velocity, self.inv_width2);
-            let peak = exp(-(dx * dx + dv * dv) * self.inv_width2);
-            walk_x.fill(&mut basis.along_x[..N], peak);
-            walk_v.fill(&mut basis.along_v[..N], 1.0);
-        })
+        n
+    }
+
+    /// The first `N` factors of each axis, `N` the lattice's width.
+    #[inline(always)]
+    fn fill_basis<const N: usize>(&self, basis: &mut Basis, position: f64, velocity: f64) {
+        let (walk_x, dx) = self.x.walk(N, position, self.inv_width2);
+        let (walk_v, dv) = self.v.walk(N, velocity, self.inv_width2);
+        let peak = exp(-(dx * dx + dv * dv) * self.inv_width2);
+        walk_x.fill(&mut basis.along_x[..N], peak);
+        walk_v.fill(&mut basis.along_v[..N], 1.0);
     }
 }
 
@@ -410,23 +437,27 @@ impl Basis {
     #[inline]
     pub fn dot(&self, weights: &NodeVector) -> f64 {
         let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
-        with_width!(n, 0.0, |N| {
-            let (along_x, along_v) = self.fixed_axes::<N>();
-            let (rows, _) = weights.as_slice()[..N * N].as_chunks::<N>();
-            // Column sums are independent of each other, so a row's nodes are added side by
-            // side rather than one after the other.
-            let mut columns = [0.0; N];
-            for (row, &sx) in rows.iter().zip(along_x) {
-                for (column, &w) in columns.iter_mut().zip(row) {
-                    *column += sx * w;
-                }
+        with_width!(n, 0.0, |N| self.dot_fixed::<N>(weights))
+    }
+
+    /// [`Basis::dot`] at the width `N`.
+    #[inline(always)]
+    fn dot_fixed<const N: usize>(&self, weights: &NodeVector) -> f64 {
+        let (along_x, along_v) = self.fixed_axes::<N>();
+        let (rows, _) = weights.as_slice()[..N * N].as_chunks::<N>();
+        // Column sums are independent of each other, so a row's nodes are added side by side
+        // rather than one after the other.
+        let mut columns = [0.0; N];
+        for (row, &sx) in rows.iter().zip(along_x) {
+            for (column, &w) in columns.iter_mut().zip(row) {
+                *column += sx * w;
             }
-            let mut total = 0.0;
-            for (column, &sv) in columns.iter().zip(along_v) {
-                total += column * sv;
-            }
-            total
-        })
+        }
+        let mut total = 0.0;
+        for (column, &sv) in columns.iter().zip(along_v) {
+            total += column * sv;
+        }
+        total
     }
 
     /// The two axes' first `N` factors, for a kernel of fixed width `N ≤ MAX_NODES_PER_AXIS`.
@@ -586,6 +617,9 @@ mod tests {
                     .sum::<f64>()
                     .max(f64::MIN_POSITIVE);
                 let dot = basis.dot(&weights);
+                let mut fused = Basis::EMPTY;
+                let output = lattice.network().output_into(&mut fused, &weights, x, v);
+                assert_eq!((fused, output.to_bits()), (basis, dot.to_bits()));
                 assert!(
                     (dot - expected).abs() <= 1e-14 * scale,
                     "{n}x{n} at ({x}, {v}): {dot:e} vs {expected:e}"
