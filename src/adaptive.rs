@@ -239,8 +239,11 @@ impl Relaxation {
                 basis.update_weights_scaled(weights, drive * self.h, |w, s| *w += s);
             }
             Some(decay) => {
-                let target = drive / self.a;
-                basis.update_weights_scaled(weights, target, |w, s| *w += (s - *w) * decay);
+                // p + (c/a − p)·decay as p·(1 − decay) + (c/a)·decay: the decay folds into the
+                // rows' factor, one operation less per node.
+                let keep = 1.0 - decay;
+                let target = drive / self.a * decay;
+                basis.update_weights_scaled(weights, target, |w, s| *w = *w * keep + s);
             }
         }
     }
