@@ -227,37 +227,30 @@ struct Walk {
 }
 
 impl Walk {
-    /// `start·g_i/g_nearest` for every node `i < out.len()`, into `out`.
-    #[inline]
-    fn fill(&self, out: &mut [f64], start: f64) {
-        let Some(last) = out.len().checked_sub(1) else {
-            return;
-        };
-        let nearest = self.nearest.min(last);
-        out[nearest] = start;
+    /// `start·g_i/g_nearest` for the `N` nodes of the lattice's width into `axis`.
+    ///
+    /// The walk runs `N − 1` nodes both ways from [`WALK_CENTRE`], whichever node is the
+    /// nearest, so its loops have a fixed length (and unroll); the axis's nodes are then the
+    /// window `nearest` below the centre. Nodes past the lattice's ends only underflow, as
+    /// every ratio outwards is at most 1 (and 0 past an end node).
+    #[inline(always)]
+    fn fill<const N: usize>(&self, axis: &mut AxisValues, start: f64) {
+        let values = &mut axis.values;
+        values[WALK_CENTRE] = start;
+        let (mut up, mut down) = (start, start);
         // Outwards in segments of `RESTART_EVERY` nodes, each segment's first ratio fresh.
-        let (mut value, mut from, mut k) = (start, nearest + 1, 0);
-        while from <= last {
-            let to = (from + RESTART_EVERY).min(last + 1);
-            let mut ratio = self.up * self.jump(k);
-            for g in &mut out[from..to] {
-                value *= ratio;
-                ratio *= self.step;
-                *g = value;
+        for (k, segment) in (1..N).step_by(RESTART_EVERY).enumerate() {
+            let (mut ratio_up, mut ratio_down) = (self.up * self.jump(k), self.down * self.jump(k));
+            for i in segment..(segment + RESTART_EVERY).min(N) {
+                up *= ratio_up;
+                ratio_up *= self.step;
+                down *= ratio_down;
+                ratio_down *= self.step;
+                values[WALK_CENTRE + i] = up;
+                values[WALK_CENTRE - i] = down;
             }
-            (from, k) = (to, k + 1);
         }
-        let (mut value, mut to, mut k) = (start, nearest, 0);
-        while to > 0 {
-            let from = to.saturating_sub(RESTART_EVERY);
-            let mut ratio = self.down * self.jump(k);
-            for g in out[from..to].iter_mut().rev() {
-                value *= ratio;
-                ratio *= self.step;
-                *g = value;
-            }
-            (to, k) = (from, k + 1);
-        }
+        axis.first = WALK_CENTRE - self.nearest.min(N - 1);
     }
 
     /// `step^(k·RESTART_EVERY)`.
@@ -328,14 +321,10 @@ impl RbfNetwork {
     /// Makes `basis` one of this lattice's, and returns its width `n`.
     #[inline(always)]
     fn claim(&self, basis: &mut Basis) -> usize {
-        // `nodes_per_axis` is capped at the capacity already.
-        let n = self.nodes_per_axis;
-        if basis.nodes_per_axis != n {
-            // Another lattice wrote here: past `n` nothing may be left of it.
-            *basis = Basis::EMPTY;
-            basis.nodes_per_axis = n;
-        }
-        n
+        // `nodes_per_axis` is capped at the capacity already. Another lattice's values may
+        // be left outside the windows the walks write; nothing reads them.
+        basis.nodes_per_axis = self.nodes_per_axis;
+        self.nodes_per_axis
     }
 
     /// The first `N` factors of each axis, `N` the lattice's width.
@@ -344,8 +333,8 @@ impl RbfNetwork {
         let (walk_x, dx) = self.x.walk(N, position, self.inv_width2);
         let (walk_v, dv) = self.v.walk(N, velocity, self.inv_width2);
         let peak = exp(-(dx * dx + dv * dv) * self.inv_width2);
-        walk_x.fill(&mut basis.along_x[..N], peak);
-        walk_v.fill(&mut basis.along_v[..N], 1.0);
+        walk_x.fill::<N>(&mut basis.along_x, peak);
+        walk_v.fill::<N>(&mut basis.along_v, 1.0);
     }
 }
 
@@ -353,17 +342,56 @@ impl RbfNetwork {
 /// factors along `x` start from the nearest node's value and those along `ẋ` from 1. Each
 /// axis is expanded once, when the basis is computed: the law's dot product and the weights'
 /// update then read the `2n` factors, never the walks.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Basis {
     nodes_per_axis: usize,
-    /// `s_x`, the first `n` entries used, the rest 0.
+    /// `s_x`.
     along_x: AxisValues,
-    /// `s_v`, likewise.
+    /// `s_v`.
     along_v: AxisValues,
 }
 
-/// One axis's factors, the first `n` entries used.
-type AxisValues = [f64; MAX_NODES_PER_AXIS];
+/// One axis's factors as a walk writes them: the nearest node's at [`WALK_CENTRE`], the
+/// others outwards from it; the axis's `n` nodes are `values[first..first + n]`.
+#[derive(Debug, Clone, Copy)]
+struct AxisValues {
+    values: [f64; WALK_SPAN],
+    first: usize,
+}
+
+/// Where a walk puts the nearest node's value: `MAX_NODES_PER_AXIS − 1` nodes fit either side.
+const WALK_CENTRE: usize = MAX_NODES_PER_AXIS - 1;
+const WALK_SPAN: usize = 2 * MAX_NODES_PER_AXIS - 1;
+
+impl AxisValues {
+    const EMPTY: Self = Self {
+        values: [0.0; WALK_SPAN],
+        first: WALK_CENTRE,
+    };
+
+    /// The `n ≤ MAX_NODES_PER_AXIS` nodes of the axis.
+    #[inline(always)]
+    fn nodes(&self, n: usize) -> &[f64] {
+        // `first ≤ WALK_CENTRE`, so the window fits; the `min` only spares a panic path.
+        &self.values[self.first.min(WALK_CENTRE)..][..n]
+    }
+
+    /// [`AxisValues::nodes`] for the width `N`.
+    #[inline(always)]
+    fn fixed<const N: usize>(&self) -> &[f64; N] {
+        self.values[self.first.min(WALK_CENTRE)..]
+            .first_chunk::<N>()
+            .expect("kernel widths are at most the capacity")
+    }
+}
+
+/// Bases are equal when their lattices' nodes are: the values outside the windows are
+/// scratch.
+impl PartialEq for Basis {
+    fn eq(&self, other: &Self) -> bool {
+        self.nodes_per_axis == other.nodes_per_axis && self.axes() == other.axes()
+    }
+}
 
 impl Default for Basis {
     fn default() -> Self {
@@ -375,8 +403,8 @@ impl Basis {
     /// No nodes: what [`RbfNetwork::basis_into`] writes over.
     pub const EMPTY: Self = Self {
         nodes_per_axis: 0,
-        along_x: [0.0; MAX_NODES_PER_AXIS],
-        along_v: [0.0; MAX_NODES_PER_AXIS],
+        along_x: AxisValues::EMPTY,
+        along_v: AxisValues::EMPTY,
     };
 
     /// Nodes per input dimension `n`.
@@ -394,7 +422,7 @@ impl Basis {
     #[inline(always)]
     fn axes(&self) -> (&[f64], &[f64]) {
         let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
-        (&self.along_x[..n], &self.along_v[..n])
+        (self.along_x.nodes(n), self.along_v.nodes(n))
     }
 
     /// `s_i` for every node in order.
@@ -463,11 +491,7 @@ impl Basis {
     /// The two axes' first `N` factors, for a kernel of fixed width `N ≤ MAX_NODES_PER_AXIS`.
     #[inline(always)]
     fn fixed_axes<const N: usize>(&self) -> (&[f64; N], &[f64; N]) {
-        fn first<const N: usize>(axis: &AxisValues) -> &[f64; N] {
-            axis.first_chunk::<N>()
-                .expect("kernel widths are at most the capacity")
-        }
-        (first(&self.along_x), first(&self.along_v))
+        (self.along_x.fixed::<N>(), self.along_v.fixed::<N>())
     }
 
     /// The whole vector `S`; entries past `node_count()` are zero.
