@@ -51,6 +51,9 @@ impl Reference {
     }
 
     /// The reference at time `t`.
+    // Inlined: the law's evaluation calls it once, and a call would spill the evaluation's
+    // floating-point registers around it.
+    #[inline(always)]
     pub fn sample(&self, t: f64) -> ReferenceSample {
         match *self {
             Self::Sine { amplitude, omega } => {
