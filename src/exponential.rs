@@ -11,7 +11,6 @@ const LN2_32_HIGH: f64 = 0.021_660_849_386_535_12;
 const LN2_32_LOW: f64 = 5.963_171_653_970_586_6e-12;
 /// `2^(j/32)` for `j = 0 … 31` as `t·(1 + c)`: `t` correctly rounded, `c` its relative
 /// rounding error, which [`exp`] adds back to keep the rounded table out of its result.
-#[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 const POWERS_OF_TWO: [(f64, f64); 32] = [
     (1.0, 0.0),
     (1.0218971486541166, 4.9997448722726326e-17),
@@ -29,7 +28,7 @@ const POWERS_OF_TWO: [(f64, f64); 32] = [
     (1.3252366431597413, -2.1571477251208752e-17),
     (1.3542555469368927, 5.68648095791174e-17),
     (1.383909881963832, -4.8923067513522756e-17),
-    (1.4142135623730951, -6.835808657661922e-17),
+    (std::f64::consts::SQRT_2, -6.835808657661922e-17),
     (1.4451808069770467, -2.092304381843353e-17),
     (1.4768261459394993, -2.3591094770850053e-17),
     (1.5091644275934228, -6.735219232374683e-17),
@@ -135,7 +134,14 @@ mod tests {
         }
         println!("exp: worst {worst} ulps against libm");
         assert!(worst <= 1.0, "{worst} ulps");
-        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -800.0, 709.5, 708.0] {
+        for x in [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -800.0,
+            709.5,
+            708.0,
+        ] {
             assert_eq!(exp(x).to_bits(), x.exp().to_bits(), "exp({x})");
         }
     }

@@ -1,8 +1,8 @@
 //! The Gaussian RBF network `Ŵᵀ S(x, ẋ)` on a regular n×n lattice (paper eq. 5–6, SPEC §2).
 
 use crate::exponential::exp;
-use crate::trig::ROUNDING_SHIFT;
 use crate::params::{check, ParameterError, Rule};
+use crate::trig::ROUNDING_SHIFT;
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
@@ -691,9 +691,16 @@ mod tests {
             };
             for (x, v) in [(f64::NAN, 0.3), (0.3, f64::NAN), (f64::NAN, f64::NAN)] {
                 let s = lattice.basis(x, v).to_vector();
-                assert!(s.iter().take(n * n).all(|s| s.is_nan()), "{n}x{n} at ({x}, {v})");
+                assert!(
+                    s.iter().take(n * n).all(|s| s.is_nan()),
+                    "{n}x{n} at ({x}, {v})"
+                );
             }
-            for (x, v) in [(f64::INFINITY, 0.3), (0.3, f64::NEG_INFINITY), (1e300, -1e300)] {
+            for (x, v) in [
+                (f64::INFINITY, 0.3),
+                (0.3, f64::NEG_INFINITY),
+                (1e300, -1e300),
+            ] {
                 let s = lattice.basis(x, v).to_vector();
                 assert!(
                     s.iter().take(n * n).all(|&s| s == 0.0 || s.is_nan()),
