@@ -299,7 +299,8 @@ impl RbfNetwork {
         // the nearest node's value, one exponential of both distances, times one ratio of
         // each axis's walk.
         let n = self.claim(basis);
-        with_width!(n, (), |N| self.fill_basis::<N>(basis, position, velocity))
+        let walks = self.walks(position, velocity);
+        with_width!(n, (), |N| Self::fill_basis::<N>(basis, walks))
     }
 
     /// [`RbfNetwork::basis_into`] and the network's output `Ŵᵀ·S` on that basis
@@ -312,8 +313,9 @@ impl RbfNetwork {
         velocity: f64,
     ) -> f64 {
         let n = self.claim(basis);
+        let walks = self.walks(position, velocity);
         with_width!(n, 0.0, |N| {
-            self.fill_basis::<N>(basis, position, velocity);
+            Self::fill_basis::<N>(basis, walks);
             basis.dot_fixed::<N>(weights)
         })
     }
@@ -327,12 +329,20 @@ impl RbfNetwork {
         self.nodes_per_axis
     }
 
-    /// The first `N` factors of each axis, `N` the lattice's width.
+    /// Both axes' walks for `position`, `velocity`, and the nearest node's value.
     #[inline(always)]
-    fn fill_basis<const N: usize>(&self, basis: &mut Basis, position: f64, velocity: f64) {
-        let (walk_x, dx) = self.x.walk(N, position, self.inv_width2);
-        let (walk_v, dv) = self.v.walk(N, velocity, self.inv_width2);
-        let peak = exp(-(dx * dx + dv * dv) * self.inv_width2);
+    fn walks(&self, position: f64, velocity: f64) -> (Walk, Walk, f64) {
+        let n = self.nodes_per_axis;
+        let (walk_x, dx) = self.x.walk(n, position, self.inv_width2);
+        let (walk_v, dv) = self.v.walk(n, velocity, self.inv_width2);
+        (walk_x, walk_v, exp(-(dx * dx + dv * dv) * self.inv_width2))
+    }
+
+    /// The first `N` factors of each axis, `N` the lattice's width, from the walks.
+    // Only this part is compiled once per width: the walks with their exponentials once per
+    // width made the code 110 KB larger for 17 instructions per evaluation at 5×5.
+    #[inline(always)]
+    fn fill_basis<const N: usize>(basis: &mut Basis, (walk_x, walk_v, peak): (Walk, Walk, f64)) {
         walk_x.fill::<N>(&mut basis.along_x, peak);
         walk_v.fill::<N>(&mut basis.along_v, 1.0);
     }
