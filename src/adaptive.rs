@@ -239,8 +239,11 @@ impl Relaxation {
                 basis.update_weights_scaled(weights, drive * self.h, |w, s| *w += s);
             }
             Some(decay) => {
-                let target = drive / self.a;
-                basis.update_weights_scaled(weights, target, |w, s| *w += (s - *w) * decay);
+                // p + (c/a − p)·decay as p·(1 − decay) + (c/a)·decay: the decay folds into the
+                // rows' factor, one operation less per node.
+                let keep = 1.0 - decay;
+                let target = drive / self.a * decay;
+                basis.update_weights_scaled(weights, target, |w, s| *w = *w * keep + s);
             }
         }
     }
@@ -338,9 +341,12 @@ impl AdaptiveController {
     /// evaluation's bytes, and a sampled-data step should not copy them.
     pub fn evaluate_into(&self, t: f64, y: Measurement, eval: &mut Evaluation) {
         eval.measurement = y;
-        self.network
-            .basis_into(&mut eval.basis, y.position, y.velocity);
-        eval.network_output = eval.basis.dot(&self.estimates.weights);
+        eval.network_output = self.network.output_into(
+            &mut eval.basis,
+            &self.estimates.weights,
+            y.position,
+            y.velocity,
+        );
         self.complete(t, eval);
     }
 
@@ -389,8 +395,8 @@ impl AdaptiveController {
         // cancellation of the switching terms.
         let abs_r = r * p.switch(r);
         let relax = match relaxations {
-            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => *cached,
-            _ => *relaxations.insert(Relaxations::new(p, h)),
+            Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => cached,
+            _ => relaxations.insert(Relaxations::new(p, h)),
         };
         est.sigma_hat = relax.sigma.apply(est.sigma_hat, -p.k_sigma * velocity * r);
         est.m_hat = relax

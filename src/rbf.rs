@@ -1,6 +1,8 @@
 //! The Gaussian RBF network `Ŵᵀ S(x, ẋ)` on a regular n×n lattice (paper eq. 5–6, SPEC §2).
 
+use crate::exponential::exp;
 use crate::params::{check, ParameterError, Rule};
+use crate::trig::ROUNDING_SHIFT;
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +15,28 @@ pub const MAX_NODES: usize = MAX_NODES_PER_AXIS * MAX_NODES_PER_AXIS;
 
 /// A vector over the network's nodes; only the first `node_count()` entries are used.
 pub type NodeVector = SVector<f64, MAX_NODES>;
+
+/// Evaluates `$body` with the const `$N` equal to the lattice width `$n` (1 ..= the
+/// capacity), or gives `$empty` for no nodes: a row's loop over a width known at compile time
+/// unrolls, where one over a width known only at run time spent more on its own bookkeeping
+/// than on the 5 nodes of the paper's rows.
+macro_rules! with_width {
+    ($n:expr, $empty:expr, |$N:ident| $body:expr) => {
+        with_width!(@arms $n, $empty, $N, $body;
+            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21)
+    };
+    (@arms $n:expr, $empty:expr, $N:ident, $body:expr; $($width:literal)*) => {
+        match $n {
+            $($width => {
+                const $N: usize = $width;
+                $body
+            })*
+            _ => $empty,
+        }
+    };
+}
+// `with_width!` lists every width up to the capacity.
+const _: () = assert!(MAX_NODES_PER_AXIS == 21);
 
 /// Lattice geometry: centres evenly spaced over `[−x_span, x_span] × [−v_span, v_span]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -101,8 +125,8 @@ struct Axis {
     /// `exp(−2Δ²/η²)`: the factor by which the ratio of neighbouring Gaussians shrinks from
     /// one pair of nodes to the next.
     ratio_step: f64,
-    /// `ratio_step^(k·RESTART_EVERY)` for k = 1, 2, …, each from its own exponential.
-    jumps: [f64; RESTARTS],
+    /// `ratio_step^(k·RESTART_EVERY)` for k = 0, 1, …, each from its own exponential.
+    jumps: [f64; SEGMENTS],
     /// The centres `c_i`, as [`centre`] gives them: a lookup rather than a division per
     /// evaluation.
     centres: [f64; MAX_NODES_PER_AXIS],
@@ -110,8 +134,8 @@ struct Axis {
 
 /// Nodes a walk's ratio recurrence runs before its ratio is taken afresh from the first one.
 const RESTART_EVERY: usize = 8;
-/// Fresh ratios a walk over [`MAX_NODES_PER_AXIS`] − 1 nodes on one side needs.
-const RESTARTS: usize = (MAX_NODES_PER_AXIS - 2) / RESTART_EVERY;
+/// Segments of a walk over up to [`MAX_NODES_PER_AXIS`] − 1 nodes on one side.
+const SEGMENTS: usize = (MAX_NODES_PER_AXIS - 2) / RESTART_EVERY + 1;
 
 /// Below this `ratio_step`, the ratio on one side of the nearest node is computed directly
 /// rather than as `ratio_step` over the other side's, which could underflow to 0.
@@ -130,7 +154,10 @@ impl Axis {
             spacing,
             inv_spacing: if spacing > 0.0 { 1.0 / spacing } else { 0.0 },
             ratio_step: exponent.exp(),
-            jumps: std::array::from_fn(|k| (((k + 1) * RESTART_EVERY) as f64 * exponent).exp()),
+            jumps: std::array::from_fn(|k| match k {
+                0 => 1.0,
+                _ => ((k * RESTART_EVERY) as f64 * exponent).exp(),
+            }),
             centres: std::array::from_fn(|i| centre(n, i, span)),
         }
     }
@@ -145,28 +172,30 @@ impl Axis {
     #[inline(always)]
     fn walk(&self, n: usize, input: f64, inv_width2: f64) -> (Walk, f64) {
         let last = n.max(1) - 1;
-        // NaN saturates to 0 in the cast: any node then, as every value is NaN anyway.
-        // Rounded by truncating after the clamp to [0, last] (`round` is a libm call on
-        // baseline x86-64); any node would do, the nearest keeps the recurrence short.
-        let nearest =
-            ((input + self.span) * self.inv_spacing + 0.5).clamp(0.0, last as f64) as usize;
+        // Rounded by the shift's addition after the clamp to [0, last] (`round` is a libm call
+        // on baseline x86-64, a saturating cast a dozen instructions); any node would do, the
+        // nearest keeps the recurrence short. A NaN stays NaN through the clamp and ends at the
+        // integer `min`: any node then, as every value is NaN anyway.
+        let position = ((input + self.span) * self.inv_spacing).clamp(0.0, last as f64);
+        let rounded = (position + ROUNDING_SHIFT).to_bits();
+        let nearest = (rounded.wrapping_sub(ROUNDING_SHIFT.to_bits()) as usize).min(last);
         let d = input - self.centres[nearest];
         let (spacing, step) = (self.spacing, self.ratio_step);
         let exponent = |sign: f64| (sign * 2.0 * d - spacing) * spacing * inv_width2;
         let (up, down) = if last == 0 {
             (0.0, 0.0)
         } else if nearest == 0 {
-            (exponent(1.0).exp(), 0.0)
+            (exp(exponent(1.0)), 0.0)
         } else if nearest == last {
-            (0.0, exponent(-1.0).exp())
+            (0.0, exp(exponent(-1.0)))
         } else if step < DIVIDED_RATIO_MIN {
-            (exponent(1.0).exp(), exponent(-1.0).exp())
+            (exp(exponent(1.0)), exp(exponent(-1.0)))
         } else if d >= 0.0 {
             // Both ratios lie in [step, 1] and multiply to `step`: divide into the larger.
-            let up = exponent(1.0).exp();
+            let up = exp(exponent(1.0));
             (up, step / up)
         } else {
-            let down = exponent(-1.0).exp();
+            let down = exp(exponent(-1.0));
             (step / down, down)
         };
         let walk = Walk {
@@ -191,56 +220,45 @@ struct Walk {
     down: f64,
     /// `exp(−2Δ²/η²)`.
     step: f64,
-    /// `step^(k·RESTART_EVERY)`, k = 1, 2, …: every product of the ratio's recurrence adds a
+    /// `step^(k·RESTART_EVERY)`, k = 0, 1, …: every product of the ratio's recurrence adds a
     /// rounding that all later nodes inherit, so its error grows with the square of the
     /// walk's length; a long walk takes its ratio afresh as the first ratio times these.
-    jumps: [f64; RESTARTS],
+    jumps: [f64; SEGMENTS],
 }
 
 impl Walk {
-    /// `start·g_i/g_nearest` for every node `i < out.len()`, into `out`.
-    #[inline]
-    fn fill(&self, out: &mut [f64], start: f64) {
-        let n = out.len();
-        if n == 0 {
-            return;
-        }
-        let nearest = self.nearest.min(n - 1);
-        out[nearest] = start;
+    /// `start·g_i/g_nearest` for the `N` nodes of the lattice's width into `axis`.
+    ///
+    /// The walk runs `N − 1` nodes both ways from [`WALK_CENTRE`], whichever node is the
+    /// nearest, so its loops have a fixed length (and unroll); the axis's nodes are then the
+    /// window `nearest` below the centre. Nodes past the lattice's ends only underflow, as
+    /// every ratio outwards is at most 1 (and 0 past an end node).
+    #[inline(always)]
+    fn fill<const N: usize>(&self, axis: &mut AxisValues, start: f64) {
+        let values = &mut axis.values;
+        values[WALK_CENTRE] = start;
+        let (mut up, mut down) = (start, start);
         // Outwards in segments of `RESTART_EVERY` nodes, each segment's first ratio fresh.
-        let (mut value, mut from, mut k) = (start, nearest + 1, 0);
-        while from < n {
-            let to = (from + RESTART_EVERY).min(n);
-            let mut ratio = self.up * self.jump(k);
-            for g in &mut out[from..to] {
-                value *= ratio;
-                ratio *= self.step;
-                *g = value;
+        for (k, segment) in (1..N).step_by(RESTART_EVERY).enumerate() {
+            let (mut ratio_up, mut ratio_down) = (self.up * self.jump(k), self.down * self.jump(k));
+            for i in segment..(segment + RESTART_EVERY).min(N) {
+                up *= ratio_up;
+                ratio_up *= self.step;
+                down *= ratio_down;
+                ratio_down *= self.step;
+                values[WALK_CENTRE + i] = up;
+                values[WALK_CENTRE - i] = down;
             }
-            (from, k) = (to, k + 1);
         }
-        let (mut value, mut to, mut k) = (start, nearest, 0);
-        while to > 0 {
-            let from = to.saturating_sub(RESTART_EVERY);
-            let mut ratio = self.down * self.jump(k);
-            for g in out[from..to].iter_mut().rev() {
-                value *= ratio;
-                ratio *= self.step;
-                *g = value;
-            }
-            (to, k) = (from, k + 1);
-        }
+        axis.first = WALK_CENTRE - self.nearest.min(N - 1);
     }
 
     /// `step^(k·RESTART_EVERY)`.
     #[inline(always)]
     fn jump(&self, k: usize) -> f64 {
-        match k {
-            0 => 1.0,
-            // k ≤ RESTARTS for any walk within the capacity (the network caps n); the `min`
-            // only keeps the index in bounds without a panic path.
-            _ => self.jumps[(k - 1).min(RESTARTS - 1)],
-        }
+        // k < SEGMENTS for any walk within the capacity (the network caps n); the `min` only
+        // keeps the index in bounds without a panic path.
+        self.jumps[k.min(SEGMENTS - 1)]
     }
 }
 
@@ -280,18 +298,53 @@ impl RbfNetwork {
         // The Gaussian of a squared distance factorises over the two inputs: every node is
         // the nearest node's value, one exponential of both distances, times one ratio of
         // each axis's walk.
+        let n = self.claim(basis);
+        let walks = self.walks(position, velocity);
+        with_width!(n, (), |N| Self::fill_basis::<N>(basis, walks))
+    }
+
+    /// [`RbfNetwork::basis_into`] and the network's output `Ŵᵀ·S` on that basis
+    /// ([`Basis::dot`]), in one pass at the lattice's width.
+    pub fn output_into(
+        &self,
+        basis: &mut Basis,
+        weights: &NodeVector,
+        position: f64,
+        velocity: f64,
+    ) -> f64 {
+        let n = self.claim(basis);
+        let walks = self.walks(position, velocity);
+        with_width!(n, 0.0, |N| {
+            Self::fill_basis::<N>(basis, walks);
+            basis.dot_fixed::<N>(weights)
+        })
+    }
+
+    /// Makes `basis` one of this lattice's, and returns its width `n`.
+    #[inline(always)]
+    fn claim(&self, basis: &mut Basis) -> usize {
+        // `nodes_per_axis` is capped at the capacity already. Another lattice's values may
+        // be left outside the windows the walks write; nothing reads them.
+        basis.nodes_per_axis = self.nodes_per_axis;
+        self.nodes_per_axis
+    }
+
+    /// Both axes' walks for `position`, `velocity`, and the nearest node's value.
+    #[inline(always)]
+    fn walks(&self, position: f64, velocity: f64) -> (Walk, Walk, f64) {
         let n = self.nodes_per_axis;
         let (walk_x, dx) = self.x.walk(n, position, self.inv_width2);
         let (walk_v, dv) = self.v.walk(n, velocity, self.inv_width2);
-        let peak = (-(dx * dx + dv * dv) * self.inv_width2).exp();
-        let n = n.min(MAX_NODES_PER_AXIS);
-        if basis.nodes_per_axis != n {
-            // Another lattice wrote here: past `n` nothing may be left of it.
-            *basis = Basis::EMPTY;
-            basis.nodes_per_axis = n;
-        }
-        walk_x.fill(&mut basis.along_x[..n], peak);
-        walk_v.fill(&mut basis.along_v[..n], 1.0);
+        (walk_x, walk_v, exp(-(dx * dx + dv * dv) * self.inv_width2))
+    }
+
+    /// The first `N` factors of each axis, `N` the lattice's width, from the walks.
+    // Only this part is compiled once per width: the walks with their exponentials once per
+    // width made the code 110 KB larger for 17 instructions per evaluation at 5×5.
+    #[inline(always)]
+    fn fill_basis<const N: usize>(basis: &mut Basis, (walk_x, walk_v, peak): (Walk, Walk, f64)) {
+        walk_x.fill::<N>(&mut basis.along_x, peak);
+        walk_v.fill::<N>(&mut basis.along_v, 1.0);
     }
 }
 
@@ -299,17 +352,56 @@ impl RbfNetwork {
 /// factors along `x` start from the nearest node's value and those along `ẋ` from 1. Each
 /// axis is expanded once, when the basis is computed: the law's dot product and the weights'
 /// update then read the `2n` factors, never the walks.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Basis {
     nodes_per_axis: usize,
-    /// `s_x`, the first `n` entries used, the rest 0.
+    /// `s_x`.
     along_x: AxisValues,
-    /// `s_v`, likewise.
+    /// `s_v`.
     along_v: AxisValues,
 }
 
-/// One axis's factors, the first `n` entries used.
-type AxisValues = [f64; MAX_NODES_PER_AXIS];
+/// One axis's factors as a walk writes them: the nearest node's at [`WALK_CENTRE`], the
+/// others outwards from it; the axis's `n` nodes are `values[first..first + n]`.
+#[derive(Debug, Clone, Copy)]
+struct AxisValues {
+    values: [f64; WALK_SPAN],
+    first: usize,
+}
+
+/// Where a walk puts the nearest node's value: `MAX_NODES_PER_AXIS − 1` nodes fit either side.
+const WALK_CENTRE: usize = MAX_NODES_PER_AXIS - 1;
+const WALK_SPAN: usize = 2 * MAX_NODES_PER_AXIS - 1;
+
+impl AxisValues {
+    const EMPTY: Self = Self {
+        values: [0.0; WALK_SPAN],
+        first: WALK_CENTRE,
+    };
+
+    /// The `n ≤ MAX_NODES_PER_AXIS` nodes of the axis.
+    #[inline(always)]
+    fn nodes(&self, n: usize) -> &[f64] {
+        // `first ≤ WALK_CENTRE`, so the window fits; the `min` only spares a panic path.
+        &self.values[self.first.min(WALK_CENTRE)..][..n]
+    }
+
+    /// [`AxisValues::nodes`] for the width `N`.
+    #[inline(always)]
+    fn fixed<const N: usize>(&self) -> &[f64; N] {
+        self.values[self.first.min(WALK_CENTRE)..]
+            .first_chunk::<N>()
+            .expect("kernel widths are at most the capacity")
+    }
+}
+
+/// Bases are equal when their lattices' nodes are: the values outside the windows are
+/// scratch.
+impl PartialEq for Basis {
+    fn eq(&self, other: &Self) -> bool {
+        self.nodes_per_axis == other.nodes_per_axis && self.axes() == other.axes()
+    }
+}
 
 impl Default for Basis {
     fn default() -> Self {
@@ -321,8 +413,8 @@ impl Basis {
     /// No nodes: what [`RbfNetwork::basis_into`] writes over.
     pub const EMPTY: Self = Self {
         nodes_per_axis: 0,
-        along_x: [0.0; MAX_NODES_PER_AXIS],
-        along_v: [0.0; MAX_NODES_PER_AXIS],
+        along_x: AxisValues::EMPTY,
+        along_v: AxisValues::EMPTY,
     };
 
     /// Nodes per input dimension `n`.
@@ -340,7 +432,7 @@ impl Basis {
     #[inline(always)]
     fn axes(&self) -> (&[f64], &[f64]) {
         let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
-        (&self.along_x[..n], &self.along_v[..n])
+        (self.along_x.nodes(n), self.along_v.nodes(n))
     }
 
     /// `s_i` for every node in order.
@@ -365,33 +457,51 @@ impl Basis {
         scale: f64,
         mut update: impl FnMut(&mut f64, f64),
     ) {
-        let (along_x, along_v) = self.axes();
-        let n = along_v.len();
-        let rows = weights.as_mut_slice()[..n * n].chunks_exact_mut(n.max(1));
-        for (row, &sx) in rows.zip(along_x) {
-            let c = sx * scale;
-            for (w, &sv) in row.iter_mut().zip(along_v) {
-                update(w, c * sv);
+        let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
+        with_width!(n, (), |N| {
+            let (along_x, along_v) = self.fixed_axes::<N>();
+            let (rows, _) = weights.as_mut_slice()[..N * N].as_chunks_mut::<N>();
+            for (row, &sx) in rows.iter_mut().zip(along_x) {
+                let c = sx * scale;
+                for (w, &sv) in row.iter_mut().zip(along_v) {
+                    update(w, c * sv);
+                }
             }
-        }
+        })
     }
 
-    /// `Ŵᵀ·S` over the used nodes: per row of the lattice, the weights against the factors
-    /// along `ẋ`, times the row's factor along `x`.
+    /// `Ŵᵀ·S` over the used nodes: the weights of each lattice row times that row's factor
+    /// along `x`, summed column by column, then the columns against the factors along `ẋ`.
     #[inline]
     pub fn dot(&self, weights: &NodeVector) -> f64 {
-        let (along_x, along_v) = self.axes();
-        let n = along_v.len();
-        let rows = weights.as_slice()[..n * n].chunks_exact(n.max(1));
-        let mut total = 0.0;
-        for (row, &sx) in rows.zip(along_x) {
-            let mut partial = 0.0;
-            for (w, &sv) in row.iter().zip(along_v) {
-                partial += w * sv;
+        let n = self.nodes_per_axis.min(MAX_NODES_PER_AXIS);
+        with_width!(n, 0.0, |N| self.dot_fixed::<N>(weights))
+    }
+
+    /// [`Basis::dot`] at the width `N`.
+    #[inline(always)]
+    fn dot_fixed<const N: usize>(&self, weights: &NodeVector) -> f64 {
+        let (along_x, along_v) = self.fixed_axes::<N>();
+        let (rows, _) = weights.as_slice()[..N * N].as_chunks::<N>();
+        // Column sums are independent of each other, so a row's nodes are added side by side
+        // rather than one after the other.
+        let mut columns = [0.0; N];
+        for (row, &sx) in rows.iter().zip(along_x) {
+            for (column, &w) in columns.iter_mut().zip(row) {
+                *column += sx * w;
             }
-            total += sx * partial;
+        }
+        let mut total = 0.0;
+        for (column, &sv) in columns.iter().zip(along_v) {
+            total += column * sv;
         }
         total
+    }
+
+    /// The two axes' first `N` factors, for a kernel of fixed width `N ≤ MAX_NODES_PER_AXIS`.
+    #[inline(always)]
+    fn fixed_axes<const N: usize>(&self) -> (&[f64; N], &[f64; N]) {
+        (self.along_x.fixed::<N>(), self.along_v.fixed::<N>())
     }
 
     /// The whole vector `S`; entries past `node_count()` are zero.
@@ -541,6 +651,9 @@ mod tests {
                     .sum::<f64>()
                     .max(f64::MIN_POSITIVE);
                 let dot = basis.dot(&weights);
+                let mut fused = Basis::EMPTY;
+                let output = lattice.network().output_into(&mut fused, &weights, x, v);
+                assert_eq!((fused, output.to_bits()), (basis, dot.to_bits()));
                 assert!(
                     (dot - expected).abs() <= 1e-14 * scale,
                     "{n}x{n} at ({x}, {v}): {dot:e} vs {expected:e}"
@@ -576,6 +689,34 @@ mod tests {
             sized(after).network().basis_into(&mut basis, x, v);
             assert_eq!(basis, sized(after).basis(x, v), "{before} then {after}");
             assert_eq!(basis.to_vector(), sized(after).basis(x, v).to_vector());
+        }
+    }
+
+    #[test]
+    fn non_finite_inputs_give_nan_or_zero_nodes_not_a_panic() {
+        for n in [1, 2, 5, MAX_NODES_PER_AXIS] {
+            let lattice = RbfLattice {
+                nodes_per_axis: n,
+                ..RbfLattice::default()
+            };
+            for (x, v) in [(f64::NAN, 0.3), (0.3, f64::NAN), (f64::NAN, f64::NAN)] {
+                let s = lattice.basis(x, v).to_vector();
+                assert!(
+                    s.iter().take(n * n).all(|s| s.is_nan()),
+                    "{n}x{n} at ({x}, {v})"
+                );
+            }
+            for (x, v) in [
+                (f64::INFINITY, 0.3),
+                (0.3, f64::NEG_INFINITY),
+                (1e300, -1e300),
+            ] {
+                let s = lattice.basis(x, v).to_vector();
+                assert!(
+                    s.iter().take(n * n).all(|&s| s == 0.0 || s.is_nan()),
+                    "{n}x{n} at ({x}, {v})"
+                );
+            }
         }
     }
 

@@ -9,8 +9,9 @@ const FRAC_PI_2_HIGH: f64 = 1.570_796_326_734_125_6;
 const FRAC_PI_2_MID: f64 = 6.077_100_506_303_966e-11;
 const FRAC_PI_2_LOW: f64 = 2.022_266_248_795_950_6e-21;
 /// `1.5·2⁵²`: adding and subtracting it rounds a double below 2⁵¹ to the nearest integer,
-/// without a call to libm's `round` (no SSE4.1 in the baseline x86-64 target).
-const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
+/// without a call to libm's `round` (no SSE4.1 in the baseline x86-64 target); the sum's bits
+/// differ from the shift's by that integer.
+pub(crate) const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
 
 /// `1/n!` for `n ≤ 17`, each rounded once (the factorials are exact: 17! < 2⁵³).
 const INVERSE_FACTORIAL: [f64; 18] = {
@@ -29,7 +30,7 @@ const INVERSE_FACTORIAL: [f64; 18] = {
 /// reduction and series here, and its call clobbers every floating-point register of the step.
 /// `x` is reduced by π/2 to `|r| ≤ π/4` (Cody–Waite, three parts of π/2), the Taylor series of
 /// both go to the first term below 10⁻¹⁷ (`r¹⁷/17!` and `r¹⁶/16!`); beyond
-/// `REDUCTION_LIMIT` (and for a NaN) it is libm's.
+/// `REDUCTION_LIMIT` = 10⁵ (and for a NaN) it is libm's.
 // Inlined: a call would clobber every floating-point register of the step around it.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
