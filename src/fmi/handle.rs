@@ -64,6 +64,11 @@ impl Handle {
     /// instance is in [`State::Poisoned`]), traced under `logCalls`, panics caught (and the
     /// instance poisoned until a reset or a restored state), and the outcome logged once and
     /// mapped to its status.
+    ///
+    /// Everything but the success path is out of line ([`Handle::refuse`],
+    /// [`Handle::panicked`], [`Logger::report`]): inlined into each export, the guard is a
+    /// few tests around the call.
+    #[inline(always)]
     pub fn call(
         &mut self,
         call: Call,
@@ -76,9 +81,7 @@ impl Handle {
             self.component.state()
         };
         if !call.allowed(self.interface, state) {
-            return self
-                .logger
-                .report(call.name(), &FmiError::IllegalCallSequence { state });
+            return self.refuse(call, state);
         }
         let component = &mut *self.component;
         let logger = &mut self.logger;
@@ -91,13 +94,24 @@ impl Handle {
                 fmi2OK
             }
             Ok(Err(error)) => self.logger.report(call.name(), &error),
-            Err(payload) => {
-                self.poisoned = true;
-                let message = panic_message(payload.as_ref());
-                self.logger
-                    .report(call.name(), &FmiError::Panic { message })
-            }
+            Err(payload) => self.panicked(call, payload),
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refuse(&self, call: Call, state: State) -> fmi2Status {
+        self.logger
+            .report(call.name(), &FmiError::IllegalCallSequence { state })
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn panicked(&mut self, call: Call, payload: Box<dyn Any + Send>) -> fmi2Status {
+        self.poisoned = true;
+        let message = panic_message(payload.as_ref());
+        self.logger
+            .report(call.name(), &FmiError::Panic { message })
     }
 }
 

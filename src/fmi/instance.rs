@@ -151,58 +151,50 @@ impl<M: Model> Instance<M> {
         })
     }
 
+    /// The row of `vr`. Inlined: every get and set looks up each of its references here.
+    #[inline]
     fn variable(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
         // Tables number their variables in row order, so row `vr` is tried first; value
         // references are unique (checked in `new`), so a match there is the variable.
         let variables = M::variables();
-        if let Some(variable) = usize::try_from(vr)
-            .ok()
-            .and_then(|row| variables.get(row))
-            .filter(|v| v.value_reference == vr)
-        {
-            return Ok(variable);
+        match usize::try_from(vr).ok().and_then(|row| variables.get(row)) {
+            Some(variable) if variable.value_reference == vr => Ok(variable),
+            _ => self.search(vr),
         }
-        let at = self
-            .index
-            .binary_search_by_key(&vr, |&(v, _)| v)
-            .map_err(|_| FmiError::UnknownValueReference { vr })?;
-        Ok(&variables[self.index[at].1])
     }
 
+    /// The row of a `vr` that is not at row `vr`, by binary search, or its refusal.
+    #[inline(never)]
+    fn search(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
+        match self.index.binary_search_by_key(&vr, |&(v, _)| v) {
+            Ok(at) => Ok(&M::variables()[self.index[at].1]),
+            Err(_) => Err(unknown(vr)),
+        }
+    }
+
+    #[inline]
     fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
         let variable = self.variable(vr)?;
-        let get = T::getter(&variable.access).ok_or_else(|| wrong_type::<M, T>(variable))?;
-        Ok(get(&self.current.model))
+        match T::getter(&variable.access) {
+            Some(get) => Ok(get(&self.current.model)),
+            None => Err(wrong_type::<M, T>(variable)),
+        }
     }
 
-    /// The setter of `vr`, if it may be set now.
+    /// The setter of `vr`, if it may be set now. The checks are one test on the way in;
+    /// why a refused variable is refused is worked out only then, out of line.
+    #[inline]
     fn writer<T: Value<M>>(&self, vr: ValueReference) -> Result<Setter<M, T>, FmiError> {
         let variable = self.variable(vr)?;
-        let setter = T::setter(&variable.access).ok_or_else(|| wrong_type::<M, T>(variable))?;
-        let not_settable = |why| FmiError::NotSettable {
-            name: variable.name,
-            why,
-        };
-        match variable.causality {
-            Causality::Output | Causality::Local => {
-                return Err(not_settable(NotSettable::Causality(variable.causality)))
-            }
-            Causality::Parameter
-                if variable.variability == Variability::Fixed
-                    && !matches!(
-                        self.current.state,
-                        State::Instantiated | State::InitializationMode
-                    ) =>
-            {
-                return Err(not_settable(NotSettable::FixedAfterInitialization))
-            }
-            _ => {}
+        match T::setter(&variable.access) {
+            Some(Some(set)) if settable(variable, self.current.state) => Ok(set),
+            _ => Err(refusal::<M, T>(variable, self.current.state)),
         }
-        setter.ok_or_else(|| not_settable(NotSettable::ReadOnly))
     }
 
     /// Checks every value reference before the first value is written, so a bad reference
     /// changes nothing; a value the model refuses stops the call there.
+    #[inline]
     fn write<T: Value<M>>(
         &mut self,
         vr: &[ValueReference],
@@ -517,11 +509,58 @@ impl<M> Value<M> for bool {
     }
 }
 
+#[cold]
+#[inline(never)]
 fn wrong_type<M, T: Value<M>>(variable: &Variable<M>) -> FmiError {
     FmiError::WrongType {
         vr: variable.value_reference,
         name: variable.name,
         expected: T::TYPE_NAME,
         actual: variable.type_name(),
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn unknown(vr: ValueReference) -> FmiError {
+    FmiError::UnknownValueReference { vr }
+}
+
+/// Whether a variable with a setter may be set in `state`: inputs and parameters, fixed
+/// parameters only until initialization ends.
+#[inline]
+fn settable<M>(variable: &Variable<M>, state: State) -> bool {
+    match variable.causality {
+        Causality::Input => true,
+        Causality::Parameter => {
+            variable.variability != Variability::Fixed
+                || matches!(state, State::Instantiated | State::InitializationMode)
+        }
+        Causality::Output | Causality::Local => false,
+    }
+}
+
+/// Why `variable` may not be set as a `T` in `state`, in the order the checks are reported:
+/// type, causality, fixed after initialization, read-only.
+#[cold]
+#[inline(never)]
+fn refusal<M, T: Value<M>>(variable: &Variable<M>, state: State) -> FmiError {
+    let Some(setter) = T::setter(&variable.access) else {
+        return wrong_type::<M, T>(variable);
+    };
+    let why = match variable.causality {
+        Causality::Output | Causality::Local => NotSettable::Causality(variable.causality),
+        _ if !settable(variable, state) => NotSettable::FixedAfterInitialization,
+        _ => {
+            debug_assert!(
+                setter.is_none(),
+                "a settable variable with a setter is refused"
+            );
+            NotSettable::ReadOnly
+        }
+    };
+    FmiError::NotSettable {
+        name: variable.name,
+        why,
     }
 }

@@ -169,6 +169,8 @@ impl Logger {
     }
 
     /// Logs a failed call once and returns its status; errors pass every filter.
+    #[cold]
+    #[inline(never)]
     pub fn report(&self, function: &str, error: &FmiError) -> fmi2Status {
         let status = error.status();
         self.log(
@@ -179,11 +181,19 @@ impl Logger {
         status
     }
 
-    /// Logs a call trace under `logCalls`.
+    /// Logs a call trace under `logCalls`: one test when tracing is off, as it is in a
+    /// master's loop.
+    #[inline(always)]
     pub fn trace(&self, function: &str) {
         if self.enabled(Category::Calls) {
-            self.log(fmi2OK, Category::Calls, format_args!("{function}"));
+            self.trace_line(function);
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn trace_line(&self, function: &str) {
+        self.log(fmi2OK, Category::Calls, format_args!("{function}"));
     }
 
     /// Passes one message to the importer; `fmi2Error` and `fmi2Fatal` ignore the filter.
