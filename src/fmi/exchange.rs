@@ -114,6 +114,7 @@ impl<M: ModelExchange> ExchangeInstance<M> {
 }
 
 impl<M: ModelExchange> Component for ExchangeInstance<M> {
+    #[inline(always)]
     fn state(&self) -> State {
         self.inner.state()
     }
@@ -163,6 +164,7 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     }
 
     /// In Model Exchange the states are the importer's, so an output can overflow there.
+    #[inline(always)]
     fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
         self.inner.get_real(vr, value)?;
         if self.interface == Interface::ModelExchange {
@@ -183,6 +185,7 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
         self.inner.get_boolean(vr, value)
     }
 
+    #[inline(always)]
     fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> Result<(), FmiError> {
         self.inner.set_real(vr, value)
     }
@@ -203,6 +206,7 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
         self.inner.string_access(vr)
     }
 
+    #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
         self.inner.do_step(t, h)
     }

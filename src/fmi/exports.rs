@@ -17,7 +17,7 @@ use crate::fmi::state::Call;
 use crate::fmi::types::*;
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::ptr;
+use std::{ptr, slice};
 
 /// `fmi2GetTypesPlatform`: the standard's default type definitions. Cannot panic.
 #[no_mangle]
@@ -262,7 +262,18 @@ pub unsafe extern "C" fn fmi2GetReal(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::GetReal, |component, _| {
+    if plainly_valid(vr, value, nvr) {
+        // SAFETY: non-NULL, aligned, not too long (just checked), and valid for `nvr`
+        // elements, `value` only ours, by the standard.
+        let (vr, value) = unsafe {
+            (
+                slice::from_raw_parts(vr, nvr),
+                slice::from_raw_parts_mut(value, nvr),
+            )
+        };
+        return handle.get_real(vr, value);
+    }
+    handle.call_cold(Call::GetReal, |component, _| {
         // SAFETY: the standard has both arrays hold `nvr` elements.
         let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array_mut(value, nvr, "value")?) };
         component.get_real(vr, value)
@@ -350,7 +361,18 @@ pub unsafe extern "C" fn fmi2SetReal(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::SetReal, |component, _| {
+    if plainly_valid(vr, value, nvr) {
+        // SAFETY: non-NULL, aligned, not too long (just checked), and valid for `nvr`
+        // elements by the standard.
+        let (vr, value) = unsafe {
+            (
+                slice::from_raw_parts(vr, nvr),
+                slice::from_raw_parts(value, nvr),
+            )
+        };
+        return handle.set_real(vr, value);
+    }
+    handle.call_cold(Call::SetReal, |component, _| {
         // SAFETY: the standard has both arrays hold `nvr` elements.
         let (vr, value) = unsafe { (array(vr, nvr, "vr")?, array(value, nvr, "value")?) };
         component.set_real(vr, value)
@@ -682,9 +704,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::DoStep, |component, _| {
-        component.do_step(currentCommunicationPoint, communicationStepSize)
-    })
+    handle.do_step(currentCommunicationPoint, communicationStepSize)
 }
 
 /// `fmi2CancelStep`: steps never run asynchronously, so there is none to cancel.
@@ -1045,6 +1065,22 @@ unsafe fn array<'a, T>(
     // SAFETY: non-NULL, aligned, not too long (checked), and valid for `len` elements
     // during `'a` by the contract above.
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
+}
+
+/// Whether `a` and `b`, arrays of `len` elements (a get or set call's `vr` and `value`), are
+/// plainly usable: non-NULL, aligned, of a length memory can hold. The hot calls take their
+/// arrays on this one test; anything else (the NULL of an empty array included) goes the
+/// general way, through [`array`] and [`array_mut`], which accept it or say what is wrong.
+#[inline(always)]
+fn plainly_valid<T, U>(a: *const T, b: *const U, len: usize) -> bool {
+    let fits = |size: usize| len <= isize::MAX as usize / size.max(1);
+    // `&` rather than `&&`: one branch for all of it.
+    !a.is_null()
+        & !b.is_null()
+        & a.is_aligned()
+        & b.is_aligned()
+        & fits(std::mem::size_of::<T>())
+        & fits(std::mem::size_of::<U>())
 }
 
 /// The `len` writable elements at `ptr`; NULL is accepted only for an empty array.

@@ -3,29 +3,87 @@
 use crate::fmi::error::FmiError;
 use crate::fmi::instance::Component;
 use crate::fmi::logging::Logger;
+use crate::fmi::model::ValueReference;
 use crate::fmi::state::{Call, Interface, State};
 use crate::fmi::types::{fmi2Component, fmi2OK, fmi2Status};
 use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-/// One instance as the importer holds it: the model behind [`Component`], its logger,
-/// and whether a panic has made it unusable.
+/// One instance as the importer holds it: the model behind [`Guarded`] and the guard of its
+/// calls.
 pub struct Handle {
+    guard: Guard,
+    component: Box<dyn Guarded>,
+}
+
+/// What every call on an instance checks and reports through, besides the component itself:
+/// its logger, its interface and whether a panic has made it unusable.
+pub struct Guard {
     logger: Logger,
-    component: Box<dyn Component>,
     /// The component's interface, fixed at instantiation; kept here so that the state check
     /// of every call asks the component one thing, not two.
     interface: Interface,
     poisoned: bool,
 }
 
+/// A [`Component`] whose hot calls (`fmi2GetReal`, `fmi2SetReal`, `fmi2DoStep`, a master's
+/// every step) run whole in one dynamic call, guard included: compiled for each model, the
+/// state check, the call and the mapping of its result are then one function with no
+/// dynamic call or `Result` in memory between them. Every other call goes through
+/// [`Handle::call`], the same guard around a `dyn Component`.
+pub trait Guarded: Component {
+    fn get_real_guarded(
+        &mut self,
+        guard: &mut Guard,
+        vr: &[ValueReference],
+        value: &mut [f64],
+    ) -> fmi2Status;
+    fn set_real_guarded(
+        &mut self,
+        guard: &mut Guard,
+        vr: &[ValueReference],
+        value: &[f64],
+    ) -> fmi2Status;
+    fn do_step_guarded(&mut self, guard: &mut Guard, t: f64, h: f64) -> fmi2Status;
+}
+
+impl<C: Component> Guarded for C {
+    fn get_real_guarded(
+        &mut self,
+        guard: &mut Guard,
+        vr: &[ValueReference],
+        value: &mut [f64],
+    ) -> fmi2Status {
+        guard.run(self, Call::GetReal, |component, _| {
+            component.get_real(vr, value)
+        })
+    }
+
+    fn set_real_guarded(
+        &mut self,
+        guard: &mut Guard,
+        vr: &[ValueReference],
+        value: &[f64],
+    ) -> fmi2Status {
+        guard.run(self, Call::SetReal, |component, _| {
+            component.set_real(vr, value)
+        })
+    }
+
+    fn do_step_guarded(&mut self, guard: &mut Guard, t: f64, h: f64) -> fmi2Status {
+        guard.run(self, Call::DoStep, |component, _| component.do_step(t, h))
+    }
+}
+
 impl Handle {
-    pub fn new(logger: Logger, component: Box<dyn Component>) -> Box<Self> {
+    pub fn new(logger: Logger, component: Box<dyn Guarded>) -> Box<Self> {
         Box::new(Self {
-            logger,
-            interface: component.interface(),
+            guard: Guard {
+                logger,
+                interface: component.interface(),
+                poisoned: false,
+            },
             component,
-            poisoned: false,
         })
     }
 
@@ -51,39 +109,80 @@ impl Handle {
         }
         // SAFETY: by the contract above, `c` is the pointer of a leaked `Box<Handle>`.
         let handle = unsafe { Box::from_raw(c.cast::<Handle>()) };
-        handle.logger.trace(Call::FreeInstance.name());
+        handle.guard.logger.trace(Call::FreeInstance.name());
         // A panicking drop must not unwind into C; the memory is lost then, nothing else.
         let _ = catch_unwind(AssertUnwindSafe(move || drop(handle)));
     }
 
     pub fn logger(&self) -> &Logger {
-        &self.logger
+        &self.guard.logger
     }
 
-    /// Runs `body` as `call`: refused in a state the call is not allowed in (a poisoned
-    /// instance is in [`State::Poisoned`]), traced under `logCalls`, panics caught (and the
-    /// instance poisoned until a reset or a restored state), and the outcome logged once and
-    /// mapped to its status.
-    ///
-    /// Everything but the success path is out of line ([`Handle::refuse`],
-    /// [`Handle::panicked`], [`Logger::report`]): inlined into each export, the guard is a
-    /// few tests around the call.
-    #[inline(always)]
+    /// Runs `body` as `call` on the component, guarded as [`Guard::run`] describes.
     pub fn call(
         &mut self,
         call: Call,
         body: impl FnOnce(&mut dyn Component, &mut Logger) -> Result<(), FmiError>,
     ) -> fmi2Status {
+        self.guard
+            .run(&mut *self.component, call, |component, logger| {
+                body(component, logger)
+            })
+    }
+
+    /// [`Handle::call`] out of line: the general path of a hot call, so that its export
+    /// stays a few tests and a jump.
+    #[cold]
+    #[inline(never)]
+    pub fn call_cold(
+        &mut self,
+        call: Call,
+        body: impl FnOnce(&mut dyn Component, &mut Logger) -> Result<(), FmiError>,
+    ) -> fmi2Status {
+        self.call(call, body)
+    }
+
+    /// `fmi2GetReal` with its arrays decoded.
+    pub fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> fmi2Status {
+        self.component.get_real_guarded(&mut self.guard, vr, value)
+    }
+
+    /// `fmi2SetReal` with its arrays decoded.
+    pub fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> fmi2Status {
+        self.component.set_real_guarded(&mut self.guard, vr, value)
+    }
+
+    /// `fmi2DoStep`.
+    pub fn do_step(&mut self, t: f64, h: f64) -> fmi2Status {
+        self.component.do_step_guarded(&mut self.guard, t, h)
+    }
+}
+
+impl Guard {
+    /// Runs `body` as `call` on `component`: refused in a state the call is not allowed in
+    /// (a poisoned instance is in [`State::Poisoned`]), traced under `logCalls`, panics
+    /// caught (and the instance poisoned until a reset or a restored state), and the outcome
+    /// logged once and mapped to its status.
+    ///
+    /// Everything but the success path is out of line ([`Guard::refuse`],
+    /// [`Guard::panicked`], [`Logger::report`]): inlined into each call, the guard is a few
+    /// tests around the body.
+    #[inline(always)]
+    fn run<C: Component + ?Sized>(
+        &mut self,
+        component: &mut C,
+        call: Call,
+        body: impl FnOnce(&mut C, &mut Logger) -> Result<(), FmiError>,
+    ) -> fmi2Status {
         self.logger.trace(call.name());
         let state = if self.poisoned {
             State::Poisoned
         } else {
-            self.component.state()
+            component.state()
         };
         if !call.allowed(self.interface, state) {
             return self.refuse(call, state);
         }
-        let component = &mut *self.component;
         let logger = &mut self.logger;
         match catch_unwind(AssertUnwindSafe(|| body(component, logger))) {
             Ok(Ok(())) => {

@@ -275,6 +275,7 @@ impl<M: Model> Instance<M> {
 }
 
 impl<M: Model> Component for Instance<M> {
+    #[inline(always)]
     fn state(&self) -> State {
         self.current.state
     }
@@ -340,6 +341,7 @@ impl<M: Model> Component for Instance<M> {
         Ok(())
     }
 
+    #[inline(always)]
     fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
         self.update_outputs(vr);
         for (&r, out) in vr.iter().zip(value) {
@@ -368,6 +370,7 @@ impl<M: Model> Component for Instance<M> {
         Ok(())
     }
 
+    #[inline(always)]
     fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> Result<(), FmiError> {
         self.write(vr, value.iter().copied())
     }
@@ -400,6 +403,7 @@ impl<M: Model> Component for Instance<M> {
         }
     }
 
+    #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
         if !(h.is_finite() && h > 0.0) {
             return Err(FmiError::InvalidStep { h });

@@ -7,8 +7,8 @@
 //! | layer | what happens |
 //! |---|---|
 //! | C importer | `fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint)` |
-//! | [`exports::fmi2DoStep`] | `c` (NULL → `fmi2Error`) becomes a [`handle::Handle`]; the arguments go into a closure |
-//! | [`handle::Handle::call`] | refuses the call after a panic or outside `StepComplete` ([`state::Call::allowed_in`]), traces it under `logCalls`, runs the closure inside `catch_unwind` |
+//! | [`exports::fmi2DoStep`] | `c` (NULL → `fmi2Error`) becomes a [`handle::Handle`] |
+//! | [`handle::Guarded::do_step_guarded`] | one dynamic call into code compiled for the model: [`handle::Guard`] refuses the call after a panic or outside `StepComplete` ([`state::Call::allowed_in`]), traces it under `logCalls`, runs the step inside `catch_unwind` (`fmi2GetReal` and `fmi2SetReal` likewise; every other call goes through [`handle::Handle::call`], the same guard around a `dyn Component`) |
 //! | [`instance::Component::do_step`] on [`instance::Instance<M>`] | checks `h > 0` and finite, `t` against the instance's time, `t + h` against the stop time |
 //! | [`model::Model::do_step`] | the model adapter (`crate::models`) holds its inputs and advances |
 //! | physics | e.g. `Plant::advance`: the Rosenbrock integrator to `t + h` |

@@ -2,18 +2,19 @@
 
 use crate::fmi::error::FmiError;
 use crate::fmi::exchange::ExchangeInstance;
-use crate::fmi::instance::{Component, Instance};
+use crate::fmi::handle::Guarded;
+use crate::fmi::instance::Instance;
 use crate::fmi::model::{guid, Model, ModelExchange};
 use crate::fmi::state::Interface;
 
 /// Makes an instance of one model for one interface.
-pub type Instantiate = fn() -> Result<Box<dyn Component>, FmiError>;
+pub type Instantiate = fn() -> Result<Box<dyn Guarded>, FmiError>;
 
 /// One exportable model: how to recognise it and how to make an instance of it.
 pub struct ModelEntry {
     pub identifier: &'static str,
     pub guid: fn() -> String,
-    pub instantiate: fn() -> Result<Box<dyn Component>, FmiError>,
+    pub instantiate: fn() -> Result<Box<dyn Guarded>, FmiError>,
     /// `Some` for a model that also offers Model Exchange.
     pub instantiate_model_exchange: Option<Instantiate>,
 }
@@ -40,8 +41,7 @@ impl ModelEntry {
     }
 }
 
-fn instantiate_exchange<M: ModelExchange, const ME: bool>() -> Result<Box<dyn Component>, FmiError>
-{
+fn instantiate_exchange<M: ModelExchange, const ME: bool>() -> Result<Box<dyn Guarded>, FmiError> {
     let interface = if ME {
         Interface::ModelExchange
     } else {
@@ -50,7 +50,7 @@ fn instantiate_exchange<M: ModelExchange, const ME: bool>() -> Result<Box<dyn Co
     Ok(Box::new(ExchangeInstance::<M>::new(interface)?))
 }
 
-fn instantiate<M: Model>() -> Result<Box<dyn Component>, FmiError> {
+fn instantiate<M: Model>() -> Result<Box<dyn Guarded>, FmiError> {
     Ok(Box::new(Instance::<M>::new()?))
 }
 
