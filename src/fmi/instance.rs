@@ -193,15 +193,22 @@ impl<M: Model> Instance<M> {
     }
 
     /// Checks every value reference before the first value is written, so a bad reference
-    /// changes nothing; a value the model refuses stops the call there.
-    #[inline]
-    fn write<T: Value<M>>(
+    /// changes nothing; a value the model refuses stops the call there. `value[i]` is
+    /// written as `convert(value[i])`.
+    #[inline(always)]
+    fn write<S: Copy, T: Value<M>>(
         &mut self,
         vr: &[ValueReference],
-        value: impl Iterator<Item = T>,
+        value: &[S],
+        convert: impl Fn(S) -> T,
     ) -> Result<(), FmiError> {
-        // A master's per-step calls set a few values: their setters are looked up once and
-        // kept on the stack; longer calls look each one up again after checking them all.
+        // One value, as most of a master's per-step calls set: nothing to check ahead.
+        if let ([r], [v]) = (vr, value) {
+            let set = self.writer::<T>(*r)?;
+            return Ok(set(&mut self.current.model, convert(*v))?);
+        }
+        // A few values: their setters are looked up once and kept on the stack; longer
+        // calls look each one up again after checking them all.
         let mut setters = [None; SETTERS_KEPT];
         for (i, &r) in vr.iter().enumerate() {
             let set = self.writer::<T>(r)?;
@@ -209,12 +216,12 @@ impl<M: Model> Instance<M> {
                 *slot = Some(set);
             }
         }
-        for (i, (&r, v)) in vr.iter().zip(value).enumerate() {
+        for (i, (&r, &v)) in vr.iter().zip(value).enumerate() {
             let set = match setters.get(i) {
                 Some(&Some(set)) => set,
                 _ => self.writer::<T>(r)?,
             };
-            set(&mut self.current.model, v)?;
+            set(&mut self.current.model, convert(v))?;
         }
         Ok(())
     }
@@ -372,11 +379,11 @@ impl<M: Model> Component for Instance<M> {
 
     #[inline(always)]
     fn set_real(&mut self, vr: &[ValueReference], value: &[f64]) -> Result<(), FmiError> {
-        self.write(vr, value.iter().copied())
+        self.write(vr, value, |v| v)
     }
 
     fn set_integer(&mut self, vr: &[ValueReference], value: &[i32]) -> Result<(), FmiError> {
-        self.write(vr, value.iter().copied())
+        self.write(vr, value, |v| v)
     }
 
     fn set_boolean(
@@ -385,7 +392,7 @@ impl<M: Model> Component for Instance<M> {
         value: &[fmi2Boolean],
     ) -> Result<(), FmiError> {
         // C code commonly passes any non-zero int as true.
-        self.write(vr, value.iter().map(|&b| b != fmi2False))
+        self.write(vr, value, |b| b != fmi2False)
     }
 
     fn string_access(&self, vr: &[ValueReference]) -> Result<(), FmiError> {
@@ -405,7 +412,8 @@ impl<M: Model> Component for Instance<M> {
 
     #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
-        if !(h.is_finite() && h > 0.0) {
+        // Positive and finite; NaN fails both comparisons.
+        if !(h > 0.0 && h < f64::INFINITY) {
             return Err(FmiError::InvalidStep { h });
         }
         let data = &mut self.current;

@@ -475,6 +475,7 @@ impl Model for AdaptiveFmu {
 
     /// Evaluates the law at `t` on the inputs as set, holds that `u` over `[t, t + h]`,
     /// adapts the estimates to `t + h`; the law outputs then show the held evaluation.
+    #[inline]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
         let (controller, measurement, time) = (&mut self.controller, self.measurement, self.time);

@@ -289,6 +289,7 @@ impl crate::fmi::model::Model for PlantFmu {
         Ok(())
     }
 
+    #[inline]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         check("communicationStepSize", h, Rule::Positive)?;
         // The FMI layer initializes first; a model stepped without that gets the default
