@@ -412,8 +412,10 @@ impl<M: Model> Component for Instance<M> {
 
     #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
-        // Positive and finite; NaN fails both comparisons.
-        if !(h > 0.0 && h < f64::INFINITY) {
+        // Positive and finite; NaN fails both comparisons. (Written so, it is two
+        // comparisons; `h.is_finite() && h > 0.0` compiles to an integer test of the
+        // float's class three times as long.)
+        if !(h > 0.0 && h <= f64::MAX) {
             return Err(FmiError::InvalidStep { h });
         }
         let data = &mut self.current;
