@@ -118,7 +118,10 @@ impl Handle {
         &self.guard.logger
     }
 
-    /// Runs `body` as `call` on the component, guarded as [`Guard::run`] describes.
+    /// Runs `body` as `call` on the component, guarded as the hot calls are: refused in a
+    /// state the call is not allowed in (a poisoned instance is in [`State::Poisoned`]),
+    /// traced under `logCalls`, panics caught (and the instance poisoned until a reset or a
+    /// restored state), and the outcome logged once and mapped to its status.
     pub fn call(
         &mut self,
         call: Call,
