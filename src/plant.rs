@@ -177,15 +177,23 @@ pub struct Friction {
 
 impl Friction {
     pub fn at(params: &PlantParams, state: &PlantState) -> Self {
+        Self::with_position_factor(params, state, params.position_factor(state.position))
+    }
+
+    /// The terms at `state`, with its position factor of α given.
+    fn with_position_factor(
+        params: &PlantParams,
+        state: &PlantState,
+        position_factor: f64,
+    ) -> Self {
         let p = params;
         let PlantState {
-            position: x,
             velocity: v,
             bristle_deflection: z,
+            ..
         } = *state;
         let stribeck_shape = p.stribeck_shape(v);
         let stribeck = p.coulomb + (p.stiction - p.coulomb) * stribeck_shape;
-        let position_factor = p.position_factor(x);
         let alpha = p.sigma0 / stribeck * position_factor;
         let bristle_rate = v - alpha * v.abs() * z;
         Self {
@@ -209,7 +217,12 @@ pub fn friction_force(params: &PlantParams, state: &PlantState) -> f64 {
 }
 
 /// The plant ODE with its inputs held: what the integrator sees over one step.
-struct HeldInputs<'a> {
+///
+/// `PLAIN` is κ = 0 (plain LuGre, the paper's plant), compiled on its own: α then does not
+/// depend on `x`, the Jacobian's first column is zero, and the reduced solve skips the terms
+/// through it (the products with that ±0 cannot be folded by the compiler, as IEEE `x·0` is not
+/// always 0). They change no bit other than the sign of an exact zero.
+struct HeldInputs<'a, const PLAIN: bool> {
     params: &'a PlantParams,
     /// Control force `u` plus the negated external disturbance: `u − d_ext`.
     net_input: f64,
@@ -218,7 +231,7 @@ struct HeldInputs<'a> {
     inverse_mass: f64,
 }
 
-impl<'a> HeldInputs<'a> {
+impl<'a, const PLAIN: bool> HeldInputs<'a, PLAIN> {
     fn new(params: &'a PlantParams, net_input: f64) -> Self {
         Self {
             params,
@@ -244,9 +257,9 @@ pub struct Phase {
 /// `W = I − c·J` factored for the plant's Jacobian, whose first row is `(0, 1, 0)` (`ẋ = v`
 /// whatever the parameters), so `W`'s is `(1, −c, 0)`: the first equation gives
 /// `k0 = b0 + c·k1`, and substituting it leaves a 2×2 system in `(k1, k2)`.
-pub struct ReducedW {
+pub struct ReducedW<const PLAIN: bool> {
     c: f64,
-    /// `J10`, `J20`: how `k0` enters the two remaining equations.
+    /// `J10`, `J20`: how `k0` enters the two remaining equations (zero, and not used, if `PLAIN`).
     j10: f64,
     j20: f64,
     /// Inverse of the 2×2 system. Cramer's rule (nalgebra's closed-form 2×2 inverse) is
@@ -254,16 +267,25 @@ pub struct ReducedW {
     inverse: Matrix2<f64>,
 }
 
-impl ReducedW {
+impl<const PLAIN: bool> ReducedW<PLAIN> {
     /// `None` if `W` is singular.
     fn of(jac: &Matrix3<f64>, c: f64) -> Option<Self> {
         let (j10, j20) = (jac[(1, 0)], jac[(2, 0)]);
-        let reduced = Matrix2::new(
-            1.0 - c * jac[(1, 1)] - c * c * j10,
-            -c * jac[(1, 2)],
-            -c * jac[(2, 1)] - c * c * j20,
-            1.0 - c * jac[(2, 2)],
-        );
+        let reduced = if PLAIN {
+            Matrix2::new(
+                1.0 - c * jac[(1, 1)],
+                -c * jac[(1, 2)],
+                -c * jac[(2, 1)],
+                1.0 - c * jac[(2, 2)],
+            )
+        } else {
+            Matrix2::new(
+                1.0 - c * jac[(1, 1)] - c * c * j10,
+                -c * jac[(1, 2)],
+                -c * jac[(2, 1)] - c * c * j20,
+                1.0 - c * jac[(2, 2)],
+            )
+        };
         let inverse = reduced.try_inverse()?;
         Some(Self {
             c,
@@ -274,25 +296,36 @@ impl ReducedW {
     }
 }
 
-impl Solve<3> for ReducedW {
+impl<const PLAIN: bool> Solve<3> for ReducedW<PLAIN> {
     fn solve(&self, b: &Vector3<f64>) -> Vector3<f64> {
         let c = self.c;
-        let rest =
-            self.inverse * Vector2::new(b[1] + c * self.j10 * b[0], b[2] + c * self.j20 * b[0]);
+        let reduced_b = if PLAIN {
+            Vector2::new(b[1], b[2])
+        } else {
+            Vector2::new(b[1] + c * self.j10 * b[0], b[2] + c * self.j20 * b[0])
+        };
+        let rest = self.inverse * reduced_b;
         Vector3::new(b[0] + c * rest[0], rest[0], rest[1])
     }
 }
 
-impl StiffSystem<3> for HeldInputs<'_> {
+impl<const PLAIN: bool> StiffSystem<3> for HeldInputs<'_, PLAIN> {
     type Point = Friction;
     /// The phase of the built-in disturbance `d(t)`.
     type Forcing = Phase;
-    type Factors = ReducedW;
+    type Factors = ReducedW<PLAIN>;
 
     fn point(&self, y: &Vector3<f64>) -> Friction {
-        Friction::at(self.params, &PlantState::from_vector(y))
+        let state = PlantState::from_vector(y);
+        let position_factor = if PLAIN {
+            1.0
+        } else {
+            self.params.position_factor(state.position)
+        };
+        Friction::with_position_factor(self.params, &state, position_factor)
     }
 
+    #[inline(always)]
     fn forcing(&self, t: f64) -> Phase {
         let (sin, cos) = sin_cos(self.params.disturbance_omega * t);
         Phase { sin, cos }
@@ -338,26 +371,27 @@ impl StiffSystem<3> for HeldInputs<'_> {
         } = *friction;
         // d|v|/dv = sgn(v): the kink at reversals is left to the W-method and error control.
         let abs_v = v.abs();
-        // sgn(ẋ), with sgn(0) = 0 (NaN cannot reach here: the state is finite).
-        let sgn_v = if v > 0.0 {
-            1.0
-        } else if v < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
         // ∂(α·|ẋ|)/∂ẋ = ∂α/∂ẋ·|ẋ| + α·sgn(ẋ). While sliding the Stribeck exponential is
         // exactly 0, so is ∂α/∂ẋ, and |ẋ| > 0 makes α·sgn(ẋ) nonzero: adding ±0 changes no bit.
         let dalpha_abs_v_dv = if stribeck_shape == 0.0 {
-            alpha * sgn_v
+            // Sliding, so ẋ ≠ 0 and α > 0: α·sgn(ẋ) is α with ẋ's sign, bit for bit.
+            alpha.copysign(v)
         } else {
+            // sgn(ẋ), with sgn(0) = 0 (NaN cannot reach here: the state is finite).
+            let sgn_v = if v > 0.0 {
+                1.0
+            } else if v < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
             let dg_dv = (p.stiction - p.coulomb)
                 * stribeck_shape
                 * (-2.0 * v / (p.stribeck_velocity * p.stribeck_velocity));
             let dalpha_dv = -alpha / g * dg_dv;
             dalpha_dv * abs_v + alpha * sgn_v
         };
-        let dalpha_dx = p.dalpha_dx(x, g);
+        let dalpha_dx = if PLAIN { 0.0 } else { p.dalpha_dx(x, g) };
         let dzdot_dx = -dalpha_dx * abs_v * z;
         let dzdot_dv = 1.0 - z * dalpha_abs_v_dv;
         let dzdot_dz = -alpha * abs_v;
@@ -378,7 +412,7 @@ impl StiffSystem<3> for HeldInputs<'_> {
         )
     }
 
-    fn factor(&self, jac: &Matrix3<f64>, gamma_h: f64) -> Option<ReducedW> {
+    fn factor(&self, jac: &Matrix3<f64>, gamma_h: f64) -> Option<ReducedW<PLAIN>> {
         ReducedW::of(jac, gamma_h)
     }
 }
@@ -454,7 +488,23 @@ impl Plant {
         control: f64,
         external_disturbance: f64,
     ) -> Result<(), IntegrationError> {
-        let system = HeldInputs::new(&self.params, control - external_disturbance);
+        let net_input = control - external_disturbance;
+        if self.params.kappa == 0.0 {
+            self.advance_held::<true>(t, h, net_input)
+        } else {
+            self.advance_held::<false>(t, h, net_input)
+        }
+    }
+
+    /// [`Self::advance`] with [`HeldInputs`]' `PLAIN` for this plant's κ.
+    #[inline(always)]
+    fn advance_held<const PLAIN: bool>(
+        &mut self,
+        t: f64,
+        h: f64,
+        net_input: f64,
+    ) -> Result<(), IntegrationError> {
+        let system = HeldInputs::<PLAIN>::new(&self.params, net_input);
         // Bit for bit the state the friction was evaluated at (so also −0.0 ≠ 0.0).
         let bits =
             |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
@@ -465,14 +515,15 @@ impl Plant {
             .map(|last| last.point);
         // `Stage::at` reuses the time point only at exactly the same `t`.
         let time = self.last_end.map(|last| last.time);
-        let stage = self
-            .last_end
-            .insert(Stage::at(&system, t, y, friction, time));
-        if let Err(error) = self.integrator.advance(&system, stage, t + h) {
+        // A local stage, stored once at the end: through `self.last_end` each accepted step
+        // would store it to memory.
+        let mut stage = Stage::at(&system, t, y, friction, time);
+        if let Err(error) = self.integrator.advance(&system, &mut stage, t + h) {
             self.last_end = None;
             return Err(error);
         }
         self.state = PlantState::from_vector(&stage.y);
+        self.last_end = Some(stage);
         Ok(())
     }
 }
@@ -485,7 +536,7 @@ pub fn state_derivative(
     t: f64,
     net_input: f64,
 ) -> Vector3<f64> {
-    let system = HeldInputs::new(params, net_input);
+    let system = HeldInputs::<false>::new(params, net_input);
     let y = state.to_vector();
     system.derivative(&y, &system.point(&y), params.disturbance(t))
 }
@@ -493,7 +544,7 @@ pub fn state_derivative(
 /// The analytic Jacobian `∂f/∂y` of [`state_derivative`] (it does not depend on `t` or
 /// the input; `∂f/∂u = (0, 1/m, 0)`). At `ẋ = 0` it takes `d|ẋ|/dẋ = 0`.
 pub fn state_jacobian(params: &PlantParams, state: &PlantState) -> Matrix3<f64> {
-    let system = HeldInputs::new(params, 0.0);
+    let system = HeldInputs::<false>::new(params, 0.0);
     let y = state.to_vector();
     system.jacobian(&y, &system.point(&y))
 }
@@ -593,7 +644,7 @@ mod tests {
     }
 
     /// The ODE of `params` under a constant net input.
-    fn held(params: &PlantParams) -> HeldInputs<'_> {
+    fn held(params: &PlantParams) -> HeldInputs<'_, false> {
         HeldInputs::new(params, 1.3)
     }
 
@@ -706,7 +757,7 @@ mod tests {
             assert_eq!(jac.row(0), Matrix3::<f64>::identity().row(1));
             for c in [1e-8, 3e-5, 3e-3, 3e-2] {
                 let w = Matrix3::identity() - jac * c;
-                let reduced = ReducedW::of(&jac, c).unwrap();
+                let reduced = ReducedW::<false>::of(&jac, c).unwrap();
                 for b in [Vector3::new(1.0, -2.0, 3e-3), Vector3::new(-0.4, 7.0, 0.0)] {
                     let k = reduced.solve(&b);
                     let lu = w.lu().solve(&b).unwrap();
