@@ -35,9 +35,11 @@ pub trait StiffSystem<const N: usize> {
     fn point(&self, y: &SVector<f64, N>) -> Self::Point;
     /// The forcing at `t`.
     fn forcing(&self, t: f64) -> Self::Forcing;
-    /// `∂f/∂t` at the time point of `forcing` (the systems here are affine in a forcing of `t`
-    /// alone, so `∂f/∂t` does not depend on `y`).
-    fn rate(&self, forcing: &Self::Forcing) -> SVector<f64, N>;
+    /// `b + scale·∂f/∂t` at the time point of `forcing` (the systems here are affine in a
+    /// forcing of `t` alone, so `∂f/∂t` does not depend on `y`). A system adds only the
+    /// components of `∂f/∂t` that are not always zero: adding `0·scale` is not free in IEEE
+    /// arithmetic, so the compiler cannot drop it.
+    fn add_rate(&self, forcing: &Self::Forcing, scale: f64, b: SVector<f64, N>) -> SVector<f64, N>;
     /// The forcing at the midpoint `start.t + h/2` of a step from `start`; a system may
     /// derive it from what `start` holds instead of evaluating it afresh.
     fn midpoint_forcing(&self, start: &TimePoint<Self::Forcing>, h: f64) -> Self::Forcing {
@@ -258,7 +260,7 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         f: f0,
         point,
     } = *start;
-    let (t, dfdt) = (time.t, system.rate(&time.forcing));
+    let t = time.t;
     // What the stages take from `t` alone first: where that is a call (to libm's sine and
     // cosine, say), every floating-point register is caller-saved across it, and now few are live.
     let time_new = TimePoint::at(system, t_new);
@@ -268,14 +270,15 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         .factor(&jac, h * D)
         .ok_or(IntegrationError::SingularMatrix { t })?;
 
-    let k1 = w.solve(&(f0 + dfdt * (h * D)));
+    let k1 = w.solve(&system.add_rate(&time.forcing, h * D, f0));
     let y1 = y + k1 * (0.5 * h);
     let f1 = system.rhs(&y1, &system.point(&y1), &forcing_mid);
     let k2 = w.solve(&(f1 - k1)) + k1;
     let y_new = y + k2 * h;
     let point_new = system.point(&y_new);
     let f2 = system.rhs(&y_new, &point_new, &time_new.forcing);
-    let k3 = w.solve(&(f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0 + dfdt * (h * D)));
+    let k3 =
+        w.solve(&system.add_rate(&time.forcing, h * D, f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0));
     let error = (k1 - k2 * 2.0 + k3) * (h / 6.0);
     Ok(TrialStep {
         end: Stage {
@@ -407,7 +410,9 @@ impl<const N: usize> Rosenbrock23<N> {
                 h = h_try * factor.min(0.9);
             }
         }
-        if !stage.y.iter().all(|v| v.is_finite()) {
+        // After any step the stage is an accepted one, whose `y` was checked: only a call that
+        // takes none returns `y` unchecked.
+        if steps == 0 && !stage.y.iter().all(|v| v.is_finite()) {
             return Err(IntegrationError::NonFinite { t: stage.t() });
         }
         self.next_step = Some(h);
@@ -435,8 +440,8 @@ mod tests {
         fn forcing(&self, t: f64) -> (f64, f64) {
             t.sin_cos()
         }
-        fn rate(&self, &(sin, _): &(f64, f64)) -> Vector2<f64> {
-            -self.b * sin
+        fn add_rate(&self, &(sin, _): &(f64, f64), scale: f64, b: Vector2<f64>) -> Vector2<f64> {
+            b + -self.b * sin * scale
         }
         fn rhs(&self, y: &Vector2<f64>, _: &(), &(_, cos): &(f64, f64)) -> Vector2<f64> {
             self.a * y + self.b * cos
@@ -585,8 +590,8 @@ mod budget_tests {
         fn forcing(&self, t: f64) -> (f64, f64) {
             (self.omega * t).sin_cos()
         }
-        fn rate(&self, &(sin, _): &(f64, f64)) -> Vector1<f64> {
-            Vector1::new(-self.omega * sin)
+        fn add_rate(&self, &(sin, _): &(f64, f64), scale: f64, b: Vector1<f64>) -> Vector1<f64> {
+            b + Vector1::new(-self.omega * sin) * scale
         }
         fn rhs(&self, _y: &Vector1<f64>, _: &(), &(_, cos): &(f64, f64)) -> Vector1<f64> {
             std::thread::sleep(self.delay);

@@ -332,10 +332,10 @@ impl<const PLAIN: bool> StiffSystem<3> for HeldInputs<'_, PLAIN> {
     }
 
     /// `∂f/∂t = (0, −ḋ(t)/m, 0)`.
-    fn rate(&self, phase: &Phase) -> Vector3<f64> {
+    fn add_rate(&self, phase: &Phase, scale: f64, b: Vector3<f64>) -> Vector3<f64> {
         let p = self.params;
         let d_dot = p.disturbance_amplitude * p.disturbance_omega * phase.cos;
-        Vector3::new(0.0, -d_dot * self.inverse_mass, 0.0)
+        Vector3::new(b[0], b[1] + -d_dot * self.inverse_mass * scale, b[2])
     }
 
     /// By angle addition from the start's phase and that of `ω·h/2`, which is small for
@@ -426,18 +426,26 @@ pub fn default_tolerances() -> Tolerances<3> {
     }
 }
 
+/// The friction terms and the time point of a plant's state after its last step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LastEnd {
+    point: Friction,
+    time: TimePoint<Phase>,
+}
+
 /// The plant: parameters, state and the integrator that advances it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Plant {
     params: PlantParams,
     state: PlantState,
     integrator: Rosenbrock23<3>,
-    /// The last step's final stage, from which the next step starts where it can: its friction
-    /// terms if the state is still bit for bit the same, its disturbance's phase if it
-    /// starts at the same time (neither depends on `u` or `d_ext`). Derived, so not serialised;
-    /// a restored plant evaluates them afresh, to the same bits.
+    /// What the last step's final stage holds besides `state` and `f`, from which the next step
+    /// starts where it can: its friction terms, as the state is still that stage's (`None`
+    /// once the state is set otherwise), and its disturbance's phase if it starts at the same
+    /// time (neither depends on `u` or `d_ext`). Derived, so not serialised; a restored plant
+    /// evaluates them afresh, to the same bits.
     #[serde(skip)]
-    last_end: Option<Stage<3, Friction, Phase>>,
+    last_end: Option<LastEnd>,
 }
 
 impl Plant {
@@ -505,16 +513,12 @@ impl Plant {
         net_input: f64,
     ) -> Result<(), IntegrationError> {
         let system = HeldInputs::<PLAIN>::new(&self.params, net_input);
-        // Bit for bit the state the friction was evaluated at (so also −0.0 ≠ 0.0).
-        let bits =
-            |s: &PlantState| [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits);
         let y = self.state.to_vector();
-        let friction = self
-            .last_end
-            .filter(|last| bits(&PlantState::from_vector(&last.y)) == bits(&self.state))
-            .map(|last| last.point);
         // `Stage::at` reuses the time point only at exactly the same `t`.
-        let time = self.last_end.map(|last| last.time);
+        let (friction, time) = match self.last_end {
+            Some(last) => (Some(last.point), Some(last.time)),
+            None => (None, None),
+        };
         // A local stage, stored once at the end: through `self.last_end` each accepted step
         // would store it to memory.
         let mut stage = Stage::at(&system, t, y, friction, time);
@@ -523,7 +527,10 @@ impl Plant {
             return Err(error);
         }
         self.state = PlantState::from_vector(&stage.y);
-        self.last_end = Some(stage);
+        self.last_end = Some(LastEnd {
+            point: stage.point,
+            time: stage.time,
+        });
         Ok(())
     }
 }
@@ -553,6 +560,8 @@ impl Plant {
     /// Puts the plant at `state`, as an importer's solver does between its own steps.
     pub fn set_state(&mut self, state: PlantState) {
         self.state = state;
+        // The last step's friction terms were evaluated at its state, not at this one.
+        self.last_end = None;
     }
 }
 
@@ -704,8 +713,13 @@ mod tests {
 
         fn forcing(&self, _t: f64) {}
 
-        fn rate(&self, _: &()) -> nalgebra::Vector1<f64> {
-            nalgebra::Vector1::zeros()
+        fn add_rate(
+            &self,
+            _: &(),
+            _scale: f64,
+            b: nalgebra::Vector1<f64>,
+        ) -> nalgebra::Vector1<f64> {
+            b
         }
 
         fn rhs(&self, y: &nalgebra::Vector1<f64>, _: &(), _: &()) -> nalgebra::Vector1<f64> {
@@ -930,6 +944,32 @@ mod tests {
             same_time > 1000 && other_time > 100,
             "{same_time} / {other_time}"
         );
+    }
+
+    #[test]
+    fn setting_the_state_forgets_the_last_steps_friction_terms() {
+        // The friction terms are reused without comparing states: a state set from outside
+        // must not start from the terms of the one before it.
+        let mut plant = Plant::new(PlantParams::default(), PlantState::default()).unwrap();
+        let h = 1e-4;
+        for k in 0..200 {
+            plant.advance(k as f64 * h, h, 2.0, 0.0).unwrap();
+        }
+        let mut fresh = plant;
+        let moved = PlantState {
+            position: 0.2,
+            velocity: -0.3,
+            bristle_deflection: 4e-6,
+        };
+        plant.set_state(moved);
+        assert!(plant.last_end.is_none());
+        fresh.state = moved;
+        fresh.last_end = None;
+        let t = 200.0 * h;
+        plant.advance(t, h, 2.0, 0.0).unwrap();
+        fresh.advance(t, h, 2.0, 0.0).unwrap();
+        assert_eq!(plant, fresh);
+        assert_ne!(plant.state().velocity, moved.velocity);
     }
 
     #[test]
