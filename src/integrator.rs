@@ -207,6 +207,7 @@ pub struct Stage<const N: usize, P, F> {
 impl<const N: usize, P: Copy, F: Copy> Stage<N, P, F> {
     /// The stage at `(t, y)`, reusing `point` when it was evaluated at exactly this `y` and
     /// `time` when it is exactly at `t`.
+    #[inline(always)]
     pub fn at<S: StiffSystem<N, Point = P, Forcing = F>>(
         system: &S,
         t: f64,
@@ -248,6 +249,7 @@ pub fn trial_step<const N: usize, S: StiffSystem<N>>(
 
 /// One step of size `h` from `start` to `t_new` (`start.t + h`, or the end of the interval the
 /// step closes, which that sum may miss by rounding), without error control.
+#[inline(always)]
 fn trial_step_to<const N: usize, S: StiffSystem<N>>(
     system: &S,
     start: &Stage<N, S::Point, S::Forcing>,
@@ -347,6 +349,9 @@ impl<const N: usize> Rosenbrock23<N> {
     /// [`Stage::at`] for the next call (first same as last; its `f` is that of this call's
     /// system). Advanced in place, as the stage is most of what a step moves through memory; on
     /// an error it is the last accepted stage before it.
+    // Inlined, as a caller may compile its step in more than one copy (for AVX, say): each
+    // copy holds the whole step, its stages in registers.
+    #[inline(always)]
     pub fn advance<S: StiffSystem<N>>(
         &mut self,
         system: &S,

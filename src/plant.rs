@@ -341,6 +341,7 @@ impl<const PLAIN: bool> StiffSystem<3> for HeldInputs<'_, PLAIN> {
     /// By angle addition from the start's phase and that of `ω·h/2`, which is small for
     /// every step that resolves the disturbance: no libm call. Not bit for bit the sine of
     /// `ω·(t + h/2)` (a few ulps), but as accurate: both round `ω·t` the same way.
+    #[inline(always)]
     fn midpoint_forcing(&self, start: &TimePoint<Phase>, h: f64) -> Phase {
         let half = self.params.disturbance_omega * (0.5 * h);
         // False for a NaN too, which goes to the direct evaluation.
@@ -497,6 +498,33 @@ impl Plant {
         external_disturbance: f64,
     ) -> Result<(), IntegrationError> {
         let net_input = control - external_disturbance;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            return unsafe { self.advance_avx(t, h, net_input) };
+        }
+        self.advance_portable(t, h, net_input)
+    }
+
+    /// [`Self::advance`] for any x86-64 (or other) processor; not inlined, so that
+    /// [`Self::advance`] stays a dispatch of a few instructions.
+    #[inline(never)]
+    fn advance_portable(&mut self, t: f64, h: f64, net_input: f64) -> Result<(), IntegrationError> {
+        self.advance_any(t, h, net_input)
+    }
+
+    /// [`Self::advance`] compiled for AVX: the same IEEE operations (no fused multiply-add), so
+    /// the same bits, in the three-operand encoding that needs no register copy before each
+    /// operation; about a fifth of the portable step's instructions are such copies.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn advance_avx(&mut self, t: f64, h: f64, net_input: f64) -> Result<(), IntegrationError> {
+        self.advance_any(t, h, net_input)
+    }
+
+    /// The step, inlined into each of the compiled copies above.
+    #[inline(always)]
+    fn advance_any(&mut self, t: f64, h: f64, net_input: f64) -> Result<(), IntegrationError> {
         if self.params.kappa == 0.0 {
             self.advance_held::<true>(t, h, net_input)
         } else {
@@ -944,6 +972,40 @@ mod tests {
             same_time > 1000 && other_time > 100,
             "{same_time} / {other_time}"
         );
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn the_avx_and_the_portable_step_agree_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("this processor has no AVX: only the portable step runs here");
+            return;
+        }
+        let bits = |p: &Plant| {
+            let s = p.state();
+            [s.position, s.velocity, s.bristle_deflection].map(f64::to_bits)
+        };
+        // Plain LuGre and κ > 0, m = 1 and not, sliding, reversals and presliding.
+        for params in [
+            PlantParams::default(),
+            PlantParams {
+                mass: 0.37,
+                ..params_with_kappa()
+            },
+        ] {
+            let mut portable = Plant::new(params, PlantState::default()).unwrap();
+            let mut avx = portable;
+            let h = 1e-4;
+            for k in 0..20_000 {
+                let t = k as f64 * h;
+                let u = 3.0 * (40.0 * t).sin();
+                portable.advance_portable(t, h, u - 0.05).unwrap();
+                // SAFETY: this processor has AVX, checked above.
+                unsafe { avx.advance_avx(t, h, u - 0.05) }.unwrap();
+                assert_eq!(bits(&portable), bits(&avx), "step {k}");
+            }
+            assert_eq!(portable, avx);
+        }
     }
 
     #[test]
