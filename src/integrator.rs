@@ -293,6 +293,14 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
     })
 }
 
+/// Whether `err` and every component of `y` are finite: `v − v` is +0 for a finite `v` and NaN
+/// for an infinite or NaN one, so the sum is 0 exactly when all are finite (a few arithmetic
+/// instructions instead of a mask and a comparison per component).
+#[inline(always)]
+fn all_finite<const N: usize>(err: f64, y: &SVector<f64, N>) -> bool {
+    y.iter().fold(err - err, |sum, &v| sum + (v - v)) == 0.0
+}
+
 /// Below this error norm the step grows by the maximum factor 5, above the next it shrinks by
 /// the minimum 0.2, so `powf` is not needed there: `0.9·e^(−1/3)` is 5.2 at `e = 0.005` and
 /// 0.19 at `e = 100`, far enough from the limits for any rounding of `powf`.
@@ -360,6 +368,16 @@ impl<const N: usize> Rosenbrock23<N> {
     ) -> Result<(), IntegrationError> {
         let span = t_end - stage.t();
         let mut h = self.next_step.unwrap_or(span).min(span);
+        // Every step the loop below takes is an accepted one, whose `y` was checked: only a
+        // call that takes none returns `y` unchecked.
+        // Not `t < t_end`: `t ≥ t_end`, or either is NaN (then so is `span`).
+        if stage.t() >= t_end || span.is_nan() {
+            if !stage.y.iter().all(|v| v.is_finite()) {
+                return Err(IntegrationError::NonFinite { t: stage.t() });
+            }
+            self.next_step = Some(h);
+            return Ok(());
+        }
         let mut steps = 0;
         // The clock is read first at the first budget check, so a call that ends sooner (every
         // call of an ordinary communication step) never reads it.
@@ -385,14 +403,16 @@ impl<const N: usize> Rosenbrock23<N> {
             // Stretch a step that would leave a sliver shorter than 1 % of itself.
             let last = h >= remaining * 0.99;
             let h_try = if last { remaining } else { h };
-            if h_try <= 8.0 * f64::EPSILON * t.abs().max(span) {
+            // A plain comparison for the larger: in the loop `t` and `span` are not NaN.
+            let magnitude = if t.abs() >= span { t.abs() } else { span };
+            if h_try <= 8.0 * f64::EPSILON * magnitude {
                 return Err(IntegrationError::StepSizeUnderflow { t, h: h_try });
             }
             self.statistics.jacobians += 1;
             let t_new = if last { t_end } else { t + h_try };
             let trial = trial_step_to(system, stage, h_try, t_new)?;
             let err = self.error_norm(&trial.error, &stage.y, &trial.end.y);
-            if !err.is_finite() || !trial.end.y.iter().all(|v| v.is_finite()) {
+            if !all_finite(err, &trial.end.y) {
                 // A blown-up trial is treated as a very large error: shrink hard and retry.
                 self.statistics.rejected += 1;
                 h = h_try * 0.1;
@@ -405,8 +425,9 @@ impl<const N: usize> Rosenbrock23<N> {
                 // its time is the next step's `t` (the last step's is `t_end`).
                 *stage = trial.end;
                 // Remember the controller's proposal, not the shortened last step.
+                // A plain comparison for the larger: both are positive and finite.
                 h = if last {
-                    h.max(h_try) * factor
+                    (if h >= h_try { h } else { h_try }) * factor
                 } else {
                     h_try * factor
                 };
@@ -414,11 +435,6 @@ impl<const N: usize> Rosenbrock23<N> {
                 self.statistics.rejected += 1;
                 h = h_try * factor.min(0.9);
             }
-        }
-        // After any step the stage is an accepted one, whose `y` was checked: only a call that
-        // takes none returns `y` unchecked.
-        if steps == 0 && !stage.y.iter().all(|v| v.is_finite()) {
-            return Err(IntegrationError::NonFinite { t: stage.t() });
         }
         self.next_step = Some(h);
         Ok(())
@@ -528,6 +544,22 @@ mod tests {
                 full(err).to_bits(),
                 "err = {err}"
             );
+        }
+    }
+
+    #[test]
+    fn all_finite_is_the_finiteness_of_every_value() {
+        let values = [0.0, -0.0, 1.5, -f64::MAX, f64::MAX, 4.9e-324];
+        let bad = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
+        for &a in &values {
+            for &b in &values {
+                assert!(all_finite(a, &Vector2::new(b, a)));
+            }
+            for &x in &bad {
+                assert!(!all_finite(x, &Vector2::new(a, a)), "err = {x}");
+                assert!(!all_finite(a, &Vector2::new(x, a)), "y0 = {x}");
+                assert!(!all_finite(a, &Vector2::new(a, x)), "y1 = {x}");
+            }
         }
     }
 

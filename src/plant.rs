@@ -193,7 +193,13 @@ impl Friction {
             ..
         } = *state;
         let stribeck_shape = p.stribeck_shape(v);
-        let stribeck = p.coulomb + (p.stiction - p.coulomb) * stribeck_shape;
+        // While sliding the shape is exactly 0, and g exactly fc: fc + (fs − fc)·0 is fc for
+        // any finite fs − fc (which valid parameters have).
+        let stribeck = if stribeck_shape == 0.0 {
+            p.coulomb
+        } else {
+            p.coulomb + (p.stiction - p.coulomb) * stribeck_shape
+        };
         let alpha = p.sigma0 / stribeck * position_factor;
         let bristle_rate = v - alpha * v.abs() * z;
         Self {

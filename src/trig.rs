@@ -38,7 +38,8 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !reducible {
         return x.sin_cos();
     }
-    let k = (x * std::f64::consts::FRAC_2_PI + ROUNDING_SHIFT) - ROUNDING_SHIFT;
+    let shifted = x * std::f64::consts::FRAC_2_PI + ROUNDING_SHIFT;
+    let k = shifted - ROUNDING_SHIFT;
     let r = ((x - k * FRAC_PI_2_HIGH) - k * FRAC_PI_2_MID) - k * FRAC_PI_2_LOW;
     let r2 = r * r;
     let f = |n: usize| INVERSE_FACTORIAL[n];
@@ -52,8 +53,9 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                 + r2 * (f(8) + r2 * (-f(10) + r2 * (f(12) + r2 * (-f(14) + r2 * f(16)))))));
     let sin = r + r * r2 * sin_series;
     let cos = 1.0 + r2 * cos_series;
-    // The quadrant: k mod 4 (k is an integer below 2¹⁷ in magnitude, so the cast is exact).
-    match (k as i64) & 3 {
+    // The quadrant k mod 4, from the last bits of `shifted` = 1.5·2⁵² + k, whose unit in the
+    // last place is 1 (its mantissa is 2⁵¹ + k, and 4 divides 2⁵¹): no float-to-integer cast.
+    match shifted.to_bits() & 3 {
         0 => (sin, cos),
         1 => (cos, -sin),
         2 => (-sin, -cos),
