@@ -296,6 +296,8 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
 /// Whether `err` and every component of `y` are finite: `v − v` is +0 for a finite `v` and NaN
 /// for an infinite or NaN one, so the sum is 0 exactly when all are finite (a few arithmetic
 /// instructions instead of a mask and a comparison per component).
+// `v − v` on purpose: it is the test.
+#[allow(clippy::eq_op)]
 #[inline(always)]
 fn all_finite<const N: usize>(err: f64, y: &SVector<f64, N>) -> bool {
     y.iter().fold(err - err, |sum, &v| sum + (v - v)) == 0.0
