@@ -29,7 +29,7 @@ const INVERSE_FACTORIAL: [f64; 18] = {
 /// reduction and series here, and its call clobbers every floating-point register of the step.
 /// `x` is reduced by π/2 to `|r| ≤ π/4` (Cody–Waite, three parts of π/2), the Taylor series of
 /// both go to the first term below 10⁻¹⁷ (`r¹⁷/17!` and `r¹⁶/16!`); beyond
-/// [`REDUCTION_LIMIT`] (and for a NaN) it is libm's.
+/// `REDUCTION_LIMIT` (and for a NaN) it is libm's.
 // Inlined: a call would clobber every floating-point register of the step around it.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
