@@ -35,9 +35,11 @@ pub trait StiffSystem<const N: usize> {
     fn point(&self, y: &SVector<f64, N>) -> Self::Point;
     /// The forcing at `t`.
     fn forcing(&self, t: f64) -> Self::Forcing;
-    /// `∂f/∂t` at the time point of `forcing` (the systems here are affine in a forcing of `t`
-    /// alone, so `∂f/∂t` does not depend on `y`).
-    fn rate(&self, forcing: &Self::Forcing) -> SVector<f64, N>;
+    /// `b + scale·∂f/∂t` at the time point of `forcing` (the systems here are affine in a
+    /// forcing of `t` alone, so `∂f/∂t` does not depend on `y`). A system adds only the
+    /// components of `∂f/∂t` that are not always zero: adding `0·scale` is not free in IEEE
+    /// arithmetic, so the compiler cannot drop it.
+    fn add_rate(&self, forcing: &Self::Forcing, scale: f64, b: SVector<f64, N>) -> SVector<f64, N>;
     /// The forcing at the midpoint `start.t + h/2` of a step from `start`; a system may
     /// derive it from what `start` holds instead of evaluating it afresh.
     fn midpoint_forcing(&self, start: &TimePoint<Self::Forcing>, h: f64) -> Self::Forcing {
@@ -205,6 +207,7 @@ pub struct Stage<const N: usize, P, F> {
 impl<const N: usize, P: Copy, F: Copy> Stage<N, P, F> {
     /// The stage at `(t, y)`, reusing `point` when it was evaluated at exactly this `y` and
     /// `time` when it is exactly at `t`.
+    #[inline(always)]
     pub fn at<S: StiffSystem<N, Point = P, Forcing = F>>(
         system: &S,
         t: f64,
@@ -246,6 +249,7 @@ pub fn trial_step<const N: usize, S: StiffSystem<N>>(
 
 /// One step of size `h` from `start` to `t_new` (`start.t + h`, or the end of the interval the
 /// step closes, which that sum may miss by rounding), without error control.
+#[inline(always)]
 fn trial_step_to<const N: usize, S: StiffSystem<N>>(
     system: &S,
     start: &Stage<N, S::Point, S::Forcing>,
@@ -258,7 +262,7 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         f: f0,
         point,
     } = *start;
-    let (t, dfdt) = (time.t, system.rate(&time.forcing));
+    let t = time.t;
     // What the stages take from `t` alone first: where that is a call (to libm's sine and
     // cosine, say), every floating-point register is caller-saved across it, and now few are live.
     let time_new = TimePoint::at(system, t_new);
@@ -268,14 +272,15 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         .factor(&jac, h * D)
         .ok_or(IntegrationError::SingularMatrix { t })?;
 
-    let k1 = w.solve(&(f0 + dfdt * (h * D)));
+    let k1 = w.solve(&system.add_rate(&time.forcing, h * D, f0));
     let y1 = y + k1 * (0.5 * h);
     let f1 = system.rhs(&y1, &system.point(&y1), &forcing_mid);
     let k2 = w.solve(&(f1 - k1)) + k1;
     let y_new = y + k2 * h;
     let point_new = system.point(&y_new);
     let f2 = system.rhs(&y_new, &point_new, &time_new.forcing);
-    let k3 = w.solve(&(f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0 + dfdt * (h * D)));
+    let k3 =
+        w.solve(&system.add_rate(&time.forcing, h * D, f2 - (k2 - f1) * E32 - (k1 - f0) * 2.0));
     let error = (k1 - k2 * 2.0 + k3) * (h / 6.0);
     Ok(TrialStep {
         end: Stage {
@@ -286,6 +291,16 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         },
         error,
     })
+}
+
+/// Whether `err` and every component of `y` are finite: `v − v` is +0 for a finite `v` and NaN
+/// for an infinite or NaN one, so the sum is 0 exactly when all are finite (a few arithmetic
+/// instructions instead of a mask and a comparison per component).
+// `v − v` on purpose: it is the test.
+#[allow(clippy::eq_op)]
+#[inline(always)]
+fn all_finite<const N: usize>(err: f64, y: &SVector<f64, N>) -> bool {
+    y.iter().fold(err - err, |sum, &v| sum + (v - v)) == 0.0
 }
 
 /// Below this error norm the step grows by the maximum factor 5, above the next it shrinks by
@@ -344,6 +359,9 @@ impl<const N: usize> Rosenbrock23<N> {
     /// [`Stage::at`] for the next call (first same as last; its `f` is that of this call's
     /// system). Advanced in place, as the stage is most of what a step moves through memory; on
     /// an error it is the last accepted stage before it.
+    // Inlined, as a caller may compile its step in more than one copy (for AVX, say): each
+    // copy holds the whole step, its stages in registers.
+    #[inline(always)]
     pub fn advance<S: StiffSystem<N>>(
         &mut self,
         system: &S,
@@ -352,6 +370,16 @@ impl<const N: usize> Rosenbrock23<N> {
     ) -> Result<(), IntegrationError> {
         let span = t_end - stage.t();
         let mut h = self.next_step.unwrap_or(span).min(span);
+        // Every step the loop below takes is an accepted one, whose `y` was checked: only a
+        // call that takes none returns `y` unchecked.
+        // Not `t < t_end`: `t ≥ t_end`, or either is NaN (then so is `span`).
+        if stage.t() >= t_end || span.is_nan() {
+            if !stage.y.iter().all(|v| v.is_finite()) {
+                return Err(IntegrationError::NonFinite { t: stage.t() });
+            }
+            self.next_step = Some(h);
+            return Ok(());
+        }
         let mut steps = 0;
         // The clock is read first at the first budget check, so a call that ends sooner (every
         // call of an ordinary communication step) never reads it.
@@ -377,14 +405,16 @@ impl<const N: usize> Rosenbrock23<N> {
             // Stretch a step that would leave a sliver shorter than 1 % of itself.
             let last = h >= remaining * 0.99;
             let h_try = if last { remaining } else { h };
-            if h_try <= 8.0 * f64::EPSILON * t.abs().max(span) {
+            // A plain comparison for the larger: in the loop `t` and `span` are not NaN.
+            let magnitude = if t.abs() >= span { t.abs() } else { span };
+            if h_try <= 8.0 * f64::EPSILON * magnitude {
                 return Err(IntegrationError::StepSizeUnderflow { t, h: h_try });
             }
             self.statistics.jacobians += 1;
             let t_new = if last { t_end } else { t + h_try };
             let trial = trial_step_to(system, stage, h_try, t_new)?;
             let err = self.error_norm(&trial.error, &stage.y, &trial.end.y);
-            if !err.is_finite() || !trial.end.y.iter().all(|v| v.is_finite()) {
+            if !all_finite(err, &trial.end.y) {
                 // A blown-up trial is treated as a very large error: shrink hard and retry.
                 self.statistics.rejected += 1;
                 h = h_try * 0.1;
@@ -397,8 +427,9 @@ impl<const N: usize> Rosenbrock23<N> {
                 // its time is the next step's `t` (the last step's is `t_end`).
                 *stage = trial.end;
                 // Remember the controller's proposal, not the shortened last step.
+                // A plain comparison for the larger: both are positive and finite.
                 h = if last {
-                    h.max(h_try) * factor
+                    (if h >= h_try { h } else { h_try }) * factor
                 } else {
                     h_try * factor
                 };
@@ -406,9 +437,6 @@ impl<const N: usize> Rosenbrock23<N> {
                 self.statistics.rejected += 1;
                 h = h_try * factor.min(0.9);
             }
-        }
-        if !stage.y.iter().all(|v| v.is_finite()) {
-            return Err(IntegrationError::NonFinite { t: stage.t() });
         }
         self.next_step = Some(h);
         Ok(())
@@ -435,8 +463,8 @@ mod tests {
         fn forcing(&self, t: f64) -> (f64, f64) {
             t.sin_cos()
         }
-        fn rate(&self, &(sin, _): &(f64, f64)) -> Vector2<f64> {
-            -self.b * sin
+        fn add_rate(&self, &(sin, _): &(f64, f64), scale: f64, b: Vector2<f64>) -> Vector2<f64> {
+            b + -self.b * sin * scale
         }
         fn rhs(&self, y: &Vector2<f64>, _: &(), &(_, cos): &(f64, f64)) -> Vector2<f64> {
             self.a * y + self.b * cos
@@ -522,6 +550,22 @@ mod tests {
     }
 
     #[test]
+    fn all_finite_is_the_finiteness_of_every_value() {
+        let values = [0.0, -0.0, 1.5, -f64::MAX, f64::MAX, 4.9e-324];
+        let bad = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
+        for &a in &values {
+            for &b in &values {
+                assert!(all_finite(a, &Vector2::new(b, a)));
+            }
+            for &x in &bad {
+                assert!(!all_finite(x, &Vector2::new(a, a)), "err = {x}");
+                assert!(!all_finite(a, &Vector2::new(x, a)), "y0 = {x}");
+                assert!(!all_finite(a, &Vector2::new(a, x)), "y1 = {x}");
+            }
+        }
+    }
+
+    #[test]
     fn fixed_step_order_is_two() {
         // Non-stiff linear problem so the asymptotic regime is reached at moderate h.
         let sys = Linear {
@@ -585,8 +629,8 @@ mod budget_tests {
         fn forcing(&self, t: f64) -> (f64, f64) {
             (self.omega * t).sin_cos()
         }
-        fn rate(&self, &(sin, _): &(f64, f64)) -> Vector1<f64> {
-            Vector1::new(-self.omega * sin)
+        fn add_rate(&self, &(sin, _): &(f64, f64), scale: f64, b: Vector1<f64>) -> Vector1<f64> {
+            b + Vector1::new(-self.omega * sin) * scale
         }
         fn rhs(&self, _y: &Vector1<f64>, _: &(), &(_, cos): &(f64, f64)) -> Vector1<f64> {
             std::thread::sleep(self.delay);
