@@ -426,13 +426,16 @@ impl<const N: usize> Rosenbrock23<N> {
                 // FSAL: the trial's last stage is the next step's first, `f` included, as
                 // its time is the next step's `t` (the last step's is `t_end`).
                 *stage = trial.end;
-                // Remember the controller's proposal, not the shortened last step.
-                // A plain comparison for the larger: both are positive and finite.
-                h = if last {
-                    (if h >= h_try { h } else { h_try }) * factor
-                } else {
-                    h_try * factor
-                };
+                if last {
+                    // Remember the controller's proposal, not the shortened last step.
+                    // A plain comparison for the larger: both are positive and finite.
+                    // Returned from here rather than through the loop's test, so that the
+                    // step that closes the interval (most calls take only that one) is not
+                    // first copied into the loop's stage and then out of it.
+                    self.next_step = Some((if h >= h_try { h } else { h_try }) * factor);
+                    return Ok(());
+                }
+                h = h_try * factor;
             } else {
                 self.statistics.rejected += 1;
                 h = h_try * factor.min(0.9);
