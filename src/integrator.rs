@@ -263,10 +263,11 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
         point,
     } = *start;
     let t = time.t;
-    // What the stages take from `t` alone first: where that is a call (to libm's sine and
-    // cosine, say), every floating-point register is caller-saved across it, and now few are live.
+    // The end's forcing first: where that is a call (to libm's sine and cosine, say), every
+    // floating-point register is caller-saved across it, and now few are live. The midpoint's
+    // is taken where it is used, which leaves fewer values live through the Jacobian and
+    // factoring (3 instructions less per plant step).
     let time_new = TimePoint::at(system, t_new);
-    let forcing_mid = system.midpoint_forcing(&time, h);
     let jac = system.jacobian(&y, &point);
     let w = system
         .factor(&jac, h * D)
@@ -274,6 +275,7 @@ fn trial_step_to<const N: usize, S: StiffSystem<N>>(
 
     let k1 = w.solve(&system.add_rate(&time.forcing, h * D, f0));
     let y1 = y + k1 * (0.5 * h);
+    let forcing_mid = system.midpoint_forcing(&time, h);
     let f1 = system.rhs(&y1, &system.point(&y1), &forcing_mid);
     let k2 = w.solve(&(f1 - k1)) + k1;
     let y_new = y + k2 * h;
