@@ -162,6 +162,8 @@ pub struct Evaluation {
     pub filtered_error: f64,
     /// `ẍ_r = ẍ_d − λ·ė` (10).
     pub reference_acceleration: f64,
+    /// `sgn(r)` (or `tanh(r/ε)`) of (15), which the adaptation (18)–(21) uses again.
+    pub switch: f64,
     /// `S(x, ẋ)` (6).
     pub basis: Basis,
     /// The network's output `Ŵᵀ·S` (15).
@@ -378,6 +380,7 @@ impl AdaptiveController {
         eval.error_rate = error_rate;
         eval.filtered_error = filtered_error;
         eval.reference_acceleration = reference_acceleration;
+        eval.switch = switch;
         eval.control = saturate(u, p.u_max);
     }
 
@@ -392,8 +395,8 @@ impl AdaptiveController {
         } = self;
         let r = eval.filtered_error;
         // |r| = r·sgn(r); with a boundary layer the same substitution keeps the Lyapunov
-        // cancellation of the switching terms.
-        let abs_r = r * p.switch(r);
+        // cancellation of the switching terms. The evaluation's own switch, not computed again.
+        let abs_r = r * eval.switch;
         let relax = match relaxations {
             Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => cached,
             _ => relaxations.insert(Relaxations::new(p, h)),

@@ -55,10 +55,101 @@ const POWERS_OF_TWO: [(f64, f64); 32] = [
 #[inline(always)]
 pub(crate) fn exp(x: f64) -> f64 {
     // False for a NaN too, which libm's handles.
-    let reducible = x.abs() < REDUCTION_LIMIT;
-    if !reducible {
-        return x.exp();
+    if !reducible(x) {
+        return libm_exp(x);
     }
+    reduced_exp(x)
+}
+
+/// libm's `exp`, out of line: a call in the common path would make the registers live across
+/// it spill there too.
+#[cold]
+#[inline(never)]
+fn libm_exp(x: f64) -> f64 {
+    x.exp()
+}
+
+/// [`exp`] of two arguments at once, each bit for bit what [`exp`] gives: the same arithmetic
+/// in the two lanes of one SSE2 register (baseline on x86-64), about 25 instructions fewer
+/// than two calls of [`exp`]; elsewhere the two calls.
+#[inline(always)]
+pub(crate) fn exp_pair([a, b]: [f64; 2]) -> [f64; 2] {
+    if !(reducible(a) && reducible(b)) {
+        return exp_each(a, b);
+    }
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        // SAFETY: the function only needs SSE2, which this build enables (the cfg checks it;
+        // it is in every x86-64 target's baseline), and touches no memory through pointers.
+        unsafe { reduced_exp_pair(a, b) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        [reduced_exp(a), reduced_exp(b)]
+    }
+}
+
+/// [`exp`] of each, out of line as [`libm_exp`].
+#[cold]
+#[inline(never)]
+fn exp_each(a: f64, b: f64) -> [f64; 2] {
+    [exp(a), exp(b)]
+}
+
+/// [`reduced_exp`] lane by lane: every step is the same IEEE operation as there (packed
+/// additions and products round as the scalar ones do), the table looked up per lane.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[target_feature(enable = "sse2")]
+#[inline]
+fn reduced_exp_pair(a: f64, b: f64) -> [f64; 2] {
+    use std::arch::x86_64::{
+        _mm_add_epi64, _mm_add_pd, _mm_and_si128, _mm_castpd_si128, _mm_castsi128_pd,
+        _mm_cvtsd_f64, _mm_cvtsi128_si64, _mm_mul_pd, _mm_set1_epi64x, _mm_set1_pd, _mm_set_pd,
+        _mm_slli_epi64, _mm_sub_epi64, _mm_sub_pd, _mm_unpackhi_epi64, _mm_unpackhi_pd,
+    };
+    let c = _mm_set1_pd;
+    let x = _mm_set_pd(b, a);
+    let shift = c(ROUNDING_SHIFT);
+    let shifted = _mm_add_pd(_mm_mul_pd(x, c(INV_LN2_32)), shift);
+    let k = _mm_sub_pd(shifted, shift);
+    let k_int = _mm_sub_epi64(_mm_castpd_si128(shifted), _mm_castpd_si128(shift));
+    let r = _mm_sub_pd(
+        _mm_sub_pd(x, _mm_mul_pd(k, c(LN2_32_HIGH))),
+        _mm_mul_pd(k, c(LN2_32_LOW)),
+    );
+    let entry = |k: i64| POWERS_OF_TWO[(k & 31) as usize];
+    let (power_a, correction_a) = entry(_mm_cvtsi128_si64(k_int));
+    let (power_b, correction_b) = entry(_mm_cvtsi128_si64(_mm_unpackhi_epi64(k_int, k_int)));
+    // (k >> 5) << 52 of the scalar version: bits 5.. of k moved to the exponent field.
+    let exponent = _mm_and_si128(
+        _mm_slli_epi64::<47>(k_int),
+        _mm_set1_epi64x(0xfff0_0000_0000_0000_u64 as i64),
+    );
+    let power = _mm_castpd_si128(_mm_set_pd(power_b, power_a));
+    let scale = _mm_castsi128_pd(_mm_add_epi64(power, exponent));
+    let (add, mul) = (_mm_add_pd, _mm_mul_pd);
+    let poly = add(c(1.0 / 120.0), mul(r, c(1.0 / 720.0)));
+    let poly = add(c(1.0 / 24.0), mul(r, poly));
+    let poly = add(c(1.0 / 6.0), mul(r, poly));
+    let poly = add(c(0.5), mul(r, poly));
+    let series = add(r, mul(mul(r, r), poly));
+    let correction = _mm_set_pd(correction_b, correction_a);
+    let result = add(scale, mul(scale, add(series, correction)));
+    [
+        _mm_cvtsd_f64(result),
+        _mm_cvtsd_f64(_mm_unpackhi_pd(result, result)),
+    ]
+}
+
+/// Whether [`reduced_exp`] holds for `x` (false for a NaN).
+#[inline(always)]
+fn reducible(x: f64) -> bool {
+    x.abs() < REDUCTION_LIMIT
+}
+
+/// [`exp`] for `|x| <` [`REDUCTION_LIMIT`].
+#[inline(always)]
+fn reduced_exp(x: f64) -> f64 {
     let shifted = x * INV_LN2_32 + ROUNDING_SHIFT;
     let k = shifted - ROUNDING_SHIFT;
     // |k| < 2¹⁶, so the sum's bits differ from the shift's by exactly k.
@@ -143,6 +234,30 @@ mod tests {
             708.0,
         ] {
             assert_eq!(exp(x).to_bits(), x.exp().to_bits(), "exp({x})");
+        }
+    }
+
+    #[test]
+    fn exp_pair_is_exp_in_each_lane_bit_for_bit() {
+        let arguments = [
+            0.0,
+            -0.3,
+            1.7,
+            -45.25,
+            -707.9,
+            -708.0,
+            -800.0,
+            709.5,
+            f64::NAN,
+            f64::NEG_INFINITY,
+            1e-300,
+        ];
+        for &a in &arguments {
+            for &b in &arguments {
+                let [ea, eb] = exp_pair([a, b]);
+                assert_eq!(ea.to_bits(), exp(a).to_bits(), "exp_pair([{a}, {b}])[0]");
+                assert_eq!(eb.to_bits(), exp(b).to_bits(), "exp_pair([{a}, {b}])[1]");
+            }
         }
     }
 }

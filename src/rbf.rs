@@ -1,6 +1,6 @@
 //! The Gaussian RBF network `Ŵᵀ S(x, ẋ)` on a regular n×n lattice (paper eq. 5–6, SPEC §2).
 
-use crate::exponential::exp;
+use crate::exponential::{exp, exp_pair};
 use crate::params::{check, ParameterError, Rule};
 use crate::trig::ROUNDING_SHIFT;
 use nalgebra::SVector;
@@ -163,14 +163,15 @@ impl Axis {
     }
 
     /// The walk over this axis's `n ≥ 1` Gaussians `exp(−(input − c_i)²/η²)` outwards from
-    /// the centre nearest `input`, and `input`'s distance `d` to that centre.
+    /// the centre nearest `input`, begun: the nearest node, `input`'s distance `d` to its
+    /// centre, and the argument of the walk's one exponential, which [`Start::walk`] takes.
     ///
     /// With `d = input − c_i`, `g_{i+1}/g_i = exp((2dΔ − Δ²)/η²)`, and moving one node on
     /// multiplies that ratio by `exp(−2Δ²/η²)`. Going outwards from the nearest centre every
     /// ratio is at most 1, so nothing overflows, and one exponential (two when a tiny
     /// `ratio_step` could underflow) replaces one per node.
     #[inline(always)]
-    fn walk(&self, n: usize, input: f64, inv_width2: f64) -> (Walk, f64) {
+    fn start(&self, n: usize, input: f64, inv_width2: f64) -> Start {
         let last = n.max(1) - 1;
         // Rounded by the shift's addition after the clamp to [0, last] (`round` is a libm call
         // on baseline x86-64, a saturating cast a dozen instructions); any node would do, the
@@ -180,32 +181,69 @@ impl Axis {
         let rounded = (position + ROUNDING_SHIFT).to_bits();
         let nearest = (rounded.wrapping_sub(ROUNDING_SHIFT.to_bits()) as usize).min(last);
         let d = input - self.centres[nearest];
-        let (spacing, step) = (self.spacing, self.ratio_step);
-        let exponent = |sign: f64| (sign * 2.0 * d - spacing) * spacing * inv_width2;
-        let (up, down) = if last == 0 {
+        // The ratio upwards unless there is none, or the one downwards is the larger (the
+        // other is then `ratio_step` divided by it).
+        let upwards = nearest != last && (nearest == 0 || d >= 0.0);
+        let sign = if upwards { 1.0 } else { -1.0 };
+        Start {
+            last,
+            nearest,
+            d,
+            upwards,
+            argument: self.ratio_exponent(sign, d, inv_width2),
+        }
+    }
+
+    /// `ln(g_{i±1}/g_i) = (±2dΔ − Δ²)/η²`.
+    #[inline(always)]
+    fn ratio_exponent(&self, sign: f64, d: f64, inv_width2: f64) -> f64 {
+        (sign * 2.0 * d - self.spacing) * self.spacing * inv_width2
+    }
+}
+
+/// A walk begun by [`Axis::start`], waiting for its exponential.
+#[derive(Debug, Clone, Copy)]
+struct Start {
+    last: usize,
+    nearest: usize,
+    /// `input − c_nearest`.
+    d: f64,
+    /// Whether `argument` is that of the ratio upwards (else downwards).
+    upwards: bool,
+    argument: f64,
+}
+
+impl Start {
+    /// The walk over `axis`, given `ratio = exp(argument)`.
+    #[inline(always)]
+    fn walk(&self, axis: &Axis, ratio: f64, inv_width2: f64) -> Walk {
+        let (nearest, step) = (self.nearest, axis.ratio_step);
+        let (up, down) = if self.last == 0 {
             (0.0, 0.0)
         } else if nearest == 0 {
-            (exp(exponent(1.0)), 0.0)
-        } else if nearest == last {
-            (0.0, exp(exponent(-1.0)))
+            (ratio, 0.0)
+        } else if nearest == self.last {
+            (0.0, ratio)
         } else if step < DIVIDED_RATIO_MIN {
-            (exp(exponent(1.0)), exp(exponent(-1.0)))
-        } else if d >= 0.0 {
+            let other = |sign| exp(axis.ratio_exponent(sign, self.d, inv_width2));
+            if self.upwards {
+                (ratio, other(-1.0))
+            } else {
+                (other(1.0), ratio)
+            }
+        } else if self.upwards {
             // Both ratios lie in [step, 1] and multiply to `step`: divide into the larger.
-            let up = exp(exponent(1.0));
-            (up, step / up)
+            (ratio, step / ratio)
         } else {
-            let down = exp(exponent(-1.0));
-            (step / down, down)
+            (step / ratio, ratio)
         };
-        let walk = Walk {
+        Walk {
             nearest,
             up,
             down,
             step,
-            jumps: self.jumps,
-        };
-        (walk, d)
+            jumps: axis.jumps,
+        }
     }
 }
 
@@ -332,10 +370,19 @@ impl RbfNetwork {
     /// Both axes' walks for `position`, `velocity`, and the nearest node's value.
     #[inline(always)]
     fn walks(&self, position: f64, velocity: f64) -> (Walk, Walk, f64) {
-        let n = self.nodes_per_axis;
-        let (walk_x, dx) = self.x.walk(n, position, self.inv_width2);
-        let (walk_v, dv) = self.v.walk(n, velocity, self.inv_width2);
-        (walk_x, walk_v, exp(-(dx * dx + dv * dv) * self.inv_width2))
+        let (n, inv_width2) = (self.nodes_per_axis, self.inv_width2);
+        let (start_x, start_v) = (
+            self.x.start(n, position, inv_width2),
+            self.v.start(n, velocity, inv_width2),
+        );
+        // Both walks' exponentials side by side: about 25 instructions fewer than one by one.
+        let [ratio_x, ratio_v] = exp_pair([start_x.argument, start_v.argument]);
+        let (dx, dv) = (start_x.d, start_v.d);
+        (
+            start_x.walk(&self.x, ratio_x, inv_width2),
+            start_v.walk(&self.v, ratio_v, inv_width2),
+            exp(-(dx * dx + dv * dv) * inv_width2),
+        )
     }
 
     /// The first `N` factors of each axis, `N` the lattice's width, from the walks.
