@@ -216,7 +216,7 @@ struct Start {
 impl Start {
     /// The walk over `axis`, given `ratio = exp(argument)`.
     #[inline(always)]
-    fn walk(&self, axis: &Axis, ratio: f64, inv_width2: f64) -> Walk {
+    fn walk<'a>(&self, axis: &'a Axis, ratio: f64, inv_width2: f64) -> Walk<'a> {
         let (nearest, step) = (self.nearest, axis.ratio_step);
         let (up, down) = if self.last == 0 {
             (0.0, 0.0)
@@ -242,7 +242,7 @@ impl Start {
             up,
             down,
             step,
-            jumps: axis.jumps,
+            jumps: &axis.jumps,
         }
     }
 }
@@ -250,7 +250,7 @@ impl Start {
 /// One axis of `S` in the recurrence's form: from the node `nearest`, each neighbour's
 /// Gaussian is the previous one times a ratio that shrinks by `step` per node.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Walk {
+struct Walk<'a> {
     nearest: usize,
     /// `g_{nearest+1}/g_nearest`.
     up: f64,
@@ -261,10 +261,11 @@ struct Walk {
     /// `step^(k·RESTART_EVERY)`, k = 0, 1, …: every product of the ratio's recurrence adds a
     /// rounding that all later nodes inherit, so its error grows with the square of the
     /// walk's length; a long walk takes its ratio afresh as the first ratio times these.
-    jumps: [f64; SEGMENTS],
+    /// The axis's own, not a copy.
+    jumps: &'a [f64; SEGMENTS],
 }
 
-impl Walk {
+impl Walk<'_> {
     /// `start·g_i/g_nearest` for the `N` nodes of the lattice's width into `axis`.
     ///
     /// The walk runs `N − 1` nodes both ways from [`WALK_CENTRE`], whichever node is the
@@ -278,7 +279,11 @@ impl Walk {
         let (mut up, mut down) = (start, start);
         // Outwards in segments of `RESTART_EVERY` nodes, each segment's first ratio fresh.
         for (k, segment) in (1..N).step_by(RESTART_EVERY).enumerate() {
-            let (mut ratio_up, mut ratio_down) = (self.up * self.jump(k), self.down * self.jump(k));
+            // The first segment's jump is 1 (and known so only here): no product.
+            let (mut ratio_up, mut ratio_down) = match k {
+                0 => (self.up, self.down),
+                _ => (self.up * self.jump(k), self.down * self.jump(k)),
+            };
             for i in segment..(segment + RESTART_EVERY).min(N) {
                 up *= ratio_up;
                 ratio_up *= self.step;
@@ -369,7 +374,7 @@ impl RbfNetwork {
 
     /// Both axes' walks for `position`, `velocity`, and the nearest node's value.
     #[inline(always)]
-    fn walks(&self, position: f64, velocity: f64) -> (Walk, Walk, f64) {
+    fn walks(&self, position: f64, velocity: f64) -> (Walk<'_>, Walk<'_>, f64) {
         let (n, inv_width2) = (self.nodes_per_axis, self.inv_width2);
         let (start_x, start_v) = (
             self.x.start(n, position, inv_width2),
@@ -389,7 +394,10 @@ impl RbfNetwork {
     // Only this part is compiled once per width: the walks with their exponentials once per
     // width made the code 110 KB larger for 17 instructions per evaluation at 5×5.
     #[inline(always)]
-    fn fill_basis<const N: usize>(basis: &mut Basis, (walk_x, walk_v, peak): (Walk, Walk, f64)) {
+    fn fill_basis<const N: usize>(
+        basis: &mut Basis,
+        (walk_x, walk_v, peak): (Walk<'_>, Walk<'_>, f64),
+    ) {
         walk_x.fill::<N>(&mut basis.along_x, peak);
         walk_v.fill::<N>(&mut basis.along_v, 1.0);
     }
