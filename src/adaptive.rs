@@ -205,13 +205,19 @@ impl From<ControllerData> for AdaptiveController {
 }
 
 /// Exact solution over `h` of `p' = −a·p + c` with `a ≥ 0`, `c` held: the zero-order-hold
-/// discretisation of each adaptation law, as `p + (c/a − p)·(1 − e^{−a·h})`.
+/// discretisation of each adaptation law, as `p·(1 − decay) + c·(decay/a)` with
+/// `decay = 1 − e^{−a·h}`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Relaxation {
     a: f64,
     h: f64,
     /// `1 − e^{−a·h}`; `None` when `a·h = 0`, where the law integrates `c` instead.
     decay: Option<f64>,
+    /// `1 − decay` (1 without decay).
+    keep: f64,
+    /// `decay/a` (`h` without decay): `p` after `h` is `p·keep + c·gain` either way, with
+    /// no branch and no division per step.
+    gain: f64,
 }
 
 impl Relaxation {
@@ -219,15 +225,22 @@ impl Relaxation {
         let ah = a * h;
         // expm1 keeps full precision when a·h is tiny (h = 1e-6 s).
         let decay = (ah != 0.0).then(|| -(-ah).exp_m1());
-        Self { a, h, decay }
+        let (keep, gain) = match decay {
+            None => (1.0, h),
+            Some(decay) => (1.0 - decay, decay / a),
+        };
+        Self {
+            a,
+            h,
+            decay,
+            keep,
+            gain,
+        }
     }
 
     /// `p` after `h` with `c` held.
     fn apply(&self, p: f64, c: f64) -> f64 {
-        match self.decay {
-            None => p + c * self.h,
-            Some(decay) => p + (c / self.a - p) * decay,
-        }
+        p * self.keep + c * self.gain
     }
 }
 
