@@ -162,6 +162,8 @@ pub struct Evaluation {
     pub filtered_error: f64,
     /// `ẍ_r = ẍ_d − λ·ė` (10).
     pub reference_acceleration: f64,
+    /// `sgn(r)` (or `tanh(r/ε)`) of (15), which the adaptation (18)–(21) uses again.
+    pub switch: f64,
     /// `S(x, ẋ)` (6).
     pub basis: Basis,
     /// The network's output `Ŵᵀ·S` (15).
@@ -203,13 +205,19 @@ impl From<ControllerData> for AdaptiveController {
 }
 
 /// Exact solution over `h` of `p' = −a·p + c` with `a ≥ 0`, `c` held: the zero-order-hold
-/// discretisation of each adaptation law, as `p + (c/a − p)·(1 − e^{−a·h})`.
+/// discretisation of each adaptation law, as `p·(1 − decay) + c·(decay/a)` with
+/// `decay = 1 − e^{−a·h}`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Relaxation {
     a: f64,
     h: f64,
     /// `1 − e^{−a·h}`; `None` when `a·h = 0`, where the law integrates `c` instead.
     decay: Option<f64>,
+    /// `1 − decay` (1 without decay).
+    keep: f64,
+    /// `decay/a` (`h` without decay): `p` after `h` is `p·keep + c·gain` either way, with
+    /// no branch and no division per step.
+    gain: f64,
 }
 
 impl Relaxation {
@@ -217,15 +225,22 @@ impl Relaxation {
         let ah = a * h;
         // expm1 keeps full precision when a·h is tiny (h = 1e-6 s).
         let decay = (ah != 0.0).then(|| -(-ah).exp_m1());
-        Self { a, h, decay }
+        let (keep, gain) = match decay {
+            None => (1.0, h),
+            Some(decay) => (1.0 - decay, decay / a),
+        };
+        Self {
+            a,
+            h,
+            decay,
+            keep,
+            gain,
+        }
     }
 
     /// `p` after `h` with `c` held.
     fn apply(&self, p: f64, c: f64) -> f64 {
-        match self.decay {
-            None => p + c * self.h,
-            Some(decay) => p + (c / self.a - p) * decay,
-        }
+        p * self.keep + c * self.gain
     }
 }
 
@@ -378,6 +393,7 @@ impl AdaptiveController {
         eval.error_rate = error_rate;
         eval.filtered_error = filtered_error;
         eval.reference_acceleration = reference_acceleration;
+        eval.switch = switch;
         eval.control = saturate(u, p.u_max);
     }
 
@@ -392,8 +408,8 @@ impl AdaptiveController {
         } = self;
         let r = eval.filtered_error;
         // |r| = r·sgn(r); with a boundary layer the same substitution keeps the Lyapunov
-        // cancellation of the switching terms.
-        let abs_r = r * p.switch(r);
+        // cancellation of the switching terms. The evaluation's own switch, not computed again.
+        let abs_r = r * eval.switch;
         let relax = match relaxations {
             Some(cached) if cached.sigma.h.to_bits() == h.to_bits() => cached,
             _ => relaxations.insert(Relaxations::new(p, h)),
