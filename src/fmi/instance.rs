@@ -13,9 +13,6 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerance for matching a communication point to the instance's time.
 const TIME_TOLERANCE: f64 = 1e-9;
 
-/// Setters a set call keeps from checking its references to writing its values.
-const SETTERS_KEPT: usize = 8;
-
 /// What the exported functions call, for any model.
 pub trait Component {
     fn state(&self) -> State;
@@ -119,6 +116,8 @@ pub struct Instance<M: Model> {
     guid: String,
     /// `(value reference, row of M::variables())`, sorted for binary search.
     index: Box<[(ValueReference, usize)]>,
+    /// The rows as get and set of each type use them, built from `M::variables()`.
+    cells: Cells<M>,
     /// The data right after instantiation, for `fmi2Reset`.
     pristine: InstanceData<M>,
     current: InstanceData<M>,
@@ -146,6 +145,7 @@ impl<M: Model> Instance<M> {
         Ok(Self {
             guid: guid::<M>(),
             index: index.into_boxed_slice(),
+            cells: Cells::new(),
             current: pristine.clone(),
             pristine,
         })
@@ -166,29 +166,66 @@ impl<M: Model> Instance<M> {
     /// The row of a `vr` that is not at row `vr`, by binary search, or its refusal.
     #[inline(never)]
     fn search(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
+        Ok(&M::variables()[self.search_row(vr)?])
+    }
+
+    /// The row number of `vr` by binary search, or its refusal.
+    fn search_row(&self, vr: ValueReference) -> Result<usize, FmiError> {
         match self.index.binary_search_by_key(&vr, |&(v, _)| v) {
-            Ok(at) => Ok(&M::variables()[self.index[at].1]),
+            Ok(at) => Ok(self.index[at].1),
             Err(_) => Err(unknown(vr)),
         }
     }
 
+    /// The `T` cell of `vr`, found as [`Instance::variable`] finds its row.
     #[inline]
-    fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
-        let variable = self.variable(vr)?;
-        match T::getter(&variable.access) {
-            Some(get) => Ok(get(&self.current.model)),
-            None => Err(wrong_type::<M, T>(variable)),
+    fn cell<T: Value<M>>(&self, vr: ValueReference) -> Result<&Cell<M, T>, FmiError> {
+        let cells = T::cells(&self.cells);
+        match usize::try_from(vr).ok().and_then(|row| cells.get(row)) {
+            Some(cell) if cell.value_reference == vr => Ok(cell),
+            _ => self.search_cell(vr),
         }
     }
 
-    /// The setter of `vr`, if it may be set now. The checks are one test on the way in;
-    /// why a refused variable is refused is worked out only then, out of line.
+    #[inline(never)]
+    fn search_cell<T: Value<M>>(&self, vr: ValueReference) -> Result<&Cell<M, T>, FmiError> {
+        Ok(&T::cells(&self.cells)[self.search_row(vr)?])
+    }
+
+    #[inline]
+    fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
+        match self.cell::<T>(vr)?.get {
+            Some(get) => Ok(get(&self.current.model)),
+            None => Err(self.wrong_type::<T>(vr)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn wrong_type<T: Value<M>>(&self, vr: ValueReference) -> FmiError {
+        match self.variable(vr) {
+            Ok(variable) => wrong_type::<M, T>(variable),
+            Err(error) => error,
+        }
+    }
+
+    /// The setter of `vr`, if it may be set now. The checks are one test of the cell on
+    /// the way in; why a refused variable is refused is worked out only then, out of line.
     #[inline]
     fn writer<T: Value<M>>(&self, vr: ValueReference) -> Result<Setter<M, T>, FmiError> {
-        let variable = self.variable(vr)?;
-        match T::setter(&variable.access) {
-            Some(Some(set)) if settable(variable, self.current.state) => Ok(set),
-            _ => Err(refusal::<M, T>(variable, self.current.state)),
+        let cell = self.cell::<T>(vr)?;
+        match cell.set {
+            Some(set) if cell.settable & Settable::now(self.current.state) != 0 => Ok(set),
+            _ => Err(self.refusal::<T>(vr)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refusal<T: Value<M>>(&self, vr: ValueReference) -> FmiError {
+        match self.variable(vr) {
+            Ok(variable) => refusal::<M, T>(variable, self.current.state),
+            Err(error) => error,
         }
     }
 
@@ -207,20 +244,13 @@ impl<M: Model> Instance<M> {
             let set = self.writer::<T>(*r)?;
             return Ok(set(&mut self.current.model, convert(*v))?);
         }
-        // A few values: their setters are looked up once and kept on the stack; longer
-        // calls look each one up again after checking them all.
-        let mut setters = [None; SETTERS_KEPT];
-        for (i, &r) in vr.iter().enumerate() {
-            let set = self.writer::<T>(r)?;
-            if let Some(slot) = setters.get_mut(i) {
-                *slot = Some(set);
-            }
+        for &r in vr {
+            self.writer::<T>(r)?;
         }
-        for (i, (&r, &v)) in vr.iter().zip(value).enumerate() {
-            let set = match setters.get(i) {
-                Some(&Some(set)) => set,
-                _ => self.writer::<T>(r)?,
-            };
+        // A setter changes the model only, not the state the checks depend on, so the
+        // lookups below succeed as they did above; looking up again is a few instructions.
+        for (&r, &v) in vr.iter().zip(value) {
+            let set = self.writer::<T>(r)?;
             set(&mut self.current.model, convert(v))?;
         }
         Ok(())
@@ -470,12 +500,17 @@ impl<M: Model> Component for Instance<M> {
 /// A Rust value type of one [`Access`] variant.
 trait Value<M>: Copy {
     const TYPE_NAME: &'static str;
+    /// The cells of this type.
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>];
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self>;
     /// `None`: another type; `Some(None)`: this type, read-only.
     fn setter(access: &Access<M>) -> Option<Option<Setter<M, Self>>>;
 }
 
 impl<M> Value<M> for f64 {
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>] {
+        &cells.real
+    }
     const TYPE_NAME: &'static str = "Real";
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
         match access {
@@ -492,6 +527,9 @@ impl<M> Value<M> for f64 {
 }
 
 impl<M> Value<M> for i32 {
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>] {
+        &cells.integer
+    }
     const TYPE_NAME: &'static str = "Integer";
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
         match access {
@@ -508,6 +546,9 @@ impl<M> Value<M> for i32 {
 }
 
 impl<M> Value<M> for bool {
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>] {
+        &cells.boolean
+    }
     const TYPE_NAME: &'static str = "Boolean";
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
         match access {
@@ -520,6 +561,83 @@ impl<M> Value<M> for bool {
             Access::Boolean { set, .. } => Some(*set),
             _ => None,
         }
+    }
+}
+
+/// One row of the variable table as a get or set of values of type `T` needs it: its
+/// reference, its accessors if it is a `T` variable, and in which states it may be set, so
+/// that the hot path makes one test where the table would take several.
+struct Cell<M, T> {
+    value_reference: ValueReference,
+    get: Option<fn(&M) -> T>,
+    set: Option<Setter<M, T>>,
+    /// [`Settable`] bits; 0 if the row is not a settable `T`.
+    settable: u8,
+}
+
+/// When a variable may be set, as bits of [`Cell::settable`], from [`settable`].
+struct Settable;
+
+impl Settable {
+    /// In every state that allows set calls.
+    const ALWAYS: u8 = 1;
+    /// Until initialization ends.
+    const EARLY: u8 = 2;
+
+    /// The bits a variable settable in `state` has one of.
+    #[inline(always)]
+    fn now(state: State) -> u8 {
+        if early(state) {
+            Self::EARLY
+        } else {
+            Self::ALWAYS
+        }
+    }
+
+    fn of<M>(variable: &Variable<M>) -> u8 {
+        let mut bits = 0;
+        if settable(variable, State::StepComplete) {
+            bits |= Self::ALWAYS | Self::EARLY;
+        } else if settable(variable, State::Instantiated) {
+            bits |= Self::EARLY;
+        }
+        bits
+    }
+}
+
+/// The cells of every type, row for row as `M::variables()`.
+struct Cells<M> {
+    real: Box<[Cell<M, f64>]>,
+    integer: Box<[Cell<M, i32>]>,
+    boolean: Box<[Cell<M, bool>]>,
+}
+
+impl<M: Model> Cells<M> {
+    fn new() -> Self {
+        Self {
+            real: Self::of_type(),
+            integer: Self::of_type(),
+            boolean: Self::of_type(),
+        }
+    }
+
+    fn of_type<T: Value<M>>() -> Box<[Cell<M, T>]> {
+        M::variables()
+            .iter()
+            .map(|variable| {
+                let set = T::setter(&variable.access).flatten();
+                Cell {
+                    value_reference: variable.value_reference,
+                    get: T::getter(&variable.access),
+                    set,
+                    settable: if set.is_some() {
+                        Settable::of(variable)
+                    } else {
+                        0
+                    },
+                }
+            })
+            .collect()
     }
 }
 
@@ -546,12 +664,15 @@ fn unknown(vr: ValueReference) -> FmiError {
 fn settable<M>(variable: &Variable<M>, state: State) -> bool {
     match variable.causality {
         Causality::Input => true,
-        Causality::Parameter => {
-            variable.variability != Variability::Fixed
-                || matches!(state, State::Instantiated | State::InitializationMode)
-        }
+        Causality::Parameter => variable.variability != Variability::Fixed || early(state),
         Causality::Output | Causality::Local => false,
     }
+}
+
+/// Whether initialization has not ended yet in `state`.
+#[inline(always)]
+fn early(state: State) -> bool {
+    matches!(state, State::Instantiated | State::InitializationMode)
 }
 
 /// Why `variable` may not be set as a `T` in `state`, in the order the checks are reported:
