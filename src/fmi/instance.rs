@@ -244,6 +244,13 @@ impl<M: Model> Instance<M> {
             let set = self.writer::<T>(*r)?;
             return Ok(set(&mut self.current.model, convert(*v))?);
         }
+        // Two, as a controller's measured inputs: both setters kept in registers, so the
+        // values are written without looking the references up again.
+        if let ([r0, r1], [v0, v1]) = (vr, value) {
+            let (set0, set1) = (self.writer::<T>(*r0)?, self.writer::<T>(*r1)?);
+            set0(&mut self.current.model, convert(*v0))?;
+            return Ok(set1(&mut self.current.model, convert(*v1))?);
+        }
         for &r in vr {
             self.writer::<T>(r)?;
         }
@@ -697,5 +704,103 @@ fn refusal<M, T: Value<M>>(variable: &Variable<M>, state: State) -> FmiError {
     FmiError::NotSettable {
         name: variable.name,
         why,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::adaptive::AdaptiveFmu;
+
+    fn vr(name: &str) -> ValueReference {
+        AdaptiveFmu::variables()
+            .iter()
+            .find(|v| v.name == name)
+            .map(|v| v.value_reference)
+            .expect("a variable of the table")
+    }
+
+    fn inputs(instance: &mut Instance<AdaptiveFmu>) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        instance
+            .get_real(&[vr("x"), vr("v"), vr("xd")], &mut out)
+            .expect("inputs read");
+        out
+    }
+
+    /// A set of one, two or more values with one bad reference among them writes none.
+    #[test]
+    fn a_refused_reference_in_a_set_of_any_length_writes_nothing() {
+        let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+        let before = inputs(&mut instance);
+        let (x, v, xd, u) = (vr("x"), vr("v"), vr("xd"), vr("u"));
+        let calls: [&[ValueReference]; 6] = [
+            &[9999],
+            &[x, 9999],
+            &[x, u],
+            &[u, v],
+            &[x, v, 9999],
+            &[x, xd, u],
+        ];
+        for refs in calls {
+            let values = vec![0.5; refs.len()];
+            assert!(
+                instance.set_real(refs, &values).is_err(),
+                "{refs:?} refused"
+            );
+            assert_eq!(inputs(&mut instance), before, "{refs:?} wrote nothing");
+        }
+        instance
+            .set_real(&[x, v], &[0.25, -0.5])
+            .expect("two inputs set");
+        instance
+            .set_real(&[x, v, xd], &[1.0, 2.0, 3.0])
+            .expect("three inputs set");
+        assert_eq!(inputs(&mut instance), [1.0, 2.0, 3.0]);
+    }
+
+    /// A fixed parameter may be set before initialization ends, not after.
+    #[test]
+    fn a_fixed_parameter_is_refused_after_initialization_whatever_the_call_length() {
+        let fixed = AdaptiveFmu::variables()
+            .iter()
+            .find(|v| {
+                v.variability == Variability::Fixed && matches!(v.access, Access::Real { .. })
+            })
+            .expect("a fixed Real parameter");
+        let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+        let mut start = [0.0];
+        instance
+            .get_real(&[fixed.value_reference], &mut start)
+            .expect("read");
+        instance
+            .set_real(&[fixed.value_reference], &start)
+            .expect("settable before initialization");
+        instance.enter_initialization_mode().expect("init");
+        instance.exit_initialization_mode().expect("initialized");
+        for refs in [
+            vec![fixed.value_reference],
+            vec![vr("x"), fixed.value_reference],
+            vec![vr("x"), vr("v"), fixed.value_reference],
+        ] {
+            let error = instance
+                .set_real(&refs, &vec![start[0]; refs.len()])
+                .expect_err("fixed after initialization");
+            assert!(
+                matches!(
+                    error,
+                    FmiError::NotSettable {
+                        why: NotSettable::FixedAfterInitialization,
+                        ..
+                    }
+                ),
+                "{error:?}"
+            );
+        }
+        let mut integer = [0];
+        assert!(matches!(
+            instance.get_integer(&[vr("x")], &mut integer),
+            Err(FmiError::WrongType { .. })
+        ));
     }
 }
