@@ -457,7 +457,10 @@ impl<M: Model> Component for Instance<M> {
         }
         let data = &mut self.current;
         let slack = TIME_TOLERANCE * data.time.abs().max(1.0);
-        if !t.is_finite() || (t - data.time).abs() > slack {
+        // One comparison that a NaN or infinite `t` fails too (the difference is NaN or
+        // infinite then), instead of a separate test of the float's class.
+        let on_time = (t - data.time).abs() <= slack;
+        if !on_time {
             return Err(FmiError::TimeMismatch {
                 expected: data.time,
                 got: t,
@@ -757,6 +760,29 @@ mod tests {
             .set_real(&[x, v, xd], &[1.0, 2.0, 3.0])
             .expect("three inputs set");
         assert_eq!(inputs(&mut instance), [1.0, 2.0, 3.0]);
+    }
+
+    /// A communication point that is NaN, infinite or off the instance's time is refused
+    /// and leaves the time as it was.
+    #[test]
+    fn a_step_from_a_point_off_the_instance_time_is_refused() {
+        let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+        instance.enter_initialization_mode().expect("init");
+        instance.exit_initialization_mode().expect("initialized");
+        instance.do_step(0.0, 1e-3).expect("a step");
+        for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 2e-3, 0.0] {
+            assert!(
+                matches!(
+                    instance.do_step(t, 1e-3),
+                    Err(FmiError::TimeMismatch { .. })
+                ),
+                "t = {t}"
+            );
+            assert_eq!(instance.time(), 1e-3, "t = {t}");
+        }
+        instance
+            .do_step(1e-3 + 1e-13, 1e-3)
+            .expect("within the tolerance");
     }
 
     /// A fixed parameter may be set before initialization ends, not after.
