@@ -13,9 +13,6 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerance for matching a communication point to the instance's time.
 const TIME_TOLERANCE: f64 = 1e-9;
 
-/// Setters a set call keeps from checking its references to writing its values.
-const SETTERS_KEPT: usize = 8;
-
 /// What the exported functions call, for any model.
 pub trait Component {
     fn state(&self) -> State;
@@ -119,6 +116,8 @@ pub struct Instance<M: Model> {
     guid: String,
     /// `(value reference, row of M::variables())`, sorted for binary search.
     index: Box<[(ValueReference, usize)]>,
+    /// The rows as get and set of each type use them, built from `M::variables()`.
+    cells: Cells<M>,
     /// The data right after instantiation, for `fmi2Reset`.
     pristine: InstanceData<M>,
     current: InstanceData<M>,
@@ -146,6 +145,7 @@ impl<M: Model> Instance<M> {
         Ok(Self {
             guid: guid::<M>(),
             index: index.into_boxed_slice(),
+            cells: Cells::new(),
             current: pristine.clone(),
             pristine,
         })
@@ -166,29 +166,66 @@ impl<M: Model> Instance<M> {
     /// The row of a `vr` that is not at row `vr`, by binary search, or its refusal.
     #[inline(never)]
     fn search(&self, vr: ValueReference) -> Result<&'static Variable<M>, FmiError> {
+        Ok(&M::variables()[self.search_row(vr)?])
+    }
+
+    /// The row number of `vr` by binary search, or its refusal.
+    fn search_row(&self, vr: ValueReference) -> Result<usize, FmiError> {
         match self.index.binary_search_by_key(&vr, |&(v, _)| v) {
-            Ok(at) => Ok(&M::variables()[self.index[at].1]),
+            Ok(at) => Ok(self.index[at].1),
             Err(_) => Err(unknown(vr)),
         }
     }
 
+    /// The `T` cell of `vr`, found as [`Instance::variable`] finds its row.
     #[inline]
-    fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
-        let variable = self.variable(vr)?;
-        match T::getter(&variable.access) {
-            Some(get) => Ok(get(&self.current.model)),
-            None => Err(wrong_type::<M, T>(variable)),
+    fn cell<T: Value<M>>(&self, vr: ValueReference) -> Result<&Cell<M, T>, FmiError> {
+        let cells = T::cells(&self.cells);
+        match usize::try_from(vr).ok().and_then(|row| cells.get(row)) {
+            Some(cell) if cell.value_reference == vr => Ok(cell),
+            _ => self.search_cell(vr),
         }
     }
 
-    /// The setter of `vr`, if it may be set now. The checks are one test on the way in;
-    /// why a refused variable is refused is worked out only then, out of line.
+    #[inline(never)]
+    fn search_cell<T: Value<M>>(&self, vr: ValueReference) -> Result<&Cell<M, T>, FmiError> {
+        Ok(&T::cells(&self.cells)[self.search_row(vr)?])
+    }
+
+    #[inline]
+    fn read<T: Value<M>>(&self, vr: ValueReference) -> Result<T, FmiError> {
+        match self.cell::<T>(vr)?.get {
+            Some(get) => Ok(get(&self.current.model)),
+            None => Err(self.wrong_type::<T>(vr)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn wrong_type<T: Value<M>>(&self, vr: ValueReference) -> FmiError {
+        match self.variable(vr) {
+            Ok(variable) => wrong_type::<M, T>(variable),
+            Err(error) => error,
+        }
+    }
+
+    /// The setter of `vr`, if it may be set now. The checks are one test of the cell on
+    /// the way in; why a refused variable is refused is worked out only then, out of line.
     #[inline]
     fn writer<T: Value<M>>(&self, vr: ValueReference) -> Result<Setter<M, T>, FmiError> {
-        let variable = self.variable(vr)?;
-        match T::setter(&variable.access) {
-            Some(Some(set)) if settable(variable, self.current.state) => Ok(set),
-            _ => Err(refusal::<M, T>(variable, self.current.state)),
+        let cell = self.cell::<T>(vr)?;
+        match cell.set {
+            Some(set) if cell.settable & Settable::now(self.current.state) != 0 => Ok(set),
+            _ => Err(self.refusal::<T>(vr)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refusal<T: Value<M>>(&self, vr: ValueReference) -> FmiError {
+        match self.variable(vr) {
+            Ok(variable) => refusal::<M, T>(variable, self.current.state),
+            Err(error) => error,
         }
     }
 
@@ -207,20 +244,20 @@ impl<M: Model> Instance<M> {
             let set = self.writer::<T>(*r)?;
             return Ok(set(&mut self.current.model, convert(*v))?);
         }
-        // A few values: their setters are looked up once and kept on the stack; longer
-        // calls look each one up again after checking them all.
-        let mut setters = [None; SETTERS_KEPT];
-        for (i, &r) in vr.iter().enumerate() {
-            let set = self.writer::<T>(r)?;
-            if let Some(slot) = setters.get_mut(i) {
-                *slot = Some(set);
-            }
+        // Two, as a controller's measured inputs: both setters kept in registers, so the
+        // values are written without looking the references up again.
+        if let ([r0, r1], [v0, v1]) = (vr, value) {
+            let (set0, set1) = (self.writer::<T>(*r0)?, self.writer::<T>(*r1)?);
+            set0(&mut self.current.model, convert(*v0))?;
+            return Ok(set1(&mut self.current.model, convert(*v1))?);
         }
-        for (i, (&r, &v)) in vr.iter().zip(value).enumerate() {
-            let set = match setters.get(i) {
-                Some(&Some(set)) => set,
-                _ => self.writer::<T>(r)?,
-            };
+        for &r in vr {
+            self.writer::<T>(r)?;
+        }
+        // A setter changes the model only, not the state the checks depend on, so the
+        // lookups below succeed as they did above; looking up again is a few instructions.
+        for (&r, &v) in vr.iter().zip(value) {
+            let set = self.writer::<T>(r)?;
             set(&mut self.current.model, convert(v))?;
         }
         Ok(())
@@ -420,7 +457,10 @@ impl<M: Model> Component for Instance<M> {
         }
         let data = &mut self.current;
         let slack = TIME_TOLERANCE * data.time.abs().max(1.0);
-        if !t.is_finite() || (t - data.time).abs() > slack {
+        // One comparison that a NaN or infinite `t` fails too (the difference is NaN or
+        // infinite then), instead of a separate test of the float's class.
+        let on_time = (t - data.time).abs() <= slack;
+        if !on_time {
             return Err(FmiError::TimeMismatch {
                 expected: data.time,
                 got: t,
@@ -470,12 +510,17 @@ impl<M: Model> Component for Instance<M> {
 /// A Rust value type of one [`Access`] variant.
 trait Value<M>: Copy {
     const TYPE_NAME: &'static str;
+    /// The cells of this type.
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>];
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self>;
     /// `None`: another type; `Some(None)`: this type, read-only.
     fn setter(access: &Access<M>) -> Option<Option<Setter<M, Self>>>;
 }
 
 impl<M> Value<M> for f64 {
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>] {
+        &cells.real
+    }
     const TYPE_NAME: &'static str = "Real";
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
         match access {
@@ -492,6 +537,9 @@ impl<M> Value<M> for f64 {
 }
 
 impl<M> Value<M> for i32 {
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>] {
+        &cells.integer
+    }
     const TYPE_NAME: &'static str = "Integer";
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
         match access {
@@ -508,6 +556,9 @@ impl<M> Value<M> for i32 {
 }
 
 impl<M> Value<M> for bool {
+    fn cells(cells: &Cells<M>) -> &[Cell<M, Self>] {
+        &cells.boolean
+    }
     const TYPE_NAME: &'static str = "Boolean";
     fn getter(access: &Access<M>) -> Option<fn(&M) -> Self> {
         match access {
@@ -520,6 +571,83 @@ impl<M> Value<M> for bool {
             Access::Boolean { set, .. } => Some(*set),
             _ => None,
         }
+    }
+}
+
+/// One row of the variable table as a get or set of values of type `T` needs it: its
+/// reference, its accessors if it is a `T` variable, and in which states it may be set, so
+/// that the hot path makes one test where the table would take several.
+struct Cell<M, T> {
+    value_reference: ValueReference,
+    get: Option<fn(&M) -> T>,
+    set: Option<Setter<M, T>>,
+    /// [`Settable`] bits; 0 if the row is not a settable `T`.
+    settable: u8,
+}
+
+/// When a variable may be set, as bits of [`Cell::settable`], from [`settable`].
+struct Settable;
+
+impl Settable {
+    /// In every state that allows set calls.
+    const ALWAYS: u8 = 1;
+    /// Until initialization ends.
+    const EARLY: u8 = 2;
+
+    /// The bits a variable settable in `state` has one of.
+    #[inline(always)]
+    fn now(state: State) -> u8 {
+        if early(state) {
+            Self::EARLY
+        } else {
+            Self::ALWAYS
+        }
+    }
+
+    fn of<M>(variable: &Variable<M>) -> u8 {
+        let mut bits = 0;
+        if settable(variable, State::StepComplete) {
+            bits |= Self::ALWAYS | Self::EARLY;
+        } else if settable(variable, State::Instantiated) {
+            bits |= Self::EARLY;
+        }
+        bits
+    }
+}
+
+/// The cells of every type, row for row as `M::variables()`.
+struct Cells<M> {
+    real: Box<[Cell<M, f64>]>,
+    integer: Box<[Cell<M, i32>]>,
+    boolean: Box<[Cell<M, bool>]>,
+}
+
+impl<M: Model> Cells<M> {
+    fn new() -> Self {
+        Self {
+            real: Self::of_type(),
+            integer: Self::of_type(),
+            boolean: Self::of_type(),
+        }
+    }
+
+    fn of_type<T: Value<M>>() -> Box<[Cell<M, T>]> {
+        M::variables()
+            .iter()
+            .map(|variable| {
+                let set = T::setter(&variable.access).flatten();
+                Cell {
+                    value_reference: variable.value_reference,
+                    get: T::getter(&variable.access),
+                    set,
+                    settable: if set.is_some() {
+                        Settable::of(variable)
+                    } else {
+                        0
+                    },
+                }
+            })
+            .collect()
     }
 }
 
@@ -546,12 +674,15 @@ fn unknown(vr: ValueReference) -> FmiError {
 fn settable<M>(variable: &Variable<M>, state: State) -> bool {
     match variable.causality {
         Causality::Input => true,
-        Causality::Parameter => {
-            variable.variability != Variability::Fixed
-                || matches!(state, State::Instantiated | State::InitializationMode)
-        }
+        Causality::Parameter => variable.variability != Variability::Fixed || early(state),
         Causality::Output | Causality::Local => false,
     }
+}
+
+/// Whether initialization has not ended yet in `state`.
+#[inline(always)]
+fn early(state: State) -> bool {
+    matches!(state, State::Instantiated | State::InitializationMode)
 }
 
 /// Why `variable` may not be set as a `T` in `state`, in the order the checks are reported:
@@ -576,5 +707,126 @@ fn refusal<M, T: Value<M>>(variable: &Variable<M>, state: State) -> FmiError {
     FmiError::NotSettable {
         name: variable.name,
         why,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::adaptive::AdaptiveFmu;
+
+    fn vr(name: &str) -> ValueReference {
+        AdaptiveFmu::variables()
+            .iter()
+            .find(|v| v.name == name)
+            .map(|v| v.value_reference)
+            .expect("a variable of the table")
+    }
+
+    fn inputs(instance: &mut Instance<AdaptiveFmu>) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        instance
+            .get_real(&[vr("x"), vr("v"), vr("xd")], &mut out)
+            .expect("inputs read");
+        out
+    }
+
+    /// A set of one, two or more values with one bad reference among them writes none.
+    #[test]
+    fn a_refused_reference_in_a_set_of_any_length_writes_nothing() {
+        let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+        let before = inputs(&mut instance);
+        let (x, v, xd, u) = (vr("x"), vr("v"), vr("xd"), vr("u"));
+        let calls: [&[ValueReference]; 6] = [
+            &[9999],
+            &[x, 9999],
+            &[x, u],
+            &[u, v],
+            &[x, v, 9999],
+            &[x, xd, u],
+        ];
+        for refs in calls {
+            let values = vec![0.5; refs.len()];
+            assert!(
+                instance.set_real(refs, &values).is_err(),
+                "{refs:?} refused"
+            );
+            assert_eq!(inputs(&mut instance), before, "{refs:?} wrote nothing");
+        }
+        instance
+            .set_real(&[x, v], &[0.25, -0.5])
+            .expect("two inputs set");
+        instance
+            .set_real(&[x, v, xd], &[1.0, 2.0, 3.0])
+            .expect("three inputs set");
+        assert_eq!(inputs(&mut instance), [1.0, 2.0, 3.0]);
+    }
+
+    /// A communication point that is NaN, infinite or off the instance's time is refused
+    /// and leaves the time as it was.
+    #[test]
+    fn a_step_from_a_point_off_the_instance_time_is_refused() {
+        let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+        instance.enter_initialization_mode().expect("init");
+        instance.exit_initialization_mode().expect("initialized");
+        instance.do_step(0.0, 1e-3).expect("a step");
+        for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 2e-3, 0.0] {
+            assert!(
+                matches!(
+                    instance.do_step(t, 1e-3),
+                    Err(FmiError::TimeMismatch { .. })
+                ),
+                "t = {t}"
+            );
+            assert_eq!(instance.time(), 1e-3, "t = {t}");
+        }
+        instance
+            .do_step(1e-3 + 1e-13, 1e-3)
+            .expect("within the tolerance");
+    }
+
+    /// A fixed parameter may be set before initialization ends, not after.
+    #[test]
+    fn a_fixed_parameter_is_refused_after_initialization_whatever_the_call_length() {
+        let fixed = AdaptiveFmu::variables()
+            .iter()
+            .find(|v| {
+                v.variability == Variability::Fixed && matches!(v.access, Access::Real { .. })
+            })
+            .expect("a fixed Real parameter");
+        let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+        let mut start = [0.0];
+        instance
+            .get_real(&[fixed.value_reference], &mut start)
+            .expect("read");
+        instance
+            .set_real(&[fixed.value_reference], &start)
+            .expect("settable before initialization");
+        instance.enter_initialization_mode().expect("init");
+        instance.exit_initialization_mode().expect("initialized");
+        for refs in [
+            vec![fixed.value_reference],
+            vec![vr("x"), fixed.value_reference],
+            vec![vr("x"), vr("v"), fixed.value_reference],
+        ] {
+            let error = instance
+                .set_real(&refs, &vec![start[0]; refs.len()])
+                .expect_err("fixed after initialization");
+            assert!(
+                matches!(
+                    error,
+                    FmiError::NotSettable {
+                        why: NotSettable::FixedAfterInitialization,
+                        ..
+                    }
+                ),
+                "{error:?}"
+            );
+        }
+        let mut integer = [0];
+        assert!(matches!(
+            instance.get_integer(&[vr("x")], &mut integer),
+            Err(FmiError::WrongType { .. })
+        ));
     }
 }
