@@ -10,7 +10,7 @@ use fmu_bench::cabi::{vr, AbiError, Fmu, Instance};
 use fmu_bench::results::{
     criterion_fastest_ns, criterion_median_ns, duration, out_dir, write, Row,
 };
-use fmu_bench::rounds::{spread, summarise, Summary};
+use fmu_bench::rounds::{scaled, spread, summarise, Summary};
 use fmu_bench::workload::{
     measurements, native_plant_pass, paper_config, quick, Controls, LoopFmus,
 };
@@ -355,14 +355,7 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
     let window = every.as_secs_f64() * rounds as f64;
     // Per 10 s of simulated time, as the target is stated.
     let scale = 10.0 / t_end;
-    let per_run: Vec<_> = loop_rounds
-        .iter()
-        .map(|r| fmu_bench::rounds::Round {
-            case_ns: r.case_ns * scale,
-            ..*r
-        })
-        .collect();
-    let s = summarise(&per_run, LOOP_TARGET_NS);
+    let s = summarise(&scaled(loop_rounds, scale), LOOP_TARGET_NS);
     let rt = |ns: f64| 10.0 / (ns * 1e-9);
     b.row(
         3,
@@ -378,13 +371,7 @@ fn rounds_bench(b: &mut Bench, fmus: &LoopFmus, inputs: &[[f64; 2]]) {
             rt(s.at_fast_phase_ns),
         ),
     );
-    let per_step: Vec<_> = controller_rounds
-        .iter()
-        .map(|r| fmu_bench::rounds::Round {
-            case_ns: r.case_ns / controller_steps as f64,
-            ..*r
-        })
-        .collect();
+    let per_step = scaled(controller_rounds, 1.0 / controller_steps as f64);
     let s = summarise(&per_step, CONTROLLER_TARGET_NS);
     b.row(
         1,

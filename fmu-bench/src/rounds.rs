@@ -67,6 +67,17 @@ pub fn spread(
     out
 }
 
+/// `rounds` with each case's time times `factor` (per step, say), the yardstick's as it was.
+pub fn scaled(rounds: &[Round], factor: f64) -> Vec<Round> {
+    rounds
+        .iter()
+        .map(|r| Round {
+            case_ns: r.case_ns * factor,
+            ..*r
+        })
+        .collect()
+}
+
 /// The spread of a set of rounds against one target.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {
@@ -164,6 +175,12 @@ mod tests {
         // The 90th percentile lies 80 % of the way from the second ratio (1) to the third (3).
         assert!((s.ratio_band.1 - 2.6).abs() < 1e-12, "{:?}", s.ratio_band);
         assert_eq!(s.ratio_band.0, 1.0);
+    }
+
+    #[test]
+    fn scaling_changes_the_case_and_keeps_the_yardstick() {
+        let s = scaled(&[round(20.0, 10.0), round(40.0, 12.0)], 0.5);
+        assert_eq!(s, [round(10.0, 10.0), round(20.0, 12.0)]);
     }
 
     #[test]
