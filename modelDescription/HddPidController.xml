@@ -56,22 +56,22 @@
     <ScalarVariable name="x_ref" valueReference="6" description="Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="kp" valueReference="7" description="Proportional gain Kp" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="kp" valueReference="7" description="Proportional gain Kp; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/m" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ki" valueReference="8" description="Integral gain Ki" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ki" valueReference="8" description="Integral gain Ki; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/(m.s)" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="kd" valueReference="9" description="Derivative gain Kd" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="kd" valueReference="9" description="Derivative gain Kd; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u_max" valueReference="10" description="Actuator limit |u| &lt;= u_max, with conditional integration against windup; 0 means no limit" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="u_max" valueReference="10" description="Actuator limit |u| &lt;= u_max, with conditional integration against windup; 0 means no limit; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ref_amplitude" valueReference="11" description="Amplitude A of the internal reference xd = A*sin(omega*t)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ref_amplitude" valueReference="11" description="Amplitude A of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ref_omega" valueReference="12" description="Angular frequency omega of the internal reference xd = A*sin(omega*t)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ref_omega" valueReference="12" description="Angular frequency omega of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="5.0"/>
     </ScalarVariable>
     <ScalarVariable name="external_reference" valueReference="13" description="false: track the internal A*sin(omega*t); true: track the inputs xd, vd" causality="parameter" variability="fixed" initial="exact">

@@ -57,43 +57,43 @@
     <ScalarVariable name="z" valueReference="5" description="Average bristle deflection z of the LuGre model (eq. 4)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="m" valueReference="6" description="Inertial mass m of the actuator (eq. 1); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="m" valueReference="6" description="Inertial mass m of the actuator (eq. 1); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma0" valueReference="7" description="Bristle stiffness sigma0 (eq. 2, 3); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma0" valueReference="7" description="Bristle stiffness sigma0 (eq. 2, 3); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/m" start="100000.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma1" valueReference="8" description="Bristle damping sigma1 (eq. 3); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma1" valueReference="8" description="Bristle damping sigma1 (eq. 3); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="316.22776601683796"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma2" valueReference="9" description="Viscous friction coefficient sigma2 (eq. 3); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma2" valueReference="9" description="Viscous friction coefficient sigma2 (eq. 3); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="0.4"/>
     </ScalarVariable>
-    <ScalarVariable name="fc" valueReference="10" description="Coulomb friction level fc of the Stribeck curve g (eq. 2); must be &gt; 0 and &lt;= fs" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="fc" valueReference="10" description="Coulomb friction level fc of the Stribeck curve g (eq. 2); must be &gt; 0 and &lt;= fs; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="fs" valueReference="11" description="Stiction level fs of the Stribeck curve g (eq. 2); must be &gt; 0 and &gt;= fc" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="fs" valueReference="11" description="Stiction level fs of the Stribeck curve g (eq. 2); must be &gt; 0 and &gt;= fc; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="1.5"/>
     </ScalarVariable>
-    <ScalarVariable name="vs" valueReference="12" description="Stribeck velocity vs of the Stribeck curve g (eq. 2); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="vs" valueReference="12" description="Stribeck velocity vs of the Stribeck curve g (eq. 2); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0.001"/>
     </ScalarVariable>
-    <ScalarVariable name="kappa" valueReference="13" description="Position dependence kappa of alpha = sigma0/g*(1 + kappa*x^2/(1 + x^2)) (eq. 2, Remark 1); 0 is plain LuGre; must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="kappa" valueReference="13" description="Position dependence kappa of alpha = sigma0/g*(1 + kappa*x^2/(1 + x^2)) (eq. 2, Remark 1); 0 is plain LuGre; must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="d_amp" valueReference="14" description="Amplitude of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="d_amp" valueReference="14" description="Amplitude of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="d_omega" valueReference="15" description="Angular frequency of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="d_omega" valueReference="15" description="Angular frequency of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="20.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x0" valueReference="16" description="Initial position x(0)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="x0" valueReference="16" description="Initial position x(0); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="v0" valueReference="17" description="Initial velocity dx/dt(0)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="v0" valueReference="17" description="Initial velocity dx/dt(0); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="z0" valueReference="18" description="Initial bristle deflection z(0) (eq. 4); |z0| &lt;= fs/sigma0 keeps Lemma 1's bound" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="z0" valueReference="18" description="Initial bristle deflection z(0) (eq. 4); |z0| &lt;= fs/sigma0 keeps Lemma 1's bound; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
     <ScalarVariable name="der(x)" valueReference="19" description="Derivative of the state x: the velocity dx/dt (Model Exchange)" causality="local" variability="continuous" initial="calculated">

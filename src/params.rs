@@ -15,7 +15,18 @@ pub enum Rule {
     AtMost(&'static str),
     /// Must lie in the closed range.
     Within(f64, f64),
+    /// Must be zero or of a magnitude within [`MAGNITUDE_MIN`, `MAGNITUDE_MAX`].
+    Magnitude,
 }
+
+/// The smallest non-zero magnitude a parameter may have: its reciprocal, and its products
+/// with a few others, stay far from overflow (a denormal's reciprocal is infinite).
+pub const MAGNITUDE_MIN: f64 = 1e-50;
+/// The largest magnitude a parameter may have: a product of six such values is finite.
+pub const MAGNITUDE_MAX: f64 = 1e50;
+
+/// The magnitude rule as the variables' descriptions state it.
+pub const MAGNITUDE_RULE: &str = "zero or of a magnitude within [1e-50, 1e50]";
 
 /// A parameter value that the model cannot run with.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +47,11 @@ impl fmt::Display for ParameterError {
             Rule::Within(lo, hi) => {
                 write!(f, "parameter `{name}` = {value} must lie in [{lo}, {hi}]")
             }
+            Rule::Magnitude => write!(
+                f,
+                "parameter `{name}` = {value:e} must be {MAGNITUDE_RULE} (beyond it the \
+                 model's arithmetic overflows)"
+            ),
         }
     }
 }
@@ -53,6 +69,7 @@ pub fn check(name: &'static str, value: f64, rule: Rule) -> Result<(), Parameter
         Rule::Positive => value > 0.0,
         Rule::NonNegative => value >= 0.0,
         Rule::Within(lo, hi) => (lo..=hi).contains(&value),
+        Rule::Magnitude => value == 0.0 || (MAGNITUDE_MIN..=MAGNITUDE_MAX).contains(&value.abs()),
     };
     if ok {
         Ok(())
@@ -79,5 +96,13 @@ mod tests {
         assert!(check("a", -1e-300, Rule::NonNegative).is_err());
         assert!(check("a", 2.0, Rule::Within(1.0, 2.0)).is_ok());
         assert!(check("a", 2.0000001, Rule::Within(1.0, 2.0)).is_err());
+        for ok in [0.0, -0.0, 1e-50, -1e-50, 1e50, -1e50, 1.0] {
+            assert!(check("a", ok, Rule::Magnitude).is_ok(), "{ok}");
+        }
+        for bad in [1e-320, -1e-51, 1.1e50, -1e300, f64::MIN_POSITIVE] {
+            let e = check("a", bad, Rule::Magnitude).unwrap_err();
+            assert_eq!(e.rule, Rule::Magnitude, "{bad}");
+            assert!(e.to_string().contains("[1e-50, 1e50]"), "{e}");
+        }
     }
 }

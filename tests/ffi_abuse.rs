@@ -247,9 +247,17 @@ fn parameters_at_the_edges_of_their_valid_ranges() {
                 ..p
             },
         ),
-        ("m = 1e-300", PlantParams { mass: 1e-300, ..p }),
-        ("sigma0 = 1e300", PlantParams { sigma0: 1e300, ..p }),
     ];
+    // The absurd edges overflow the first step: refused where they are set.
+    for (name, vr, value) in [("m", 6, 1e-300), ("sigma0", 7, 1e300)] {
+        let fmu = Fmu::product::<PlantFmu>(name);
+        assert_eq!(fmu.set_real(vr, value), fmi2Error, "{name} = {value}");
+        assert!(
+            fmu.logged_error("fmi2SetReal", "magnitude"),
+            "{:?}",
+            fmu.log.last()
+        );
+    }
     let mut refused = Vec::new();
     for (name, params) in edges {
         let case = Case {
@@ -263,12 +271,7 @@ fn parameters_at_the_edges_of_their_valid_ranges() {
         }
     }
     // The physically meaningful edges must integrate; only the absurd ones may be refused.
-    for line in &refused {
-        assert!(
-            line.starts_with("m = 1e-300") || line.starts_with("sigma0 = 1e300"),
-            "refused: {line}"
-        );
-    }
+    assert!(refused.is_empty(), "refused: {refused:#?}");
     eprintln!("refused edges: {refused:#?}");
 }
 
@@ -284,8 +287,15 @@ fn controllers_fed_absurd_measurements_never_return_nan_with_ok() {
                 assert_eq!(fmu.set_reals(&inputs, &[x, -x]), fmi2OK);
                 let status = fmu.step(t, 1e-3);
                 if status != fmi2OK {
-                    assert_eq!(status, fmi2Error);
-                    assert!(fmu.logged_error("fmi2DoStep", ""), "{:?}", fmu.log.last());
+                    // A result that would not be finite is discarded, the instance left at t.
+                    assert_eq!(status, fmi2Discard, "{:?}", fmu.log.last());
+                    assert!(
+                        fmu.log
+                            .last()
+                            .is_some_and(|e| e.message.starts_with("fmi2DoStep: the step")),
+                        "{:?}",
+                        fmu.log.last()
+                    );
                     break;
                 }
                 let values = fmu.reals(&outs);

@@ -13,7 +13,7 @@ use crate::common::Fmu;
 use crate::{assert_no_panic, assert_status, Real};
 use arbitrary::Arbitrary;
 use hdd_servo_fmu::fmi::exports::*;
-use hdd_servo_fmu::fmi::model::{Access, Model, Variable};
+use hdd_servo_fmu::fmi::model::{Access, Causality, Model, Variable};
 use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::pid::PidFmu;
@@ -37,6 +37,24 @@ impl Kind {
             Kind::Plant => Fmu::product::<PlantFmu>(name),
             Kind::Adaptive => Fmu::product::<AdaptiveFmu>(name),
             Kind::Pid => Fmu::product::<PidFmu>(name),
+        }
+    }
+
+    /// The value references of the Real outputs.
+    fn outputs(self) -> Vec<u32> {
+        fn of<M: Model>() -> Vec<u32> {
+            M::variables()
+                .iter()
+                .filter(|v| {
+                    v.causality == Causality::Output && matches!(v.access, Access::Real { .. })
+                })
+                .map(|v| v.value_reference)
+                .collect()
+        }
+        match self {
+            Kind::Plant => of::<PlantFmu>(),
+            Kind::Adaptive => of::<AdaptiveFmu>(),
+            Kind::Pid => of::<PidFmu>(),
         }
     }
 
@@ -544,6 +562,16 @@ impl World {
                     if last == fmi2OK {
                         self.instances[i].shadow.time = t + h;
                         self.check_outputs(i, what);
+                    } else if last == fmi2Discard {
+                        // A result that would not be finite: refused, the instance left
+                        // where it was, its time the step's start.
+                        assert_eq!(
+                            last_successful_time(c).map(f64::to_bits),
+                            Some(now.to_bits()),
+                            "{what}: a discarded step moved the time"
+                        );
+                        self.check_outputs(i, what);
+                        break;
                     } else {
                         let log = self.instances[i].fmu.log.entries();
                         let message = log.last().map(|e| e.message.clone()).unwrap_or_default();
@@ -893,11 +921,35 @@ impl World {
         // SAFETY: arrays of `vr.len()` elements.
         let status =
             unsafe { fmi2GetReal(instance.fmu.c, vr.as_ptr(), vr.len(), value.as_mut_ptr()) };
-        assert_eq!(status, fmi2OK, "{what}: outputs unreadable after OK");
+        // Outputs are finite after an OK step; a local (a derivative of Model Exchange, say)
+        // may still overflow, and is then refused rather than handed out.
+        if status != fmi2OK {
+            assert_eq!(status, fmi2Error, "{what}: outputs unreadable after OK");
+            let log = instance.fmu.log.entries();
+            assert!(
+                log.iter().any(|e| e.message.contains("never handed out")),
+                "{what}: Real variables refused after OK: {log:?}"
+            );
+            instance.fmu.log.clear();
+        }
         assert!(
             value.iter().all(|v| v.is_finite()),
             "{what}: OK, then non-finite outputs {value:?}"
         );
+        // The outputs themselves always read.
+        let outputs: Vec<u32> = instance.kind.outputs();
+        let mut out = vec![f64::NAN; outputs.len()];
+        // SAFETY: arrays of `outputs.len()` elements.
+        let status = unsafe {
+            fmi2GetReal(
+                instance.fmu.c,
+                outputs.as_ptr(),
+                outputs.len(),
+                out.as_mut_ptr(),
+            )
+        };
+        assert_eq!(status, fmi2OK, "{what}: outputs unreadable: {out:?}");
+        assert!(out.iter().all(|v| v.is_finite()), "{what}: {out:?}");
     }
 
     fn free_slot(&mut self, k: usize, s: usize) {
@@ -919,6 +971,14 @@ impl World {
 }
 
 /// Whether the shadow knows the instance is in a state that allows state handling.
+/// `fmi2LastSuccessfulTime` of `c`, if it answers.
+fn last_successful_time(c: fmi2Component) -> Option<f64> {
+    let mut t = f64::NAN;
+    // SAFETY: a live instance and a writable slot.
+    let status = unsafe { fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &mut t) };
+    (status == fmi2OK).then_some(t)
+}
+
 fn known(shadow: Shadow) -> bool {
     shadow.phase != Phase::Unknown
 }

@@ -605,9 +605,11 @@ impl World {
                 if status == fmi2OK {
                     assert!(all_finite(&out), "{what}: OK with {out:?}");
                 }
-                if matches!(op, Op::GetDerivatives { .. }) && status == fmi2Discard {
-                    // The standard's Discard for derivatives the model cannot evaluate at
-                    // these states: the solver retries with a smaller step.
+                if status == fmi2Discard {
+                    // The standard's Discard for values the model cannot evaluate at these
+                    // states (derivatives, event indicators): the solver retries with a
+                    // smaller step. Nothing in the array may pass for a result.
+                    assert!(out.iter().all(|v| v.is_nan()), "{what}: Discard with {out:?}");
                     return status;
                 }
                 if allowed && status != fmi2OK && n == right && !matches!(len, Len::Null) {

@@ -118,6 +118,21 @@ pub enum FmiError {
         name: &'static str,
         value: f64,
     },
+    /// A value the call would hand out is NaN or infinite: it is not handed out (the
+    /// caller's array holds NaN instead, which no caller can take for a result).
+    NonFinite {
+        what: &'static str,
+        name: &'static str,
+        value: f64,
+    },
+    /// The step's result would hold a non-finite value; the instance is left as it was
+    /// before the step, at `time`.
+    StepNotFinite {
+        name: &'static str,
+        value: f64,
+        time: f64,
+        end: f64,
+    },
     /// The call panicked; the instance is poisoned until it is reset or given a saved state.
     Panic {
         message: String,
@@ -143,6 +158,9 @@ impl FmiError {
             // The standard's fmi2Discard for Model Exchange: "a function is outside of its
             // domain"; the solver retries with a smaller step.
             Self::NotEvaluable { .. } => fmi2Discard,
+            // The standard's fmi2Discard of fmi2DoStep: the step did not complete, the FMU
+            // is where it was (fmi2LastSuccessfulTime) and may be stepped again.
+            Self::StepNotFinite { .. } => fmi2Discard,
             // A panic is `fmi2Error`, not `fmi2Fatal`: the standard's fmi2Fatal says every
             // instance is corrupted and none may be called again, but a caught panic poisons
             // only its own instance (there is no shared state), and `fmi2Reset` or
@@ -253,6 +271,22 @@ impl fmt::Display for FmiError {
                 f,
                 "{what} `{name}` is {value} at the continuous states and time set: the model \
                  cannot be evaluated there (reduce the step size or restore a state)"
+            ),
+            Self::NonFinite { what, name, value } => write!(
+                f,
+                "{what} `{name}` is {value}: a non-finite number is never handed out as a \
+                 result (the values set overflow the model's arithmetic); the array holds NaN"
+            ),
+            Self::StepNotFinite {
+                name,
+                value,
+                time,
+                end,
+            } => write!(
+                f,
+                "the step to t = {end} would make `{name}` {value}: refused, the instance is \
+                 left at t = {time} as it was before the step (retry with a smaller step or \
+                 other inputs, or restore a state)"
             ),
             Self::Panic { message } => write!(
                 f,

@@ -95,20 +95,42 @@ impl<M: ModelExchange> ExchangeInstance<M> {
     }
 
     /// `fmi2Discard` naming the first non-finite value of `values` (of the variables `vr`):
-    /// finite states the importer set can still lie where the model overflows.
+    /// finite states the importer set can still lie where the model overflows. The values
+    /// are then all NaN, so that nothing in the caller's array passes for a result.
     fn evaluable(
         &self,
         what: &'static str,
         vr: impl IntoIterator<Item = ValueReference>,
-        values: &[f64],
+        values: &mut [f64],
     ) -> Result<(), FmiError> {
-        match vr.into_iter().zip(values).find(|(_, v)| !v.is_finite()) {
+        let found = vr
+            .into_iter()
+            .zip(values.iter())
+            .find(|(_, v)| !v.is_finite())
+            .map(|(vr, &value)| (vr, value));
+        match found {
             None => Ok(()),
-            Some((vr, &value)) => Err(FmiError::NotEvaluable {
-                what,
-                name: self.inner.row(vr).map_or("?", |row| row.name),
-                value,
-            }),
+            Some((vr, value)) => {
+                values.fill(f64::NAN);
+                Err(FmiError::NotEvaluable {
+                    what,
+                    name: self.inner.row(vr).map_or("?", |row| row.name),
+                    value,
+                })
+            }
+        }
+    }
+
+    /// In Model Exchange the states are the importer's, so a non-finite value is the
+    /// standard's "outside of the model's domain": `fmi2Discard`, as for derivatives.
+    fn in_domain(&self, error: FmiError) -> FmiError {
+        match error {
+            FmiError::NonFinite { what, name, value }
+                if self.interface == Interface::ModelExchange =>
+            {
+                FmiError::NotEvaluable { what, name, value }
+            }
+            other => other,
         }
     }
 }
@@ -163,14 +185,12 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
         self.inner.reset()
     }
 
-    /// In Model Exchange the states are the importer's, so an output can overflow there.
+    /// The wrapped instance refuses a non-finite value; in Model Exchange as a `fmi2Discard`.
     #[inline(always)]
     fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
-        self.inner.get_real(vr, value)?;
-        if self.interface == Interface::ModelExchange {
-            self.evaluable("variable", vr.iter().copied(), value)?;
-        }
-        Ok(())
+        self.inner
+            .get_real(vr, value)
+            .map_err(|error| self.in_domain(error))
     }
 
     fn get_integer(&mut self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError> {
@@ -304,7 +324,7 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn get_continuous_states(&mut self, x: &mut [f64]) -> Result<(), FmiError> {
         Self::states("x", x.len())?;
         self.inner.model().continuous_states(x);
-        Ok(())
+        self.evaluable("state", M::CONTINUOUS_STATES.iter().map(|s| s.state), x)
     }
 
     fn get_derivatives(&mut self, dx: &mut [f64]) -> Result<(), FmiError> {
@@ -320,7 +340,18 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError> {
         Self::check_length("eventIndicators", z.len(), M::EVENT_INDICATORS.len())?;
         self.inner.model().event_indicators(z);
-        Ok(())
+        match z.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(at) => {
+                let value = z[at];
+                z.fill(f64::NAN);
+                Err(FmiError::NotEvaluable {
+                    what: "event indicator",
+                    name: M::EVENT_INDICATORS[at],
+                    value,
+                })
+            }
+        }
     }
 
     fn get_nominals(&mut self, nominal: &mut [f64]) -> Result<(), FmiError> {
@@ -328,7 +359,11 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
         for (out, state) in nominal.iter_mut().zip(M::CONTINUOUS_STATES) {
             *out = state.nominal;
         }
-        Ok(())
+        self.evaluable(
+            "nominal of",
+            M::CONTINUOUS_STATES.iter().map(|s| s.state),
+            nominal,
+        )
     }
 
     fn enter_event_mode(&mut self) -> Result<(), FmiError> {

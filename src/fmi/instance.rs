@@ -118,6 +118,10 @@ pub struct Instance<M: Model> {
     index: Box<[(ValueReference, usize)]>,
     /// The rows as get and set of each type use them, built from `M::variables()`.
     cells: Cells<M>,
+    /// The Real outputs, whose values a step must leave finite.
+    outputs: Box<[Output<M>]>,
+    /// What the last step may have changed, as it was before it ([`Model::save_step`]).
+    before_step: M,
     /// The data right after instantiation, for `fmi2Reset`.
     pristine: InstanceData<M>,
     current: InstanceData<M>,
@@ -142,13 +146,90 @@ impl<M: Model> Instance<M> {
             tolerance: None,
             model: M::new(),
         };
+        let outputs = M::variables()
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .filter_map(|v| match v.access {
+                Access::Real { get, .. } => Some(Output { name: v.name, get }),
+                _ => None,
+            })
+            .collect();
         Ok(Self {
             guid: guid::<M>(),
             index: index.into_boxed_slice(),
             cells: Cells::new(),
+            outputs,
+            before_step: pristine.model.clone(),
             current: pristine.clone(),
             pristine,
         })
+    }
+
+    /// Whether every Real output and hidden state of the model is finite: one
+    /// multiplication and addition per value (`v·0` is ±0 for a finite `v`, NaN otherwise)
+    /// and one test for all of them.
+    #[inline(always)]
+    fn results_finite(&self) -> bool {
+        let model = &self.current.model;
+        let mut probe = 0.0;
+        for output in self.outputs.iter() {
+            probe += (output.get)(model) * 0.0;
+        }
+        for value in model.hidden_states() {
+            probe += value * 0.0;
+        }
+        probe == 0.0
+    }
+
+    /// The first Real output or hidden state that is not finite, with its value.
+    #[cold]
+    #[inline(never)]
+    fn first_non_finite_result(&self) -> (&'static str, f64) {
+        let model = &self.current.model;
+        let outputs = self
+            .outputs
+            .iter()
+            .map(|output| (output.name, (output.get)(model)));
+        let hidden = M::HIDDEN_STATES.iter().copied().zip(model.hidden_states());
+        outputs
+            .chain(hidden)
+            .find(|(_, value)| !value.is_finite())
+            .unwrap_or(("(unnamed hidden state)", f64::NAN))
+    }
+
+    /// A step whose result is not finite: undone, the instance where it was before it.
+    #[cold]
+    #[inline(never)]
+    fn refuse_step(&mut self, end: f64) -> FmiError {
+        let (name, value) = self.first_non_finite_result();
+        self.current.model.undo_step(&self.before_step);
+        FmiError::StepNotFinite {
+            name,
+            value,
+            time: self.current.time,
+            end,
+        }
+    }
+
+    /// A read that would hand out a non-finite value: the caller's array is filled with
+    /// NaN, so that nothing in it can pass for a result, and the first one is named.
+    #[cold]
+    #[inline(never)]
+    fn refuse_read(&self, vr: &[ValueReference], value: &mut [f64]) -> FmiError {
+        let error = match vr.iter().zip(value.iter()).find(|(_, v)| !v.is_finite()) {
+            Some((&r, &v)) => FmiError::NonFinite {
+                what: "variable",
+                name: self.variable(r).map_or("?", |row| row.name),
+                value: v,
+            },
+            None => FmiError::NonFinite {
+                what: "variable",
+                name: "?",
+                value: f64::NAN,
+            },
+        };
+        value.fill(f64::NAN);
+        error
     }
 
     /// The row of `vr`. Inlined: every get and set looks up each of its references here.
@@ -362,15 +443,24 @@ impl<M: Model> Component for Instance<M> {
         Ok(())
     }
 
+    /// The parameters are checked together by the model; then every Real output must be
+    /// finite, so that an importer learns of parameters that overflow at set-up.
     fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
         let data = &mut self.current;
-        match data.model.initialize(data.start_time, data.tolerance) {
-            Ok(()) => {
-                data.state = State::StepComplete;
-                Ok(())
-            }
-            Err(e) => Err(self.fail(e)),
+        if let Err(e) = data.model.initialize(data.start_time, data.tolerance) {
+            return Err(self.fail(e));
         }
+        if !self.results_finite() {
+            let (name, value) = self.first_non_finite_result();
+            self.current.state = State::Error;
+            return Err(FmiError::NonFinite {
+                what: "at the end of initialization, output",
+                name,
+                value,
+            });
+        }
+        self.current.state = State::StepComplete;
+        Ok(())
     }
 
     fn terminate(&mut self) -> Result<(), FmiError> {
@@ -385,13 +475,21 @@ impl<M: Model> Component for Instance<M> {
         Ok(())
     }
 
+    /// Every value is tested for finiteness once, as [`Instance::results_finite`] does.
     #[inline(always)]
     fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
         self.update_outputs(vr);
-        for (&r, out) in vr.iter().zip(value) {
-            *out = self.read(r)?;
+        let mut probe = 0.0;
+        for (&r, out) in vr.iter().zip(value.iter_mut()) {
+            let v = self.read(r)?;
+            probe += v * 0.0;
+            *out = v;
         }
-        Ok(())
+        if probe == 0.0 {
+            Ok(())
+        } else {
+            Err(self.refuse_read(vr, value))
+        }
     }
 
     fn get_integer(&mut self, vr: &[ValueReference], value: &mut [i32]) -> Result<(), FmiError> {
@@ -473,12 +571,17 @@ impl<M: Model> Component for Instance<M> {
                 return Err(FmiError::PastStopTime { end, stop });
             }
         }
-        match data.model.do_step(t, h) {
-            Ok(()) => {
-                data.time = end;
+        data.model.save_step(&mut self.before_step);
+        match self.current.model.do_step(t, h) {
+            Ok(()) if self.results_finite() => {
+                self.current.time = end;
                 Ok(())
             }
-            Err(e) => Err(self.fail(e)),
+            Ok(()) => Err(self.refuse_step(end)),
+            Err(e) => {
+                self.current.model.undo_step(&self.before_step);
+                Err(self.fail(e))
+            }
         }
     }
 
@@ -494,6 +597,7 @@ impl<M: Model> Component for Instance<M> {
 
     fn serialize(&self, snapshot: &Snapshot) -> Result<Vec<u8>, FmiError> {
         let data = snapshot.data::<InstanceData<M>>(&self.guid)?;
+        snapshot::check_finite(data)?;
         Ok(snapshot::encode(&self.guid, self.build_tag()?, data)?)
     }
 
@@ -503,6 +607,8 @@ impl<M: Model> Component for Instance<M> {
         data.model
             .validate_restored()
             .map_err(SnapshotError::Refused)?;
+        // What the model does not check itself: no number anywhere in it is non-finite.
+        snapshot::check_finite(&data)?;
         Ok(Snapshot::new(&self.guid, data))
     }
 }
@@ -572,6 +678,12 @@ impl<M> Value<M> for bool {
             _ => None,
         }
     }
+}
+
+/// A Real output, as the check after a step reads it.
+struct Output<M> {
+    name: &'static str,
+    get: fn(&M) -> f64,
 }
 
 /// One row of the variable table as a get or set of values of type `T` needs it: its

@@ -18,12 +18,44 @@ pub fn hash_shape<T: Serialize + ?Sized>(
     value: &T,
     hasher: &mut Sha256,
 ) -> Result<(), postcard::Error> {
-    value.serialize(&mut Shape { hasher })
+    value.serialize(&mut Shape::new(hasher))
 }
 
-/// A serde serializer that records the shape of what it is given.
+/// The first NaN or infinite number in `value`, with the name of the struct field that
+/// holds it (the innermost one): what a serialised FMU state must not carry either way.
+pub fn first_non_finite<T: Serialize + ?Sized>(
+    value: &T,
+) -> Result<Option<(&'static str, f64)>, postcard::Error> {
+    let mut hasher = Sha256::new();
+    let mut shape = Shape::new(&mut hasher);
+    value.serialize(&mut shape)?;
+    Ok(shape.non_finite)
+}
+
+/// A serde serializer that records the shape of what it is given, and on the way the
+/// first number that is not finite.
 struct Shape<'h> {
     hasher: &'h mut Sha256,
+    /// The struct field being walked.
+    field: &'static str,
+    non_finite: Option<(&'static str, f64)>,
+}
+
+impl<'h> Shape<'h> {
+    fn new(hasher: &'h mut Sha256) -> Self {
+        Self {
+            hasher,
+            field: "",
+            non_finite: None,
+        }
+    }
+
+    fn number(&mut self, kind: &str, value: f64) {
+        self.token(kind, "");
+        if !value.is_finite() && self.non_finite.is_none() {
+            self.non_finite = Some((self.field, value));
+        }
+    }
 }
 
 impl Shape<'_> {
@@ -100,12 +132,12 @@ impl Serializer for &mut Shape<'_> {
         self.token("u128", "");
         Ok(())
     }
-    fn serialize_f32(self, _: f32) -> Done {
-        self.token("f32", "");
+    fn serialize_f32(self, value: f32) -> Done {
+        self.number("f32", f64::from(value));
         Ok(())
     }
-    fn serialize_f64(self, _: f64) -> Done {
-        self.token("f64", "");
+    fn serialize_f64(self, value: f64) -> Done {
+        self.number("f64", value);
         Ok(())
     }
     fn serialize_char(self, _: char) -> Done {
@@ -284,6 +316,7 @@ impl ser::SerializeStruct for &mut Shape<'_> {
     type Error = postcard::Error;
     fn serialize_field<T: Serialize + ?Sized>(&mut self, key: &'static str, value: &T) -> Done {
         self.token("field", key);
+        self.field = key;
         value.serialize(&mut **self)
     }
     fn skip_field(&mut self, key: &'static str) -> Done {
@@ -303,6 +336,7 @@ impl ser::SerializeStructVariant for &mut Shape<'_> {
     type Error = postcard::Error;
     fn serialize_field<T: Serialize + ?Sized>(&mut self, key: &'static str, value: &T) -> Done {
         self.token("field", key);
+        self.field = key;
         value.serialize(&mut **self)
     }
     fn skip_field(&mut self, key: &'static str) -> Done {
@@ -384,5 +418,38 @@ mod tests {
         assert_ne!(digest(&longer), digest(&b));
         assert_ne!(digest(&Some(1.0f64)), digest(&None::<f64>));
         assert_ne!(digest(&1.0f64), digest(&1.0f32));
+    }
+
+    #[test]
+    fn the_first_non_finite_number_is_found_with_its_field() {
+        let finite = before::Data {
+            stiffness: f64::MAX,
+            damping: -0.0,
+            nodes: vec![3],
+        };
+        assert_eq!(first_non_finite(&finite).unwrap(), None);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let data = before::Data {
+                stiffness: 1.0,
+                damping: bad,
+                nodes: vec![3],
+            };
+            let (field, value) = first_non_finite(&data).unwrap().expect("found");
+            assert_eq!(field, "damping");
+            assert_eq!(value.to_bits(), bad.to_bits());
+        }
+        assert_eq!(
+            first_non_finite(&(1.0f64, f32::NAN))
+                .unwrap()
+                .map(|(f, _)| f),
+            Some("")
+        );
+        // The shape, and with it the build tag, does not depend on the search.
+        let nan = before::Data {
+            stiffness: f64::NAN,
+            damping: -0.0,
+            nodes: vec![3],
+        };
+        assert_eq!(digest(&nan), digest(&finite));
     }
 }

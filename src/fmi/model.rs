@@ -134,6 +134,29 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
     /// inputs may compute them here once. Getters must stay correct without it.
     fn update_outputs(&mut self) {}
 
+    /// Names of the values of [`Model::hidden_states`], in its order.
+    const HIDDEN_STATES: &'static [&'static str] = &[];
+
+    /// The values a step advances that no Real output shows (an integral, say). The FMI
+    /// layer refuses a step whose result makes one of these, or an output, non-finite.
+    fn hidden_states(&self) -> impl IntoIterator<Item = f64> {
+        []
+    }
+
+    /// Copies into `backup` what [`Model::do_step`] may change, before each step, so that a
+    /// refused step can be undone by [`Model::undo_step`]. The default copies the whole model
+    /// (no allocation for models without heap data, as they must be for the hot path).
+    #[inline]
+    fn save_step(&self, backup: &mut Self) {
+        backup.clone_from(self);
+    }
+
+    /// Puts back what [`Model::save_step`] saved.
+    #[inline]
+    fn undo_step(&mut self, backup: &Self) {
+        self.clone_from(backup);
+    }
+
     /// Called on a model decoded from a serialised state, before it can be restored. The
     /// bytes may be crafted (the checksum only detects accidents), so a model must refuse
     /// here any value its setters would have refused or that a later call could panic on.

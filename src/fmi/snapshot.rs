@@ -132,6 +132,12 @@ pub enum SnapshotError {
     DifferentBuild,
     /// The state decodes, but the model refuses its values (crafted bytes, fresh checksum).
     Refused(ModelError),
+    /// The state holds a NaN or an infinity (in the struct field named): no state that
+    /// carries one is written out or taken in.
+    NonFinite {
+        field: &'static str,
+        value: f64,
+    },
     /// The payload does not decode into the instance data.
     Payload(postcard::Error),
     /// The payload or the GUID is too large for the format's length fields.
@@ -168,6 +174,11 @@ impl fmt::Display for SnapshotError {
                  (build tag mismatch); states only move between instances of one build",
             ),
             Self::Refused(e) => write!(f, "serialized FMU state is refused by the model: {e}"),
+            Self::NonFinite { field, value } => write!(
+                f,
+                "FMU state holds `{field}` = {value}: a state with a non-finite number is \
+                 neither serialized nor taken in"
+            ),
             Self::Payload(e) => write!(f, "serialized FMU state does not decode: {e}"),
             Self::TooLarge => f.write_str("FMU state is too large to serialize"),
             Self::BufferSize { given, needed } => write!(
@@ -179,6 +190,14 @@ impl fmt::Display for SnapshotError {
 }
 
 impl std::error::Error for SnapshotError {}
+
+/// Refuses `data` if it holds a number that is not finite.
+pub fn check_finite<T: Serialize>(data: &T) -> Result<(), SnapshotError> {
+    match layout::first_non_finite(data).map_err(SnapshotError::Payload)? {
+        None => Ok(()),
+        Some((field, value)) => Err(SnapshotError::NonFinite { field, value }),
+    }
+}
 
 /// Serialises `data` of the model with `guid`, written by the build with `build`.
 pub fn encode<T: Serialize>(

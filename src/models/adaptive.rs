@@ -94,11 +94,36 @@ impl AdaptiveFmu {
         AdaptiveController::with_initial(self.params, self.reference.selected(), self.initial)
     }
 
+    /// [`Self::set_parameter`] for a Real parameter `name` = `value`, which must obey
+    /// [`Rule::Magnitude`] too.
+    /// Its own rules are checked first, so that they are the ones reported for values that
+    /// break both.
+    fn set_scaled(
+        &mut self,
+        name: &'static str,
+        value: f64,
+        change: impl FnOnce(&mut Self),
+    ) -> Result<(), ModelError> {
+        self.set_parameter_checked(change, Some((name, value)))
+    }
+
     /// Applies a parameter change only if the controller it gives is valid.
     fn set_parameter(&mut self, change: impl FnOnce(&mut Self)) -> Result<(), ModelError> {
+        self.set_parameter_checked(change, None)
+    }
+
+    /// [`Self::set_parameter`], then [`Rule::Magnitude`] on `scaled`, if given.
+    fn set_parameter_checked(
+        &mut self,
+        change: impl FnOnce(&mut Self),
+        scaled: Option<(&'static str, f64)>,
+    ) -> Result<(), ModelError> {
         let mut next = self.clone();
         change(&mut next);
         next.controller = next.build()?;
+        if let Some((name, value)) = scaled {
+            check(name, value, Rule::Magnitude)?;
+        }
         next.law.changed();
         *self = next;
         Ok(())
@@ -241,81 +266,81 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "lambda",
         13,
         Some("1/s"),
-        "Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be > 0",
+        "Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be > 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.lambda,
-        |s, v| s.set_parameter(|s| s.params.lambda = v),
+        |s, v| s.set_scaled("lambda", v, |s| s.params.lambda = v),
     ),
     parameter(
         "k",
         14,
         Some("N.s/m"),
-        "Feedback gain k of the -k*r term (eq. 15); must be > 0",
+        "Feedback gain k of the -k*r term (eq. 15); must be > 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.k,
-        |s, v| s.set_parameter(|s| s.params.k = v),
+        |s, v| s.set_scaled("k", v, |s| s.params.k = v),
     ),
     parameter(
         "k_sigma",
         15,
         None,
-        "Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be >= 0",
+        "Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.k_sigma,
-        |s, v| s.set_parameter(|s| s.params.k_sigma = v),
+        |s, v| s.set_scaled("k_sigma", v, |s| s.params.k_sigma = v),
     ),
     parameter(
         "k_m",
         16,
         None,
-        "Adaptation gain k_m of m_hat (eq. 19); must be >= 0",
+        "Adaptation gain k_m of m_hat (eq. 19); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.k_m,
-        |s, v| s.set_parameter(|s| s.params.k_m = v),
+        |s, v| s.set_scaled("k_m", v, |s| s.params.k_m = v),
     ),
     parameter(
         "k_phi",
         17,
         None,
-        "Adaptation gain k_phi of phi_hat (eq. 20); must be >= 0",
+        "Adaptation gain k_phi of phi_hat (eq. 20); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.k_phi,
-        |s, v| s.set_parameter(|s| s.params.k_phi = v),
+        |s, v| s.set_scaled("k_phi", v, |s| s.params.k_phi = v),
     ),
     parameter(
         "sigma_sigma",
         18,
         None,
-        "Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be >= 0",
+        "Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.sigma_sigma,
-        |s, v| s.set_parameter(|s| s.params.sigma_sigma = v),
+        |s, v| s.set_scaled("sigma_sigma", v, |s| s.params.sigma_sigma = v),
     ),
     parameter(
         "sigma_m",
         19,
         None,
-        "Sigma-modification leakage sigma_m of m_hat (eq. 19); must be >= 0",
+        "Sigma-modification leakage sigma_m of m_hat (eq. 19); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.sigma_m,
-        |s, v| s.set_parameter(|s| s.params.sigma_m = v),
+        |s, v| s.set_scaled("sigma_m", v, |s| s.params.sigma_m = v),
     ),
     parameter(
         "sigma_phi",
         20,
         None,
-        "Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be >= 0",
+        "Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.sigma_phi,
-        |s, v| s.set_parameter(|s| s.params.sigma_phi = v),
+        |s, v| s.set_scaled("sigma_phi", v, |s| s.params.sigma_phi = v),
     ),
     parameter(
         "gamma",
         21,
         None,
-        "Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be >= 0",
+        "Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.gamma,
-        |s, v| s.set_parameter(|s| s.params.gamma = v),
+        |s, v| s.set_scaled("gamma", v, |s| s.params.gamma = v),
     ),
     parameter(
         "sigma_w",
         22,
         None,
-        "Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be >= 0",
+        "Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.sigma_w,
-        |s, v| s.set_parameter(|s| s.params.sigma_w = v),
+        |s, v| s.set_scaled("sigma_w", v, |s| s.params.sigma_w = v),
     ),
     integer_parameter(
         "rbf_nodes",
@@ -328,57 +353,57 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "rbf_x_span",
         24,
         Some("m"),
-        "Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be >= 0",
+        "Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.lattice.x_span,
-        |s, v| s.set_parameter(|s| s.params.lattice.x_span = v),
+        |s, v| s.set_scaled("rbf_x_span", v, |s| s.params.lattice.x_span = v),
     ),
     parameter(
         "rbf_v_span",
         25,
         Some("m/s"),
-        "Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be >= 0",
+        "Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be >= 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.lattice.v_span,
-        |s, v| s.set_parameter(|s| s.params.lattice.v_span = v),
+        |s, v| s.set_scaled("rbf_v_span", v, |s| s.params.lattice.v_span = v),
     ),
     parameter(
         "rbf_width",
         26,
         None,
-        "Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be > 0",
+        "Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be > 0; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.lattice.width,
-        |s, v| s.set_parameter(|s| s.params.lattice.width = v),
+        |s, v| s.set_scaled("rbf_width", v, |s| s.params.lattice.width = v),
     ),
     parameter(
         "boundary_layer",
         27,
         Some("m/s"),
-        "Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law)",
+        "Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.boundary_layer,
-        |s, v| s.set_parameter(|s| s.params.boundary_layer = v),
+        |s, v| s.set_scaled("boundary_layer", v, |s| s.params.boundary_layer = v),
     ),
     parameter(
         "u_max",
         28,
         Some("N"),
-        "Actuator limit |u| <= u_max; 0 means no limit (the paper's law)",
+        "Actuator limit |u| <= u_max; 0 means no limit (the paper's law); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.u_max,
-        |s, v| s.set_parameter(|s| s.params.u_max = v),
+        |s, v| s.set_scaled("u_max", v, |s| s.params.u_max = v),
     ),
     parameter(
         "ref_amplitude",
         29,
         Some("m"),
-        "Amplitude A of the internal reference xd = A*sin(omega*t)",
+        "Amplitude A of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.reference.amplitude,
-        |s, v| s.set_parameter(|s| s.reference.amplitude = v),
+        |s, v| s.set_scaled("ref_amplitude", v, |s| s.reference.amplitude = v),
     ),
     parameter(
         "ref_omega",
         30,
         Some("rad/s"),
-        "Angular frequency omega of the internal reference xd = A*sin(omega*t)",
+        "Angular frequency omega of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.reference.omega,
-        |s, v| s.set_parameter(|s| s.reference.omega = v),
+        |s, v| s.set_scaled("ref_omega", v, |s| s.reference.omega = v),
     ),
     boolean_parameter(
         "external_reference",
@@ -391,33 +416,33 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
         "sigma_hat0",
         32,
         Some("N.s/m"),
-        "Initial estimate sigma_hat(0) (eq. 18)",
+        "Initial estimate sigma_hat(0) (eq. 18); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.initial.sigma_hat,
-        |s, v| s.set_parameter(|s| s.initial.sigma_hat = v),
+        |s, v| s.set_scaled("sigma_hat0", v, |s| s.initial.sigma_hat = v),
     ),
     parameter(
         "m_hat0",
         33,
         Some("kg"),
-        "Initial estimate m_hat(0) (eq. 19)",
+        "Initial estimate m_hat(0) (eq. 19); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.initial.m_hat,
-        |s, v| s.set_parameter(|s| s.initial.m_hat = v),
+        |s, v| s.set_scaled("m_hat0", v, |s| s.initial.m_hat = v),
     ),
     parameter(
         "phi_hat0",
         34,
         Some("N"),
-        "Initial estimate phi_hat(0) (eq. 20)",
+        "Initial estimate phi_hat(0) (eq. 20); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.initial.phi_hat,
-        |s, v| s.set_parameter(|s| s.initial.phi_hat = v),
+        |s, v| s.set_scaled("phi_hat0", v, |s| s.initial.phi_hat = v),
     ),
     parameter(
         "W0",
         35,
         Some("N"),
-        "Initial value of every RBF network weight W_hat_i(0) (eq. 21)",
+        "Initial value of every RBF network weight W_hat_i(0) (eq. 21); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.initial.weight,
-        |s, v| s.set_parameter(|s| s.initial.weight = v),
+        |s, v| s.set_scaled("W0", v, |s| s.initial.weight = v),
     ),
 ];
 

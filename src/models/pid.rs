@@ -53,11 +53,36 @@ impl PidFmu {
         Ok(())
     }
 
+    /// [`Self::set_parameter`] for a Real parameter `name` = `value`, which must obey
+    /// [`Rule::Magnitude`] too.
+    /// Its own rules are checked first, so that they are the ones reported for values that
+    /// break both.
+    fn set_scaled(
+        &mut self,
+        name: &'static str,
+        value: f64,
+        change: impl FnOnce(&mut Self),
+    ) -> Result<(), ModelError> {
+        self.set_parameter_checked(change, Some((name, value)))
+    }
+
     /// Applies a parameter change only if the controller it gives is valid.
     fn set_parameter(&mut self, change: impl FnOnce(&mut Self)) -> Result<(), ModelError> {
+        self.set_parameter_checked(change, None)
+    }
+
+    /// [`Self::set_parameter`], then [`Rule::Magnitude`] on `scaled`, if given.
+    fn set_parameter_checked(
+        &mut self,
+        change: impl FnOnce(&mut Self),
+        scaled: Option<(&'static str, f64)>,
+    ) -> Result<(), ModelError> {
         let mut next = self.clone();
         change(&mut next);
         next.controller = PidController::new(next.params, next.reference.selected())?;
+        if let Some((name, value)) = scaled {
+            check(name, value, Rule::Magnitude)?;
+        }
         next.law.changed();
         *self = next;
         Ok(())
@@ -141,49 +166,49 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
         "kp",
         7,
         Some("N/m"),
-        "Proportional gain Kp",
+        "Proportional gain Kp; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.kp,
-        |s, v| s.set_parameter(|s| s.params.kp = v),
+        |s, v| s.set_scaled("kp", v, |s| s.params.kp = v),
     ),
     parameter(
         "ki",
         8,
         Some("N/(m.s)"),
-        "Integral gain Ki",
+        "Integral gain Ki; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.ki,
-        |s, v| s.set_parameter(|s| s.params.ki = v),
+        |s, v| s.set_scaled("ki", v, |s| s.params.ki = v),
     ),
     parameter(
         "kd",
         9,
         Some("N.s/m"),
-        "Derivative gain Kd",
+        "Derivative gain Kd; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.kd,
-        |s, v| s.set_parameter(|s| s.params.kd = v),
+        |s, v| s.set_scaled("kd", v, |s| s.params.kd = v),
     ),
     parameter(
         "u_max",
         10,
         Some("N"),
-        "Actuator limit |u| <= u_max, with conditional integration against windup; 0 means no limit",
+        "Actuator limit |u| <= u_max, with conditional integration against windup; 0 means no limit; if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.params.u_max,
-        |s, v| s.set_parameter(|s| s.params.u_max = v),
+        |s, v| s.set_scaled("u_max", v, |s| s.params.u_max = v),
     ),
     parameter(
         "ref_amplitude",
         11,
         Some("m"),
-        "Amplitude A of the internal reference xd = A*sin(omega*t)",
+        "Amplitude A of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.reference.amplitude,
-        |s, v| s.set_parameter(|s| s.reference.amplitude = v),
+        |s, v| s.set_scaled("ref_amplitude", v, |s| s.reference.amplitude = v),
     ),
     parameter(
         "ref_omega",
         12,
         Some("rad/s"),
-        "Angular frequency omega of the internal reference xd = A*sin(omega*t)",
+        "Angular frequency omega of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]",
         |s| s.reference.omega,
-        |s, v| s.set_parameter(|s| s.reference.omega = v),
+        |s, v| s.set_scaled("ref_omega", v, |s| s.reference.omega = v),
     ),
     boolean_parameter(
         "external_reference",
@@ -253,6 +278,13 @@ impl Model for PidFmu {
         let (controller, time, measurement) = (&self.controller, self.time, self.measurement);
         self.law
             .compute(|law| *law = controller.evaluate(time, measurement));
+    }
+
+    const HIDDEN_STATES: &'static [&'static str] = &["integral of e"];
+
+    /// The integral of `e` is in no output until the next step's `u`.
+    fn hidden_states(&self) -> impl IntoIterator<Item = f64> {
+        [self.controller.integral()]
     }
 
     fn validate_restored(&self) -> Result<(), ModelError> {

@@ -155,6 +155,17 @@ pub fn set_checked(
     Ok(())
 }
 
+/// [`set_checked`] for a parameter: `rule`, then [`Rule::Magnitude`].
+pub fn set_scaled(
+    slot: &mut f64,
+    name: &'static str,
+    value: f64,
+    rule: Rule,
+) -> Result<(), ModelError> {
+    check(name, value, rule)?;
+    set_checked(slot, name, value, Rule::Magnitude)
+}
+
 /// The reference parameters (`ref_amplitude`, `ref_omega`, `external_reference`) and inputs
 /// (`xd`, `vd`, `ad`) that both controller FMUs share.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -15,7 +15,7 @@
 use hdd_fmi_master::overrides::{settable, Override, OverrideError};
 use hdd_servo_fmu::fmi::model::{Access, Causality, Model, ModelError};
 use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
-use hdd_servo_fmu::params::{ParameterError, Rule};
+use hdd_servo_fmu::params::{ParameterError, Rule, MAGNITUDE_MAX};
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -240,6 +240,7 @@ impl ValidRange {
             Some(Rule::Positive) => (0.0, f64::INFINITY, true),
             Some(Rule::NonNegative) => (0.0, f64::INFINITY, false),
             Some(Rule::Within(lo, hi)) => (lo, hi, false),
+            Some(Rule::Magnitude) => (-MAGNITUDE_MAX, MAGNITUDE_MAX, false),
             // Finite only (cross rules such as `AtMost` are checked at initialization).
             Some(Rule::Finite | Rule::AtMost(_)) | None => {
                 (f64::NEG_INFINITY, f64::INFINITY, false)
