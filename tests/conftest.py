@@ -8,6 +8,7 @@ come from `HDD_NATIVE_TRACE_DIR` (set by `cargo xtask test`) or, when pytest run
 import csv
 import ctypes
 import itertools
+import json
 import os
 import subprocess
 import threading
@@ -207,13 +208,23 @@ def fmus(fmu_dir, tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope="session")
-def ssp_path(fmu_dir):
-    """The packaged SSP system of the plant and the adaptive controller."""
-    path = Path(fmu_dir) / "HddServoLoop.ssp"
+def _packaged(fmu_dir, name):
+    path = Path(fmu_dir) / name
     if not path.is_file():
         pytest.fail(f"{path} missing; run `cargo xtask package-fmu`", pytrace=False)
     return path
+
+
+@pytest.fixture(scope="session")
+def ssp_path(fmu_dir):
+    """The packaged SSP system of the plant and the adaptive controller: the loop alone."""
+    return _packaged(fmu_dir, "HddServoLoop.ssp")
+
+
+@pytest.fixture(scope="session")
+def ssp_ports_path(fmu_dir):
+    """The same system with its own connectors: the open inputs and every output."""
+    return _packaged(fmu_dir, "HddServoLoopPorts.ssp")
 
 
 @pytest.fixture(params=MODEL_IDS)
@@ -379,6 +390,16 @@ def _reproduce(out, *options, t_end=NATIVE_T_END):
         pytest.fail(
             f"`{' '.join(command)}` failed ({done.returncode}):\n{done.stderr}", pytrace=False
         )
+
+
+@pytest.fixture(scope="session")
+def native_10s(tmp_path_factory):
+    """The exact loop over the paper's 10 s (SPEC §5): trace (every 1 ms) and its summary."""
+    out = tmp_path_factory.mktemp("native_10s")
+    _reproduce(out, "--controller", "adaptive", "--lambda", "1", t_end=10.0)
+    (run,) = json.loads((out / "summary.json").read_text())["runs"]
+    data = np.genfromtxt(out / run["trace"], delimiter=",", names=True)
+    return data, run
 
 
 def _adaptive_trace(directory, lam):

@@ -1,5 +1,9 @@
 """`HddServoLoop.ssp` (SSP 1.0) is valid, runs in fmpy.ssp, and closes the paper's loop.
 
+`HddServoLoop.ssp` is the loop alone (no connector on the system, which libcosim and ecos
+refuse; test_ssp_engines.py runs it in four engines); `HddServoLoopPorts.ssp` is the same system
+with the open inputs and every output as the system's own connectors (test_ssp_container.py).
+
 What fmpy 0.3.32 does with an SSP (read from `fmpy/ssp/simulation.py` and `ssd.py`):
 
 - `read_ssd` validates `SystemStructure.ssd` against the SSP 1.0 schema it ships, and every
@@ -10,8 +14,10 @@ What fmpy 0.3.32 does with an SSP (read from `fmpy/ssp/simulation.py` and `ssd.p
   pass the bound set and the step explicitly, as an importer of this SSP must.
 - Boolean parameters are applied as `value != 0.0` on the XML text, so `"false"` becomes true:
   the parameter set therefore holds Real and Integer values only.
-- Every connector starts at 0.0, the system's inputs (`d_ext`, `xd`, `vd`, `ad`) too, which
-  are the start values of the inputs they drive; `input=` would set them. Each step, every component takes its inputs from the previous
+- Every connector starts at 0.0, the system's inputs (`d_ext`, `xd`, `vd`, `ad`) of the ports
+  archive too, which are the start values of the inputs they drive; `input=` would set them.
+  An input that no connection drives must not be a connector: `get_connections` would drive it
+  from the previous input's source, so the loop alone leaves the open inputs out. Each step, every component takes its inputs from the previous
   step's connection pass, steps, and writes its outputs; then the connections copy outputs to
   inputs (a Jacobi schedule). So the plant's `u` over [0, h] is 0.0 instead of u(0) = 50, and
   from then on the plant gets over [t_k+1, t_k+2] the u the controller computed at t_k from
@@ -97,7 +103,12 @@ def connection_end(connection, side):
     return connection.get(f"{side}Element"), connection.get(f"{side}Connector")
 
 
-def test_ssd_and_parameter_set_are_valid_ssp_1_0(ssp_path):
+ARCHIVES = ["ssp_path", "ssp_ports_path"]
+
+
+@pytest.mark.parametrize("archive", ARCHIVES)
+def test_ssd_and_parameter_set_are_valid_ssp_1_0(archive, request):
+    ssp_path = request.getfixturevalue(archive)
     for name, schema in [
         ("SystemStructure.ssd", "SystemStructureDescription.xsd"),
         ("resources/PaperExperiment.ssv", "SystemStructureParameterValues.xsd"),
@@ -108,7 +119,10 @@ def test_ssd_and_parameter_set_are_valid_ssp_1_0(ssp_path):
         assert root.get("version") == "1.0"
 
 
-def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
+@pytest.mark.parametrize("archive", ARCHIVES)
+def test_system_wires_the_packaged_fmus_as_spec_4_says(archive, request, fmus):
+    ssp_path = request.getfixturevalue(archive)
+    ports = archive == "ssp_ports_path"
     root = read_xml(ssp_path, "SystemStructure.ssd")
     with zipfile.ZipFile(ssp_path) as archive:
         entries = {name: archive.read(name) for name in archive.namelist()}
@@ -138,10 +152,11 @@ def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
     assert loop == WIRING
     # Everything else joins a system connector to the component port of its name: each
     # component input is driven exactly once, each output leaves the system exactly once.
+    # The loop alone has neither system connectors nor connections to them.
     system_kinds = {
         c.get("name"): c.get("kind") for c in system.findall("ssd:Connectors/ssd:Connector", NS)
     }
-    assert set(system_kinds.values()) == {"input", "output"}
+    assert set(system_kinds.values()) == ({"input", "output"} if ports else set())
     outer = [(s, e) for s, e in all_connections if None in (s[0], e[0])]
     assert len(outer) == len(system_kinds)
     for (start_element, start), (end_element, end) in outer:
@@ -149,13 +164,19 @@ def test_system_wires_the_packaged_fmus_as_spec_4_says(ssp_path, fmus):
         assert system_kinds[start] == ("input" if start_element is None else "output")
     for component in components:
         name, fmu = component.get("name"), fmus[COMPONENTS[component.get("name")]]
+        declared = {c.get("name") for c in component.findall("ssd:Connectors/ssd:Connector", NS)}
         for variable in fmu.variables.values():
             ends = [e for _, e in all_connections if e == (name, variable.name)]
             starts = [s for s, e in outer if s == (name, variable.name)]
             if variable.causality == "input":
-                assert len(ends) == 1, f"{name}.{variable.name} driven {len(ends)} times"
+                # Driven exactly once; the loop alone declares only the inputs it drives.
+                expected = 1 if ports or variable.name in declared else 0
+                assert len(ends) == expected, f"{name}.{variable.name} driven {len(ends)} times"
+                assert ports or (variable.name in declared) == ((name, variable.name) in
+                                                                WIRING.values())  # fmt: skip
             elif variable.causality == "output":
-                assert len(starts) == 1, f"{name}.{variable.name} leaves the system {len(starts)}×"
+                assert variable.name in declared, f"{name}.{variable.name}"
+                assert len(starts) == int(ports), f"{name}.{variable.name} leaves {len(starts)}×"
     (experiment,) = root.findall("ssd:DefaultExperiment", NS)
     assert (float(experiment.get("startTime")), float(experiment.get("stopTime"))) == (0.0, 10.0)
 

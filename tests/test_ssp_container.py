@@ -1,9 +1,12 @@
-"""`HddServoLoop.ssp` in a third-party tool: FMU Manipulation Toolbox builds one FMU from it.
+"""The SSP in a third-party tool: FMU Manipulation Toolbox builds one FMU from it.
 
-`fmucontainer -container HddServoLoop.ssp:0.0001` (the pinned `fmu-manipulation-toolbox`, its
-linux64 runtime) reads the SSD and makes a container FMU that embeds both FMUs and steps them
-every 1e-4 s. Its interface is the system's connectors: inputs `d_ext`, `xd`, `vd`, `ad`,
-outputs every plant and controller output. What its runtime does, measured below: after
+`fmucontainer -container HddServoLoopPorts.ssp:0.0001` (the pinned `fmu-manipulation-toolbox`,
+its linux64 runtime) reads the archive's `SystemStructure.ssd` (the only SSD it reads) and makes
+a container FMU that embeds both FMUs and steps them every 1e-4 s. Its interface is the system's
+connectors: inputs `d_ext`, `xd`, `vd`, `ad`, outputs every plant and controller output. From
+`HddServoLoop.ssp` (the loop alone, which every engine loads) it builds a container with no
+inputs or outputs (it turns its automatic wiring off for an SSP and reports the open inputs as
+not connected; they keep their start values, 0), whose run test_ssp_engines.py measures. What its runtime does, measured below: after
 initialization it copies every output to the inputs wired to it, then each internal step sets
 the inputs, steps both FMUs, reads their outputs and copies them along the connections, i.e. a
 Jacobi schedule. Unlike fmpy's SSP runner it starts from the initialized outputs, so the plant
@@ -14,7 +17,6 @@ The container does not read the SSD's parameter binding; the FMUs' start values 
 paper's values (test_ssp.py checks the bound set against them), so it runs the paper's loop.
 """
 
-import json
 import shutil
 import subprocess
 import sys
@@ -24,7 +26,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from conftest import Fmu, LogCollector, _reproduce
+from conftest import Fmu, LogCollector
 from fmpy.validation import validate_fmu
 
 INTERNAL_STEP = 1e-4  # the container's step, as given to fmucontainer
@@ -46,21 +48,25 @@ def rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-@pytest.fixture(scope="module")
-def container(ssp_path, tmp_path_factory):
-    """Builds `HddServoLoop.fmu` with fmucontainer; returns (path, fmucontainer's report)."""
-    work = tmp_path_factory.mktemp("container")
-    shutil.copy(ssp_path, work / ssp_path.name)
+def build_container(ssp, work):
+    """`fmucontainer -container <ssp>:1e-4` in `work`; returns (container path, its report)."""
+    shutil.copy(ssp, work / ssp.name)
     fmucontainer = Path(sys.executable).parent / "fmucontainer"
-    command = [str(fmucontainer), "-container", f"{ssp_path.name}:{INTERNAL_STEP:g}",
+    command = [str(fmucontainer), "-container", f"{ssp.name}:{INTERNAL_STEP:g}",
                "-fmu-directory", str(work)]  # fmt: skip
     started = time.perf_counter()
     done = subprocess.run(command, cwd=work, capture_output=True, text=True)
     print(f"$ {' '.join(command)}  ({time.perf_counter() - started:.2f} s)")
     report = done.stdout + done.stderr
-    path = work / "HddServoLoop.fmu"
+    path = work / ssp.with_suffix(".fmu").name
     assert done.returncode == 0 and path.is_file(), report
     return path, report
+
+
+@pytest.fixture(scope="module")
+def container(ssp_ports_path, tmp_path_factory):
+    """The container FMU of `HddServoLoopPorts.ssp`, and fmucontainer's report."""
+    return build_container(ssp_ports_path, tmp_path_factory.mktemp("container"))
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +74,8 @@ def container_fmu(container, tmp_path_factory):
     path, _ = container
     unzipdir = Path(fmpy.extract(str(path), str(tmp_path_factory.mktemp("container_fmu"))))
     md = fmpy.read_model_description(str(unzipdir), validate=False)
-    return Fmu("HddServoLoop", path, unzipdir, md, {v.name: v for v in md.modelVariables})
+    return Fmu(md.coSimulation.modelIdentifier, path, unzipdir, md,
+               {v.name: v for v in md.modelVariables})  # fmt: skip
 
 
 @pytest.fixture
@@ -169,16 +176,6 @@ def test_system_input_d_ext_reaches_the_plant(simulate, fmus, make_slave, log):
     assert_same(result, jacobi_master(fmus, make_slave, log, 0.1, d_ext=0.5))
     unforced = simulate(0.1, INTERNAL_STEP)
     assert np.max(np.abs(result["x"] - unforced["x"])) > 1e-6
-
-
-@pytest.fixture(scope="module")
-def native_10s(tmp_path_factory):
-    """The exact loop over the paper's 10 s: trace (every 1 ms) and figures of merit."""
-    out = tmp_path_factory.mktemp("native_10s")
-    _reproduce(out, "--controller", "adaptive", "--lambda", "1", t_end=T_END)
-    (run,) = json.loads((out / "summary.json").read_text())["runs"]
-    data = np.genfromtxt(out / run["trace"], delimiter=",", names=True)
-    return data, run
 
 
 def test_container_over_the_papers_10_s_is_the_exact_loop_within_the_jacobi_delay(

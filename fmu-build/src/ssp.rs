@@ -1,15 +1,22 @@
-//! `target/fmu/HddServoLoop.ssp`: the paper's closed loop (SPEC §5) as an SSP 1.0 system of the
-//! plant and adaptive-controller FMUs, with the paper's values as a bound parameter set.
+//! `target/fmu/HddServoLoop.ssp` and `HddServoLoopPorts.ssp`: the paper's closed loop (SPEC §5)
+//! as an SSP 1.0 system of the plant and adaptive-controller FMUs, with the paper's values as a
+//! bound parameter set.
 //!
-//! The archive holds `SystemStructure.ssd`, both FMUs under `resources/` and the parameter set
+//! Each archive holds `SystemStructure.ssd`, both FMUs under `resources/` and the parameter set
 //! `resources/PaperExperiment.ssv`. Connectors and parameter values are generated from the
 //! models' variable tables; only the loop's wiring below is written by hand.
 //!
-//! The system is complete: every input the loop leaves open (the plant's `d_ext`, the
-//! controller's `xd`, `vd`, `ad`) is a system input of the same name, and every output of
-//! either FMU a system output of the same name, each with its connection. A tool that turns
-//! the system into one FMU (FMU Manipulation Toolbox's `fmucontainer`) then finds every port
-//! wired, and its FMU has the loop's signals as outputs and the open inputs as inputs.
+//! `HddServoLoop.ssp` is the loop alone: the two components and the three connections between
+//! them, with no connector on the system itself. Every SSP engine loads that as it is
+//! (libcosim and ecos read a connection to or from the system's own connector as one to a
+//! component with an empty name, and refuse the file).
+//!
+//! `HddServoLoopPorts.ssp` is the same system made complete: every input the loop leaves open
+//! (the plant's `d_ext`, the controller's `xd`, `vd`, `ad`) is a system input of the same name,
+//! and every output of either FMU a system output of the same name, each with its connection.
+//! A tool that turns the system into one FMU (FMU Manipulation Toolbox's `fmucontainer`) then
+//! finds every port wired, and its FMU has the loop's signals as outputs and the open inputs as
+//! inputs. fmpy reads either.
 
 use crate::error::{io, Error};
 use crate::workspace::relative;
@@ -25,8 +32,10 @@ use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
-/// Name of the system, and the stem of the archive.
+/// Name of the system, and the stem of the archive every engine loads.
 pub const SYSTEM_NAME: &str = "HddServoLoop";
+/// Stem of the archive whose system has its own connectors (the container's interface).
+pub const PORTS_ARCHIVE: &str = "HddServoLoopPorts";
 /// Element names of the two components in the system.
 pub const PLANT: &str = "plant";
 pub const CONTROLLER: &str = "controller";
@@ -79,7 +88,10 @@ struct System {
     name: &'static str,
     #[serde(rename = "@description")]
     description: String,
-    #[serde(rename = "ssd:Connectors")]
+    #[serde(
+        rename = "ssd:Connectors",
+        skip_serializing_if = "Connectors::is_empty"
+    )]
     connectors: Connectors,
     #[serde(rename = "ssd:ParameterBindings")]
     parameter_bindings: ParameterBindings,
@@ -132,6 +144,13 @@ struct Component {
 struct Connectors {
     #[serde(rename = "ssd:Connector")]
     connectors: Vec<Connector>,
+}
+
+impl Connectors {
+    /// SSP 1.0 requires at least one connector in a `Connectors` element, so none is no element.
+    fn is_empty(&self) -> bool {
+        self.connectors.is_empty()
+    }
 }
 
 #[derive(Serialize)]
@@ -427,8 +446,24 @@ fn system_ports(parts: &[Component]) -> (Vec<Connector>, Vec<Connection>) {
     (connectors, connections)
 }
 
-fn system_structure(parts: [Component; 2]) -> SystemStructureDescription {
-    let (system_connectors, system_connections) = system_ports(&parts);
+/// The system of `parts`; with `ports`, its own connectors and their connections too.
+///
+/// Without them, the inputs the loop leaves open are not connectors of their components
+/// either: fmpy 0.3.32 (`get_connections`) drives an input no connection reaches from the
+/// previous input's source (the plant's `d_ext` would get `u`), so the loop alone declares
+/// only the ports it uses; the open inputs keep their start values, 0.
+fn system_structure(mut parts: [Component; 2], ports: bool) -> SystemStructureDescription {
+    let (system_connectors, system_connections) = if ports {
+        system_ports(&parts)
+    } else {
+        for part in &mut parts {
+            let name = part.name;
+            part.connectors
+                .connectors
+                .retain(|c| c.kind != "input" || is_loop_input(name, c.name));
+        }
+        (Vec::new(), Vec::new())
+    };
     let connectors = parts.iter().flat_map(|c| &c.connectors.connectors);
     SystemStructureDescription {
         ssd_namespace: SSD_NAMESPACE,
@@ -510,41 +545,51 @@ fn to_xml(document: &impl Serialize) -> String {
     xml
 }
 
-/// `SystemStructure.ssd` and the parameter set, and the model identifiers of the components.
-fn documents() -> (String, String, [&'static str; 2]) {
+/// The loop's `SystemStructure.ssd`, the one with the system's ports, the parameter set, and
+/// the model identifiers of the components.
+fn documents() -> (String, String, String, [&'static str; 2]) {
+    let ssd = |ports| {
+        let [plant, controller] = parts();
+        to_xml(&system_structure(
+            [plant.component, controller.component],
+            ports,
+        ))
+    };
     let [plant, controller] = parts();
     let identifiers = [plant.identifier, controller.identifier];
     let mut parameters = plant.parameters;
     parameters.extend(controller.parameters);
-    let ssd = to_xml(&system_structure([plant.component, controller.component]));
     let ssv = to_xml(&parameter_set(parameters));
-    (ssd, ssv, identifiers)
+    (ssd(false), ssd(true), ssv, identifiers)
 }
 
-/// Writes `<fmu_dir>/HddServoLoop.ssp` around the FMUs already packaged there; prints it.
-pub fn write_ssp(fmu_dir: &Path) -> Result<PathBuf, Error> {
-    let (ssd, ssv, identifiers) = documents();
-    let mut entries = vec![
-        ("SystemStructure.ssd".to_owned(), ssd.into_bytes()),
-        (PARAMETER_SET_SOURCE.to_owned(), ssv.into_bytes()),
-    ];
+/// Writes `<fmu_dir>/HddServoLoop.ssp` and `HddServoLoopPorts.ssp` around the FMUs already
+/// packaged there; prints them. Returns the paths in that order.
+pub fn write_ssp(fmu_dir: &Path) -> Result<[PathBuf; 2], Error> {
+    let (ssd, ports_ssd, ssv, identifiers) = documents();
+    let mut resources = vec![(PARAMETER_SET_SOURCE.to_owned(), ssv.into_bytes())];
     for identifier in identifiers {
         let fmu = fmu_dir.join(format!("{identifier}.fmu"));
         if !fmu.is_file() {
             return Err(Error::MissingArtifact { path: fmu });
         }
-        entries.push((resource(identifier), fs::read(&fmu).map_err(io(&fmu))?));
+        resources.push((resource(identifier), fs::read(&fmu).map_err(io(&fmu))?));
     }
-    let path = fmu_dir.join(format!("{SYSTEM_NAME}.ssp"));
-    write_archive(&path, &entries)?;
-    let size = fs::metadata(&path).map_err(io(&path))?.len();
-    println!(
-        "{SYSTEM_NAME}: wrote {} ({size} bytes, {} + {})",
-        relative(&path).display(),
-        identifiers[0],
-        identifiers[1]
-    );
-    Ok(path)
+    let write = |stem: &str, ssd: String| -> Result<PathBuf, Error> {
+        let path = fmu_dir.join(format!("{stem}.ssp"));
+        let mut entries = vec![("SystemStructure.ssd".to_owned(), ssd.into_bytes())];
+        entries.extend(resources.iter().cloned());
+        write_archive(&path, &entries)?;
+        let size = fs::metadata(&path).map_err(io(&path))?.len();
+        println!(
+            "{stem}: wrote {} ({size} bytes, {} + {})",
+            relative(&path).display(),
+            identifiers[0],
+            identifiers[1]
+        );
+        Ok(path)
+    };
+    Ok([write(SYSTEM_NAME, ssd)?, write(PORTS_ARCHIVE, ports_ssd)?])
 }
 
 /// Writes the archive next to `path` first, so a failure never leaves a truncated SSP.
@@ -745,35 +790,71 @@ mod tests {
         for id in ["HddPlant", "HddAdaptiveController"] {
             fs::write(dir.join(format!("{id}.fmu")), format!("not really {id}")).unwrap();
         }
-        let path = write_ssp(&dir).unwrap();
-        let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
-        let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
-        names.sort();
-        assert_eq!(
-            names,
-            [
-                "SystemStructure.ssd",
-                "resources/HddAdaptiveController.fmu",
-                "resources/HddPlant.fmu",
-                "resources/PaperExperiment.ssv"
-            ]
+        let [loop_only, ports] = write_ssp(&dir).unwrap();
+        assert!(
+            loop_only.ends_with("HddServoLoop.ssp") && ports.ends_with("HddServoLoopPorts.ssp")
         );
-        let mut read = |name: &str| {
-            let mut text = String::new();
-            archive
-                .by_name(name)
-                .unwrap()
-                .read_to_string(&mut text)
-                .unwrap();
-            text
+        let mut systems = Vec::new();
+        for path in [&loop_only, &ports] {
+            let mut archive = ZipArchive::new(File::open(path).unwrap()).unwrap();
+            let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
+            names.sort();
+            assert_eq!(
+                names,
+                [
+                    "SystemStructure.ssd",
+                    "resources/HddAdaptiveController.fmu",
+                    "resources/HddPlant.fmu",
+                    "resources/PaperExperiment.ssv"
+                ]
+            );
+            let mut read = |name: &str| {
+                let mut text = String::new();
+                archive
+                    .by_name(name)
+                    .unwrap()
+                    .read_to_string(&mut text)
+                    .unwrap();
+                text
+            };
+            assert_eq!(read("resources/HddPlant.fmu"), "not really HddPlant");
+            let ssd = read("SystemStructure.ssd");
+            assert!(ssd.contains(r#"source="resources/HddAdaptiveController.fmu""#));
+            assert!(ssd.contains(
+                r#"<ssd:Connection startElement="controller" startConnector="u" endElement="plant" endConnector="u"/>"#
+            ));
+            assert!(
+                read(PARAMETER_SET_SOURCE).contains(r#"<ssv:Parameter name="controller.lambda""#)
+            );
+            systems.push(ssd);
+        }
+        // The loop alone: every connection names both its elements, the system no connector.
+        // With the ports: 4 system inputs and 12 outputs, one connection each to or from it.
+        let system_connectors = |ssd: &str| {
+            let system = ssd.find("<ssd:System ").unwrap();
+            let bindings = ssd.find("<ssd:ParameterBindings>").unwrap();
+            ssd[system..bindings].matches("<ssd:Connector ").count()
         };
-        assert_eq!(read("resources/HddPlant.fmu"), "not really HddPlant");
-        let ssd = read("SystemStructure.ssd");
-        assert!(ssd.contains(r#"source="resources/HddAdaptiveController.fmu""#));
-        assert!(ssd.contains(
-            r#"<ssd:Connection startElement="controller" startConnector="u" endElement="plant" endConnector="u"/>"#
-        ));
-        assert!(read(PARAMETER_SET_SOURCE).contains(r#"<ssv:Parameter name="controller.lambda""#));
+        let connections = |ssd: &str, to_system: bool| {
+            ssd.lines()
+                .filter(|l| l.contains("<ssd:Connection "))
+                .filter(|l| (l.contains("startElement=") && l.contains("endElement=")) != to_system)
+                .count()
+        };
+        assert_eq!(system_connectors(&systems[0]), 0);
+        assert_eq!(connections(&systems[0], false), CONNECTIONS.len());
+        assert_eq!(connections(&systems[0], true), 0);
+        assert_eq!(system_connectors(&systems[1]), 16);
+        assert_eq!(connections(&systems[1], false), CONNECTIONS.len());
+        assert_eq!(connections(&systems[1], true), 16);
+        // The open inputs are ports of the components only where the system drives them.
+        for input in ["d_ext", "xd", "vd", "ad"] {
+            let port = format!("<ssd:Connector name=\"{input}\" ");
+            assert!(
+                !systems[0].contains(&port) && systems[1].contains(&port),
+                "{input}"
+            );
+        }
 
         fs::remove_file(dir.join("HddPlant.fmu")).unwrap();
         assert!(matches!(

@@ -170,6 +170,7 @@ const STAGES: [Stage; 13] = [
             ctx.native_traces()?;
             let sweep = ctx.rust_sweep()?;
             let python = ctx.venv()?.python.clone();
+            ensure_libtbb()?;
             pytest(&python, &sweep)
         },
     },
@@ -186,6 +187,16 @@ const STAGES: [Stage; 13] = [
 /// Where the native reference traces for the C and Python suites go.
 fn native_trace_dir() -> PathBuf {
     target_dir().join("native-traces")
+}
+
+/// Installs Intel TBB through apt-get when it is missing: ecospy's bundled engine links it.
+fn ensure_libtbb() -> Result<(), Error> {
+    let cache = Command::new("ldconfig").arg("-p").output();
+    if cache.is_ok_and(|out| String::from_utf8_lossy(&out.stdout).contains("libtbb.so.12")) {
+        return Ok(());
+    }
+    run(Command::new("apt-get").arg("update"))?;
+    run(Command::new("apt-get").args(["install", "-y", "--no-install-recommends", "libtbb12"]))
 }
 
 fn pytest(python: &std::path::Path, rust_sweep: &std::path::Path) -> Result<(), Error> {
