@@ -2,16 +2,19 @@
 //!
 //! The loop does per period exactly what an FMI master does with the FMUs: read the plant's
 //! outputs at `t`, let the controller evaluate `u` there, hold `u`, advance both to `t + h`.
+//! [`SampledLoop`] is that loop advanced by any number of periods with external inputs (the
+//! `HddServoLoop` FMU is one); [`run`] records it over an experiment.
 
 pub use crate::adaptive::InitialEstimates;
 use crate::adaptive::{AdaptiveController, AdaptiveParams, Evaluation, Measurement};
 use crate::integrator::IntegrationError;
 use crate::params::{check, ParameterError, Rule};
-use crate::pid::{PidController, PidParams};
+use crate::pid::{PidController, PidEvaluation, PidParams};
 use crate::plant::{Plant, PlantParams, PlantState};
-use crate::reference::Reference;
+use crate::reference::{Reference, ReferenceSample};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::time::{Duration, Instant};
 
 /// Which law closes the loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -237,24 +240,17 @@ pub struct LoopResult {
     pub trace: Vec<Sample>,
 }
 
-/// The controller of a running loop (one per run, so its size does not matter).
+/// The controller of a running loop (one per loop, so its size does not matter).
 #[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 enum Controller {
     Adaptive(AdaptiveController),
     Pid(PidController),
 }
 
-/// The plant and controller of `config`, with every parameter (and the timing) validated.
-fn build(config: &LoopConfig) -> Result<(Plant, Controller), ParameterError> {
+/// The plant and controller of `config`, with the sampling period and every parameter validated.
+fn build_parts(config: &LoopConfig) -> Result<(Plant, Controller), ParameterError> {
     check("step", config.step, Rule::Positive)?;
-    check("t_end", config.t_end, Rule::Positive)?;
-    check("record_interval", config.record_interval, Rule::Positive)?;
-    // At least one step, so that `t_end` shorter than half a step is refused, not run.
-    check(
-        "t_end",
-        config.t_end,
-        Rule::Within(config.step / 2.0, f64::MAX),
-    )?;
     let plant = Plant::new(config.plant, config.initial_state)?;
     let controller =
         match config.controller {
@@ -266,6 +262,266 @@ fn build(config: &LoopConfig) -> Result<(Plant, Controller), ParameterError> {
     Ok((plant, controller))
 }
 
+/// [`build_parts`], and the run's timing too.
+fn build(config: &LoopConfig) -> Result<(Plant, Controller), ParameterError> {
+    check("step", config.step, Rule::Positive)?;
+    check("t_end", config.t_end, Rule::Positive)?;
+    check("record_interval", config.record_interval, Rule::Positive)?;
+    // At least one step, so that `t_end` shorter than half a step is refused, not run.
+    check(
+        "t_end",
+        config.t_end,
+        Rule::Within(config.step / 2.0, f64::MAX),
+    )?;
+    build_parts(config)
+}
+
+/// What the loop takes from outside, held over each sampling period: the external disturbance
+/// force `d_ext` on the plant and, for a loop whose reference is external, `x_d`, `ẋ_d`, `ẍ_d`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoopInputs {
+    pub d_ext: f64,
+    pub reference: ReferenceSample,
+}
+
+impl LoopInputs {
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check("d_ext", self.d_ext, Rule::Finite)?;
+        self.reference.validate()
+    }
+}
+
+/// Every signal of the loop at one sampling instant: the plant's state and friction, the
+/// law evaluated there, and the estimates (zero for the PID, which has none; so is `r`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopSignals {
+    pub sample: Sample,
+    pub velocity: f64,
+    pub friction: f64,
+    /// `r = ė + λ·e` (8).
+    pub filtered_error: f64,
+}
+
+/// Wall-clock budget of one [`SampledLoop::advance`], the integrator's for one call.
+const MAX_TIME_PER_ADVANCE: Duration = Duration::from_secs(5);
+/// How many periods pass between two looks at the clock.
+const PERIODS_PER_CLOCK_CHECK: u64 = 4096;
+
+/// The sampled-data loop of SPEC §5 advanced by whole sampling periods, as [`run`] drives it,
+/// with the external inputs of [`LoopInputs`]: at each instant `t_k = t_0 + k·T_s` the law is
+/// evaluated on the plant's state there, its `u` held over `[t_k, t_k + T_s]` while the
+/// estimates (or the PID's integral) and the plant advance to `t_k + T_s`.
+///
+/// Its whole value is the loop's state (it serialises), and it never allocates.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SampledLoop {
+    plant: Plant,
+    controller: Controller,
+    /// `T_s` (s).
+    period: f64,
+    /// `t_0` (s).
+    start: f64,
+    /// Sampling instants passed since `t_0`.
+    periods: u64,
+    inputs: LoopInputs,
+    /// The slot the law at the current instant is evaluated in (the adaptive law's basis is
+    /// most of it); derived, so not serialised.
+    #[serde(skip)]
+    evaluation: Evaluation,
+    #[serde(skip)]
+    pid_evaluation: PidEvaluation,
+    /// Whether the slot holds the law at the current instant, state and inputs.
+    #[serde(skip)]
+    current: bool,
+}
+
+impl SampledLoop {
+    /// The loop of `config` at `start`, sampled every `config.step`; `t_end` and
+    /// `record_interval` are not used. `config.reference` is the internal sine, or external
+    /// with the inputs' `x_d`, `ẋ_d`, `ẍ_d` from [`SampledLoop::set_inputs`] on.
+    pub fn new(config: &LoopConfig, start: f64) -> Result<Self, ParameterError> {
+        check("startTime", start, Rule::Finite)?;
+        let (plant, controller) = build_parts(config)?;
+        Ok(Self::of(plant, controller, config.step, start))
+    }
+
+    fn of(plant: Plant, controller: Controller, period: f64, start: f64) -> Self {
+        Self {
+            plant,
+            controller,
+            period,
+            start,
+            periods: 0,
+            inputs: LoopInputs::default(),
+            evaluation: Evaluation::default(),
+            pid_evaluation: PidEvaluation::default(),
+            current: false,
+        }
+    }
+
+    /// The current sampling instant `t_0 + k·T_s`.
+    pub fn time(&self) -> f64 {
+        self.start + self.periods as f64 * self.period
+    }
+
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    pub fn inputs(&self) -> &LoopInputs {
+        &self.inputs
+    }
+
+    /// Holds `inputs` from the current instant on; an external reference takes its sample.
+    pub fn set_inputs(&mut self, inputs: LoopInputs) {
+        self.inputs = inputs;
+        let reference = match &mut self.controller {
+            Controller::Adaptive(c) => &mut c.reference,
+            Controller::Pid(c) => &mut c.reference,
+        };
+        if let Reference::External(sample) = reference {
+            *sample = inputs.reference;
+        }
+        self.current = false;
+    }
+
+    fn measurement(&self) -> Measurement {
+        let state = self.plant.state();
+        Measurement {
+            position: state.position,
+            velocity: state.velocity,
+        }
+    }
+
+    /// Evaluates the law at the current instant into the slot, once.
+    pub fn evaluate(&mut self) {
+        if self.current {
+            return;
+        }
+        let (t, y) = (self.time(), self.measurement());
+        match &self.controller {
+            Controller::Adaptive(c) => c.evaluate_into(t, y, &mut self.evaluation),
+            Controller::Pid(c) => self.pid_evaluation = c.evaluate(t, y),
+        }
+        self.current = true;
+    }
+
+    /// The sample at the current instant and its `r`: the law from the slot, or evaluated
+    /// afresh.
+    fn law_sample(&self) -> (Sample, f64) {
+        let state = self.plant.state();
+        let mut s = Sample {
+            t: self.time(),
+            x: state.position,
+            z: state.bristle_deflection,
+            ..Sample::default()
+        };
+        let mut filtered_error = 0.0;
+        match &self.controller {
+            Controller::Adaptive(c) => {
+                let fresh;
+                let eval = if self.current {
+                    &self.evaluation
+                } else {
+                    fresh = c.evaluate(s.t, self.measurement());
+                    &fresh
+                };
+                let est = c.estimates();
+                (s.xd, s.e, s.u) = (eval.reference.position, eval.error, eval.control);
+                (s.w_norm, s.sigma_hat, s.m_hat) = (c.weight_norm(), est.sigma_hat, est.m_hat);
+                s.phi_hat = est.phi_hat;
+                filtered_error = eval.filtered_error;
+            }
+            Controller::Pid(c) => {
+                let eval = if self.current {
+                    self.pid_evaluation
+                } else {
+                    c.evaluate(s.t, self.measurement())
+                };
+                (s.xd, s.e, s.u) = (eval.reference.position, eval.error, eval.control);
+            }
+        }
+        (s, filtered_error)
+    }
+
+    /// Every signal at the current instant.
+    pub fn signals(&self) -> LoopSignals {
+        let (sample, filtered_error) = self.law_sample();
+        LoopSignals {
+            sample,
+            velocity: self.plant.state().velocity,
+            friction: self.plant.friction(),
+            filtered_error,
+        }
+    }
+
+    /// The sample at the current instant, as [`run`] records it.
+    pub fn sample(&mut self) -> Sample {
+        self.evaluate();
+        self.law_sample().0
+    }
+
+    /// Advances `periods` sampling periods with the inputs held; stops with
+    /// [`IntegrationError::TimeBudgetExceeded`] after 5 s of wall-clock time, as one call of the
+    /// plant's integrator does (an importer's step must return).
+    pub fn advance(&mut self, periods: u64) -> Result<(), IntegrationError> {
+        // The clock is read first at the first check, so an ordinary step never reads it.
+        let mut started: Option<Instant> = None;
+        for done in 0..periods {
+            if done > 0
+                && done.is_multiple_of(PERIODS_PER_CLOCK_CHECK)
+                && started.get_or_insert_with(Instant::now).elapsed() > MAX_TIME_PER_ADVANCE
+            {
+                return Err(IntegrationError::TimeBudgetExceeded {
+                    t: self.time(),
+                    seconds: MAX_TIME_PER_ADVANCE.as_secs_f64(),
+                });
+            }
+            self.evaluate();
+            let (t, h) = (self.time(), self.period);
+            let u = match &mut self.controller {
+                Controller::Adaptive(c) => {
+                    let eval = &self.evaluation;
+                    c.adapt(eval, eval.measurement.velocity, h);
+                    eval.control
+                }
+                Controller::Pid(c) => {
+                    c.advance(&self.pid_evaluation, h);
+                    self.pid_evaluation.control
+                }
+            };
+            self.current = false;
+            self.plant.advance(t, h, u, self.inputs.d_ext)?;
+            self.periods += 1;
+        }
+        Ok(())
+    }
+
+    /// Checks a loop that did not come from [`SampledLoop::new`] (a decoded FMU state).
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        check("sample_period", self.period, Rule::Positive)?;
+        check("startTime", self.start, Rule::Finite)?;
+        self.inputs.validate()?;
+        self.plant.params().validate()?;
+        let state = self.plant.state();
+        check("x", state.position, Rule::Finite)?;
+        check("v", state.velocity, Rule::Finite)?;
+        check("z", state.bristle_deflection, Rule::Finite)?;
+        match &self.controller {
+            Controller::Adaptive(c) => {
+                c.params().validate()?;
+                c.reference.validate()?;
+                c.estimates().validate()
+            }
+            Controller::Pid(c) => {
+                c.params().validate()?;
+                c.reference.validate()?;
+                check("integral of e", c.integral(), Rule::Finite)
+            }
+        }
+    }
+}
+
 /// Checks every parameter of `config` without running it.
 pub fn validate(config: &LoopConfig) -> Result<(), ParameterError> {
     build(config).map(drop)
@@ -275,56 +531,16 @@ pub fn validate(config: &LoopConfig) -> Result<(), ParameterError> {
 ///
 /// Samples are taken at `t = 0, h, …, t_end` (the last one after the final step).
 pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopResult, LoopError> {
-    let (mut plant, mut controller) = build(config)?;
+    let (plant, controller) = build(config)?;
+    let mut sampled = SampledLoop::of(plant, controller, config.step, 0.0);
     let n = config.step_count();
-    let h = config.step;
     let mut recorder = Recorder::new(config.record_stride(), n + 1);
     let report_every = (n / 100).max(1);
-    // The adaptive law is evaluated in place: an evaluation holds the basis.
-    let mut evaluation = Evaluation::default();
     for k in 0..=n {
-        let t = k as f64 * h;
-        let state = *plant.state();
-        let y = Measurement {
-            position: state.position,
-            velocity: state.velocity,
-        };
+        recorder.push(sampled.sample());
         // After the last step only the sample is taken; nothing is advanced.
-        let advance = if k < n { h } else { 0.0 };
-        let mut sample = Sample {
-            t,
-            x: state.position,
-            z: state.bristle_deflection,
-            ..Sample::default()
-        };
-        match &mut controller {
-            Controller::Adaptive(c) => {
-                c.evaluate_into(t, y, &mut evaluation);
-                let (eval, est) = (&evaluation, c.estimates());
-                sample.xd = eval.reference.position;
-                sample.e = eval.error;
-                sample.u = eval.control;
-                sample.w_norm = c.weight_norm();
-                sample.sigma_hat = est.sigma_hat;
-                sample.m_hat = est.m_hat;
-                sample.phi_hat = est.phi_hat;
-                if advance > 0.0 {
-                    c.adapt(eval, y.velocity, advance);
-                }
-            }
-            Controller::Pid(c) => {
-                let eval = c.evaluate(t, y);
-                sample.xd = eval.reference.position;
-                sample.e = eval.error;
-                sample.u = eval.control;
-                if advance > 0.0 {
-                    c.advance(&eval, advance);
-                }
-            }
-        }
-        recorder.push(sample);
-        if advance > 0.0 {
-            plant.advance(t, advance, sample.u, 0.0)?;
+        if k < n {
+            sampled.advance(1)?;
         }
         if k % report_every == 0 {
             progress(k as f64 / n as f64);

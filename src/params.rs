@@ -15,6 +15,8 @@ pub enum Rule {
     AtMost(&'static str),
     /// Must lie in the closed range.
     Within(f64, f64),
+    /// Must be a whole number (one or more) of the given period, to a relative 1e-9.
+    WholePeriods(f64),
 }
 
 /// A parameter value that the model cannot run with.
@@ -36,6 +38,10 @@ impl fmt::Display for ParameterError {
             Rule::Within(lo, hi) => {
                 write!(f, "parameter `{name}` = {value} must lie in [{lo}, {hi}]")
             }
+            Rule::WholePeriods(period) => write!(
+                f,
+                "parameter `{name}` = {value} must be a whole number of sampling periods of {period} s"
+            ),
         }
     }
 }
@@ -53,12 +59,21 @@ pub fn check(name: &'static str, value: f64, rule: Rule) -> Result<(), Parameter
         Rule::Positive => value > 0.0,
         Rule::NonNegative => value >= 0.0,
         Rule::Within(lo, hi) => (lo..=hi).contains(&value),
+        Rule::WholePeriods(period) => whole_periods(value, period).is_some(),
     };
     if ok {
         Ok(())
     } else {
         err(rule)
     }
+}
+
+/// How many `period`s `span` is, if it is a whole number of them (at least one) to within a
+/// relative 1e-9 (the rounding of `k·period` summed by an importer).
+pub fn whole_periods(span: f64, period: f64) -> Option<u64> {
+    let count = (span / period).round();
+    let close = (count * period - span).abs() <= 1e-9 * span;
+    (count >= 1.0 && count < u64::MAX as f64 && close).then_some(count as u64)
 }
 
 #[cfg(test)]
@@ -79,5 +94,22 @@ mod tests {
         assert!(check("a", -1e-300, Rule::NonNegative).is_err());
         assert!(check("a", 2.0, Rule::Within(1.0, 2.0)).is_ok());
         assert!(check("a", 2.0000001, Rule::Within(1.0, 2.0)).is_err());
+    }
+
+    #[test]
+    fn whole_periods_counts_spans_of_one_or_more_periods_and_nothing_else() {
+        assert_eq!(whole_periods(1e-4, 1e-4), Some(1));
+        assert_eq!(whole_periods(1e-3, 1e-4), Some(10));
+        // 0.1 + 0.2 ≠ 0.3 in binary: a summed span is still whole.
+        assert_eq!(whole_periods(0.1 + 0.2, 0.1), Some(3));
+        assert_eq!(whole_periods(1.5e-4, 1e-4), None);
+        assert_eq!(whole_periods(0.4e-4, 1e-4), None);
+        assert_eq!(whole_periods(1e-3 * (1.0 + 1e-6), 1e-4), None);
+        let e = check("h", 2.5e-4, Rule::WholePeriods(1e-4)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("whole number of sampling periods of 0.0001 s"),
+            "{e}"
+        );
     }
 }

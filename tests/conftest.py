@@ -31,7 +31,7 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-MODEL_IDS = ("HddPlant", "HddAdaptiveController", "HddPidController")
+MODEL_IDS = ("HddPlant", "HddAdaptiveController", "HddPidController", "HddServoLoop")
 # Length of the native reference run [s]; the closed-loop tests compare over the same span.
 NATIVE_T_END = 1.0
 

@@ -57,6 +57,16 @@ PARAMETERS = {
 }
 
 
+# SPEC §7: the loop FMU has every parameter of the three, which law closes it and the period.
+PARAMETERS["HddServoLoop"] = {
+    **PARAMETERS["HddPlant"],
+    **PARAMETERS["HddAdaptiveController"],
+    **PARAMETERS["HddPidController"],
+    "controller": (0, None),
+    "sample_period": (1e-4, "s"),
+}
+
+
 def defaults(model_id):
     """`{name: default}` of one FMU's parameters."""
     return {name: value for name, (value, _) in PARAMETERS[model_id].items()}

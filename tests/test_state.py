@@ -17,6 +17,8 @@ def inputs_at(model_id, t):
             "u": 2.0 * math.sin(5.0 * t) + 0.3 * math.sin(37.0 * t),
             "d_ext": 0.05 * math.cos(11.0 * t),
         }
+    if model_id == "HddServoLoop":  # the loop closes itself: only its disturbance is open
+        return {"d_ext": 0.5 * math.cos(11.0 * t)}
     return {"x": 0.8 * math.sin(5.0 * t + 0.3) - 0.1, "v": 4.0 * math.cos(5.0 * t + 0.3)}
 
 
@@ -103,6 +105,7 @@ OTHER_PARAMETERS = {
     "HddPlant": {"m": 2.0, "d_amp": 0.0},
     "HddAdaptiveController": {"lambda": 3.0, "k": 2.0},
     "HddPidController": {"kp": 1.0, "ki": 0.0},
+    "HddServoLoop": {"m": 2.0, "lambda": 3.0, "sample_period": 1e-3},
 }
 
 

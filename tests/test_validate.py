@@ -19,6 +19,8 @@ INPUTS = {
     "HddPlant": {"u": "N", "d_ext": "N"},
     "HddAdaptiveController": {"x": "m", "v": "m/s", "xd": "m", "vd": "m/s", "ad": "m/s2"},
     "HddPidController": {"x": "m", "v": "m/s", "xd": "m", "vd": "m/s"},
+    # SPEC §7: the loop's open inputs.
+    "HddServoLoop": {"d_ext": "N", "xd": "m", "vd": "m/s", "ad": "m/s2"},
 }
 OUTPUTS = {
     "HddPlant": {"x": "m", "v": "m/s", "friction": "N", "z": "m"},
@@ -34,9 +36,14 @@ OUTPUTS = {
     },
     "HddPidController": {"u": "N", "e": "m", "x_ref": "m"},
 }
+# SPEC §7: the union of the plant's and the controllers' outputs.
+OUTPUTS["HddServoLoop"] = {
+    **OUTPUTS["HddPlant"], **OUTPUTS["HddAdaptiveController"], **OUTPUTS["HddPidController"]
+}
 # SI exponents (kg, m, s, rad) the declared units must have.
 BASE_UNITS = {
     "kg": (1, 0, 0, 0),
+    "s": (0, 0, 1, 0),
     "m": (0, 1, 0, 0),
     "m/s": (0, 1, -1, 0),
     "m/s2": (0, 1, -2, 0),
@@ -133,8 +140,9 @@ def test_parameters_match_spec_with_their_defaults(any_fmu):
     params = by_causality(any_fmu, "parameter")
     missing = set(expected) - set(params)
     assert not missing, f"parameters missing: {sorted(missing)}"
-    if any_fmu.model_id != "HddAdaptiveController":
-        # SPEC lists these two completely; the adaptive one adds its initial estimates.
+    if any_fmu.model_id not in ("HddAdaptiveController", "HddServoLoop"):
+        # SPEC lists these two completely; the adaptive one adds its initial estimates, and
+        # the loop has them too.
         assert set(params) == set(expected)
     for name, (default, unit) in expected.items():
         v = params[name]

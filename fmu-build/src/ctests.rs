@@ -28,7 +28,7 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
     header_checks(fmi_headers, &out)?;
     let unpacked = target_dir().join("fmu-unpacked");
     let mut dirs = Vec::new();
-    for id in ["HddPlant", "HddAdaptiveController", "HddPidController"] {
+    for (id, _) in models() {
         let dir = unpacked.join(id);
         unpack(&fmu_dir().join(format!("{id}.fmu")), &dir)?;
         dirs.push((id, dir));
@@ -140,15 +140,12 @@ impl Language {
     }
 }
 
-/// The three models: identifier and GUID, in the order the memory checks run them.
-fn models() -> [(&'static str, String); 3] {
-    use hdd_servo_fmu::fmi::model::{guid, Model};
-    use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
-    [
-        (PlantFmu::MODEL_IDENTIFIER, guid::<PlantFmu>()),
-        (AdaptiveFmu::MODEL_IDENTIFIER, guid::<AdaptiveFmu>()),
-        (PidFmu::MODEL_IDENTIFIER, guid::<PidFmu>()),
-    ]
+/// Every model: identifier and GUID, in the order the memory checks run them.
+fn models() -> Vec<(&'static str, String)> {
+    crate::models::all()
+        .iter()
+        .map(|m| (m.identifier, (m.guid)()))
+        .collect()
 }
 
 /// Life cycles per model in the memory checks (issue 11 asks for 1000).

@@ -4,7 +4,9 @@ use hdd_servo_fmu::fmi::description::{
     documentation_html, model_description_xml, model_description_xml_with_exchange,
 };
 use hdd_servo_fmu::fmi::model::{guid, Model, ModelExchange};
-use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
+use hdd_servo_fmu::models::{
+    adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu, servo_loop::LoopFmu,
+};
 
 /// One FMU: its identifier and the generators of what goes into its archive.
 #[derive(Clone, Copy)]
@@ -33,10 +35,11 @@ fn describe_with_exchange<M: ModelExchange>() -> FmuModel {
 }
 
 /// Every FMU, in the order they are built and reported.
-pub fn all() -> [FmuModel; 3] {
+pub fn all() -> [FmuModel; 4] {
     [
         describe_with_exchange::<PlantFmu>(),
         describe::<AdaptiveFmu>(),
         describe::<PidFmu>(),
+        describe::<LoopFmu>(),
     ]
 }

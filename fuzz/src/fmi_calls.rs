@@ -18,6 +18,7 @@ use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::pid::PidFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
+use hdd_servo_fmu::models::servo_loop::LoopFmu;
 use std::ffi::c_char;
 use std::ptr;
 
@@ -27,16 +28,18 @@ pub enum Kind {
     Plant,
     Adaptive,
     Pid,
+    Loop,
 }
 
 impl Kind {
-    const ALL: [Kind; 3] = [Kind::Plant, Kind::Adaptive, Kind::Pid];
+    pub const ALL: [Kind; 4] = [Kind::Plant, Kind::Adaptive, Kind::Pid, Kind::Loop];
 
     pub fn instantiate(self, name: &str) -> Fmu {
         match self {
             Kind::Plant => Fmu::product::<PlantFmu>(name),
             Kind::Adaptive => Fmu::product::<AdaptiveFmu>(name),
             Kind::Pid => Fmu::product::<PidFmu>(name),
+            Kind::Loop => Fmu::product::<LoopFmu>(name),
         }
     }
 
@@ -59,6 +62,7 @@ impl Kind {
             Kind::Plant => of::<PlantFmu>(),
             Kind::Adaptive => of::<AdaptiveFmu>(),
             Kind::Pid => of::<PidFmu>(),
+            Kind::Loop => of::<LoopFmu>(),
         }
     }
 }
@@ -282,8 +286,9 @@ pub fn run(data: &[u8]) {
 }
 
 pub fn execute(input: &Input) {
-    let main = Kind::ALL[usize::from(input.model) % 3];
-    let other = Kind::ALL[(usize::from(input.model) + 1) % 3];
+    let count = Kind::ALL.len();
+    let main = Kind::ALL[usize::from(input.model) % count];
+    let other = Kind::ALL[(usize::from(input.model) + 1) % count];
     let kinds = [main, main, other];
     let mut world = World {
         instances: kinds
@@ -295,7 +300,7 @@ pub fn execute(input: &Input) {
                 shadow: Shadow::fresh(),
             })
             .collect(),
-        pools: (0..3)
+        pools: (0..Kind::ALL.len())
             .map(|_| Pool {
                 slots: Default::default(),
                 buffers: Default::default(),
@@ -351,6 +356,16 @@ fn forbidden(op: &Op, phase: Phase) -> bool {
         }
         _ => false,
     }
+}
+
+/// What the loop FMU's refusal of a step says (its period is the default's in every run: no
+/// operation sets parameters by name).
+const LOOP_STEP_REFUSED: &str = "sampling periods of";
+
+/// Whether the loop FMU at its default period takes a step of `h`: whole periods, 1e7 at most.
+fn loop_step_is_whole(h: f64) -> bool {
+    let periods = (h / 1e-4).round();
+    (1.0..=1e7).contains(&periods) && (periods * 1e-4 - h).abs() <= 1e-9 * h
 }
 
 /// The argument errors of `fmi2DoStep`, which leave the state as it was.
@@ -532,8 +547,14 @@ impl World {
                     }
                     let stop = self.instances[i].shadow.stop;
                     let slack = TIME_TOLERANCE * now.abs().max(1.0);
-                    let clearly_valid =
-                        h.is_finite() && h > 0.0 && t == now && stop.is_none_or(|s| t + h <= s);
+                    // The loop FMU takes whole numbers of its sampling periods only (a model
+                    // error, unlike the layer's argument checks: the instance is then in Error).
+                    let whole = kind != Kind::Loop || loop_step_is_whole(h);
+                    let clearly_valid = whole
+                        && h.is_finite()
+                        && h > 0.0
+                        && t == now
+                        && stop.is_none_or(|s| t + h <= s);
                     let clearly_invalid = !(h.is_finite() && h > 0.0 && t.is_finite())
                         || (t - now).abs() > 2.0 * slack
                         || stop
@@ -547,7 +568,8 @@ impl World {
                     } else {
                         let log = self.instances[i].fmu.log.entries();
                         let message = log.last().map(|e| e.message.clone()).unwrap_or_default();
-                        let argument = STEP_ARGUMENT_ERRORS.iter().any(|s| message.contains(s));
+                        let argument = STEP_ARGUMENT_ERRORS.iter().any(|s| message.contains(s))
+                            && !message.contains(LOOP_STEP_REFUSED);
                         if clearly_valid {
                             assert!(!argument, "{what}: valid arguments refused: {message}");
                         }

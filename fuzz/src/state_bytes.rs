@@ -108,7 +108,7 @@ pub fn execute(input: &Input) {
 }
 
 fn kind(model: u8) -> Kind {
-    [Kind::Plant, Kind::Adaptive, Kind::Pid][usize::from(model) % 3]
+    Kind::ALL[usize::from(model) % Kind::ALL.len()]
 }
 
 /// The model's first Real input (value reference 0 in each of this library's models).

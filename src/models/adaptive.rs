@@ -16,7 +16,7 @@ use crate::adaptive::{
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, ParameterError, Rule};
 use crate::rbf::MAX_NODES_PER_AXIS;
-use crate::reference::ReferenceSample;
+use crate::reference::{Reference, ReferenceSample};
 use serde::{Deserialize, Serialize};
 
 /// The adaptive controller FMU: parameters and inputs as set, the controller and its time.
@@ -77,6 +77,12 @@ impl LawSignals {
 }
 
 impl AdaptiveFmu {
+    /// The parameters, the reference they select and the initial estimates as set (the loop
+    /// FMU builds its controller from them).
+    pub(crate) fn settings(&self) -> (AdaptiveParams, Reference, InitialEstimates) {
+        (self.params, self.reference.selected(), self.initial)
+    }
+
     /// Stores an external-reference input and hands the reference to the controller.
     fn set_reference_input(
         &mut self,

@@ -1,8 +1,9 @@
-//! The three FMUs: thin adapters from the plain-Rust models to [`crate::fmi::model::Model`].
+//! The FMUs: thin adapters from the plain-Rust models to [`crate::fmi::model::Model`].
 
 pub mod adaptive;
 pub mod pid;
 pub mod plant;
+pub mod servo_loop;
 mod table;
 
 use crate::fmi::registry::ModelEntry;
@@ -12,4 +13,5 @@ pub static REGISTRY: &[ModelEntry] = &[
     ModelEntry::with_model_exchange::<plant::PlantFmu>(),
     ModelEntry::of::<adaptive::AdaptiveFmu>(),
     ModelEntry::of::<pid::PidFmu>(),
+    ModelEntry::of::<servo_loop::LoopFmu>(),
 ];

@@ -10,7 +10,7 @@ use crate::adaptive::Measurement;
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, Rule};
 use crate::pid::{PidController, PidEvaluation, PidParams};
-use crate::reference::ReferenceSample;
+use crate::reference::{Reference, ReferenceSample};
 use serde::{Deserialize, Serialize};
 
 /// The PID controller FMU: parameters and inputs as set, the controller and its time.
@@ -41,6 +41,11 @@ impl Law for PidEvaluation {
 }
 
 impl PidFmu {
+    /// The gains and the reference they select as set (the loop FMU builds its PID from them).
+    pub(crate) fn settings(&self) -> (PidParams, Reference) {
+        (self.params, self.reference.selected())
+    }
+
     /// Stores an external-reference input and hands the reference to the controller.
     fn set_reference_input(
         &mut self,

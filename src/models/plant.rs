@@ -27,6 +27,11 @@ pub struct PlantFmu {
 }
 
 impl PlantFmu {
+    /// The parameters and the initial state as set (the loop FMU builds its plant from them).
+    pub(crate) fn settings(&self) -> (PlantParams, PlantState) {
+        (self.params, self.initial)
+    }
+
     /// The state the outputs report: the integrated one, or `(x0, v0, z0)` before initialization.
     fn state(&self) -> PlantState {
         self.plant.as_ref().map_or(self.initial, |p| *p.state())

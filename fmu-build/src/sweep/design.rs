@@ -237,7 +237,7 @@ pub struct ValidRange {
 impl ValidRange {
     fn of(rule: Option<Rule>) -> Self {
         let (lo, hi, lo_open) = match rule {
-            Some(Rule::Positive) => (0.0, f64::INFINITY, true),
+            Some(Rule::Positive | Rule::WholePeriods(_)) => (0.0, f64::INFINITY, true),
             Some(Rule::NonNegative) => (0.0, f64::INFINITY, false),
             Some(Rule::Within(lo, hi)) => (lo, hi, false),
             // Finite only (cross rules such as `AtMost` are checked at initialization).
