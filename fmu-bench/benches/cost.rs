@@ -254,10 +254,21 @@ fn loop_bench(b: &mut Bench, fmus: &LoopFmus) {
         (abi_rms - native_rms).abs() <= 1e-3 * native_rms,
         "RMS e through the C ABI {abi_rms} against native {native_rms}"
     );
+    let servo_loop_rms = fmus.run_servo_loop(H, steps).unwrap();
+    assert!(
+        (servo_loop_rms - abi_rms).abs() <= 1e-12 * abi_rms,
+        "RMS e through HddServoLoop {servo_loop_rms} against the two FMUs' {abi_rms}"
+    );
     let mut group = b.c.benchmark_group("loop");
     group.sampling_mode(SamplingMode::Flat).sample_size(10);
     group.bench_function("abi", |bencher| {
         bencher.iter(|| black_box(fmus.run(H, steps).unwrap()));
+    });
+    group.bench_function("servo_loop", |bencher| {
+        bencher.iter(|| black_box(fmus.run_servo_loop(H, steps).unwrap()));
+    });
+    group.bench_function("servo_loop_10", |bencher| {
+        bencher.iter(|| black_box(fmus.run_servo_loop(10.0 * H, steps / 10).unwrap()));
     });
     group.bench_function("native", |bencher| {
         bencher.iter(|| black_box(run(&config, |_| {}).unwrap()));
@@ -291,6 +302,23 @@ fn loop_bench(b: &mut Bench, fmus: &LoopFmus) {
             rt(fastest)
         ),
     );
+    for (id, periods) in [("servo_loop", 1), ("servo_loop_10", 10)] {
+        let ns = b.median("loop", id);
+        let calls = steps / periods;
+        b.row(
+            3,
+            format!("HddServoLoop.fmu, one DoStep per {periods} sampling period(s), {t_end} s"),
+            duration(ns),
+            format!(
+                "{:.0}× real time; {} per DoStep (get e; DoStep); {:.2}× the two FMUs' loop \
+                 through the C ABI, {:.2}× the native loop; RMS e {servo_loop_rms:.5} m",
+                rt(ns),
+                duration(ns / calls as f64),
+                ns / abi,
+                ns / native
+            ),
+        );
+    }
     b.row(
         3,
         "same loop natively (closed_loop::run)",

@@ -6,6 +6,7 @@ use hdd_servo_fmu::adaptive::AdaptiveParams;
 use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig};
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
+use hdd_servo_fmu::models::servo_loop::LoopFmu;
 use hdd_servo_fmu::plant::{Plant, PlantState};
 
 /// `HDD_BENCH_QUICK=1`: every span and repetition cut short, to prove the machinery in seconds.
@@ -103,6 +104,8 @@ pub fn native_plant_pass(controls: &Controls, h: f64, steps: usize) -> PlantCoun
 pub struct LoopFmus {
     pub plant: Fmu,
     pub controller: Fmu,
+    /// `HddServoLoop`: the same loop in one FMU.
+    pub servo_loop: Fmu,
 }
 
 impl LoopFmus {
@@ -110,7 +113,24 @@ impl LoopFmus {
         Ok(Self {
             plant: Fmu::load::<PlantFmu>()?,
             controller: Fmu::load::<AdaptiveFmu>()?,
+            servo_loop: Fmu::load::<LoopFmu>()?,
         })
+    }
+
+    /// The paper's loop as `HddServoLoop` runs it for an importer: `steps` steps of `h` (whole
+    /// sampling periods of 1e-4 s), `e` read after each; returns the RMS of `e` over the points
+    /// read, to check against the native loop.
+    pub fn run_servo_loop(&self, h: f64, steps: usize) -> Result<f64, AbiError> {
+        let mut servo_loop = self.servo_loop.instantiate::<LoopFmu>()?;
+        servo_loop.initialize(0.0)?;
+        let error = [vr::<LoopFmu>("e")?];
+        let mut squares = 0.0;
+        for k in 0..steps {
+            let [e] = servo_loop.get_reals(&error)?;
+            squares += e * e;
+            servo_loop.do_step(k as f64 * h, h)?;
+        }
+        Ok((squares / steps as f64).sqrt())
     }
 
     /// The paper's loop through the C ABI for `steps` steps of `h`; returns the RMS of the
