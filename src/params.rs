@@ -17,6 +17,8 @@ pub enum Rule {
     Within(f64, f64),
     /// Must be zero or of a magnitude within [`MAGNITUDE_MIN`, `MAGNITUDE_MAX`].
     Magnitude,
+    /// Must be a whole number (one or more) of the given period, to a relative 1e-9.
+    WholePeriods(f64),
 }
 
 /// The smallest non-zero magnitude a parameter may have: its reciprocal, and its products
@@ -51,6 +53,9 @@ impl fmt::Display for ParameterError {
                 f,
                 "parameter `{name}` = {value:e} must be {MAGNITUDE_RULE} (beyond it the \
                  model's arithmetic overflows)"
+            Rule::WholePeriods(period) => write!(
+                f,
+                "parameter `{name}` = {value} must be a whole number of sampling periods of {period} s"
             ),
         }
     }
@@ -70,12 +75,21 @@ pub fn check(name: &'static str, value: f64, rule: Rule) -> Result<(), Parameter
         Rule::NonNegative => value >= 0.0,
         Rule::Within(lo, hi) => (lo..=hi).contains(&value),
         Rule::Magnitude => value == 0.0 || (MAGNITUDE_MIN..=MAGNITUDE_MAX).contains(&value.abs()),
+        Rule::WholePeriods(period) => whole_periods(value, period).is_some(),
     };
     if ok {
         Ok(())
     } else {
         err(rule)
     }
+}
+
+/// How many `period`s `span` is, if it is a whole number of them (at least one) to within a
+/// relative 1e-9 (the rounding of `k·period` summed by an importer).
+pub fn whole_periods(span: f64, period: f64) -> Option<u64> {
+    let count = (span / period).round();
+    let close = (count * period - span).abs() <= 1e-9 * span;
+    (count >= 1.0 && count < u64::MAX as f64 && close).then_some(count as u64)
 }
 
 #[cfg(test)]
@@ -104,5 +118,22 @@ mod tests {
             assert_eq!(e.rule, Rule::Magnitude, "{bad}");
             assert!(e.to_string().contains("[1e-50, 1e50]"), "{e}");
         }
+    }
+
+    #[test]
+    fn whole_periods_counts_spans_of_one_or_more_periods_and_nothing_else() {
+        assert_eq!(whole_periods(1e-4, 1e-4), Some(1));
+        assert_eq!(whole_periods(1e-3, 1e-4), Some(10));
+        // 0.1 + 0.2 ≠ 0.3 in binary: a summed span is still whole.
+        assert_eq!(whole_periods(0.1 + 0.2, 0.1), Some(3));
+        assert_eq!(whole_periods(1.5e-4, 1e-4), None);
+        assert_eq!(whole_periods(0.4e-4, 1e-4), None);
+        assert_eq!(whole_periods(1e-3 * (1.0 + 1e-6), 1e-4), None);
+        let e = check("h", 2.5e-4, Rule::WholePeriods(1e-4)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("whole number of sampling periods of 0.0001 s"),
+            "{e}"
+        );
     }
 }
