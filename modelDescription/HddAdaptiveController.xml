@@ -83,28 +83,28 @@
     <ScalarVariable name="k" valueReference="14" description="Feedback gain k of the -k*r term (eq. 15); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_sigma" valueReference="15" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_sigma" valueReference="15" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0; 0 with sigma_hat0 = 0 switches the viscous estimate sigma_hat*dx/dt off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_m" valueReference="16" description="Adaptation gain k_m of m_hat (eq. 19); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_m" valueReference="16" description="Adaptation gain k_m of m_hat (eq. 19); must be &gt;= 0; 0 with m_hat0 = 0 switches the mass feed-forward m_hat*d2xr/dt2 off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_phi" valueReference="17" description="Adaptation gain k_phi of phi_hat (eq. 20); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_phi" valueReference="17" description="Adaptation gain k_phi of phi_hat (eq. 20); must be &gt;= 0; 0 with phi_hat0 = 0 switches the robust term phi_hat*sgn(r) off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_sigma" valueReference="18" description="Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_sigma" valueReference="18" description="Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_m" valueReference="19" description="Sigma-modification leakage sigma_m of m_hat (eq. 19); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_m" valueReference="19" description="Sigma-modification leakage sigma_m of m_hat (eq. 19); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_phi" valueReference="20" description="Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_phi" valueReference="20" description="Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="gamma" valueReference="21" description="Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gamma" valueReference="21" description="Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be &gt;= 0; 0 with W0 = 0 switches the network W_hat'*S off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_w" valueReference="22" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_w" valueReference="22" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
     <ScalarVariable name="rbf_nodes" valueReference="23" description="Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 21" causality="parameter" variability="fixed" initial="exact">

@@ -546,6 +546,57 @@ mod tests {
     }
 
     #[test]
+    fn zero_gains_and_starts_switch_each_part_of_eq_15_off() {
+        // Every adaptive part off: the law is −k·r alone, exactly, at every sample.
+        let off = AdaptiveParams {
+            k_sigma: 0.0,
+            k_m: 0.0,
+            k_phi: 0.0,
+            gamma: 0.0,
+            ..Default::default()
+        };
+        let mut c = AdaptiveController::with_zero_estimates(off, Reference::default()).unwrap();
+        for k in 0..200 {
+            let t = k as f64 * 1e-3;
+            let y = Measurement {
+                position: 0.4 * (7.0 * t).cos(),
+                velocity: -2.0 + 3.0 * t,
+            };
+            let eval = c.step(t, y, 1e-3);
+            assert_eq!(eval.control, -off.k * eval.filtered_error, "t = {t}");
+        }
+        assert_eq!(
+            *c.estimates(),
+            Estimates::uniform(0.0, 0.0, 0.0, 0.0, &off.lattice)
+        );
+        // One part off at a time: that estimate stays zero while the others adapt.
+        type Switch = fn(&mut AdaptiveParams);
+        type Estimate = fn(&Estimates) -> f64;
+        let parts: [(Switch, Estimate); 4] = [
+            (|p| p.k_sigma = 0.0, |e| e.sigma_hat),
+            (|p| p.k_m = 0.0, |e| e.m_hat),
+            (|p| p.k_phi = 0.0, |e| e.phi_hat),
+            (|p| p.gamma = 0.0, |e| e.weights.norm()),
+        ];
+        for (switch, estimate) in parts {
+            let mut params = AdaptiveParams::default();
+            switch(&mut params);
+            let mut c =
+                AdaptiveController::with_zero_estimates(params, Reference::default()).unwrap();
+            let y = Measurement {
+                position: 0.2,
+                velocity: 1.0,
+            };
+            c.step(0.0, y, 1e-3);
+            c.step(1e-3, y, 1e-3);
+            let e = c.estimates();
+            assert_eq!(estimate(e), 0.0);
+            let adapted = [e.sigma_hat, e.m_hat, e.phi_hat, e.weights.norm()];
+            assert_eq!(adapted.iter().filter(|v| **v != 0.0).count(), 3);
+        }
+    }
+
+    #[test]
     fn leakage_bounds_the_estimates_under_persistent_error() {
         // With r held the estimates converge to c/a, the σ-modification equilibrium.
         let mut c = controller();
