@@ -1,8 +1,8 @@
 //! `cargo xtask`: the project's build automation (an ordinary crate behind a cargo alias).
 //!
 //! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`,
-//! `sweep [options]`, `bench [--quick]`, `fuzz [options]`, `sanitize`; `cargo xtask help
-//! <command>` lists each one's options.
+//! `sweep [options]`, `ablation [options]`, `bench [--quick]`, `fuzz [options]`, `sanitize`;
+//! `cargo xtask help <command>` lists each one's options.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,12 +24,14 @@ mod toolchain;
 mod venv;
 mod workspace;
 
+mod ablation;
 mod plots;
 mod readme;
 mod report;
 mod reproduce;
 mod ssp;
 mod sweep;
+mod tune;
 
 /// The project's build automation: tests, code generation, FMU packaging, the paper's
 /// experiment and robustness sweeps.
@@ -58,6 +60,7 @@ enum Command {
     PackageFmu,
     Reproduce(reproduce::ReproduceArgs),
     Sweep(sweep::run::SweepArgs),
+    Ablation(ablation::AblationArgs),
     /// Runs the benches of fmu-bench/ and prints one summary table
     Bench(bench::Options),
     /// Runs the libFuzzer targets of fuzz/ (cargo-fuzz installed on first use)
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::PackageFmu => package::package_fmus().map(drop).map_err(Into::into),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Sweep(args) => sweep::run::run(args),
+        Command::Ablation(args) => ablation::run(args),
         Command::Bench(options) => bench::run_command(options).map_err(Into::into),
         Command::Fuzz(args) => fuzz::run_command(args).map_err(Into::into),
         Command::Sanitize => ctests::sanitize_command().map_err(Into::into),
@@ -109,6 +113,8 @@ mod tests {
         assert!(matches!(cli.command, Command::Reproduce(_)));
         let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4"]).unwrap();
         assert!(matches!(cli.command, Command::Sweep(_)));
+        let cli = Cli::try_parse_from(["xtask", "ablation", "--grid", "3"]).unwrap();
+        assert!(matches!(cli.command, Command::Ablation(_)));
         let cli = Cli::try_parse_from(["xtask", "bench", "--quick"]).unwrap();
         assert!(matches!(
             cli.command,

@@ -51,7 +51,7 @@ pub(crate) fn register_fonts() -> Result<(), PlotError> {
 }
 
 /// One curve of a panel.
-struct Line {
+pub(crate) struct Line {
     label: String,
     color: RGBColor,
     dashed: bool,
@@ -59,7 +59,7 @@ struct Line {
 }
 
 impl Line {
-    fn new(
+    pub(crate) fn new(
         label: impl Into<String>,
         color: RGBColor,
         trace: &[Sample],
@@ -73,7 +73,7 @@ impl Line {
         }
     }
 
-    fn dashed(self) -> Self {
+    pub(crate) fn dashed(self) -> Self {
         Self {
             dashed: true,
             ..self
@@ -82,7 +82,7 @@ impl Line {
 }
 
 /// One chart of a figure.
-struct Panel {
+pub(crate) struct Panel {
     title: String,
     y_label: String,
     /// Time window shown; `None` is the whole run.
@@ -91,7 +91,11 @@ struct Panel {
 }
 
 impl Panel {
-    fn new(title: impl Into<String>, y_label: impl Into<String>, lines: Vec<Line>) -> Self {
+    pub(crate) fn new(
+        title: impl Into<String>,
+        y_label: impl Into<String>,
+        lines: Vec<Line>,
+    ) -> Self {
         Self {
             title: title.into(),
             y_label: y_label.into(),
@@ -195,7 +199,7 @@ fn draw_panel(
 }
 
 /// Draws `panels` stacked in one PNG under `caption`.
-fn draw_figure(path: &Path, caption: &str, panels: &[Panel]) -> Result<(), PlotError> {
+pub(crate) fn draw_figure(path: &Path, caption: &str, panels: &[Panel]) -> Result<(), PlotError> {
     let draw = || -> Result<(), DrawError> {
         let root = BitMapBackend::new(path, SIZE).into_drawing_area();
         root.fill(&WHITE)?;
@@ -225,7 +229,12 @@ const LAMBDA_COLORS: [RGBColor; 6] = [
 ];
 
 /// `whole`, and below it `zoom` over `[from, t_end]` when the run reaches that far.
-fn with_zoom(whole: Panel, zoom: impl FnOnce() -> Panel, from: f64, t_end: f64) -> Vec<Panel> {
+pub(crate) fn with_zoom(
+    whole: Panel,
+    zoom: impl FnOnce() -> Panel,
+    from: f64,
+    t_end: f64,
+) -> Vec<Panel> {
     if t_end > from {
         vec![whole, zoom().window(from..t_end)]
     } else {

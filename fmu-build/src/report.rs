@@ -90,9 +90,14 @@ pub fn write_summary(
 
 /// Writes the run's trace as `<label>.csv` into `dir`; floats at full (round-trip) precision.
 pub fn write_trace(dir: &Path, run: &RunRecord) -> io::Result<()> {
-    let mut out = BufWriter::new(File::create(dir.join(run.kind.trace_file()))?);
+    write_trace_named(dir, &run.kind.trace_file(), &run.trace)
+}
+
+/// Writes `trace` as `dir/name` in the format of [`write_trace`].
+pub fn write_trace_named(dir: &Path, name: &str, trace: &[Sample]) -> io::Result<()> {
+    let mut out = BufWriter::new(File::create(dir.join(name))?);
     writeln!(out, "{}", Sample::CSV_HEADER)?;
-    for s in &run.trace {
+    for s in trace {
         writeln!(out, "{}", s.csv_row())?;
     }
     out.flush()
@@ -224,14 +229,23 @@ pub fn markdown_table(runs: &[RunRecord]) -> String {
         "final m̂ (kg)".to_owned(),
         "final φ̂ (N)".to_owned(),
     ];
+    markdown(&header, rows(runs))
+}
+
+/// A GitHub markdown table: the first two columns (names) left-aligned, the others (numbers)
+/// right-aligned.
+pub fn markdown<R: AsRef<[String]>>(
+    header: &[String],
+    rows: impl IntoIterator<Item = R>,
+) -> String {
     let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
-    let mut text = line(&header);
+    let mut text = line(header);
     let rule: Vec<String> = (0..header.len())
         .map(|c| if c < 2 { "---" } else { "---:" }.to_owned())
         .collect();
     text.push_str(&line(&rule));
-    for row in rows(runs) {
-        text.push_str(&line(&row));
+    for row in rows {
+        text.push_str(&line(row.as_ref()));
     }
     text
 }
