@@ -184,7 +184,8 @@ impl Variant {
         matches!(self, Self::Pid | Self::PidTuned | Self::PidTunedLimited)
     }
 
-    /// The run: `base`'s timing and `--param` values, then the switches, or the PID's gains
+    /// The run: `base`'s timing, `--param` values and (for the law) λ, then the switches, or the
+    /// PID's gains
     /// (`gains`, for the tuned runs) and the actuator limit `bound`.
     pub fn experiment(self, base: &Experiment, bound: f64, gains: Option<Gains>) -> Experiment {
         if let Some(effort) = self.search(bound) {
@@ -204,7 +205,7 @@ impl Variant {
         let kind = if self.is_pid() {
             RunKind::PAPER_PID
         } else {
-            RunKind::Adaptive { lambda: 1.0 }
+            base.kind
         };
         Experiment {
             kind,
@@ -285,7 +286,6 @@ impl Summary {
         serde_json::from_str(&serde_json::to_string(self)?)
     }
 
-    #[cfg(test)]
     pub fn load(path: &Path) -> Result<Self, Box<dyn Error>> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)

@@ -25,6 +25,7 @@ mod venv;
 mod workspace;
 
 mod ablation;
+mod ablation_sweep;
 mod plots;
 mod readme;
 mod report;

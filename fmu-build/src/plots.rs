@@ -219,7 +219,7 @@ pub(crate) const ADAPTIVE: RGBColor = RGBColor(31, 89, 180);
 pub(crate) const PID: RGBColor = RGBColor(214, 39, 40);
 const REFERENCE: RGBColor = BLACK;
 /// One colour per λ of Fig. 5, light to dark in λ's order.
-const LAMBDA_COLORS: [RGBColor; 6] = [
+pub(crate) const LAMBDA_COLORS: [RGBColor; 6] = [
     RGBColor(230, 159, 0),
     RGBColor(0, 158, 115),
     RGBColor(86, 180, 233),

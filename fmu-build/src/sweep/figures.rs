@@ -156,14 +156,31 @@ fn draw_ecdf(
     controllers: &[Controller],
     results: &[ResultRow],
 ) -> Result<(), PlotError> {
-    let curves: Vec<(Controller, Vec<f64>)> = controllers
+    let curves: Vec<(String, RGBColor, Vec<f64>)> = controllers
         .iter()
-        .map(|&c| (c, errors(results, c).into_values().collect()))
+        .map(|&c| {
+            let values: Vec<f64> = errors(results, c).into_values().collect();
+            let name = format!("{} ({} drives)", label(c), values.len());
+            (name, color(c), values)
+        })
         .collect();
-    let x_range = log_range(curves.iter().flat_map(|(_, v)| v.iter().copied()));
-    chart(
+    draw_error_ecdfs(
         path,
         "RMS tracking error across the sampled drives (ECDF)",
+        &curves,
+    )
+}
+
+/// One ECDF of RMS errors per named, coloured set of values, on a log axis.
+pub(crate) fn draw_error_ecdfs(
+    path: &Path,
+    caption: &str,
+    curves: &[(String, RGBColor, Vec<f64>)],
+) -> Result<(), PlotError> {
+    let x_range = log_range(curves.iter().flat_map(|(_, _, v)| v.iter().copied()));
+    chart(
+        path,
+        caption,
         (log_axis(x_range), 0.0..1.05),
         (
             "RMS e over [0, t_end] [m] (log scale)",
@@ -172,11 +189,11 @@ fn draw_ecdf(
         (12, 12),
         SeriesLabelPosition::LowerRight,
         |chart| {
-            for (controller, values) in &curves {
-                let c = color(*controller);
+            for (name, c, values) in curves {
+                let c = *c;
                 chart
                     .draw_series(LineSeries::new(ecdf(values), c.stroke_width(3)))?
-                    .label(format!("{} ({} drives)", label(*controller), values.len()))
+                    .label(name.as_str())
                     .legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 24, y)], c.stroke_width(3))
                     });

@@ -68,6 +68,11 @@ pub struct SweepArgs {
     /// Output folder [default: target/sweep/ in the workspace]
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Run these runs of `cargo xtask ablation` on every drive instead of the two controllers
+    /// (a comma list: full, no-network, …, pid-tuned), paired, into variants.csv, variants.json
+    /// and variants_rms_ecdf.png
+    #[arg(long, value_enum, value_name = "V", value_delimiter = ',')]
+    variant: Vec<crate::ablation::Variant>,
     /// Copy summary.json and the figures to docs/ and rewrite README.md's "Robustness across
     /// drives" block (the default design only)
     #[arg(long)]
@@ -110,7 +115,12 @@ impl SweepArgs {
 
 /// The experiment of one sample under one controller: the design's timing, λ or the paper's
 /// PID gains, the sample's values as start values; no trace beyond the first and last samples.
-fn experiment(design: &Design, plan: &Plan, sample: &Sample, controller: Controller) -> Experiment {
+pub(crate) fn experiment(
+    design: &Design,
+    plan: &Plan,
+    sample: &Sample,
+    controller: Controller,
+) -> Experiment {
     let kind = match controller {
         Controller::Adaptive => RunKind::Adaptive {
             lambda: design.lambda,
@@ -204,6 +214,9 @@ pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
     // Refused before the FMUs are built.
     design.plan()?;
     let out = args.out.clone().unwrap_or_else(|| default_out("sweep"));
+    if !args.variant.is_empty() {
+        return crate::ablation_sweep::run(&design, &args.variant, &out, args.update_docs);
+    }
     package_fmus()?;
     let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?;
     let threads = rayon::current_num_threads();
