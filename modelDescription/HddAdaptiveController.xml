@@ -77,73 +77,73 @@
     <ScalarVariable name="phi_hat" valueReference="12" description="Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="lambda" valueReference="13" description="Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="lambda" valueReference="13" description="Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="1/s" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k" valueReference="14" description="Feedback gain k of the -k*r term (eq. 15); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k" valueReference="14" description="Feedback gain k of the -k*r term (eq. 15); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_sigma" valueReference="15" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0; 0 with sigma_hat0 = 0 switches the viscous estimate sigma_hat*dx/dt off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_sigma" valueReference="15" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with sigma_hat0 = 0 switches the viscous estimate sigma_hat*dx/dt off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_m" valueReference="16" description="Adaptation gain k_m of m_hat (eq. 19); must be &gt;= 0; 0 with m_hat0 = 0 switches the mass feed-forward m_hat*d2xr/dt2 off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_m" valueReference="16" description="Adaptation gain k_m of m_hat (eq. 19); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with m_hat0 = 0 switches the mass feed-forward m_hat*d2xr/dt2 off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_phi" valueReference="17" description="Adaptation gain k_phi of phi_hat (eq. 20); must be &gt;= 0; 0 with phi_hat0 = 0 switches the robust term phi_hat*sgn(r) off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_phi" valueReference="17" description="Adaptation gain k_phi of phi_hat (eq. 20); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with phi_hat0 = 0 switches the robust term phi_hat*sgn(r) off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_sigma" valueReference="18" description="Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_sigma" valueReference="18" description="Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_m" valueReference="19" description="Sigma-modification leakage sigma_m of m_hat (eq. 19); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_m" valueReference="19" description="Sigma-modification leakage sigma_m of m_hat (eq. 19); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_phi" valueReference="20" description="Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_phi" valueReference="20" description="Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="gamma" valueReference="21" description="Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be &gt;= 0; 0 with W0 = 0 switches the network W_hat'*S off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gamma" valueReference="21" description="Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with W0 = 0 switches the network W_hat'*S off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_w" valueReference="22" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_w" valueReference="22" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
     <ScalarVariable name="rbf_nodes" valueReference="23" description="Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 21" causality="parameter" variability="fixed" initial="exact">
       <Integer start="5"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_x_span" valueReference="24" description="Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_x_span" valueReference="24" description="Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="1.5"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_v_span" valueReference="25" description="Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_v_span" valueReference="25" description="Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="7.5"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_width" valueReference="26" description="Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_width" valueReference="26" description="Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real start="3.75"/>
     </ScalarVariable>
-    <ScalarVariable name="boundary_layer" valueReference="27" description="Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="boundary_layer" valueReference="27" description="Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u_max" valueReference="28" description="Actuator limit |u| &lt;= u_max; 0 means no limit (the paper's law)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="u_max" valueReference="28" description="Actuator limit |u| &lt;= u_max; 0 means no limit (the paper's law); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ref_amplitude" valueReference="29" description="Amplitude A of the internal reference xd = A*sin(omega*t)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ref_amplitude" valueReference="29" description="Amplitude A of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ref_omega" valueReference="30" description="Angular frequency omega of the internal reference xd = A*sin(omega*t)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ref_omega" valueReference="30" description="Angular frequency omega of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="5.0"/>
     </ScalarVariable>
     <ScalarVariable name="external_reference" valueReference="31" description="false: track the internal A*sin(omega*t); true: track the inputs xd, vd, ad" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_hat0" valueReference="32" description="Initial estimate sigma_hat(0) (eq. 18)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_hat0" valueReference="32" description="Initial estimate sigma_hat(0) (eq. 18); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="m_hat0" valueReference="33" description="Initial estimate m_hat(0) (eq. 19)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="m_hat0" valueReference="33" description="Initial estimate m_hat(0) (eq. 19); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="phi_hat0" valueReference="34" description="Initial estimate phi_hat(0) (eq. 20)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="phi_hat0" valueReference="34" description="Initial estimate phi_hat(0) (eq. 20); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="W0" valueReference="35" description="Initial value of every RBF network weight W_hat_i(0) (eq. 21)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="W0" valueReference="35" description="Initial value of every RBF network weight W_hat_i(0) (eq. 21); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
   </ModelVariables>

@@ -101,121 +101,121 @@
     <ScalarVariable name="sample_period" valueReference="17" description="Sampling period T_s of the controller: the law is evaluated at t0 + k*T_s and its u held in between; every communication step must be a whole number of periods; must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" start="0.0001"/>
     </ScalarVariable>
-    <ScalarVariable name="m" valueReference="18" description="Inertial mass m of the actuator (eq. 1); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="m" valueReference="18" description="Inertial mass m of the actuator (eq. 1); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma0" valueReference="19" description="Bristle stiffness sigma0 (eq. 2, 3); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma0" valueReference="19" description="Bristle stiffness sigma0 (eq. 2, 3); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/m" start="100000.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma1" valueReference="20" description="Bristle damping sigma1 (eq. 3); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma1" valueReference="20" description="Bristle damping sigma1 (eq. 3); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="316.22776601683796"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma2" valueReference="21" description="Viscous friction coefficient sigma2 (eq. 3); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma2" valueReference="21" description="Viscous friction coefficient sigma2 (eq. 3); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="0.4"/>
     </ScalarVariable>
-    <ScalarVariable name="fc" valueReference="22" description="Coulomb friction level fc of the Stribeck curve g (eq. 2); must be &gt; 0 and &lt;= fs" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="fc" valueReference="22" description="Coulomb friction level fc of the Stribeck curve g (eq. 2); must be &gt; 0 and &lt;= fs; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="fs" valueReference="23" description="Stiction level fs of the Stribeck curve g (eq. 2); must be &gt; 0 and &gt;= fc" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="fs" valueReference="23" description="Stiction level fs of the Stribeck curve g (eq. 2); must be &gt; 0 and &gt;= fc; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="1.5"/>
     </ScalarVariable>
-    <ScalarVariable name="vs" valueReference="24" description="Stribeck velocity vs of the Stribeck curve g (eq. 2); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="vs" valueReference="24" description="Stribeck velocity vs of the Stribeck curve g (eq. 2); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0.001"/>
     </ScalarVariable>
-    <ScalarVariable name="kappa" valueReference="25" description="Position dependence kappa of alpha = sigma0/g*(1 + kappa*x^2/(1 + x^2)) (eq. 2, Remark 1); 0 is plain LuGre; must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="kappa" valueReference="25" description="Position dependence kappa of alpha = sigma0/g*(1 + kappa*x^2/(1 + x^2)) (eq. 2, Remark 1); 0 is plain LuGre; must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="d_amp" valueReference="26" description="Amplitude of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="d_amp" valueReference="26" description="Amplitude of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="d_omega" valueReference="27" description="Angular frequency of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="d_omega" valueReference="27" description="Angular frequency of the built-in disturbance d(t) = d_amp*sin(d_omega*t) (eq. 1); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="20.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x0" valueReference="28" description="Initial position x(0)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="x0" valueReference="28" description="Initial position x(0); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="v0" valueReference="29" description="Initial velocity dx/dt(0)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="v0" valueReference="29" description="Initial velocity dx/dt(0); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="z0" valueReference="30" description="Initial bristle deflection z(0) (eq. 4); |z0| &lt;= fs/sigma0 keeps Lemma 1's bound" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="z0" valueReference="30" description="Initial bristle deflection z(0) (eq. 4); |z0| &lt;= fs/sigma0 keeps Lemma 1's bound; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="lambda" valueReference="31" description="Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="lambda" valueReference="31" description="Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="1/s" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k" valueReference="32" description="Feedback gain k of the -k*r term (eq. 15); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k" valueReference="32" description="Feedback gain k of the -k*r term (eq. 15); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_sigma" valueReference="33" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_sigma" valueReference="33" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with sigma_hat0 = 0 switches the viscous estimate sigma_hat*dx/dt off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_m" valueReference="34" description="Adaptation gain k_m of m_hat (eq. 19); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_m" valueReference="34" description="Adaptation gain k_m of m_hat (eq. 19); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with m_hat0 = 0 switches the mass feed-forward m_hat*d2xr/dt2 off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_phi" valueReference="35" description="Adaptation gain k_phi of phi_hat (eq. 20); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_phi" valueReference="35" description="Adaptation gain k_phi of phi_hat (eq. 20); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with phi_hat0 = 0 switches the robust term phi_hat*sgn(r) off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_sigma" valueReference="36" description="Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_sigma" valueReference="36" description="Sigma-modification leakage sigma_sigma of sigma_hat (eq. 18, written sigma_theta in the paper); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_m" valueReference="37" description="Sigma-modification leakage sigma_m of m_hat (eq. 19); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_m" valueReference="37" description="Sigma-modification leakage sigma_m of m_hat (eq. 19); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_phi" valueReference="38" description="Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_phi" valueReference="38" description="Sigma-modification leakage sigma_phi of phi_hat (eq. 20); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <ScalarVariable name="gamma" valueReference="39" description="Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gamma" valueReference="39" description="Weight adaptation gain gamma of Gamma = gamma*I (eq. 21); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with W0 = 0 switches the network W_hat'*S off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_w" valueReference="40" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_w" valueReference="40" description="Sigma-modification leakage sigma_w of the weights W_hat (eq. 21); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 switches it off" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0"/>
     </ScalarVariable>
     <ScalarVariable name="rbf_nodes" valueReference="41" description="Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 21" causality="parameter" variability="fixed" initial="exact">
       <Integer start="5"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_x_span" valueReference="42" description="Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_x_span" valueReference="42" description="Half-range of the RBF centres along x: centres evenly spaced over [-rbf_x_span, rbf_x_span] (eq. 6); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="1.5"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_v_span" valueReference="43" description="Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be &gt;= 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_v_span" valueReference="43" description="Half-range of the RBF centres along dx/dt: centres evenly spaced over [-rbf_v_span, rbf_v_span] (eq. 6); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="7.5"/>
     </ScalarVariable>
-    <ScalarVariable name="rbf_width" valueReference="44" description="Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be &gt; 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="rbf_width" valueReference="44" description="Gaussian width eta of the RBF nodes s_i = exp(-|zeta - mu_i|^2/eta^2) (eq. 6); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real start="3.75"/>
     </ScalarVariable>
-    <ScalarVariable name="boundary_layer" valueReference="45" description="Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="boundary_layer" valueReference="45" description="Boundary-layer width epsilon: sgn(r) in eq. 15 becomes tanh(r/epsilon); 0 keeps sgn (the paper's law); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u_max" valueReference="46" description="Actuator limit |u| &lt;= u_max; 0 means no limit (the paper's law)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="u_max" valueReference="46" description="Actuator limit |u| &lt;= u_max; 0 means no limit (the paper's law); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ref_amplitude" valueReference="47" description="Amplitude A of the internal reference xd = A*sin(omega*t)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ref_amplitude" valueReference="47" description="Amplitude A of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="1.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ref_omega" valueReference="48" description="Angular frequency omega of the internal reference xd = A*sin(omega*t)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ref_omega" valueReference="48" description="Angular frequency omega of the internal reference xd = A*sin(omega*t); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="5.0"/>
     </ScalarVariable>
     <ScalarVariable name="external_reference" valueReference="49" description="false: track the internal A*sin(omega*t); true: track the inputs xd, vd, ad" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
     </ScalarVariable>
-    <ScalarVariable name="sigma_hat0" valueReference="50" description="Initial estimate sigma_hat(0) (eq. 18)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sigma_hat0" valueReference="50" description="Initial estimate sigma_hat(0) (eq. 18); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="m_hat0" valueReference="51" description="Initial estimate m_hat(0) (eq. 19)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="m_hat0" valueReference="51" description="Initial estimate m_hat(0) (eq. 19); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="phi_hat0" valueReference="52" description="Initial estimate phi_hat(0) (eq. 20)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="phi_hat0" valueReference="52" description="Initial estimate phi_hat(0) (eq. 20); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="W0" valueReference="53" description="Initial value of every RBF network weight W_hat_i(0) (eq. 21)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="W0" valueReference="53" description="Initial value of every RBF network weight W_hat_i(0) (eq. 21); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="kp" valueReference="54" description="Proportional gain Kp" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="kp" valueReference="54" description="Proportional gain Kp; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/m" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="ki" valueReference="55" description="Integral gain Ki" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="ki" valueReference="55" description="Integral gain Ki; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/(m.s)" start="10.0"/>
     </ScalarVariable>
-    <ScalarVariable name="kd" valueReference="56" description="Derivative gain Kd" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="kd" valueReference="56" description="Derivative gain Kd; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.s/m" start="10.0"/>
     </ScalarVariable>
   </ModelVariables>

@@ -53,6 +53,7 @@ impl fmt::Display for ParameterError {
                 f,
                 "parameter `{name}` = {value:e} must be {MAGNITUDE_RULE} (beyond it the \
                  model's arithmetic overflows)"
+            ),
             Rule::WholePeriods(period) => write!(
                 f,
                 "parameter `{name}` = {value} must be a whole number of sampling periods of {period} s"
