@@ -1,25 +1,35 @@
 #!/usr/bin/env python3
-"""A robustness sweep of the HDD servo FMUs on a Dask cluster: every sample's closed loop with fmpy.
+"""A robustness sweep of the HDD servo FMUs on a Dask cluster, at the project's own sweep's speed.
 
     python examples/sweep_dask.py SAMPLES_CSV --out DIR [--scheduler ADDRESS] [--workers N]
-                                  [--fmu-dir DIR]
+                                  [--fmu-dir DIR] [--engine lab|fmpy] [--lab PATH]
+                                  [--chunk N] [--timing FILE.json]
 
 SAMPLES_CSV is a `samples.csv` as `cargo xtask sweep` writes it: a header `sample,<name>,...`
 and one row per drive with the values of the swept FMU parameters. The run settings travel
-beside it in `design.json` (`t_end`, `step`, `controllers`, `lambda`). Each sample runs on a
-`dask.distributed` worker once per controller, and `DIR/results.csv` gets one row per sample and
-controller in the Rust sweep's format: RMS e over [0, t_end], RMS e over t >= 5 s, max |e| after
-2 s, RMS u, max |u|, the adaptive law's final estimates, the status and, when the FMU refused a
-value or a step failed, the FMU's logged message as the reason.
+beside it in `design.json` (`t_end`, `step`, `controllers`, `lambda`). The samples run on
+`dask.distributed` workers, once per controller, and `DIR/results.csv` gets one row per sample
+and controller in the Rust sweep's format: RMS e over [0, t_end], RMS e over t >= 5 s, max |e|
+after 2 s, RMS u, max |u|, the adaptive law's final estimates, the status and, when the FMU
+refused a value or a step failed, the FMU's logged message as the reason.
 
-Like fmpy's own parameter-variation example, the FMUs are extracted once and reused: here once
-per worker process (a cache keyed by the FMU's path), so every worker must see `--fmu-dir` at the
-same path (a shared file system on a real cluster). Without `--scheduler` the script starts a
-`LocalCluster` of `--workers` processes (default: one per core) with one thread each.
+Two engines run a worker's samples:
 
-The loop is the standard's Gauss-Seidel co-simulation sequence at every communication point
-t_k = k*h: get the plant's x, v -> set them on the controller -> controller doStep(t_k, h) ->
-get its u (the law at t_k, held over the step) -> set u on the plant -> plant doStep(t_k, h).
+- `lab` (the default): each task hands a chunk of `--chunk` samples (default: two chunks per
+  worker thread) to the project's sweep program, `lab sweep-samples` (built by `cargo xtask
+  sweep`, or `cargo build --release -p hdd-lab`), on one thread. The rows are the ones `cargo
+  xtask sweep` writes, byte for byte, at its speed per core. Every worker must see `--lab` and
+  `--fmu-dir` at the same paths (a shared file system on a real cluster).
+- `fmpy`: the loop in Python with fmpy, one call per FMU per communication step, for a cluster
+  that has the FMUs but not the lab binary (about 15 times slower per core). Like fmpy's own
+  parameter-variation example, the FMUs are extracted once per worker process and reused. Its
+  loop is the standard's Gauss-Seidel sequence at every communication point t_k = k*h: get the
+  plant's x, v -> set them on the controller -> controller doStep(t_k, h) -> get its u (the law
+  at t_k, held over the step) -> set u on the plant -> plant doStep(t_k, h).
+
+Without `--scheduler` the script starts a `LocalCluster` of `--workers` processes (default: one
+per core) with one thread each. `--timing` writes the wall time of the runs (after the cluster is
+up) as JSON: samples, threads, seconds, samples per second per thread.
 """
 
 import argparse
@@ -29,6 +39,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import threading
@@ -52,10 +63,11 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "target" / "fmu"
+DEFAULT_LAB = Path(__file__).resolve().parent.parent / "target" / "release" / "lab"
 PLANT = "HddPlant"
 CONTROLLERS = {"adaptive": "HddAdaptiveController", "pid": "HddPidController"}
 ESTIMATES = ("W_norm", "sigma_hat", "m_hat", "phi_hat")
-# results.csv's columns, in the Rust sweep's order (fmu-build/src/sweep/records.rs).
+# results.csv's columns, in the Rust sweep's order (lab/src/sweep/records.rs).
 COLUMNS = (
     "sample", "controller", "status", "rms_error", "rms_error_after_5s", "max_abs_error_after_2s",
     "rms_u", "max_abs_u", "final_W_norm", "final_sigma_hat", "final_m_hat", "final_phi_hat",
@@ -306,6 +318,27 @@ def run_sample(index, parameters, settings, fmu_dir):
     return rows
 
 
+def run_chunk(samples, settings, fmu_dir, lab):
+    """The `lab` engine: samples [(index, {name: value})] through `lab sweep-samples` on one
+    thread, in a scratch folder of this worker; returns the results.csv it wrote (header first)."""
+    with tempfile.TemporaryDirectory(prefix="sweep-chunk-") as scratch:
+        scratch = Path(scratch)
+        names = list(samples[0][1])
+        with open(scratch / "samples.csv", "w", newline="") as f:
+            writer = csv.writer(f, lineterminator="\n")
+            writer.writerow(["sample", *names])
+            # repr is the shortest text that reads back as the same float, as Rust writes it.
+            writer.writerows([index, *(repr(values[n]) for n in names)] for index, values in samples)
+        (scratch / "design.json").write_text(json.dumps(settings))
+        command = [str(lab), "sweep-samples", str(scratch / "samples.csv"),
+                   "--out", str(scratch / "results.csv"), "--fmu-dir", str(fmu_dir)]  # fmt: skip
+        env = dict(os.environ, RAYON_NUM_THREADS="1")
+        done = subprocess.run(command, capture_output=True, text=True, env=env)
+        if done.returncode != 0:
+            raise RuntimeError(f"`{' '.join(command)}` failed: {done.stderr.strip()}")
+        return (scratch / "results.csv").read_text()
+
+
 # --- on the client ---------------------------------------------------------------------------
 
 
@@ -363,10 +396,26 @@ def parse_args(argv):
                         help="worker processes of the LocalCluster (default: one per core)")  # fmt: skip
     parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
                         help=f"folder with the FMUs, as the workers see it (default {DEFAULT_FMU_DIR})")  # fmt: skip
+    parser.add_argument("--engine", choices=("lab", "fmpy"), default="lab",
+                        help="lab: chunks through `lab sweep-samples` (default); fmpy: the loop in Python")  # fmt: skip
+    parser.add_argument("--lab", type=Path, default=DEFAULT_LAB,
+                        help=f"the lab binary, as the workers see it (default {DEFAULT_LAB})")  # fmt: skip
+    parser.add_argument("--chunk", type=int,
+                        help="samples per task of the lab engine (default: two tasks per worker thread)")  # fmt: skip
+    parser.add_argument("--timing", type=Path, metavar="FILE.json",
+                        help="write the wall time of the runs as JSON")  # fmt: skip
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error("--workers must be >= 1")
+    if args.chunk is not None and args.chunk < 1:
+        parser.error("--chunk must be >= 1")
     return args
+
+
+def chunks(samples, size):
+    """The samples in index order, cut into runs of `size`."""
+    ordered = sorted(samples, key=lambda s: s[0])
+    return [ordered[i : i + size] for i in range(0, len(ordered), size)]
 
 
 def main(argv=None):
@@ -380,6 +429,9 @@ def main(argv=None):
     missing = [m for m in needed if not (args.fmu_dir / f"{m}.fmu").is_file()]
     if missing and args.scheduler is None:
         sys.exit(f"missing {', '.join(missing)} in {args.fmu_dir}: run `cargo xtask package-fmu` first")
+    if args.engine == "lab" and args.scheduler is None and not args.lab.is_file():
+        sys.exit(f"missing {args.lab}: build it with `cargo build --release -p hdd-lab` "
+                 "(`cargo xtask sweep` builds it), or give --engine fmpy")  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
 
     from dask.distributed import Client, LocalCluster, as_completed
@@ -397,29 +449,56 @@ def main(argv=None):
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         module = __import__(Path(__file__).stem)
         fmu_dir = str(args.fmu_dir.resolve())
+        threads = sum(client.nthreads().values())
         started = time.perf_counter()
-        futures = [
-            client.submit(module.run_sample, index, params, settings, fmu_dir, pure=False)
-            for index, params in samples
-        ]
-        rows = []
+        if args.engine == "lab":
+            size = args.chunk or max(1, math.ceil(len(samples) / (2 * threads)))
+            tasks = chunks(samples, size)
+            lab = str(args.lab.resolve())
+            futures = [
+                client.submit(module.run_chunk, chunk, settings, fmu_dir, lab, pure=False)
+                for chunk in tasks
+            ]
+        else:
+            tasks = samples
+            futures = [
+                client.submit(module.run_sample, index, params, settings, fmu_dir, pure=False)
+                for index, params in samples
+            ]
+        # Results kept by task, so the lab's chunks join in sample order.
+        results = {future.key: None for future in futures}
         for done, future in enumerate(as_completed(futures), start=1):
-            rows.extend(future.result())
+            results[future.key] = future.result()
             if done % max(1, len(futures) // 10) == 0 or done == len(futures):
                 rate = done / (time.perf_counter() - started)
-                print(f"{done}/{len(futures)} samples, {rate:.2f} samples/s", file=sys.stderr)
+                print(f"{done}/{len(futures)} tasks, {rate:.2f} tasks/s", file=sys.stderr)
         wall = time.perf_counter() - started
-        per_worker = client.run(module.extractions)
+        per_worker = client.run(module.extractions) if args.engine == "fmpy" else None
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    write_results(args.out / "results.csv", rows)
+    path = args.out / "results.csv"
+    if args.engine == "lab":
+        texts = [results[future.key] for future in futures]
+        header = texts[0].splitlines(keepends=True)[0]
+        path.write_text(header + "".join(t[len(header) :] for t in texts))
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    else:
+        rows = [row for future in futures for row in results[future.key]]
+        write_results(path, rows)
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"samples: {len(samples)}, runs: {len(rows)}, failed: {failed}")
-    print(f"wall time: {wall:.3f} s ({len(samples) / wall:.3f} samples/s)")
-    print(f"FMUs extracted per worker: {sorted(per_worker.values())}")
-    print(f"results: {args.out / 'results.csv'}")
+    print(f"wall time: {wall:.3f} s ({len(samples) / wall:.3f} samples/s on {threads} threads, "
+          f"{len(tasks)} tasks)")  # fmt: skip
+    if per_worker is not None:
+        print(f"FMUs extracted per worker: {sorted(per_worker.values())}")
+    if args.timing is not None:
+        timing = {"samples": len(samples), "threads": threads, "seconds": wall,
+                  "samples_per_second_per_thread": len(samples) / (wall * threads)}  # fmt: skip
+        args.timing.write_text(json.dumps(timing, indent=2) + "\n")
+    print(f"results: {path}")
 
 
 if __name__ == "__main__":

@@ -2,9 +2,12 @@
 
 The script against the Rust sweep: the 20 drives `cargo xtask test` sweeps into
 `HDD_RUST_SWEEP_DIR` before pytest (or, run by hand, one `cargo run -p fmu-build -- sweep` per
-session), run again on a LocalCluster with two worker processes, every row equal to 1e-9
-relative. And the script on its own: the rows it writes, the FMU's messages on refused samples,
-the Recorder's windows, that the distributed run equals a serial one, and the `--scheduler` path.
+session), run again on a LocalCluster with two worker processes: with the `lab` engine (chunks
+handed to `lab sweep-samples`, `HDD_LAB`) results.csv byte for byte, with the `fmpy` engine (the
+loop in Python, an independent importer) every row equal to 1e-9 relative. And the fmpy engine on
+its own: the rows it writes, the FMU's messages on refused samples, the Recorder's windows, that
+the distributed run equals a serial one, and the `--scheduler` path; the lab engine's rows of the
+same samples equal to it.
 """
 
 import csv
@@ -69,7 +72,8 @@ def run_script(*args, cwd):
 @pytest.fixture(scope="module")
 def local_run(samples_csv, fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep_local")
-    done = run_script(samples_csv, "--out", out, "--workers", 2, "--fmu-dir", fmu_dir, cwd=out)
+    done = run_script(samples_csv, "--out", out, "--workers", 2, "--fmu-dir", fmu_dir,
+                      "--engine", "fmpy", cwd=out)  # fmt: skip
     assert done.returncode == 0, done.stderr
     return out / "results.csv", done.stdout
 
@@ -148,7 +152,7 @@ def test_scheduler_connects_to_an_existing_cluster(local_run, samples_csv, fmu_d
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:  # fmt: skip
         done = run_script(samples_csv, "--out", tmp_path, "--scheduler", cluster.scheduler_address,
-                          "--fmu-dir", fmu_dir, cwd=tmp_path)  # fmt: skip
+                          "--fmu-dir", fmu_dir, "--engine", "fmpy", cwd=tmp_path)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "results.csv").read_bytes() == local_run[0].read_bytes()
 
@@ -187,7 +191,7 @@ def test_bad_inputs_are_refused_with_the_reason(samples_csv, fmu_dir, tmp_path):
     assert done.returncode != 0 and "run `cargo xtask package-fmu` first" in done.stderr
 
 
-RUST_SWEEP = {"samples": 20, "t_end": 0.2}  # test_design() in fmu-build/src/sweep/run.rs
+RUST_SWEEP = {"samples": 20, "t_end": 0.2}  # Context::rust_sweep in fmu-build/src/testcmd.rs
 
 
 @pytest.fixture(scope="module")
@@ -218,10 +222,10 @@ def test_the_dask_run_equals_the_rust_sweep_row_by_row(rust_sweep, fmu_dir, tmp_
     assert {k: settings[k] for k in RUST_SWEEP} == RUST_SWEEP, settings
     started = time.perf_counter()
     done = run_script(rust_sweep / "samples.csv", "--out", tmp_path, "--workers", 2,
-                      "--fmu-dir", fmu_dir, cwd=tmp_path)  # fmt: skip
+                      "--fmu-dir", fmu_dir, "--engine", "fmpy", cwd=tmp_path)  # fmt: skip
     wall = time.perf_counter() - started
     assert done.returncode == 0, done.stderr
-    print(f"sweep_dask.py, {settings['samples']} drives on a LocalCluster of 2 workers: {wall:.1f} s")
+    print(f"sweep_dask.py --engine fmpy, {settings['samples']} drives on 2 workers: {wall:.1f} s")
     rust_text, dask_text = ((d / "results.csv").read_text() for d in (rust_sweep, tmp_path))
     assert rust_text.splitlines()[0] == dask_text.splitlines()[0] == COLUMNS
     rust, dask = read_rows(rust_sweep / "results.csv"), read_rows(tmp_path / "results.csv")
@@ -236,3 +240,43 @@ def test_the_dask_run_equals_the_rust_sweep_row_by_row(rust_sweep, fmu_dir, tmp_
     # The comparison covers finished runs and refusals with the FMU's message alike.
     assert statuses == {"ok", "failed"}, statuses
     assert all("must be <= `fs`" in r["reason"] for r in rust if r["status"] == "failed")
+
+
+@pytest.fixture(scope="module")
+def lab():
+    """The lab binary: `HDD_LAB` (which `cargo xtask test` sets), or the workspace's release build."""
+    path = Path(os.environ.get("HDD_LAB") or REPO_ROOT / "target" / "release" / "lab")
+    assert path.is_file(), f"no {path}: `cargo xtask sweep` (or `cargo build --release -p hdd-lab`) builds it"
+    return path
+
+
+def test_the_lab_engine_writes_the_rust_sweeps_results_byte_for_byte(rust_sweep, fmu_dir, lab, tmp_path):
+    # Chunks of 3: seven tasks over two workers, the last one short.
+    timing = tmp_path / "timing.json"
+    done = run_script(rust_sweep / "samples.csv", "--out", tmp_path, "--workers", 2, "--fmu-dir", fmu_dir,
+                      "--lab", lab, "--chunk", 3, "--timing", timing, cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "7 tasks" in done.stdout, done.stdout
+    assert (tmp_path / "results.csv").read_bytes() == (rust_sweep / "results.csv").read_bytes()
+    measured = json.loads(timing.read_text())
+    assert measured["samples"] == 20 and measured["threads"] == 2, measured
+    print(f"sweep_dask.py --engine lab: {measured['samples_per_second_per_thread']:.1f} samples/s per worker")
+
+
+def test_the_lab_engine_gives_the_fmpy_engines_rows_and_refusals(local_run, samples_csv, fmu_dir, lab, tmp_path):
+    done = run_script(samples_csv, "--out", tmp_path, "--workers", 2, "--fmu-dir", fmu_dir,
+                      "--lab", lab, cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "samples: 6, runs: 12, failed: 4" in done.stdout
+    fmpy, ours = read_rows(local_run[0]), read_rows(tmp_path / "results.csv")
+    assert [(r["sample"], r["controller"]) for r in fmpy] == [(r["sample"], r["controller"]) for r in ours]
+    for f, o in zip(fmpy, ours):
+        assert (f["status"], f["reason"]) == (o["status"], o["reason"]), (f, o)
+        for column in COLUMNS.split(",")[3:-1]:
+            assert same_number(f[column], o[column]), (column, f, o)
+
+
+def test_the_lab_engine_says_what_to_build_when_the_binary_is_missing(samples_csv, fmu_dir, tmp_path):
+    done = run_script(samples_csv, "--out", tmp_path, "--fmu-dir", fmu_dir, "--lab", tmp_path / "nope",
+                      cwd=tmp_path)  # fmt: skip
+    assert done.returncode != 0 and "cargo build --release -p hdd-lab" in done.stderr, done.stderr

@@ -2,17 +2,20 @@
 //!
 //! Packages the FMUs (the benches `dlopen` their binaries), makes sure the test venv is there
 //! (scipy's Radau runs from it), runs `cargo bench -p fmu-bench`, and prints the rows the
-//! benches wrote, under a header that names the command and the machine. The full run also
-//! draws `docs/work_precision.png`; `--quick` only proves the machinery (a few seconds of
+//! benches wrote, under a header that names the command and the machine, with the rows of the
+//! lab's sweep: samples per second on one core, and the same samples through
+//! `examples/sweep_dask.py` on one worker. The full run also draws `docs/work_precision.png`
+//! (by `lab work-precision`); `--quick` only proves the machinery (a few seconds of
 //! measurement, everything written under `target/bench/`).
 
 use crate::error::{io, Error};
+use crate::lab;
 use crate::models;
 use crate::package::{fmu_dir, package_fmus, unpack};
-use crate::plots::work_precision;
 use crate::venv;
 use crate::workspace::{cargo, output, root, run, target_dir};
-use fmu_bench::results::{Point, Row};
+use fmu_bench::results::{criterion_median_ns, duration, Point, Row};
+use serde::Deserialize;
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -71,6 +74,8 @@ pub fn bench(options: &Options, python: &Path) -> Result<(), Error> {
 
     let mut rows: Vec<Row> = read_json(&out.join("cost.json"))?;
     rows.extend(read_json::<Vec<Row>>(&out.join("accuracy.json"))?);
+    rows.extend(sweep_rows(options, python, &out)?);
+    // Stable: the sweep's rows follow the loop's.
     rows.sort_by_key(|r| r.item);
     let points: Vec<Point> = read_json(&out.join("work_precision.json"))?;
     let command_line = if options.quick {
@@ -87,7 +92,10 @@ pub fn bench(options: &Options, python: &Path) -> Result<(), Error> {
     } else {
         root().join("docs/work_precision.png")
     };
-    work_precision(&figure, &points).map_err(|e| Error::Plot(e.to_string()))?;
+    run(lab::command()?
+        .arg("work-precision")
+        .arg(out.join("work_precision.json"))
+        .arg(&figure))?;
     println!("wrote {} and {}", summary_path.display(), figure.display());
     if points.iter().all(|p| !p.solver.starts_with("ours")) {
         return Err(Error::MissingArtifact {
@@ -95,6 +103,90 @@ pub fn bench(options: &Options, python: &Path) -> Result<(), Error> {
         });
     }
     Ok(())
+}
+
+/// The loop bench's span (`loop_bench` in `fmu-bench/benches/cost.rs`).
+fn loop_span(quick: bool) -> f64 {
+    if quick {
+        0.1
+    } else {
+        10.0
+    }
+}
+
+/// What `lab sweep --timing` and `examples/sweep_dask.py --timing` write.
+#[derive(Debug, Deserialize)]
+struct Timing {
+    samples: usize,
+    seconds: f64,
+    samples_per_second_per_thread: f64,
+}
+
+/// The lab's sweep on one thread, then its samples through the Dask script on one worker
+/// (each task a chunk handed to `lab sweep-samples`); both rows per core, against the loop
+/// bench's cost per run, and the two results.csv compared byte for byte.
+fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, Error> {
+    let (samples, t_end) = if options.quick { (4, 0.5) } else { (40, 10.0) };
+    let (rust, dask) = (out.join("sweep"), out.join("sweep-dask"));
+    fs::create_dir_all(&dask).map_err(io(&dask))?;
+    let rust_timing = rust.join("timing.json");
+    run(lab::command()?
+        .args(["sweep", "--samples", &samples.to_string()])
+        .args(["--t-end", &t_end.to_string(), "--out"])
+        .arg(&rust)
+        .arg("--fmu-dir")
+        .arg(fmu_dir())
+        .arg("--timing")
+        .arg(&rust_timing)
+        .env("RAYON_NUM_THREADS", "1"))?;
+    let dask_timing = dask.join("timing.json");
+    run(Command::new(python)
+        .arg(root().join("examples/sweep_dask.py"))
+        .arg(rust.join("samples.csv"))
+        .arg("--out")
+        .arg(&dask)
+        .args(["--workers", "1", "--fmu-dir"])
+        .arg(fmu_dir())
+        .arg("--lab")
+        .arg(lab::binary())
+        .arg("--timing")
+        .arg(&dask_timing))?;
+    let rust_results = fs::read(rust.join("results.csv")).map_err(io(rust.join("results.csv")))?;
+    let dask_results = fs::read(dask.join("results.csv")).map_err(io(dask.join("results.csv")))?;
+    if rust_results != dask_results {
+        return Err(Error::ResultsDiffer {
+            left: rust.join("results.csv"),
+            right: dask.join("results.csv"),
+        });
+    }
+    let [rust_timing, dask_timing]: [Timing; 2] =
+        [read_json(&rust_timing)?, read_json(&dask_timing)?];
+    let loop_per_second =
+        criterion_median_ns(&out.join("criterion"), "loop", "abi") / loop_span(options.quick);
+    // Two runs a sample (adaptive and PID), each `t_end` simulated seconds.
+    let per_run = |t: &Timing| t.seconds * 1e9 / (2 * t.samples) as f64;
+    let ratio = per_run(&rust_timing) / (loop_per_second * t_end);
+    let speed =
+        dask_timing.samples_per_second_per_thread / rust_timing.samples_per_second_per_thread;
+    Ok(vec![
+        Row {
+            item: 3,
+            case: "sweep, samples per second per core".into(),
+            value: format!("{:.2} samples/s", rust_timing.samples_per_second_per_thread),
+            note: format!(
+                "`lab sweep` on 1 thread, {samples} drives × 2 controllers × {t_end} s: {} per                  run, {ratio:.2}× the loop's median per simulated second (target ≤ 1.5×)",
+                duration(per_run(&rust_timing)),
+            ),
+        },
+        Row {
+            item: 3,
+            case: "Dask sweep, samples per second per core".into(),
+            value: format!("{:.2} samples/s", dask_timing.samples_per_second_per_thread),
+            note: format!(
+                "examples/sweep_dask.py on 1 worker, each task a chunk for `lab sweep-samples`:                  {speed:.2}× the lab's sweep (target ≥ 0.8×); results.csv byte-identical"
+            ),
+        },
+    ])
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Error> {

@@ -255,7 +255,7 @@ fn ensure_valgrind() -> Result<(), Error> {
 pub fn sanitize_command() -> Result<(), Error> {
     crate::package::package_fmus()?;
     let venv = crate::venv::ensure()?;
-    let trace = crate::native::write_traces(&target_dir().join("native-traces"))?[0].clone();
+    let trace = crate::lab::write_traces(&target_dir().join("native-traces"))?[0].clone();
     address_sanitizer(&venv.fmi_headers, &trace)?;
     thread_sanitizer()
 }

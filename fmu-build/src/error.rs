@@ -44,7 +44,11 @@ pub enum Error {
     MissingArtifact {
         path: PathBuf,
     },
-    NativeLoop(hdd_servo_fmu::closed_loop::LoopError),
+    /// Two runs that must write the same file did not.
+    ResultsDiffer {
+        left: PathBuf,
+        right: PathBuf,
+    },
     /// The ELF tables of the binary could not be read.
     Elf(String),
     /// The binary would not load on a glibc-2.17 system, or ships what it should not.
@@ -61,12 +65,8 @@ pub enum Error {
     NoTestsCollected {
         runner: &'static str,
     },
-    /// A figure could not be drawn.
-    Plot(String),
     UnknownStage(String),
     Unpack(hdd_fmi_master::UnpackError),
-    /// The test stage's Rust sweep failed.
-    Sweep(Box<dyn std::error::Error>),
     StageFailed {
         stage: &'static str,
         source: Box<Error>,
@@ -97,7 +97,9 @@ impl fmt::Display for Error {
             ),
             Self::Zip { path, source } => write!(f, "{}: {source}", path.display()),
             Self::MissingArtifact { path } => write!(f, "expected `{}` to exist", path.display()),
-            Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
+            Self::ResultsDiffer { left, right } => {
+                write!(f, "{} and {} differ", left.display(), right.display())
+            }
             Self::Elf(e) => write!(f, "cannot read the ELF binary: {e}"),
             Self::NotPortable { problems } => {
                 write!(
@@ -112,10 +114,8 @@ impl fmt::Display for Error {
                 "{package} ({license}) ships no licence file and has no standard text here"
             ),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
-            Self::Plot(message) => write!(f, "figure: {message}"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),
             Self::Unpack(e) => e.fmt(f),
-            Self::Sweep(e) => write!(f, "the test sweep: {e}"),
             Self::StageFailed { stage, source } => write!(f, "stage `{stage}` failed: {source}"),
         }
     }
@@ -127,8 +127,6 @@ impl std::error::Error for Error {
             Self::Io { source, .. } | Self::Spawn { source, .. } => Some(source),
             Self::Header(e) => Some(e),
             Self::Zip { source, .. } => Some(source),
-            Self::NativeLoop(e) => Some(e),
-            Self::Sweep(e) => Some(e.as_ref()),
             Self::Unpack(e) => Some(e),
             Self::StageFailed { source, .. } => Some(source.as_ref()),
             _ => None,

@@ -1,10 +1,12 @@
 //! `cargo xtask`: the project's build automation (an ordinary crate behind a cargo alias).
 //!
 //! Subcommands: `test`, `codegen [--check]`, `package-fmu`, `reproduce [options]`,
-//! `sweep [options]`, `bench [--quick]`, `fuzz [options]`, `sanitize`; `cargo xtask help
-//! <command>` lists each one's options.
+//! `sweep [options]`, `bench [--quick]`, `fuzz [options]`, `sanitize`; `cargo xtask <command>
+//! --help` lists each one's options. `reproduce` and `sweep` are the experiments of `lab/`,
+//! which the xtask builds optimised and runs on the FMUs it packaged ([`lab`]).
 
 use clap::{Parser, Subcommand};
+use std::ffi::OsString;
 use std::process::ExitCode;
 
 mod bench;
@@ -14,25 +16,20 @@ mod error;
 mod fmi2;
 mod fuzz;
 mod header;
+mod lab;
 mod licenses;
 mod models;
-mod native;
 mod package;
 mod portable;
+mod ssp;
 mod testcmd;
 mod toolchain;
 mod venv;
 mod workspace;
 
-mod plots;
-mod readme;
-mod report;
-mod reproduce;
-mod ssp;
-mod sweep;
-
-/// The project's build automation: tests, code generation, FMU packaging, the paper's
-/// experiment and robustness sweeps.
+/// The project's build automation: code generation, FMU packaging, the tests and checks, the
+/// benchmarks, fuzzing and sanitizers; the paper's experiment and the robustness sweep run
+/// through the lab (`lab/`), built optimised.
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", bin_name = "cargo xtask", version)]
 struct Cli {
@@ -42,7 +39,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Every check in order (fmt, clippy, cargo test, doc, package, venv, C, pytest)
+    #[command(about = testcmd::about(), long_about = testcmd::long_about())]
     Test {
         /// Only these stages, kept in the standard order (a comma list)
         #[arg(long, value_name = "STAGES", value_delimiter = ',')]
@@ -56,27 +53,53 @@ enum Command {
     },
     /// Builds the portable library (glibc 2.17) and writes the FMUs and the SSP into target/fmu/
     PackageFmu,
-    Reproduce(reproduce::ReproduceArgs),
-    Sweep(sweep::run::SweepArgs),
-    /// Runs the benches of fmu-bench/ and prints one summary table
+    /// Packages the FMUs and runs the paper's experiment through them (`lab reproduce`,
+    /// built optimised): table, summary.json, CSVs, Figs 1–5 in target/paper/; `cargo xtask
+    /// reproduce --help` lists its options
+    #[command(disable_help_flag = true)]
+    Reproduce {
+        /// The options of `lab reproduce`
+        #[arg(
+            trailing_var_arg = true,
+            allow_hyphen_values = true,
+            value_name = "OPTIONS"
+        )]
+        options: Vec<OsString>,
+    },
+    /// Packages the FMUs and runs a population of drives through them, both controllers on
+    /// all cores (`lab sweep`, built optimised), into target/sweep/; `cargo xtask sweep --help`
+    /// lists its options
+    #[command(disable_help_flag = true)]
+    Sweep {
+        /// The options of `lab sweep`
+        #[arg(
+            trailing_var_arg = true,
+            allow_hyphen_values = true,
+            value_name = "OPTIONS"
+        )]
+        options: Vec<OsString>,
+    },
+    /// Runs the benches of fmu-bench/ and the lab's sweep (one core, and through
+    /// examples/sweep_dask.py), prints one summary table
     Bench(bench::Options),
     /// Runs the libFuzzer targets of fuzz/ (cargo-fuzz installed on first use)
     Fuzz(fuzz::FuzzArgs),
-    /// The AddressSanitizer + LeakSanitizer stage alone
+    /// The stages `asan` (the C programs over an AddressSanitizer + LeakSanitizer build) and
+    /// `tsan` (16 threads of closed loops under ThreadSanitizer), alone
     Sanitize,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: Result<(), Box<dyn std::error::Error>> = match cli.command {
-        Command::Test { only } => testcmd::run_command(&only).map_err(Into::into),
-        Command::Codegen { check } => codegen::run(check).map_err(Into::into),
-        Command::PackageFmu => package::package_fmus().map(drop).map_err(Into::into),
-        Command::Reproduce(args) => reproduce::run(args),
-        Command::Sweep(args) => sweep::run::run(args),
-        Command::Bench(options) => bench::run_command(options).map_err(Into::into),
-        Command::Fuzz(args) => fuzz::run_command(args).map_err(Into::into),
-        Command::Sanitize => ctests::sanitize_command().map_err(Into::into),
+    let result = match cli.command {
+        Command::Test { only } => testcmd::run_command(&only),
+        Command::Codegen { check } => codegen::run(check),
+        Command::PackageFmu => package::package_fmus().map(drop),
+        Command::Reproduce { options } => lab::dispatch("reproduce", &options),
+        Command::Sweep { options } => lab::dispatch("sweep", &options),
+        Command::Bench(options) => bench::run_command(options),
+        Command::Fuzz(args) => fuzz::run_command(args),
+        Command::Sanitize => ctests::sanitize_command(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -106,9 +129,11 @@ mod tests {
         let cli = Cli::try_parse_from(["xtask", "package-fmu"]).unwrap();
         assert!(matches!(cli.command, Command::PackageFmu));
         let cli = Cli::try_parse_from(["xtask", "reproduce", "--native"]).unwrap();
-        assert!(matches!(cli.command, Command::Reproduce(_)));
-        let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4"]).unwrap();
-        assert!(matches!(cli.command, Command::Sweep(_)));
+        assert!(matches!(cli.command, Command::Reproduce { options } if options == ["--native"]));
+        let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4", "--help"]).unwrap();
+        assert!(
+            matches!(cli.command, Command::Sweep { options } if options == ["--samples", "4", "--help"])
+        );
         let cli = Cli::try_parse_from(["xtask", "bench", "--quick"]).unwrap();
         assert!(matches!(
             cli.command,

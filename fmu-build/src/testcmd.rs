@@ -7,7 +7,7 @@
 use crate::bench;
 use crate::ctests;
 use crate::error::Error;
-use crate::native;
+use crate::lab;
 use crate::package::{fmu_dir, package_fmus};
 use crate::venv::{self, Venv};
 use crate::workspace::{cargo, root, run, target_dir};
@@ -42,19 +42,24 @@ impl Context {
 
     fn native_traces(&mut self) -> Result<&[PathBuf; 2], Error> {
         if self.native_traces.is_none() {
-            self.native_traces = Some(native::write_traces(&native_trace_dir())?);
+            self.native_traces = Some(lab::write_traces(&native_trace_dir())?);
         }
         Ok(self.native_traces.as_ref().expect("just set"))
     }
 }
 
 impl Context {
-    /// The small Rust sweep the Dask script's pytest is compared with.
+    /// The small Rust sweep the Dask script's pytest is compared with: the default spreads,
+    /// 20 drives, 0.2 s (`RUST_SWEEP` in `tests/test_sweep_dask.py`).
     fn rust_sweep(&mut self) -> Result<PathBuf, Error> {
         if self.rust_sweep.is_none() {
             self.package()?;
             let dir = target_dir().join("sweep-test");
-            crate::sweep::run::test_sweep(&dir).map_err(Error::Sweep)?;
+            run(lab::command()?
+                .args(["sweep", "--samples", "20", "--t-end", "0.2", "--out"])
+                .arg(&dir)
+                .arg("--fmu-dir")
+                .arg(fmu_dir()))?;
             self.rust_sweep = Some(dir);
         }
         Ok(self.rust_sweep.clone().expect("just set"))
@@ -164,7 +169,7 @@ const STAGES: [Stage; 13] = [
     },
     Stage {
         name: "pytest",
-        what: ".venv/bin/python -m pytest tests/ -q (after a 20-sample Rust sweep into target/sweep-test/)",
+        what: ".venv/bin/python -m pytest tests/ -q (after a 20-drive sweep of the lab into target/sweep-test/)",
         run: |ctx| {
             ctx.package()?;
             ctx.native_traces()?;
@@ -183,6 +188,25 @@ const STAGES: [Stage; 13] = [
     },
 ];
 
+/// `cargo xtask test`'s one-line help: the stages by name.
+pub fn about() -> String {
+    let names: Vec<&str> = STAGES.iter().map(|s| s.name).collect();
+    format!("Every check in order: {}", names.join(", "))
+}
+
+/// `cargo xtask test --help`: each stage with what it runs.
+pub fn long_about() -> String {
+    let mut text = format!(
+        "Every check in order, stopping at the first failure; `--only` runs some of them. \
+         Installs what it needs (the Python venv, valgrind) itself. The {} stages:\n",
+        STAGES.len()
+    );
+    for stage in &STAGES {
+        text.push_str(&format!("\n  {:<9}{}", stage.name, stage.what));
+    }
+    text
+}
+
 /// Where the native reference traces for the C and Python suites go.
 fn native_trace_dir() -> PathBuf {
     target_dir().join("native-traces")
@@ -196,7 +220,8 @@ fn pytest(python: &std::path::Path, rust_sweep: &std::path::Path) -> Result<(), 
         .current_dir(root())
         .env("HDD_NATIVE_TRACE_DIR", native_trace_dir())
         .env("HDD_FMU_DIR", fmu_dir())
-        .env("HDD_RUST_SWEEP_DIR", rust_sweep));
+        .env("HDD_RUST_SWEEP_DIR", rust_sweep)
+        .env("HDD_LAB", lab::binary()));
     match result {
         Err(Error::CommandFailed { status, .. }) if status.code() == Some(NO_TESTS_COLLECTED) => {
             Err(Error::NoTestsCollected { runner: "pytest" })
@@ -291,6 +316,26 @@ mod tests {
                 "fuzz", "pytest", "bench"
             ]
         );
+    }
+
+    #[test]
+    fn the_help_lists_every_stage_in_order_with_what_it_runs() {
+        let help = long_about();
+        let mut from = 0;
+        for stage in &STAGES {
+            let line = format!("\n  {:<9}{}", stage.name, stage.what);
+            let at = help[from..]
+                .find(&line)
+                .unwrap_or_else(|| panic!("{line} in {help}"));
+            from += at + line.len();
+        }
+        assert!(help.contains(&format!("The {} stages", STAGES.len())));
+        let short = about();
+        let listed: Vec<&str> = short
+            .trim_start_matches("Every check in order: ")
+            .split(", ")
+            .collect();
+        assert_eq!(listed, names(&select(&[]).unwrap()));
     }
 
     #[test]

@@ -9,11 +9,10 @@
 //! `adaptive_lambda<λ>.csv` (e.g. `adaptive_lambda1.csv`, `adaptive_lambda0.1.csv`), `pid.csv`
 //! (the paper's gains) or `pid_gain<G>.csv`; `fig1_tracking.png` … `fig5_lambda.png`.
 
-use crate::package::{fmu_dir, package_fmus};
 use crate::plots;
 use crate::readme;
 use crate::report::{self, run_one, RunRecord};
-use crate::workspace::target_dir;
+use crate::workspace::FmuDir;
 use hdd_fmi_master::experiment::{
     Experiment, LoopRunner, NativeLoop, RunKind, PAPER_LAMBDAS, PAPER_PID_GAIN,
 };
@@ -32,8 +31,9 @@ use std::time::{Duration, Instant};
 #[command(
     about = "The paper's experiment: the adaptive NN controller for each λ of the study and the PID baseline",
     long_about = "Runs the paper's experiment (SPEC §5): the adaptive NN controller for each λ of the \
-study (λ = 1 is also the comparison run) and the PID baseline. By default it packages the FMUs and \
-runs them under the workspace's FMI 2.0 co-simulation master; --native runs the plain-Rust loop. \
+study (λ = 1 is also the comparison run) and the PID baseline. By default it runs the packaged \
+FMUs (`cargo xtask reproduce` packages them first) under the workspace's FMI 2.0 co-simulation \
+master; --native runs the plain-Rust loop. \
 Prints a table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv for \
 the paper's PID gains, pid_gain<G>.csv for others) and fig1..fig5 PNGs.",
     after_help = param_names_help()
@@ -84,6 +84,8 @@ pub struct ReproduceArgs {
     /// docs/ and rewrite README.md's results block; only --out may be combined with it
     #[arg(long)]
     update_docs: bool,
+    #[command(flatten)]
+    fmus: FmuDir,
 }
 
 /// The `--param` names, for the help text.
@@ -134,6 +136,7 @@ struct Options {
     bench: Option<usize>,
     update_docs: bool,
     sequence: Sequence,
+    fmus: FmuDir,
 }
 
 /// Why a command line clap accepted was refused: options that do not go together.
@@ -270,6 +273,7 @@ impl TryFrom<ReproduceArgs> for Options {
             bench: args.bench,
             update_docs: args.update_docs,
             sequence: args.sequence.unwrap_or_default(),
+            fmus: args.fmus,
         })
     }
 }
@@ -412,12 +416,11 @@ pub fn run(args: ReproduceArgs) -> Result<(), Box<dyn Error>> {
     if options.native && options.bench.is_none() {
         return reproduce(&NativeLoop, &options);
     }
-    package_fmus()?;
-    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?
-        .with_sequence(options.sequence);
+    let mut opened = options.fmus.open()?;
+    opened.fmus.set_sequence(options.sequence);
     match options.bench {
-        Some(repetitions) => bench(&fmus, &options.plan(), repetitions),
-        None => reproduce(&fmus, &options),
+        Some(repetitions) => bench(&opened.fmus, &options.plan(), repetitions),
+        None => reproduce(&opened.fmus, &options),
     }
 }
 

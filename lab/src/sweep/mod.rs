@@ -13,6 +13,7 @@ pub mod docs;
 pub mod figures;
 pub mod records;
 pub mod run;
+pub mod samples;
 pub mod stats;
 
 use crate::plots::PlotError;

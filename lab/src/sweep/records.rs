@@ -23,7 +23,6 @@ pub enum RecordError {
         source: std::io::Error,
     },
     /// `samples.csv` whose header is not `sample` and the parameter names.
-    #[cfg(test)]
     Header {
         path: PathBuf,
         found: Vec<String>,
@@ -36,7 +35,6 @@ impl fmt::Display for RecordError {
             Self::Csv { path, source } => write!(f, "{}: {source}", path.display()),
             Self::Json { path, source } => write!(f, "{}: {source}", path.display()),
             Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
-            #[cfg(test)]
             Self::Header { path, found } => write!(
                 f,
                 "{}: expected a header `sample,<parameter>,…`, found {found:?}",
@@ -113,8 +111,8 @@ pub fn write_samples(
     std::fs::write(&json, text + "\n").map_err(|source| RecordError::Io { path: json, source })
 }
 
-/// `samples.csv` read back: the parameter names and the samples (the tests' reader).
-#[cfg(test)]
+/// `samples.csv` read back: the parameter names and the samples (`lab sweep-samples` reads a
+/// chunk of one).
 pub fn read_samples(path: &Path) -> Result<(Vec<String>, Vec<Sample>), RecordError> {
     let mut reader = csv::Reader::from_path(path).map_err(csv_error(path))?;
     let header: Vec<String> = reader

@@ -5,11 +5,9 @@ use super::design::{Controller, Design, DesignError, Method, ParamSpread, Plan, 
 use super::docs;
 use super::records::{ResultRow, RunSettings};
 use super::{write_results, write_samples, Written};
-use crate::package::{fmu_dir, package_fmus};
 use crate::reproduce::{default_out, positive, Controllers};
-use crate::workspace::target_dir;
+use crate::workspace::FmuDir;
 use hdd_fmi_master::experiment::{Experiment, LoopRunner, RunKind};
-use hdd_fmi_master::FmuLoop;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::error::Error;
@@ -72,6 +70,12 @@ pub struct SweepArgs {
     /// drives" block (the default design only)
     #[arg(long)]
     update_docs: bool,
+    /// Write the wall time of the runs (without the files and figures) as JSON: samples,
+    /// threads, seconds, samples per second per thread
+    #[arg(long, value_name = "FILE.json")]
+    timing: Option<PathBuf>,
+    #[command(flatten)]
+    fmus: FmuDir,
 }
 
 impl SweepArgs {
@@ -159,25 +163,56 @@ pub fn run_samples<R: LoopRunner>(
 }
 
 /// The whole sweep of `design` through `runner` into `out`: samples.csv and design.json, the
-/// runs, then results.csv, summary.json and the figures.
+/// runs, then results.csv, summary.json and the figures; with the runs' wall time.
 pub fn sweep<R: LoopRunner>(
     runner: &R,
     design: &Design,
     out: &std::path::Path,
     progress: &ProgressBar,
-) -> Result<Written, Box<dyn Error>> {
+) -> Result<(Written, Timing), Box<dyn Error>> {
     let plan = design.plan()?;
     let samples = plan.samples();
     write_samples(out, design, &plan, &samples)?;
+    let started = Instant::now();
     let rows = run_samples(runner, design, &plan, &samples, progress);
+    let timing = Timing::of(samples.len(), started.elapsed());
     let names: Vec<String> = plan.names().iter().map(|n| n.to_string()).collect();
-    Ok(write_results(
-        out,
-        RunSettings::of(design),
-        &names,
-        &samples,
-        rows,
-    )?)
+    let written = write_results(out, RunSettings::of(design), &names, &samples, rows)?;
+    Ok((written, timing))
+}
+
+/// The wall time of a sweep's runs on the current rayon pool (`--timing`, which `cargo xtask
+/// bench` reads for its row "sweep, samples per second per core").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    pub samples: usize,
+    pub threads: usize,
+    pub seconds: f64,
+}
+
+impl Timing {
+    fn of(samples: usize, wall: std::time::Duration) -> Self {
+        Self {
+            samples,
+            threads: rayon::current_num_threads(),
+            seconds: wall.as_secs_f64(),
+        }
+    }
+
+    pub fn per_thread(&self) -> f64 {
+        self.samples as f64 / (self.seconds * self.threads as f64)
+    }
+
+    fn write(&self, path: &std::path::Path) -> Result<(), Box<dyn Error>> {
+        let json = serde_json::json!({
+            "samples": self.samples,
+            "threads": self.threads,
+            "seconds": self.seconds,
+            "samples_per_second_per_thread": self.per_thread(),
+        });
+        std::fs::write(path, format!("{json:#}\n"))
+            .map_err(|e| format!("{}: {e}", path.display()).into())
+    }
 }
 
 /// A bar counting samples, with their rate and the time left.
@@ -204,8 +239,7 @@ pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
     // Refused before the FMUs are built.
     design.plan()?;
     let out = args.out.clone().unwrap_or_else(|| default_out("sweep"));
-    package_fmus()?;
-    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?;
+    let opened = args.fmus.open()?;
     let threads = rayon::current_num_threads();
     println!(
         "sweep: {} samples × {} controllers, {} s at {} s, {threads} threads",
@@ -216,15 +250,19 @@ pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
     );
     let bar = progress_bar(design.samples);
     let started = Instant::now();
-    let written = sweep(&fmus, &design, &out, &bar)?;
+    let (written, runs) = sweep(&opened.fmus, &design, &out, &bar)?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     print!("{}", docs::table(&docs::DocSummary::of(&written.summary)?));
     println!(
-        "{} samples in {wall:.1} s on {threads} threads: {:.2} samples/s",
+        "{} samples in {wall:.1} s on {threads} threads ({:.1} s of runs: {:.2} samples/s per thread)",
         design.samples,
-        design.samples as f64 / wall
+        runs.seconds,
+        runs.per_thread()
     );
+    if let Some(path) = &args.timing {
+        runs.write(path)?;
+    }
     for f in &written.files {
         println!("wrote {}", f.display());
     }
@@ -236,23 +274,6 @@ pub fn run(args: SweepArgs) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
-/// The sweep `cargo xtask test` makes for the Dask script's pytest (`HDD_RUST_SWEEP_DIR`): the
-/// default spreads, 20 drives, 0.2 s.
-pub fn test_design() -> Design {
-    Design {
-        samples: 20,
-        t_end: 0.2,
-        ..Design::default()
-    }
-}
-
-/// Runs [`test_design`] through the packaged FMUs into `dir`, quietly.
-pub fn test_sweep(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
-    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked-sweep-test"))?;
-    sweep(&fmus, &test_design(), dir, &ProgressBar::hidden())?;
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     //! The sweep through the packaged FMUs (packaged once per test process).
@@ -261,14 +282,11 @@ mod tests {
     use crate::sweep::design::tests::design;
     use crate::sweep::records::{read_results, Status};
     use clap::Parser;
+    use hdd_fmi_master::FmuLoop;
 
     fn fmus(test: &str) -> FmuLoop {
-        // The one packaging of this test process: two at once would race on the archives.
-        crate::package::tests::packaged();
-        let dir = target_dir()
-            .join("fmu-unpacked-tests")
-            .join(format!("sweep-{test}-{}", std::process::id()));
-        FmuLoop::open(&fmu_dir(), &dir).unwrap()
+        let dir = std::env::temp_dir().join(format!("sweep-fmus-{test}-{}", std::process::id()));
+        FmuLoop::open(&crate::workspace::tests::packaged(), &dir).unwrap()
     }
 
     fn scratch(name: &str) -> PathBuf {
@@ -292,7 +310,9 @@ mod tests {
                 .build()
                 .unwrap();
             pool.install(|| {
-                sweep(&fmus, &design, dir, &ProgressBar::hidden()).map_err(|e| e.to_string())
+                sweep(&fmus, &design, dir, &ProgressBar::hidden())
+                    .map(|(_, timing)| assert_eq!((timing.samples, timing.threads), (12, threads)))
+                    .map_err(|e| e.to_string())
             })
             .unwrap();
         }

@@ -1,12 +1,58 @@
-//! The native closed loop's traces that the FMU-based tests (C and Python) compare against.
+//! `lab traces`: the native closed loop's traces that the FMU-based tests (C and Python)
+//! compare against.
 
-use crate::error::{io, Error};
 use hdd_servo_fmu::adaptive::AdaptiveParams;
-use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig, Sample};
+use hdd_servo_fmu::closed_loop::{run, ControllerConfig, LoopConfig, LoopError, Sample};
 use hdd_servo_fmu::pid::PidParams;
-use std::fmt::Write as _;
+use std::fmt::{self, Write as _};
 use std::fs;
 use std::path::{Path, PathBuf};
+
+/// `lab traces`'s command line.
+#[derive(Debug, Clone, clap::Args)]
+#[command(
+    about = "Writes the native loop's reference traces adaptive.csv and pid.csv (the paper's 1 s) for the C and Python suites"
+)]
+pub struct TracesArgs {
+    /// Output folder
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+/// Why the traces could not be written.
+#[derive(Debug)]
+pub enum Error {
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    NativeLoop(LoopError),
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+pub fn run_command(args: TracesArgs) -> Result<(), Error> {
+    for path in write_traces(&args.out)? {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
 
 /// Length of the reference runs in seconds: long enough for the transient and the adaptation to
 /// matter, short enough for a test.
