@@ -115,7 +115,7 @@ fn loop_span(quick: bool) -> f64 {
 }
 
 /// What `lab sweep --timing` and `examples/sweep_dask.py --timing` write.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize)]
 struct Timing {
     samples: usize,
     seconds: f64,
@@ -123,14 +123,20 @@ struct Timing {
 }
 
 /// The lab's sweep on one thread, then its samples through the Dask script on one worker
-/// (each task a chunk handed to `lab sweep-samples`); both rows per core, against the loop
-/// bench's cost per run, and the two results.csv compared byte for byte.
+/// (each task a chunk handed to `lab sweep-samples`), in alternating rounds, the fastest of
+/// each kept (this machine's load moves single runs by up to 2×); both rows per core, against
+/// the loop bench's cost per run, and the two results.csv compared byte for byte each round.
 fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, Error> {
-    let (samples, t_end) = if options.quick { (4, 0.5) } else { (40, 10.0) };
+    let (samples, t_end, rounds) = if options.quick {
+        (4, 0.5, 1)
+    } else {
+        (40, 10.0, 3)
+    };
     let (rust, dask) = (out.join("sweep"), out.join("sweep-dask"));
     fs::create_dir_all(&dask).map_err(io(&dask))?;
-    let rust_timing = rust.join("timing.json");
-    run(lab::command()?
+    let (rust_timing, dask_timing) = (rust.join("timing.json"), dask.join("timing.json"));
+    let mut lab_sweep = lab::command()?;
+    lab_sweep
         .args(["sweep", "--samples", &samples.to_string()])
         .args(["--t-end", &t_end.to_string(), "--out"])
         .arg(&rust)
@@ -138,9 +144,9 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
         .arg(fmu_dir())
         .arg("--timing")
         .arg(&rust_timing)
-        .env("RAYON_NUM_THREADS", "1"))?;
-    let dask_timing = dask.join("timing.json");
-    run(Command::new(python)
+        .env("RAYON_NUM_THREADS", "1");
+    let mut dask_sweep = Command::new(python);
+    dask_sweep
         .arg(root().join("examples/sweep_dask.py"))
         .arg(rust.join("samples.csv"))
         .arg("--out")
@@ -150,17 +156,34 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
         .arg("--lab")
         .arg(lab::binary())
         .arg("--timing")
-        .arg(&dask_timing))?;
-    let rust_results = fs::read(rust.join("results.csv")).map_err(io(rust.join("results.csv")))?;
-    let dask_results = fs::read(dask.join("results.csv")).map_err(io(dask.join("results.csv")))?;
-    if rust_results != dask_results {
-        return Err(Error::ResultsDiffer {
-            left: rust.join("results.csv"),
-            right: dask.join("results.csv"),
+        .arg(&dask_timing);
+    let results = |dir: &Path| {
+        let path = dir.join("results.csv");
+        fs::read(&path).map_err(io(path))
+    };
+    let mut fastest: Option<[Timing; 2]> = None;
+    for _ in 0..rounds {
+        run(&mut lab_sweep)?;
+        run(&mut dask_sweep)?;
+        if results(&rust)? != results(&dask)? {
+            return Err(Error::ResultsDiffer {
+                left: rust.join("results.csv"),
+                right: dask.join("results.csv"),
+            });
+        }
+        let round: [Timing; 2] = [read_json(&rust_timing)?, read_json(&dask_timing)?];
+        fastest = Some(match fastest {
+            None => round,
+            Some(best) => [0, 1].map(|i| {
+                if round[i].seconds < best[i].seconds {
+                    round[i]
+                } else {
+                    best[i]
+                }
+            }),
         });
     }
-    let [rust_timing, dask_timing]: [Timing; 2] =
-        [read_json(&rust_timing)?, read_json(&dask_timing)?];
+    let [rust_timing, dask_timing] = fastest.expect("at least one round");
     let loop_per_second =
         criterion_median_ns(&out.join("criterion"), "loop", "abi") / loop_span(options.quick);
     // Two runs a sample (adaptive and PID), each `t_end` simulated seconds.
@@ -174,7 +197,9 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
             case: "sweep, samples per second per core".into(),
             value: format!("{:.2} samples/s", rust_timing.samples_per_second_per_thread),
             note: format!(
-                "`lab sweep` on 1 thread, {samples} drives × 2 controllers × {t_end} s: {} per                  run, {ratio:.2}× the loop's median per simulated second (target ≤ 1.5×)",
+                "`lab sweep` on 1 thread, {samples} drives × 2 controllers × {t_end} s, fastest \
+                 of {rounds}: {} per run, {ratio:.2}× the loop's median per simulated second \
+                 (target ≤ 1.5×)",
                 duration(per_run(&rust_timing)),
             ),
         },
@@ -183,7 +208,9 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
             case: "Dask sweep, samples per second per core".into(),
             value: format!("{:.2} samples/s", dask_timing.samples_per_second_per_thread),
             note: format!(
-                "examples/sweep_dask.py on 1 worker, each task a chunk for `lab sweep-samples`:                  {speed:.2}× the lab's sweep (target ≥ 0.8×); results.csv byte-identical"
+                "examples/sweep_dask.py on 1 worker, each task a chunk for `lab sweep-samples`, \
+                 fastest of {rounds}: {speed:.2}× the lab's sweep (target ≥ 0.8×); results.csv \
+                 byte-identical"
             ),
         },
     ])
