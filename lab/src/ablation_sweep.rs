@@ -390,19 +390,17 @@ pub fn sweep_variants<R: LoopRunner>(
     Ok((summary, files))
 }
 
-/// `cargo xtask sweep --variant …`: packages and opens the FMUs, runs, prints the table; with
+/// `cargo xtask sweep --variant …`: opens the packaged FMUs, runs, prints the table; with
 /// `update_docs` copies `variants.json` to `docs/sweep_variants.json` and the figure to `docs/`.
 pub fn run(
     design: &Design,
     variants: &[Variant],
     out: &Path,
     update_docs: bool,
+    fmu_dir: &crate::workspace::FmuDir,
 ) -> Result<(), Box<dyn Error>> {
-    crate::package::package_fmus()?;
-    let fmus = hdd_fmi_master::FmuLoop::open(
-        &crate::package::fmu_dir(),
-        &crate::workspace::target_dir().join("fmu-unpacked"),
-    )?;
+    let opened = fmu_dir.open()?;
+    let fmus = &opened.fmus;
     println!(
         "sweep: {} samples × {} variants, {} s at {} s, {} threads",
         design.samples,
@@ -412,7 +410,7 @@ pub fn run(
         rayon::current_num_threads()
     );
     let started = std::time::Instant::now();
-    let (summary, files) = sweep_variants(&fmus, design, variants, out)?;
+    let (summary, files) = sweep_variants(fmus, design, variants, out)?;
     let wall = started.elapsed().as_secs_f64();
     print!("{}", table(&summary));
     println!(
@@ -439,11 +437,8 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::package::fmu_dir;
     use crate::sweep::records::Status;
     use crate::sweep::run::run_samples;
-    use crate::workspace::target_dir;
-    use hdd_fmi_master::FmuLoop;
     use indicatif::ProgressBar;
 
     /// The README's block is the rendering of the committed summary, which is the default
@@ -489,11 +484,10 @@ mod tests {
     /// the sweep's own two controllers on the same drives, bit for bit, and the shares add up.
     #[test]
     fn a_short_variant_sweep_pairs_the_variants_on_the_sweeps_drives() {
-        crate::package::tests::packaged();
-        let unpack = target_dir()
-            .join("fmu-unpacked-tests")
-            .join(format!("variants-{}", std::process::id()));
-        let fmus = FmuLoop::open(&fmu_dir(), &unpack).unwrap();
+        let opened = crate::workspace::FmuDir::at(crate::workspace::tests::packaged())
+            .open()
+            .unwrap();
+        let fmus = &opened.fmus;
         let design = Design {
             samples: 8,
             t_end: 0.5,
@@ -506,16 +500,16 @@ mod tests {
             Variant::PidTuned,
         ];
         let dir = std::env::temp_dir().join(format!("variants-{}", std::process::id()));
-        let (summary, files) = sweep_variants(&fmus, &design, &variants, &dir).unwrap();
+        let (summary, files) = sweep_variants(fmus, &design, &variants, &dir).unwrap();
         assert!(files.iter().all(|f| f.is_file()));
         let text = std::fs::read_to_string(dir.join("variants.csv")).unwrap();
         assert_eq!(text.lines().count(), 1 + 8 * variants.len());
 
         let plan = design.plan().unwrap();
         let samples = plan.samples();
-        let own = run_samples(&fmus, &design, &plan, &samples, &ProgressBar::hidden());
+        let own = run_samples(fmus, &design, &plan, &samples, &ProgressBar::hidden());
         let tuned = Summary::load(&root().join(ablation::SUMMARY)).unwrap();
-        let runs = run_variants(&fmus, &design, &plan, &samples, &variants, &tuned).unwrap();
+        let runs = run_variants(fmus, &design, &plan, &samples, &variants, &tuned).unwrap();
         for row in own.iter().filter(|r| r.status == Status::Ok) {
             let variant = match row.controller {
                 Controller::Adaptive => Variant::Full,

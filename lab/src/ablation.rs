@@ -13,16 +13,14 @@
 //! and copies the JSON and the figure to `docs/`, then rewrites the README's block, which a test
 //! re-renders from the committed JSON.
 
-use crate::package::{fmu_dir, package_fmus};
 use crate::plots::{self, Line, Panel, PlotError, ADAPTIVE, PID};
 use crate::readme::splice_markers;
 use crate::report::{markdown, run_one, significant, write_trace_named};
 use crate::reproduce::{default_out, positive};
 use crate::tune::{self, Budget, Effort, Gains, TuneError, Tuned};
-use crate::workspace::{root, target_dir};
+use crate::workspace::{root, FmuDir};
 use hdd_fmi_master::experiment::{Experiment, LoopRunner, RunKind};
 use hdd_fmi_master::overrides::Override;
-use hdd_fmi_master::FmuLoop;
 use hdd_servo_fmu::closed_loop::{Metrics, Sample};
 use plotters::style::RGBColor;
 use rayon::prelude::*;
@@ -814,6 +812,8 @@ pub struct AblationArgs {
     /// rewrite README.md's block; only --out may be combined with it
     #[arg(long)]
     update_docs: bool,
+    #[command(flatten)]
+    fmus: FmuDir,
 }
 
 impl AblationArgs {
@@ -854,8 +854,8 @@ impl AblationArgs {
 pub fn run(args: AblationArgs) -> Result<(), Box<dyn Error>> {
     let settings = args.settings()?;
     let out = args.out.clone().unwrap_or_else(|| default_out("ablation"));
-    package_fmus()?;
-    let fmus = FmuLoop::open(&fmu_dir(), &target_dir().join("fmu-unpacked"))?;
+    let opened = args.fmus.open()?;
+    let fmus = &opened.fmus;
     fmus.check(&settings.base())?;
     println!(
         "ablation: {} runs and two PID searches ({}³ grid, ≤ {} Nelder–Mead iterations each), \
@@ -867,7 +867,7 @@ pub fn run(args: AblationArgs) -> Result<(), Box<dyn Error>> {
         settings.t_end
     );
     let started = Instant::now();
-    let ablation = ablate(&fmus, &settings)?;
+    let ablation = ablate(fmus, &settings)?;
     let simulated = started.elapsed();
     let written = write(&out, &ablation, !args.no_figures)?;
     println!();
@@ -950,12 +950,10 @@ mod tests {
 
     #[test]
     fn a_short_ablation_through_the_fmus_switches_each_part_off_and_tunes_the_pid() {
-        crate::package::tests::packaged();
-        let unpack = target_dir()
-            .join("fmu-unpacked-tests")
-            .join(format!("ablation-{}", std::process::id()));
-        let fmus = FmuLoop::open(&fmu_dir(), &unpack).unwrap();
-        let ablation = ablate(&fmus, &short()).unwrap();
+        let opened = FmuDir::at(crate::workspace::tests::packaged())
+            .open()
+            .unwrap();
+        let ablation = ablate(&opened.fmus, &short()).unwrap();
         check(&ablation.summary);
         // The FMUs against the plain-Rust loop on every row (they agree to ~1e-11).
         let base = ablation.summary.settings.base();
