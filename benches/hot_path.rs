@@ -8,7 +8,8 @@
 //! - the controller alone: set x, v; get u; `fmi2DoStep`, for 3×3 … 21×21 RBF nodes, with the
 //!   cost per node so linearity in the node count can be read off.
 //!
-//! `--case loop|plant|controllerN|native` (N nodes per axis, e.g. `controller5`) runs only that
+//! `--case loop|plant|controllerN|native|servo_loopN` (N nodes per axis, e.g. `controller5`;
+//! N sampling periods per `HddServoLoop` step, e.g. `servo_loop1`) runs only that
 //! case, once, without timing: for
 //! `valgrind --tool=callgrind --toggle-collect='*measured*'`, which then counts exactly the
 //! instructions of the hot path. Without `--bench` (as under `cargo test --benches`) every
@@ -23,6 +24,7 @@ use hdd_servo_fmu::fmi::model::{guid, Model};
 use hdd_servo_fmu::fmi::types::*;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
 use hdd_servo_fmu::models::plant::PlantFmu;
+use hdd_servo_fmu::models::servo_loop::LoopFmu;
 use hdd_servo_fmu::plant::Plant;
 use std::ffi::CString;
 use std::hint::black_box;
@@ -172,6 +174,26 @@ fn ffi_controller(n: i32, steps: usize) {
     black_box(u);
 }
 
+/// The paper's loop as `HddServoLoop` runs it: one `fmi2DoStep` per `periods` sampling
+/// periods, `e` read before each.
+fn ffi_servo_loop(periods: usize, steps: usize) {
+    let servo_loop = Instance::new::<LoopFmu>(&[]);
+    let error = [vr::<LoopFmu>("e")];
+    let h = periods as f64 * H;
+    let mut e = 0.0;
+    measured(|| {
+        for k in 0..steps / periods {
+            // SAFETY: a live instance and arrays of the given lengths.
+            let ok = unsafe {
+                fmi2GetReal(servo_loop.0, error.as_ptr(), 1, &mut e) == fmi2OK
+                    && fmi2DoStep(servo_loop.0, k as f64 * h, h, fmi2True) == fmi2OK
+            };
+            assert!(ok, "step {k}");
+        }
+    });
+    black_box(e);
+}
+
 /// The control force at every step of the paper's loop, from the native loop (not measured).
 fn controls(t_end: f64) -> Vec<f64> {
     let config = LoopConfig {
@@ -236,11 +258,16 @@ fn main() {
         Some("loop") => drop(ffi_loop(steps)),
         Some("plant") => ffi_plant(&controls(t_end)),
         Some("native") => native_loop(t_end),
-        Some(other) => match other.strip_prefix("controller").map(str::parse) {
-            Some(Ok(nodes)) => ffi_controller(nodes, steps),
-            _ => {
-                panic!("unknown case {other}: loop, plant, controllerN (N nodes per axis), native")
-            }
+        Some(other) => match (
+            other.strip_prefix("controller").map(str::parse),
+            other.strip_prefix("servo_loop").map(str::parse),
+        ) {
+            (Some(Ok(nodes)), _) => ffi_controller(nodes, steps),
+            (_, Some(Ok(periods))) => ffi_servo_loop(periods, steps),
+            _ => panic!(
+                "unknown case {other}: loop, plant, controllerN (N nodes per axis), native, \
+                 servo_loopN (N sampling periods a step)"
+            ),
         },
         None => {
             let repetitions = if bench_mode { REPETITIONS } else { 1 };

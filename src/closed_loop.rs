@@ -394,6 +394,7 @@ impl SampledLoop {
     }
 
     /// Evaluates the law at the current instant into the slot, once.
+    #[inline]
     pub fn evaluate(&mut self) {
         if self.current {
             return;
@@ -408,6 +409,7 @@ impl SampledLoop {
 
     /// The sample at the current instant and its `r`: the law from the slot, or evaluated
     /// afresh.
+    #[inline]
     fn law_sample(&self) -> (Sample, f64) {
         let state = self.plant.state();
         let mut s = Sample {
@@ -477,23 +479,31 @@ impl SampledLoop {
                     seconds: MAX_TIME_PER_ADVANCE.as_secs_f64(),
                 });
             }
-            self.evaluate();
-            let (t, h) = (self.time(), self.period);
-            let u = match &mut self.controller {
-                Controller::Adaptive(c) => {
-                    let eval = &self.evaluation;
-                    c.adapt(eval, eval.measurement.velocity, h);
-                    eval.control
-                }
-                Controller::Pid(c) => {
-                    c.advance(&self.pid_evaluation, h);
-                    self.pid_evaluation.control
-                }
-            };
-            self.current = false;
-            self.plant.advance(t, h, u, self.inputs.d_ext)?;
-            self.periods += 1;
+            self.period_step()?;
         }
+        Ok(())
+    }
+
+    /// One sampling period: the law at the current instant (evaluated once), held; the
+    /// estimates (or the integral) and the plant advanced to the next instant.
+    #[inline(always)]
+    fn period_step(&mut self) -> Result<(), IntegrationError> {
+        self.evaluate();
+        let (t, h) = (self.time(), self.period);
+        let u = match &mut self.controller {
+            Controller::Adaptive(c) => {
+                let eval = &self.evaluation;
+                c.adapt(eval, eval.measurement.velocity, h);
+                eval.control
+            }
+            Controller::Pid(c) => {
+                c.advance(&self.pid_evaluation, h);
+                self.pid_evaluation.control
+            }
+        };
+        self.current = false;
+        self.plant.advance(t, h, u, self.inputs.d_ext)?;
+        self.periods += 1;
         Ok(())
     }
 
@@ -540,7 +550,7 @@ pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopRes
         recorder.push(sampled.sample());
         // After the last step only the sample is taken; nothing is advanced.
         if k < n {
-            sampled.advance(1)?;
+            sampled.period_step()?;
         }
         if k % report_every == 0 {
             progress(k as f64 / n as f64);
