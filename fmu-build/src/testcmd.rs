@@ -110,7 +110,7 @@ const STAGES: [Stage; 13] = [
     },
     Stage {
         name: "package",
-        what: "the three FMUs into target/fmu/ (glibc-2.17 build, ELF check, licences)",
+        what: "every FMU and the two SSP archives into target/fmu/ (glibc-2.17 build, ELF check, licences)",
         run: |ctx| ctx.package(),
     },
     Stage {
