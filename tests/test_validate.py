@@ -8,6 +8,7 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+import fmpy
 import pytest
 from fmpy.validation import validate_fmu
 from spec import PARAMETERS
@@ -218,6 +219,25 @@ def test_documentation_and_binary_are_packaged(any_fmu):
     assert f"binaries/linux64/{any_fmu.model_id}.so" in names
 
 
+# binaries/<folder>/<id>.<extension>: FMI 2.0.4's names for x86-64, FMI 3.0's tuples for Arm.
+PLATFORM_BINARIES = {
+    "linux64": "so",
+    "win64": "dll",
+    "aarch64-linux": "so",
+    "darwin64": "dylib",
+    "aarch64-darwin": "dylib",
+}
+
+
+def test_every_platform_binary_is_packaged_and_fmpy_sees_its_platforms(any_fmu):
+    with zipfile.ZipFile(any_fmu.path) as zf:
+        binaries = {n for n in zf.namelist() if n.startswith("binaries/")}
+    expected = {f"binaries/{folder}/{any_fmu.model_id}.{ext}" for folder, ext in PLATFORM_BINARIES.items()}
+    assert binaries == expected
+    # fmpy 0.3.32 names FMI 2 platforms only; aarch64-linux it does not list (README, "Packaging").
+    assert set(fmpy.supported_platforms(str(any_fmu.path))) == {"linux64", "win64", "darwin64"}
+
+
 def test_identity_and_licence_attributes(any_fmu):
     md = any_fmu.md
     cargo_toml = (REPO_ROOT / "Cargo.toml").read_text(encoding="utf-8")
@@ -266,7 +286,7 @@ def test_binary_exports_all_cs_functions_and_reports_version(any_fmu):
     assert library.fmi2GetTypesPlatform() == b"default"
 
 
-# What a Rust cdylib may link on x86-64 Linux: glibc's parts and the unwinder.
+# What a Rust cdylib may link on Linux: glibc's parts and the unwinder (each with its loader).
 C_RUNTIME = {
     "libc.so.6",
     "libm.so.6",
@@ -274,7 +294,11 @@ C_RUNTIME = {
     "libdl.so.2",
     "librt.so.1",
     "libgcc_s.so.1",
-    "ld-linux-x86-64.so.2",
+}
+# folder → (readelf's machine, the loader, glibc's first symbol version on that architecture)
+LINUX_PLATFORMS = {
+    "linux64": ("Advanced Micro Devices X86-64", "ld-linux-x86-64.so.2", "GLIBC_2.2.5"),
+    "aarch64-linux": ("AArch64", "ld-linux-aarch64.so.1", "GLIBC_2.17"),
 }
 
 
@@ -284,15 +308,18 @@ def readelf(*args):
     return subprocess.run([tool, "-W", *args], check=True, capture_output=True, text=True).stdout
 
 
-def test_binary_loads_on_glibc_2_17_and_links_only_the_c_runtime(any_fmu):
+@pytest.mark.parametrize("folder", sorted(LINUX_PLATFORMS))
+def test_binary_loads_on_glibc_2_17_and_links_only_the_c_runtime(any_fmu, folder):
     """readelf, independently of the packager's own check: manylinux2014's glibc 2.17 baseline."""
-    so = str(any_fmu.unzipdir / "binaries" / "linux64" / f"{any_fmu.model_id}.so")
+    machine, loader, first_version = LINUX_PLATFORMS[folder]
+    so = str(any_fmu.unzipdir / "binaries" / folder / f"{any_fmu.model_id}.so")
+    assert re.search(rf"Machine:\s+{machine}$", readelf("-h", so), re.M)
     versions = set(re.findall(r"Name: (GLIBC_[0-9.]+)", readelf("--version-info", so)))
-    assert "GLIBC_2.2.5" in versions, versions
+    assert first_version in versions, versions
     newest = max(tuple(int(p) for p in v[len("GLIBC_") :].split(".")) for v in versions)
     assert newest <= (2, 17), f"needs {sorted(versions)}"
     needed = set(re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", readelf("-d", so)))
-    assert "libc.so.6" in needed and needed <= C_RUNTIME, needed
+    assert "libc.so.6" in needed and needed <= C_RUNTIME | {loader}, needed
     sections = readelf("-S", so)
     assert ".debug_" not in sections and ".symtab" not in sections
     exported = set(re.findall(r"\bGLOBAL\s+DEFAULT\s+\d+\s+(fmi2\w+)", readelf("--dyn-syms", so)))

@@ -9,8 +9,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Warnings are errors, and the code must be plain ISO C99 apart from POSIX `dlopen`.
-const CFLAGS: [&str; 5] = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"];
+/// Warnings are errors, and the code must be plain ISO C99 apart from POSIX `dlopen` (and
+/// `LoadLibrary` on Windows).
+pub const CFLAGS: [&str; 5] = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"];
 /// The same for C++ users of the header.
 const CXXFLAGS: [&str; 5] = ["-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic"];
 
@@ -55,17 +56,24 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
         run(&mut Command::new(&exe))?;
     }
 
-    // A C importer with nothing but `include/` on its include path.
-    let exe = out.join("closed_loop");
-    run(compiler(Language::C, &[&include])
-        .arg(source("closed_loop.c"))
-        .args(["-ldl", "-lm", "-o"])
-        .arg(&exe))?;
+    let exe = closed_loop_program(&out, &[])?;
     run(Command::new(&exe)
         .arg(&dirs[0].1)
         .arg(&dirs[1].1)
         .arg(native_adaptive_trace)
         .arg(out.join("closed_loop_fmu.csv")))
+}
+
+/// `out/closed_loop` built with the host's compiler and `flags`: a C importer with nothing but
+/// `include/` on its include path.
+pub fn closed_loop_program(out: &Path, flags: &[&str]) -> Result<PathBuf, Error> {
+    let exe = out.join("closed_loop");
+    run(compiler(Language::C, &[&include_dir()])
+        .args(flags)
+        .arg(source("closed_loop.c"))
+        .args(["-ldl", "-lm", "-o"])
+        .arg(&exe))?;
+    Ok(exe)
 }
 
 /// `include/hdd_servo.h` compiles on its own as C99 and C++11, after the standard's
@@ -241,11 +249,20 @@ pub fn valgrind(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), 
 
 /// Installs valgrind through apt-get when it is missing (CI machines are fresh).
 fn ensure_valgrind() -> Result<(), Error> {
-    if Command::new("valgrind").arg("--version").output().is_ok() {
+    let missing = Command::new("valgrind").arg("--version").output().is_err();
+    ensure_apt(missing, &["valgrind"])
+}
+
+/// Installs the Debian `packages` through apt-get when `missing` (`.ci/run` installs them
+/// first on CI; this keeps a stage runnable on its own on a fresh machine).
+pub fn ensure_apt(missing: bool, packages: &[&str]) -> Result<(), Error> {
+    if !missing {
         return Ok(());
     }
     run(Command::new("apt-get").arg("update"))?;
-    run(Command::new("apt-get").args(["install", "-y", "--no-install-recommends", "valgrind"]))
+    run(Command::new("apt-get")
+        .args(["install", "-y", "--no-install-recommends"])
+        .args(packages))
 }
 
 /// `cargo xtask sanitize`: the library built with AddressSanitizer (RUSTC_BOOTSTRAP=1,
@@ -329,6 +346,11 @@ pub fn address_sanitizer(fmi_headers: &Path, native_adaptive_trace: &Path) -> Re
     )
 }
 
+/// The host's C compiler with the C tests' warning flags.
+pub fn c_compiler() -> Command {
+    compiler(Language::C, &[])
+}
+
 /// The compiler with the language's warning flags and exactly the given include folders.
 fn compiler(language: Language, include: &[&Path]) -> Command {
     let (variable, default, flags) = match language {
@@ -345,7 +367,7 @@ fn compiler(language: Language, include: &[&Path]) -> Command {
 }
 
 /// `include/`, the folder of the generated header.
-fn include_dir() -> PathBuf {
+pub fn include_dir() -> PathBuf {
     root().join(
         Path::new(HEADER_PATH)
             .parent()
@@ -353,7 +375,8 @@ fn include_dir() -> PathBuf {
     )
 }
 
-fn source(name: &str) -> PathBuf {
+/// `tests/c/<name>`.
+pub fn source(name: &str) -> PathBuf {
     root().join("tests/c").join(name)
 }
 

@@ -58,6 +58,11 @@ pub enum Error {
         package: String,
         license: String,
     },
+    /// A packaged binary's run on another platform failed its check.
+    CrossRun {
+        platform: String,
+        problem: String,
+    },
     NoTestsCollected {
         runner: &'static str,
     },
@@ -98,7 +103,7 @@ impl fmt::Display for Error {
             Self::Zip { path, source } => write!(f, "{}: {source}", path.display()),
             Self::MissingArtifact { path } => write!(f, "expected `{}` to exist", path.display()),
             Self::NativeLoop(e) => write!(f, "native closed loop: {e}"),
-            Self::Elf(e) => write!(f, "cannot read the ELF binary: {e}"),
+            Self::Elf(e) => write!(f, "cannot read the binary's tables: {e}"),
             Self::NotPortable { problems } => {
                 write!(
                     f,
@@ -111,6 +116,7 @@ impl fmt::Display for Error {
                 f,
                 "{package} ({license}) ships no licence file and has no standard text here"
             ),
+            Self::CrossRun { platform, problem } => write!(f, "the {platform} run: {problem}"),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
             Self::Plot(message) => write!(f, "figure: {message}"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),

@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 mod bench;
 mod codegen;
+mod crossrun;
 mod ctests;
 mod error;
 mod fmi2;
@@ -54,8 +55,12 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
-    /// Builds the portable library (glibc 2.17) and writes the FMUs and the SSP into target/fmu/
-    PackageFmu,
+    /// Builds the portable library for every platform and writes the FMUs and the SSP into target/fmu/
+    PackageFmu {
+        /// Only this platform's binaries (repeatable; default: all)
+        #[arg(long, value_name = "NAME", value_parser = toolchain::Platform::ALL.map(toolchain::Platform::name))]
+        platform: Vec<String>,
+    },
     Reproduce(reproduce::ReproduceArgs),
     Sweep(sweep::run::SweepArgs),
     /// Runs the benches of fmu-bench/ and prints one summary table
@@ -71,7 +76,18 @@ fn main() -> ExitCode {
     let result: Result<(), Box<dyn std::error::Error>> = match cli.command {
         Command::Test { only } => testcmd::run_command(&only).map_err(Into::into),
         Command::Codegen { check } => codegen::run(check).map_err(Into::into),
-        Command::PackageFmu => package::package_fmus().map(drop).map_err(Into::into),
+        Command::PackageFmu { platform } => {
+            let mut platforms: Vec<_> = platform
+                .iter()
+                .filter_map(|name| toolchain::Platform::from_name(name))
+                .collect();
+            if platforms.is_empty() {
+                platforms = toolchain::Platform::ALL.to_vec();
+            }
+            package::package_platforms(&platforms)
+                .map(drop)
+                .map_err(Into::into)
+        }
         Command::Reproduce(args) => reproduce::run(args),
         Command::Sweep(args) => sweep::run::run(args),
         Command::Bench(options) => bench::run_command(options).map_err(Into::into),
@@ -104,7 +120,19 @@ mod tests {
         let cli = Cli::try_parse_from(["xtask", "codegen", "--check"]).unwrap();
         assert!(matches!(cli.command, Command::Codegen { check: true }));
         let cli = Cli::try_parse_from(["xtask", "package-fmu"]).unwrap();
-        assert!(matches!(cli.command, Command::PackageFmu));
+        assert!(matches!(cli.command, Command::PackageFmu { platform } if platform.is_empty()));
+        let cli = Cli::try_parse_from([
+            "xtask",
+            "package-fmu",
+            "--platform",
+            "x86_64-windows",
+            "--platform",
+            "darwin",
+        ])
+        .unwrap();
+        assert!(
+            matches!(cli.command, Command::PackageFmu { platform } if platform == ["x86_64-windows", "darwin"])
+        );
         let cli = Cli::try_parse_from(["xtask", "reproduce", "--native"]).unwrap();
         assert!(matches!(cli.command, Command::Reproduce(_)));
         let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4"]).unwrap();
@@ -126,6 +154,7 @@ mod tests {
         for bad in [
             &["xtask", "lint"][..],
             &["xtask", "package-fmu", "--out"],
+            &["xtask", "package-fmu", "--platform", "linux64"],
             &["xtask", "bench", "--fast"],
             &["xtask", "fuzz", "--target", "nope"],
             &["xtask", "sanitize", "extra"],

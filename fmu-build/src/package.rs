@@ -1,10 +1,12 @@
-//! `cargo xtask package-fmu`: builds the cdylib against glibc 2.17, checks that it is portable,
-//! and zips one `target/fmu/<id>.fmu` per model with its licence texts.
+//! `cargo xtask package-fmu [--platform NAME]...`: builds the cdylib for every platform (or
+//! those named), checks each binary is portable, and zips one `target/fmu/<id>.fmu` per model
+//! with all of them and their licence texts.
 
 use crate::codegen::model_description;
 use crate::error::{io, Error};
 use crate::fmi2::all_functions;
 use crate::models::{self, FmuModel};
+use crate::toolchain::{Built, Platform};
 use crate::workspace::{relative, target_dir};
 use crate::{licenses, portable, toolchain};
 use std::fs::{self, File};
@@ -13,7 +15,7 @@ use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
-/// The FMI platform folder for 64-bit Linux.
+/// The FMI platform folder of the Linux x86-64 binary, which the C and memory tests load.
 pub const PLATFORM: &str = "linux64";
 
 /// One written archive.
@@ -23,22 +25,52 @@ pub struct PackagedFmu {
     pub size: u64,
 }
 
-/// Builds the portable cdylib (installing the toolchain on first use), refuses it unless it
-/// loads on glibc 2.17 with only the C runtime, and writes every FMU into `target/fmu/`.
+/// One binary as it goes into every FMU: `binaries/<folder>/<id>.<extension>`.
+pub struct Binary {
+    pub folder: &'static str,
+    pub extension: &'static str,
+    pub bytes: Vec<u8>,
+}
+
+/// [`package_platforms`] for every platform: what the README's main command packages.
 pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
+    package_platforms(&Platform::ALL)
+}
+
+/// Builds the portable cdylib for `platforms` (installing the toolchain and the Rust targets on
+/// first use), refuses any binary that would not load on its platform's baseline with only the
+/// system's libraries, and writes every FMU and the SSP into `target/fmu/`.
+pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Error> {
     let toolchain = toolchain::ensure()?;
-    let library = toolchain.build_library()?;
-    let binary = fs::read(&library).map_err(io(&library))?;
     let exports: Vec<&str> = all_functions().collect();
-    let summary = portable::check(&binary, &exports)?;
-    println!("{}: {}", relative(&library).display(), summary.describe());
-    let licenses = licenses::bundle(&toolchain)?;
+    let mut binaries = Vec::new();
+    for Built {
+        platform,
+        folder,
+        extension,
+        path,
+    } in toolchain.build(platforms)?
+    {
+        let bytes = fs::read(&path).map_err(io(&path))?;
+        let description = portable::check_binary(platform, folder, &bytes, &exports)?;
+        println!(
+            "binaries/{folder}/ ({} bytes) from {}: {description}",
+            bytes.len(),
+            relative(&path).display()
+        );
+        binaries.push(Binary {
+            folder,
+            extension,
+            bytes,
+        });
+    }
+    let licenses = licenses::bundle(&toolchain, platforms)?;
     let out_dir = fmu_dir();
     fs::create_dir_all(&out_dir).map_err(io(&out_dir))?;
     let mut written = Vec::new();
     for model in models::all() {
         let path = out_dir.join(format!("{}.fmu", model.identifier));
-        write_fmu(&path, &model, &binary, &licenses)?;
+        write_fmu(&path, &model, &binaries, &licenses)?;
         let size = fs::metadata(&path).map_err(io(&path))?.len();
         let fmu = PackagedFmu {
             identifier: model.identifier,
@@ -66,26 +98,29 @@ pub fn fmu_dir() -> PathBuf {
 /// The archive's entries (forward slashes, as zip and FMI require) and their contents.
 fn entries(
     model: &FmuModel,
-    binary: &[u8],
+    binaries: &[Binary],
     licenses: &[(String, String)],
 ) -> Vec<(String, Vec<u8>, u32)> {
-    let mut entries = vec![
+    let mut entries = vec![(
+        "modelDescription.xml".into(),
+        model_description(model).into_bytes(),
+        0o644,
+    )];
+    entries.extend(binaries.iter().map(|binary| {
         (
-            "modelDescription.xml".into(),
-            model_description(model).into_bytes(),
-            0o644,
-        ),
-        (
-            format!("binaries/{PLATFORM}/{}.so", model.identifier),
-            binary.to_vec(),
+            format!(
+                "binaries/{}/{}.{}",
+                binary.folder, model.identifier, binary.extension
+            ),
+            binary.bytes.clone(),
             0o755,
-        ),
-        (
-            "documentation/index.html".into(),
-            (model.documentation)().into_bytes(),
-            0o644,
-        ),
-    ];
+        )
+    }));
+    entries.push((
+        "documentation/index.html".into(),
+        (model.documentation)().into_bytes(),
+        0o644,
+    ));
     entries.extend(
         licenses
             .iter()
@@ -98,7 +133,7 @@ fn entries(
 fn write_fmu(
     path: &Path,
     model: &FmuModel,
-    binary: &[u8],
+    binaries: &[Binary],
     licenses: &[(String, String)],
 ) -> Result<(), Error> {
     let partial = path.with_extension("fmu.partial");
@@ -108,7 +143,7 @@ fn write_fmu(
     };
     let file = File::create(&partial).map_err(io(&partial))?;
     let mut zip = ZipWriter::new(file);
-    for (name, contents, mode) in entries(model, binary, licenses) {
+    for (name, contents, mode) in entries(model, binaries, licenses) {
         // A fixed timestamp keeps the archive a function of its contents.
         let options = SimpleFileOptions::default()
             .compression_method(CompressionMethod::Deflated)
@@ -151,21 +186,42 @@ pub mod tests {
         bytes
     }
 
+    /// `(platform, folder, extension)` of every binary an FMU carries.
+    const BINARIES: [(Platform, &str, &str); 5] = [
+        (Platform::X86_64Linux, "linux64", "so"),
+        (Platform::X86_64Windows, "win64", "dll"),
+        (Platform::Aarch64Linux, "aarch64-linux", "so"),
+        (Platform::Darwin, "darwin64", "dylib"),
+        (Platform::Darwin, "aarch64-darwin", "dylib"),
+    ];
+
     #[test]
-    fn packaged_binaries_load_on_glibc_2_17_and_every_linked_crate_has_its_licence() {
+    fn packaged_binaries_load_on_their_platforms_and_every_linked_crate_has_its_licence() {
         let dir = packaged();
         let linked = licenses::linked_folders().unwrap();
         assert!(linked.len() > 20, "{linked:?}");
+        let exports: Vec<&str> = all_functions().collect();
+        assert_eq!(exports.len(), 44);
         for model in models::all() {
             let path = dir.join(format!("{}.fmu", model.identifier));
             let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
             let so = format!("binaries/{PLATFORM}/{}.so", model.identifier);
             let binary = read_entry(&mut archive, &so);
-            let exports: Vec<&str> = all_functions().collect();
             let summary = portable::check(&binary, &exports)
                 .unwrap_or_else(|e| panic!("{}: {e}", model.identifier));
             assert!(summary.newest_glibc() <= Some(portable::GLIBC_BASELINE));
             assert!(summary.needed.iter().any(|l| l == "libc.so.6"));
+            for (platform, folder, extension) in BINARIES {
+                let name = format!("binaries/{folder}/{}.{extension}", model.identifier);
+                let binary = read_entry(&mut archive, &name);
+                portable::check_binary(platform, folder, &binary, &exports)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
+            let binaries = archive
+                .file_names()
+                .filter(|n| n.starts_with("binaries/"))
+                .count();
+            assert_eq!(binaries, BINARIES.len(), "{}", model.identifier);
 
             let names: Vec<String> = archive.file_names().map(str::to_owned).collect();
             for folder in &linked {
@@ -191,11 +247,16 @@ pub mod tests {
         let model = models::all()[1];
         let path = dir.join("test.fmu");
         let binary = b"\x7fELF not really".to_vec();
+        let binaries = [Binary {
+            folder: PLATFORM,
+            extension: "so",
+            bytes: binary.clone(),
+        }];
         let licenses = [(
             "documentation/licenses/README.txt".to_owned(),
             "index".to_owned(),
         )];
-        write_fmu(&path, &model, &binary, &licenses).unwrap();
+        write_fmu(&path, &model, &binaries, &licenses).unwrap();
 
         let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
         let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();

@@ -1,19 +1,26 @@
-//! What the packaged binary asks of the machine that loads it, read from its ELF tables, and
-//! the rule it must meet: glibc 2.17 (the manylinux2014 baseline), only the C runtime's shared
-//! libraries, no debug info, and every `fmi2…` function exported.
+//! What each packaged binary asks of the machine that loads it, read from its tables with the
+//! `object` crate, and the rule it must meet. Every binary: the right architecture, every
+//! `fmi2…` function exported, no debug info, only the system's own libraries. ELF (Linux
+//! x86-64 and Arm): glibc 2.17 (the manylinux2014 baseline) at most. PE (Windows): only DLLs
+//! every Windows 10 has, no MinGW or MSVC runtime DLL. Mach-O (macOS): only libSystem, the
+//! minimum macOS version stated and at most the Rust target's default.
 
 use crate::error::Error;
+use crate::toolchain::Platform;
 use object::elf;
+use object::macho;
 use object::read::elf::{ElfFile64, Sym};
-use object::Endianness;
+use object::read::macho::{FatArch, LoadCommandVariant, MachOFatFile32, MachOFile64};
+use object::read::pe::PeFile64;
+use object::{Architecture, Endianness, FileKind, Object, ObjectSection};
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 
 /// The newest glibc symbol version the binary may need.
 pub const GLIBC_BASELINE: (u32, u32) = (2, 17);
 
-/// The shared libraries a Rust cdylib may link on x86-64 Linux: glibc's parts and the unwinder.
-pub const ALLOWED_LIBRARIES: [&str; 7] = [
+/// The shared libraries a Rust cdylib may link on Linux: glibc's parts and the unwinder.
+pub const ALLOWED_LIBRARIES: [&str; 8] = [
     "libc.so.6",
     "libm.so.6",
     "libpthread.so.0",
@@ -21,11 +28,14 @@ pub const ALLOWED_LIBRARIES: [&str; 7] = [
     "librt.so.1",
     "libgcc_s.so.1",
     "ld-linux-x86-64.so.2",
+    "ld-linux-aarch64.so.1",
 ];
 
 /// The parts of an ELF shared library that decide where it loads.
 #[derive(Debug, Default, PartialEq, Eq)]
 pub struct ElfSummary {
+    /// `e_machine`: `EM_X86_64`, `EM_AARCH64`, …
+    pub machine: u16,
     /// `DT_NEEDED`: the shared libraries it links.
     pub needed: Vec<String>,
     /// Every symbol version it requires (`SHT_GNU_VERNEED`), e.g. `GLIBC_2.14`.
@@ -46,7 +56,10 @@ impl ElfSummary {
         let endian = file.endian();
         let sections = file.elf_section_table();
         let text = |bytes: &[u8]| String::from_utf8_lossy(bytes).into_owned();
-        let mut summary = Self::default();
+        let mut summary = Self {
+            machine: file.elf_header().e_machine.get(endian),
+            ..Self::default()
+        };
 
         let dynamic = sections.dynamic_table(endian, data).map_err(bad)?;
         for entry in dynamic.iter() {
@@ -127,17 +140,8 @@ impl ElfSummary {
         for symbol in &self.unversioned_imports {
             problems.push(format!("imports `{symbol}` without a version and not weak"));
         }
-        for name in wanted_exports {
-            if !self.exports.contains(*name) {
-                problems.push(format!("does not export `{name}`"));
-            }
-        }
-        if !self.debug_sections.is_empty() {
-            problems.push(format!(
-                "carries debug info ({})",
-                self.debug_sections.join(", ")
-            ));
-        }
+        missing_exports(&mut problems, &self.exports, wanted_exports);
+        debug_info(&mut problems, &self.debug_sections);
         problems
     }
 
@@ -172,7 +176,8 @@ pub fn glibc_version(name: &str) -> Option<(u32, u32)> {
     Some((major, minor))
 }
 
-/// Reads `binary` and fails unless it meets the rule.
+/// Reads the ELF `binary` and fails unless it meets the Linux rule.
+#[cfg(test)]
 pub fn check(binary: &[u8], wanted_exports: &[&str]) -> Result<ElfSummary, Error> {
     let summary = ElfSummary::read(binary)?;
     let problems = summary.problems(wanted_exports);
@@ -180,6 +185,336 @@ pub fn check(binary: &[u8], wanted_exports: &[&str]) -> Result<ElfSummary, Error
         Ok(summary)
     } else {
         Err(Error::NotPortable { problems })
+    }
+}
+
+/// Checks the binary for `binaries/<folder>/` of `platform` against its rule; returns a
+/// one-line description for the packaging log, or every problem found.
+pub fn check_binary(
+    platform: Platform,
+    folder: &str,
+    binary: &[u8],
+    wanted_exports: &[&str],
+) -> Result<String, Error> {
+    let (problems, description) = match platform {
+        Platform::X86_64Linux | Platform::Aarch64Linux => {
+            let summary = ElfSummary::read(binary)?;
+            let (machine, name) = if platform == Platform::X86_64Linux {
+                (elf::EM_X86_64, "x86-64")
+            } else {
+                (elf::EM_AARCH64, "AArch64")
+            };
+            let mut problems = summary.problems(wanted_exports);
+            if summary.machine != machine {
+                problems.insert(
+                    0,
+                    format!("is for ELF machine {}, not {name}", summary.machine),
+                );
+            }
+            (problems, format!("ELF {name}; {}", summary.describe()))
+        }
+        Platform::X86_64Windows => {
+            let summary = PeSummary::read(binary)?;
+            (summary.problems(wanted_exports), summary.describe())
+        }
+        Platform::Darwin => {
+            let summary = MachOSummary::read(binary)?;
+            let architectures: &[Architecture] = if folder == "darwin64" {
+                &[Architecture::X86_64, Architecture::Aarch64]
+            } else {
+                &[Architecture::Aarch64]
+            };
+            (
+                summary.problems(architectures, wanted_exports),
+                summary.describe(),
+            )
+        }
+    };
+    if problems.is_empty() {
+        Ok(description)
+    } else {
+        Err(Error::NotPortable { problems })
+    }
+}
+
+fn read_error(e: object::read::Error) -> Error {
+    Error::Elf(e.to_string())
+}
+
+fn lossy(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// The DLLs a Windows binary may import: the kernel's and the C runtime's, which every
+/// Windows 10 and later ships (the Rust standard library takes `ProcessPrng` from
+/// `bcryptprimitives.dll` and `WaitOnAddress` from the `api-ms-win-core-synch` set).
+/// Not allowed: a MinGW runtime DLL (`libgcc_s_seh-1.dll`, `libwinpthread-1.dll`) or the MSVC
+/// redistributable (`vcruntime140.dll`), which a plain Windows lacks.
+pub const WINDOWS_DLLS: [&str; 8] = [
+    "kernel32.dll",
+    "ntdll.dll",
+    "msvcrt.dll",
+    "ucrtbase.dll",
+    "bcryptprimitives.dll",
+    "advapi32.dll",
+    "ws2_32.dll",
+    "userenv.dll",
+];
+/// Prefixes of the API-set DLLs Windows resolves to its own system DLLs.
+const WINDOWS_API_SETS: [&str; 2] = ["api-ms-win-core-", "api-ms-win-crt-"];
+
+/// The parts of a 64-bit PE DLL that decide where it loads.
+#[derive(Debug, Default, PartialEq, Eq)]
+pub struct PeSummary {
+    pub architecture: Option<Architecture>,
+    /// The DLLs it imports from, lower case.
+    pub dlls: BTreeSet<String>,
+    /// How many functions it imports.
+    pub imported_functions: usize,
+    pub exports: BTreeSet<String>,
+    /// `.debug_*` sections, and a CodeView record naming a PDB.
+    pub debug_sections: Vec<String>,
+}
+
+impl PeSummary {
+    /// Reads the tables of a PE32+ file.
+    pub fn read(data: &[u8]) -> Result<Self, Error> {
+        let file = PeFile64::parse(data).map_err(read_error)?;
+        let mut summary = Self {
+            architecture: Some(file.architecture()),
+            ..Self::default()
+        };
+        for import in file.imports().map_err(read_error)? {
+            summary
+                .dlls
+                .insert(lossy(import.library()).to_ascii_lowercase());
+            summary.imported_functions += 1;
+        }
+        for export in file.exports().map_err(read_error)? {
+            summary.exports.insert(lossy(export.name()));
+        }
+        for section in file.sections() {
+            let name = section.name().map_err(read_error)?;
+            if name.starts_with(".debug") {
+                summary.debug_sections.push(name.to_owned());
+            }
+        }
+        if let Some(pdb) = file.pdb_info().map_err(read_error)? {
+            summary
+                .debug_sections
+                .push(format!("CodeView {}", lossy(pdb.path())));
+        }
+        Ok(summary)
+    }
+
+    /// Everything that keeps the DLL from loading on a plain Windows, or ships what it should
+    /// not; empty when it is portable.
+    pub fn problems(&self, wanted_exports: &[&str]) -> Vec<String> {
+        let mut problems = Vec::new();
+        if self.architecture != Some(Architecture::X86_64) {
+            problems.push(format!("is for {:?}, not x86-64", self.architecture));
+        }
+        for dll in &self.dlls {
+            let system = WINDOWS_DLLS.contains(&dll.as_str())
+                || WINDOWS_API_SETS.iter().any(|set| dll.starts_with(set));
+            if !system {
+                problems.push(format!("imports {dll}, not part of Windows"));
+            }
+        }
+        missing_exports(&mut problems, &self.exports, wanted_exports);
+        debug_info(&mut problems, &self.debug_sections);
+        problems
+    }
+
+    /// A one-line summary for the packaging log.
+    pub fn describe(&self) -> String {
+        format!(
+            "PE x86-64; imports {} functions from {}; exports {} symbols; {} debug sections",
+            self.imported_functions,
+            self.dlls.iter().cloned().collect::<Vec<_>>().join(" "),
+            self.exports.len(),
+            self.debug_sections.len()
+        )
+    }
+}
+
+/// The only library a macOS binary may link: the C runtime, kernel and unwinder in one.
+pub const LIBSYSTEM: &str = "/usr/lib/libSystem.B.dylib";
+
+/// The newest minimum macOS version a slice may state: the Rust targets' defaults (10.12 for
+/// x86-64, 11.0 for Apple Silicon, whose first release it is).
+pub fn macos_ceiling(architecture: Architecture) -> (u32, u32, u32) {
+    if architecture == Architecture::Aarch64 {
+        (11, 0, 0)
+    } else {
+        (10, 12, 0)
+    }
+}
+
+/// One architecture's Mach-O dylib.
+#[derive(Debug, PartialEq, Eq)]
+pub struct MachOSlice {
+    pub architecture: Architecture,
+    /// `LC_LOAD_DYLIB` and kin: the libraries it links.
+    pub dylibs: Vec<String>,
+    /// The minimum macOS version (`LC_BUILD_VERSION` or `LC_VERSION_MIN_MACOSX`).
+    pub min_macos: Option<(u32, u32, u32)>,
+    /// Its external symbols, without the leading `_` of C names.
+    pub exports: BTreeSet<String>,
+    /// Sections of the `__DWARF` segment.
+    pub debug_sections: Vec<String>,
+}
+
+/// A Mach-O dylib: one slice, or several in a universal ("fat") file.
+#[derive(Debug, PartialEq, Eq)]
+pub struct MachOSummary {
+    pub universal: bool,
+    pub slices: Vec<MachOSlice>,
+}
+
+/// `xxxx.yy.zz` in nibbles, as Mach-O encodes versions.
+fn macho_version(encoded: u32) -> (u32, u32, u32) {
+    (encoded >> 16, (encoded >> 8) & 0xff, encoded & 0xff)
+}
+
+impl MachOSlice {
+    fn read(data: &[u8]) -> Result<Self, Error> {
+        let file = MachOFile64::<Endianness>::parse(data).map_err(read_error)?;
+        let endian = file.endian();
+        let mut slice = Self {
+            architecture: file.architecture(),
+            dylibs: Vec::new(),
+            min_macos: None,
+            exports: BTreeSet::new(),
+            debug_sections: Vec::new(),
+        };
+        let mut commands = file.macho_load_commands().map_err(read_error)?;
+        while let Some(command) = commands.next().map_err(read_error)? {
+            match command.variant().map_err(read_error)? {
+                LoadCommandVariant::Dylib(dylib) => {
+                    let name = command
+                        .string(endian, dylib.dylib.name)
+                        .map_err(read_error)?;
+                    slice.dylibs.push(lossy(name));
+                }
+                LoadCommandVariant::BuildVersion(build)
+                    if build.platform.get(endian) == macho::PLATFORM_MACOS =>
+                {
+                    slice.min_macos = Some(macho_version(build.minos.get(endian)));
+                }
+                LoadCommandVariant::VersionMin(min)
+                    if command.cmd() == macho::LC_VERSION_MIN_MACOSX =>
+                {
+                    slice.min_macos = Some(macho_version(min.version.get(endian)));
+                }
+                _ => {}
+            }
+        }
+        for export in file.exports().map_err(read_error)? {
+            let name = lossy(export.name());
+            slice
+                .exports
+                .insert(name.strip_prefix('_').unwrap_or(&name).to_owned());
+        }
+        for section in file.sections() {
+            if section.segment_name().map_err(read_error)? == Some("__DWARF") {
+                slice
+                    .debug_sections
+                    .push(section.name().map_err(read_error)?.to_owned());
+            }
+        }
+        Ok(slice)
+    }
+}
+
+impl MachOSummary {
+    /// Reads a thin 64-bit Mach-O file or every slice of a universal one.
+    pub fn read(data: &[u8]) -> Result<Self, Error> {
+        match FileKind::parse(data).map_err(read_error)? {
+            FileKind::MachO64 => Ok(Self {
+                universal: false,
+                slices: vec![MachOSlice::read(data)?],
+            }),
+            FileKind::MachOFat32 => {
+                let fat = MachOFatFile32::parse(data).map_err(read_error)?;
+                let slices = fat
+                    .arches()
+                    .iter()
+                    .map(|arch| MachOSlice::read(arch.data(data).map_err(read_error)?))
+                    .collect::<Result<_, _>>()?;
+                Ok(Self {
+                    universal: true,
+                    slices,
+                })
+            }
+            other => Err(Error::Elf(format!("{other:?} is not a Mach-O dylib"))),
+        }
+    }
+
+    /// Everything that keeps it from loading on macOS for `architectures`, or ships what it
+    /// should not; empty when it is portable.
+    pub fn problems(&self, architectures: &[Architecture], wanted_exports: &[&str]) -> Vec<String> {
+        let mut problems = Vec::new();
+        let found: Vec<Architecture> = self.slices.iter().map(|s| s.architecture).collect();
+        if found != architectures {
+            problems.push(format!("holds {found:?}, not {architectures:?}"));
+        }
+        for slice in &self.slices {
+            let arch = slice.architecture;
+            for dylib in &slice.dylibs {
+                if dylib != LIBSYSTEM {
+                    problems.push(format!("{arch:?} links {dylib}, not libSystem"));
+                }
+            }
+            match slice.min_macos {
+                None => problems.push(format!("{arch:?} states no minimum macOS version")),
+                Some(min) if min > macos_ceiling(arch) => {
+                    problems.push(format!(
+                        "{arch:?} needs macOS {min:?}, newer than the target's default"
+                    ));
+                }
+                Some(_) => {}
+            }
+            let mut own = Vec::new();
+            missing_exports(&mut own, &slice.exports, wanted_exports);
+            debug_info(&mut own, &slice.debug_sections);
+            problems.extend(own.into_iter().map(|p| format!("{arch:?} {p}")));
+        }
+        problems
+    }
+
+    /// A one-line summary for the packaging log.
+    pub fn describe(&self) -> String {
+        let slices: Vec<String> = self
+            .slices
+            .iter()
+            .map(|s| {
+                let (a, b, c) = s.min_macos.unwrap_or_default();
+                format!(
+                    "{:?}: macOS ≥ {a}.{b}.{c}, links {}, exports {} symbols, {} debug sections",
+                    s.architecture,
+                    s.dylibs.join(" "),
+                    s.exports.len(),
+                    s.debug_sections.len()
+                )
+            })
+            .collect();
+        let kind = if self.universal { "universal" } else { "thin" };
+        format!("Mach-O {kind}; {}", slices.join("; "))
+    }
+}
+
+fn missing_exports(problems: &mut Vec<String>, exports: &BTreeSet<String>, wanted: &[&str]) {
+    for name in wanted {
+        if !exports.contains(*name) {
+            problems.push(format!("does not export `{name}`"));
+        }
+    }
+}
+
+fn debug_info(problems: &mut Vec<String>, sections: &[String]) {
+    if !sections.is_empty() {
+        problems.push(format!("carries debug info ({})", sections.join(", ")));
     }
 }
 
@@ -207,6 +542,7 @@ mod tests {
             unversioned_imports: vec!["pthread_key_create".into()],
             exports: ["fmi2DoStep".to_owned()].into(),
             debug_sections: vec![".debug_info".into()],
+            ..ElfSummary::default()
         };
         let problems = summary.problems(&["fmi2DoStep", "fmi2Reset"]);
         assert_eq!(

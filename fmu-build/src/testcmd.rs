@@ -5,6 +5,7 @@
 //! so it works on a fresh clone.
 
 use crate::bench;
+use crate::crossrun;
 use crate::ctests;
 use crate::error::Error;
 use crate::native;
@@ -67,7 +68,7 @@ struct Stage {
     run: fn(&mut Context) -> Result<(), Error>,
 }
 
-const STAGES: [Stage; 13] = [
+const STAGES: [Stage; 15] = [
     Stage {
         name: "fmt",
         what: "cargo fmt --all -- --check",
@@ -110,7 +111,7 @@ const STAGES: [Stage; 13] = [
     },
     Stage {
         name: "package",
-        what: "the three FMUs into target/fmu/ (glibc-2.17 build, ELF check, licences)",
+        what: "the FMUs into target/fmu/ (Linux x86-64 and Arm, Windows, macOS builds; ELF, PE, Mach-O checks; licences)",
         run: |ctx| ctx.package(),
     },
     Stage {
@@ -126,6 +127,22 @@ const STAGES: [Stage; 13] = [
             let headers = ctx.venv()?.fmi_headers.clone();
             let adaptive = ctx.native_traces()?[0].clone();
             ctests::run_all(&headers, &adaptive)
+        },
+    },
+    Stage {
+        name: "wine",
+        what: "the Windows DLL under Wine: tests/c/closed_loop.c for Windows, 10 s against the Linux binary's trace",
+        run: |ctx| {
+            ctx.package()?;
+            crossrun::windows()
+        },
+    },
+    Stage {
+        name: "qemu",
+        what: "the Linux-on-Arm binary under qemu-aarch64: tests/c/closed_loop.c for aarch64, bit for bit",
+        run: |ctx| {
+            ctx.package()?;
+            crossrun::aarch64()
         },
     },
     Stage {
@@ -287,8 +304,8 @@ mod tests {
         assert_eq!(
             names(&select(&[]).unwrap()),
             [
-                "fmt", "clippy", "test", "doc", "package", "venv", "c", "valgrind", "asan", "tsan",
-                "fuzz", "pytest", "bench"
+                "fmt", "clippy", "test", "doc", "package", "venv", "c", "wine", "qemu", "valgrind",
+                "asan", "tsan", "fuzz", "pytest", "bench"
             ]
         );
     }
