@@ -28,7 +28,8 @@ pub const LICENSES_DIR: &str = "documentation/licenses";
 pub const INDEX: &str = "README.txt";
 /// The package whose binary is packaged.
 const LIBRARY: &str = "hdd-servo-fmu";
-/// The platform whose dependency graph is linked.
+/// The Linux x86-64 target, whose graph the tests compare the others' with.
+#[cfg(test)]
 const PLATFORM: &str = "x86_64-unknown-linux-gnu";
 
 #[derive(Debug, Deserialize)]
@@ -63,12 +64,14 @@ pub fn read_metadata() -> Result<Metadata, Error> {
     serde_json::from_str(&json).map_err(|e| Error::Metadata(e.to_string()))
 }
 
-/// `(name, version)` of the library and of every crate built into it, as cargo resolves them.
+/// `(name, version)` of the library and of every crate built into it on Linux x86-64, as cargo
+/// resolves them.
+#[cfg(test)]
 fn linked_crates() -> Result<BTreeSet<(String, String)>, Error> {
     linked_crates_on(PLATFORM)
 }
 
-/// [`linked_crates`] on every Rust target of `platforms`, merged.
+/// The crates built into the library on every Rust target of `platforms`, merged.
 fn linked_crates_of(platforms: &[Platform]) -> Result<BTreeSet<(String, String)>, Error> {
     let mut crates = BTreeSet::new();
     for target in platforms.iter().flat_map(|p| p.rust_targets()) {
@@ -77,7 +80,8 @@ fn linked_crates_of(platforms: &[Platform]) -> Result<BTreeSet<(String, String)>
     Ok(crates)
 }
 
-/// [`linked_crates`] for the Rust target `target`.
+/// `(name, version)` of the library and of every crate built into it for the Rust target
+/// `target`, as cargo resolves them.
 fn linked_crates_on(target: &str) -> Result<BTreeSet<(String, String)>, Error> {
     let tree = output(cargo().args([
         "tree",
