@@ -62,6 +62,11 @@ pub enum Error {
         package: String,
         license: String,
     },
+    /// A packaged binary's run on another platform failed its check.
+    CrossRun {
+        platform: String,
+        problem: String,
+    },
     NoTestsCollected {
         runner: &'static str,
     },
@@ -100,7 +105,7 @@ impl fmt::Display for Error {
             Self::ResultsDiffer { left, right } => {
                 write!(f, "{} and {} differ", left.display(), right.display())
             }
-            Self::Elf(e) => write!(f, "cannot read the ELF binary: {e}"),
+            Self::Elf(e) => write!(f, "cannot read the binary's tables: {e}"),
             Self::NotPortable { problems } => {
                 write!(
                     f,
@@ -113,6 +118,7 @@ impl fmt::Display for Error {
                 f,
                 "{package} ({license}) ships no licence file and has no standard text here"
             ),
+            Self::CrossRun { platform, problem } => write!(f, "the {platform} run: {problem}"),
             Self::NoTestsCollected { runner } => write!(f, "{runner} collected no tests"),
             Self::UnknownStage(s) => write!(f, "unknown test stage `{s}`"),
             Self::Unpack(e) => e.fmt(f),

@@ -1,18 +1,20 @@
 //! `documentation/licenses/` of every FMU: the licence texts of everything linked into its
 //! binary, generated from the dependency graph.
 //!
-//! Linked are the crates `cargo tree -e normal,no-proc-macro` lists for the library on x86-64
-//! Linux: its normal dependencies, transitively, with the features cargo resolves for that build;
+//! Linked are the crates `cargo tree -e normal,no-proc-macro` lists for the library on the
+//! packaged platforms' targets (their union: `safe_arch` is x86's only, `libc` macOS's): its
+//! normal dependencies, transitively, with the features cargo resolves for that build;
 //! not dev- or build-dependencies, not proc-macro crates (they run in the compiler), not optional
 //! dependencies left off (which `cargo metadata`'s graph still lists). `cargo metadata` gives each
 //! crate's licence, authors and source folder, whose `LICENSE*`/`LICENCE*`/`COPYING*`/
 //! `UNLICENSE*`/`NOTICE*` files are its texts. A crate that ships none under MIT or Apache-2.0
 //! gets the project's copy of that standard text with the crate's authors as copyright holders;
 //! any other licence without a file is an error. The Rust standard library and what the linker
-//! adds (zig's runtime, LLVM's libunwind) are listed too.
+//! adds on each packaged platform (zig's compiler-rt, LLVM's libunwind, MinGW-w64's runtime
+//! start-up code on Windows) are listed too.
 
 use crate::error::{io, Error};
-use crate::toolchain::{RuntimeLicense, Zigbuild};
+use crate::toolchain::{Platform, RuntimeLicense, Zigbuild};
 use crate::workspace::{cargo, output, root};
 use serde::Deserialize;
 use std::collections::BTreeSet;
@@ -26,7 +28,8 @@ pub const LICENSES_DIR: &str = "documentation/licenses";
 pub const INDEX: &str = "README.txt";
 /// The package whose binary is packaged.
 const LIBRARY: &str = "hdd-servo-fmu";
-/// The platform whose dependency graph is linked.
+/// The Linux x86-64 target, whose graph the tests compare the others' with.
+#[cfg(test)]
 const PLATFORM: &str = "x86_64-unknown-linux-gnu";
 
 #[derive(Debug, Deserialize)]
@@ -55,21 +58,31 @@ impl Package {
     }
 }
 
-/// Every package of the workspace's graph: licence, authors, source folder.
+/// Every package of the workspace's graph, on every platform: licence, authors, source folder.
 pub fn read_metadata() -> Result<Metadata, Error> {
-    let json = output(cargo().args([
-        "metadata",
-        "--format-version",
-        "1",
-        "--locked",
-        "--filter-platform",
-        PLATFORM,
-    ]))?;
+    let json = output(cargo().args(["metadata", "--format-version", "1", "--locked"]))?;
     serde_json::from_str(&json).map_err(|e| Error::Metadata(e.to_string()))
 }
 
-/// `(name, version)` of the library and of every crate built into it, as cargo resolves them.
+/// `(name, version)` of the library and of every crate built into it on Linux x86-64, as cargo
+/// resolves them.
+#[cfg(test)]
 fn linked_crates() -> Result<BTreeSet<(String, String)>, Error> {
+    linked_crates_on(PLATFORM)
+}
+
+/// The crates built into the library on every Rust target of `platforms`, merged.
+fn linked_crates_of(platforms: &[Platform]) -> Result<BTreeSet<(String, String)>, Error> {
+    let mut crates = BTreeSet::new();
+    for target in platforms.iter().flat_map(|p| p.rust_targets()) {
+        crates.extend(linked_crates_on(target)?);
+    }
+    Ok(crates)
+}
+
+/// `(name, version)` of the library and of every crate built into it for the Rust target
+/// `target`, as cargo resolves them.
+fn linked_crates_on(target: &str) -> Result<BTreeSet<(String, String)>, Error> {
     let tree = output(cargo().args([
         "tree",
         "--locked",
@@ -78,7 +91,7 @@ fn linked_crates() -> Result<BTreeSet<(String, String)>, Error> {
         "--edges",
         "normal,no-proc-macro",
         "--target",
-        PLATFORM,
+        target,
         "--prefix",
         "none",
         "--format",
@@ -318,12 +331,17 @@ fn runtime_component(runtime: RuntimeLicense) -> Component {
     }
 }
 
-/// Everything for `documentation/licenses/`: `(path inside the FMU, contents)`, index first.
-pub fn bundle(toolchain: &Zigbuild) -> Result<Vec<(String, String)>, Error> {
+/// Everything for `documentation/licenses/` of FMUs with the binaries of `platforms`:
+/// `(path inside the FMU, contents)`, index first.
+pub fn bundle(
+    toolchain: &Zigbuild,
+    platforms: &[Platform],
+) -> Result<Vec<(String, String)>, Error> {
     let standard = StandardTexts::load()?;
-    let mut components = crate_components(&read_metadata()?, &linked_crates()?, &standard)?;
+    let crates = linked_crates_of(platforms)?;
+    let mut components = crate_components(&read_metadata()?, &crates, &standard)?;
     components.push(standard_library(&standard));
-    for runtime in toolchain.runtime_licenses()? {
+    for runtime in toolchain.runtime_licenses(platforms)? {
         components.push(runtime_component(runtime));
     }
     Ok(files(&components))
@@ -332,8 +350,9 @@ pub fn bundle(toolchain: &Zigbuild) -> Result<Vec<(String, String)>, Error> {
 /// The index and the texts of `components`.
 pub fn files(components: &[Component]) -> Vec<(String, String)> {
     let mut index = String::from(
-        "Licences of everything linked into binaries/linux64/*.so, generated by \
-         `cargo xtask package-fmu` from the dependency graph (`cargo tree`, `cargo metadata`).\n\
+        "Licences of everything linked into the binaries under binaries/, generated by \
+         `cargo xtask package-fmu` from the dependency graph (`cargo tree` on every packaged \
+         platform's target, `cargo metadata`).\n\
          One block per component: its folder here, licence, authors (from its metadata) and files.\n\
          A file marked (standard text) is the project's copy of that licence: the component \
          ships none, and its copyright holders are taken from its Cargo metadata.\n",
@@ -406,6 +425,27 @@ mod tests {
             );
         }
         assert!(read_metadata().unwrap().packages_of(&crates).is_ok());
+    }
+
+    /// The FMUs' one licence folder covers every binary: the union of the targets' graphs,
+    /// which differ (x86's SIMD crate, macOS's libc bindings).
+    #[test]
+    fn the_licensed_crates_are_every_packaged_platforms() {
+        let all = linked_crates_of(&Platform::ALL).unwrap();
+        for platform in Platform::ALL {
+            for target in platform.rust_targets() {
+                assert!(
+                    linked_crates_on(target).unwrap().is_subset(&all),
+                    "{target}"
+                );
+            }
+        }
+        let has =
+            |crates: &BTreeSet<(String, String)>, name: &str| crates.iter().any(|(n, _)| n == name);
+        let arm_mac = linked_crates_on("aarch64-apple-darwin").unwrap();
+        assert!(has(&all, "safe_arch") && !has(&arm_mac, "safe_arch"));
+        assert!(has(&arm_mac, "libc") && !has(&linked_crates().unwrap(), "libc"));
+        assert!(read_metadata().unwrap().packages_of(&all).is_ok());
     }
 
     #[test]

@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 mod bench;
 mod codegen;
+mod crossrun;
 mod ctests;
 mod error;
 mod fmi2;
@@ -51,8 +52,12 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
-    /// Builds the portable library (glibc 2.17) and writes the FMUs and the SSP into target/fmu/
-    PackageFmu,
+    /// Builds the portable library for every platform and writes the FMUs and the SSP into target/fmu/
+    PackageFmu {
+        /// Only this platform's binaries (repeatable; default: all)
+        #[arg(long, value_name = "NAME", value_parser = toolchain::Platform::ALL.map(toolchain::Platform::name))]
+        platform: Vec<String>,
+    },
     /// Packages the FMUs and runs the paper's experiment through them (`lab reproduce`,
     /// built optimised): table, summary.json, CSVs, Figs 1–5 in target/paper/; `cargo xtask
     /// reproduce --help` lists its options
@@ -107,7 +112,17 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Test { only } => testcmd::run_command(&only),
         Command::Codegen { check } => codegen::run(check),
-        Command::PackageFmu => package::package_fmus().map(drop),
+        Command::PackageFmu { platform } => {
+            let mut platforms: Vec<_> = platform
+                .iter()
+                .filter_map(|name| toolchain::Platform::from_name(name))
+                .collect();
+            if platforms.is_empty() {
+                platforms = toolchain::Platform::ALL.to_vec();
+            }
+            package::package_platforms(&platforms)
+                .map(drop)
+        }
         Command::Reproduce { options } => lab::dispatch("reproduce", &options),
         Command::Sweep { options } => lab::dispatch("sweep", &options),
         Command::Ablation { options } => lab::dispatch("ablation", &options),
@@ -141,7 +156,19 @@ mod tests {
         let cli = Cli::try_parse_from(["xtask", "codegen", "--check"]).unwrap();
         assert!(matches!(cli.command, Command::Codegen { check: true }));
         let cli = Cli::try_parse_from(["xtask", "package-fmu"]).unwrap();
-        assert!(matches!(cli.command, Command::PackageFmu));
+        assert!(matches!(cli.command, Command::PackageFmu { platform } if platform.is_empty()));
+        let cli = Cli::try_parse_from([
+            "xtask",
+            "package-fmu",
+            "--platform",
+            "x86_64-windows",
+            "--platform",
+            "darwin",
+        ])
+        .unwrap();
+        assert!(
+            matches!(cli.command, Command::PackageFmu { platform } if platform == ["x86_64-windows", "darwin"])
+        );
         let cli = Cli::try_parse_from(["xtask", "reproduce", "--native"]).unwrap();
         assert!(matches!(cli.command, Command::Reproduce { options } if options == ["--native"]));
         let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4", "--help"]).unwrap();
@@ -165,6 +192,7 @@ mod tests {
         for bad in [
             &["xtask", "lint"][..],
             &["xtask", "package-fmu", "--out"],
+            &["xtask", "package-fmu", "--platform", "linux64"],
             &["xtask", "bench", "--fast"],
             &["xtask", "fuzz", "--target", "nope"],
             &["xtask", "sanitize", "extra"],

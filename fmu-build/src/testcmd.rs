@@ -5,6 +5,7 @@
 //! so it works on a fresh clone.
 
 use crate::bench;
+use crate::crossrun;
 use crate::ctests;
 use crate::error::Error;
 use crate::lab;
@@ -72,7 +73,7 @@ struct Stage {
     run: fn(&mut Context) -> Result<(), Error>,
 }
 
-const STAGES: [Stage; 13] = [
+const STAGES: [Stage; 15] = [
     Stage {
         name: "fmt",
         what: "cargo fmt --all -- --check",
@@ -115,7 +116,7 @@ const STAGES: [Stage; 13] = [
     },
     Stage {
         name: "package",
-        what: "every FMU and the two SSP archives into target/fmu/ (glibc-2.17 build, ELF check, licences)",
+        what: "every FMU and the two SSP archives into target/fmu/ (Linux x86-64 and Arm, Windows, macOS builds; ELF, PE, Mach-O checks; licences)",
         run: |ctx| ctx.package(),
     },
     Stage {
@@ -131,6 +132,22 @@ const STAGES: [Stage; 13] = [
             let headers = ctx.venv()?.fmi_headers.clone();
             let adaptive = ctx.native_traces()?[0].clone();
             ctests::run_all(&headers, &adaptive)
+        },
+    },
+    Stage {
+        name: "wine",
+        what: "the Windows DLL under Wine: tests/c/closed_loop.c for Windows, 10 s against the Linux binary's trace",
+        run: |ctx| {
+            ctx.package()?;
+            crossrun::windows()
+        },
+    },
+    Stage {
+        name: "qemu",
+        what: "the Linux-on-Arm binary under qemu-aarch64: tests/c/closed_loop.c for aarch64, bit for bit",
+        run: |ctx| {
+            ctx.package()?;
+            crossrun::aarch64()
         },
     },
     Stage {
@@ -216,11 +233,9 @@ fn native_trace_dir() -> PathBuf {
 /// Installs Intel TBB through apt-get when it is missing: ecospy's bundled engine links it.
 fn ensure_libtbb() -> Result<(), Error> {
     let cache = Command::new("ldconfig").arg("-p").output();
-    if cache.is_ok_and(|out| String::from_utf8_lossy(&out.stdout).contains("libtbb.so.12")) {
-        return Ok(());
-    }
-    run(Command::new("apt-get").arg("update"))?;
-    run(Command::new("apt-get").args(["install", "-y", "--no-install-recommends", "libtbb12"]))
+    let present =
+        cache.is_ok_and(|out| String::from_utf8_lossy(&out.stdout).contains("libtbb.so.12"));
+    crate::ctests::ensure_apt(!present, &["libtbb12"])
 }
 
 fn pytest(python: &std::path::Path, rust_sweep: &std::path::Path) -> Result<(), Error> {
@@ -323,8 +338,8 @@ mod tests {
         assert_eq!(
             names(&select(&[]).unwrap()),
             [
-                "fmt", "clippy", "test", "doc", "package", "venv", "c", "valgrind", "asan", "tsan",
-                "fuzz", "pytest", "bench"
+                "fmt", "clippy", "test", "doc", "package", "venv", "c", "wine", "qemu", "valgrind",
+                "asan", "tsan", "fuzz", "pytest", "bench"
             ]
         );
     }
