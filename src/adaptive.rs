@@ -339,6 +339,20 @@ impl AdaptiveController {
         &self.estimates
     }
 
+    /// Takes the estimates of `other`: `σ̂, m̂, φ̂` and the weights of the nodes of either
+    /// lattice (the weights past a lattice's nodes are zero and stay so), not the whole
+    /// capacity. What the FMU saves before a step and puts back if the step is refused.
+    pub fn copy_estimates_from(&mut self, other: &Self) {
+        let nodes = (self.params.lattice.node_count())
+            .max(other.params.lattice.node_count())
+            .min(MAX_NODES);
+        let (to, from) = (&mut self.estimates, &other.estimates);
+        to.sigma_hat = from.sigma_hat;
+        to.m_hat = from.m_hat;
+        to.phi_hat = from.phi_hat;
+        to.weights.as_mut_slice()[..nodes].copy_from_slice(&from.weights.as_slice()[..nodes]);
+    }
+
     /// `‖Ŵ‖` (the weights past the lattice's nodes are zero and stay so).
     pub fn weight_norm(&self) -> f64 {
         let used = self.params.lattice.node_count().min(MAX_NODES);

@@ -146,6 +146,8 @@ struct Instance {
     sizes: (usize, usize),
     saved: fmi2FMUstate,
     calls: u64,
+    /// Steps refused with `fmi2Discard` (and checked to have changed nothing).
+    discarded: u64,
 }
 
 impl Instance {
@@ -180,6 +182,7 @@ impl Instance {
             sizes: entry.model_exchange_sizes.unwrap_or((0, 0)),
             saved: ptr::null_mut(),
             calls: 0,
+            discarded: 0,
         }
     }
 
@@ -305,6 +308,7 @@ impl Instance {
                 let before = self.bytes();
                 let status = unsafe { fmi2DoStep(c, t, *h, fmi2True) };
                 if status == fmi2Discard {
+                    self.discarded += 1;
                     let after_time = self.last_time();
                     if after_time.map(f64::to_bits) != Some(t.to_bits()) {
                         return Err(format!(
@@ -451,8 +455,15 @@ fn env(name: &str, default: u64) -> u64 {
         .unwrap_or(default)
 }
 
-/// The sequences of one model and interface; `(sequences, calls)` they made.
-fn run(entry: &ModelEntry, model_exchange: bool, sequences: u32, seed: u64) -> (u64, u64) {
+/// What the sequences of one model and interface made.
+#[derive(Default)]
+struct Totals {
+    sequences: u64,
+    calls: u64,
+    discarded_steps: u64,
+}
+
+fn run(entry: &ModelEntry, model_exchange: bool, sequences: u32, seed: u64) -> Totals {
     let config = Config {
         cases: sequences,
         failure_persistence: None,
@@ -466,8 +477,7 @@ fn run(entry: &ModelEntry, model_exchange: bool, sequences: u32, seed: u64) -> (
     }
     let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &key);
     let mut runner = TestRunner::new_with_rng(config, rng);
-    let calls = std::cell::Cell::new(0u64);
-    let ran = std::cell::Cell::new(0u64);
+    let totals = std::cell::RefCell::new(Totals::default());
     // Each sequence starts in one of the three states a prefix reaches (instantiated; in
     // initialization with parameters set; initialised), then makes random calls.
     let prefix = (0..3u8, prop::collection::vec((0..64usize, real()), 0..6));
@@ -491,21 +501,23 @@ fn run(entry: &ModelEntry, model_exchange: bool, sequences: u32, seed: u64) -> (
                 )));
             }
         }
-        calls.set(calls.get() + instance.calls);
-        ran.set(ran.get() + 1);
+        let mut totals = totals.borrow_mut();
+        totals.sequences += 1;
+        totals.calls += instance.calls;
+        totals.discarded_steps += instance.discarded;
         Ok(())
     });
     if let Err(failure) = result {
         panic!("{failure}");
     }
-    (ran.get(), calls.get())
+    totals.into_inner()
 }
 
 #[test]
 fn no_fmu_returns_ok_with_a_non_finite_number() {
     let sequences = u32::try_from(env("HDD_FINITENESS_SEQUENCES", 60)).unwrap_or(u32::MAX);
     let seed = env("HDD_FINITENESS_SEED", 16);
-    let (mut total_sequences, mut total_calls) = (0, 0);
+    let mut all = Totals::default();
     assert!(!REGISTRY.is_empty());
     for entry in REGISTRY {
         let interfaces: &[bool] = if entry.instantiate_model_exchange.is_some() {
@@ -514,16 +526,21 @@ fn no_fmu_returns_ok_with_a_non_finite_number() {
             &[false]
         };
         for &me in interfaces {
-            let (s, c) = run(entry, me, sequences, seed);
-            total_sequences += s;
-            total_calls += c;
+            let totals = run(entry, me, sequences, seed);
+            all.sequences += totals.sequences;
+            all.calls += totals.calls;
+            all.discarded_steps += totals.discarded_steps;
         }
     }
     eprintln!(
-        "finiteness: {total_sequences} sequences, {total_calls} calls over {} models (seed {seed})",
-        REGISTRY.len()
+        "finiteness: {} sequences, {} calls over {} models (seed {seed}), {} steps discarded \
+         and checked to change nothing",
+        all.sequences,
+        all.calls,
+        REGISTRY.len(),
+        all.discarded_steps
     );
-    assert!(total_calls > total_sequences, "the sequences made calls");
+    assert!(all.calls > all.sequences, "the sequences made calls");
 }
 
 /// A step whose result overflows (gains at the edge of their range, measurements at 1e300)

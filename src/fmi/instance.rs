@@ -171,6 +171,16 @@ impl<M: Model> Instance<M> {
     #[inline(always)]
     fn results_finite(&self) -> bool {
         let model = &self.current.model;
+        match model.results_finite() {
+            Some(finite) => finite,
+            None => self.results_finite_by_table(),
+        }
+    }
+
+    /// [`Instance::results_finite`] through the variable table.
+    #[inline(always)]
+    fn results_finite_by_table(&self) -> bool {
+        let model = &self.current.model;
         let mut probe = 0.0;
         for output in self.outputs.iter() {
             probe += (output.get)(model) * 0.0;
@@ -475,7 +485,7 @@ impl<M: Model> Component for Instance<M> {
         Ok(())
     }
 
-    /// Every value is tested for finiteness once, as [`Instance::results_finite`] does.
+    /// Every value is tested for finiteness once: a multiply-add per value, one test per call.
     #[inline(always)]
     fn get_real(&mut self, vr: &[ValueReference], value: &mut [f64]) -> Result<(), FmiError> {
         self.update_outputs(vr);
@@ -895,6 +905,44 @@ mod tests {
         instance
             .do_step(1e-3 + 1e-13, 1e-3)
             .expect("within the tolerance");
+    }
+
+    /// The adaptive model's own answer to "are the results finite" is the table's, for
+    /// steps that overflow in every output and for those that do not.
+    #[test]
+    fn the_adaptive_model_tells_finite_results_as_the_table_does() {
+        let mut overflowed = 0;
+        for gain in [1.0, 1e30, 1e49] {
+            for x in [0.5, 1e100, 1e154, 1e200, 1e300, -1e308] {
+                let mut instance = Instance::<AdaptiveFmu>::new().expect("an instance");
+                instance.enter_initialization_mode().expect("init");
+                for name in ["gamma", "k_sigma", "k_m"] {
+                    instance.set_real(&[vr(name)], &[gain]).expect("a gain");
+                }
+                instance.exit_initialization_mode().expect("initialized");
+                instance
+                    .set_real(&[vr("x"), vr("v")], &[x, x])
+                    .expect("inputs");
+                let end = instance.time() + 1e-3;
+                instance
+                    .current
+                    .model
+                    .do_step(instance.time(), 1e-3)
+                    .expect("a step");
+                instance.current.time = end;
+                let table = instance.results_finite_by_table();
+                assert_eq!(
+                    instance.current.model.results_finite(),
+                    Some(table),
+                    "gain {gain}, x = {x}"
+                );
+                overflowed += usize::from(!table);
+            }
+        }
+        assert!(
+            overflowed > 0 && overflowed < 18,
+            "both cases seen: {overflowed}"
+        );
     }
 
     /// A fixed parameter may be set before initialization ends, not after.

@@ -13,7 +13,10 @@
 //! | [`model::Model::do_step`] | the model adapter (`crate::models`) holds its inputs and advances |
 //! | physics | e.g. `Plant::advance`: the Rosenbrock integrator to `t + h` |
 //!
-//! On the way back, `Ok` sets the instance's time to `t + h` and returns `fmi2OK`; an
+//! On the way back, the Real outputs and hidden states must be finite
+//! ([`model::Model::results_finite`]); if one is not, the model is put back as it was before
+//! the step ([`model::Model::undo_step`]) and the call returns `fmi2Discard`. Otherwise
+//! `Ok` sets the instance's time to `t + h` and returns `fmi2OK`; an
 //! error becomes an [`error::FmiError`], is logged once through [`logging::Logger::report`]
 //! as `"fmi2DoStep: <reason>"` and mapped to its `fmi2Status` by [`error::FmiError::status`];
 //! a model error also puts the instance in the `Error` state, a panic poisons it

@@ -143,6 +143,14 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
         []
     }
 
+    /// Whether every Real output and hidden state is finite, if the model can tell more
+    /// cheaply than the FMI layer reading each output through the table (`None`: it reads
+    /// them). It must answer exactly what reading them would.
+    #[inline]
+    fn results_finite(&self) -> Option<bool> {
+        None
+    }
+
     /// Copies into `backup` what [`Model::do_step`] may change, before each step, so that a
     /// refused step can be undone by [`Model::undo_step`]. The default copies the whole model
     /// (no allocation for models without heap data, as they must be for the hot path).

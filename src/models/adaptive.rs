@@ -15,7 +15,7 @@ use crate::adaptive::{
 };
 use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
 use crate::params::{check, ParameterError, Rule};
-use crate::rbf::MAX_NODES_PER_AXIS;
+use crate::rbf::{MAX_NODES, MAX_NODES_PER_AXIS};
 use crate::reference::ReferenceSample;
 use serde::{Deserialize, Serialize};
 
@@ -517,6 +517,48 @@ impl Model for AdaptiveFmu {
         });
         self.time = t + h;
         Ok(())
+    }
+
+    /// After a step the law outputs are the held signals and `W_norm` is finite exactly when
+    /// the sum of the squared weights is: the outputs' answer without computing the norm.
+    #[inline]
+    fn results_finite(&self) -> Option<bool> {
+        let held = self.law.held()?;
+        let estimates = self.controller.estimates();
+        let nodes = self.controller.params().lattice.node_count().min(MAX_NODES);
+        let squares: f64 = estimates.weights.as_slice()[..nodes]
+            .iter()
+            .map(|w| w * w)
+            .sum();
+        let probe = [
+            held.control,
+            held.error,
+            held.filtered_error,
+            held.reference_position,
+            estimates.sigma_hat,
+            estimates.m_hat,
+            estimates.phi_hat,
+            squares,
+        ]
+        .iter()
+        .fold(0.0, |probe, value| probe + value * 0.0);
+        Some(probe == 0.0)
+    }
+
+    /// A step changes the time, the estimates and the law outputs: only those are saved,
+    /// not the weights' whole capacity (`MAX_NODES`) nor the law's basis.
+    #[inline]
+    fn save_step(&self, backup: &mut Self) {
+        backup.time = self.time;
+        backup.controller.copy_estimates_from(&self.controller);
+        backup.law.undo_step(self.law.held().copied());
+    }
+
+    #[inline]
+    fn undo_step(&mut self, backup: &Self) {
+        self.time = backup.time;
+        self.controller.copy_estimates_from(&backup.controller);
+        self.law.undo_step(backup.law.held().copied());
     }
 
     fn update_outputs(&mut self) {

@@ -308,6 +308,20 @@ impl crate::fmi::model::Model for PlantFmu {
         self.time = start_time;
     }
 
+    /// A step changes the plant (state, integrator, its cache of the last stage) and the
+    /// time; parameters and inputs are not copied.
+    #[inline]
+    fn save_step(&self, backup: &mut Self) {
+        backup.plant = self.plant;
+        backup.time = self.time;
+    }
+
+    #[inline]
+    fn undo_step(&mut self, backup: &Self) {
+        self.plant = backup.plant;
+        self.time = backup.time;
+    }
+
     fn documentation() -> &'static str {
         DOCUMENTATION
     }

@@ -317,6 +317,14 @@ impl<E: Law> LawOutputs<E> {
     pub fn held(&self) -> Option<&E::Outputs> {
         self.held.as_ref()
     }
+
+    /// Puts back what the outputs held before a step that is undone: the held outputs, and
+    /// the law computed again when it is next read (the same bits, from the same inputs and
+    /// estimates), so that the slot itself need not be saved.
+    pub fn undo_step(&mut self, held: Option<E::Outputs>) {
+        self.held = held;
+        self.current = false;
+    }
 }
 
 impl<E: Law> Default for LawOutputs<E> {
