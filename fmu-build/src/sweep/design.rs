@@ -877,7 +877,8 @@ pub(crate) mod tests {
         assert!(!sigma1.valid.lo_open && sigma1.valid.lo == 0.0);
         let d_amp = parameter_info("d_amp").unwrap();
         assert_eq!(d_amp.nominal, 0.1);
-        assert_eq!(d_amp.valid.lo, f64::NEG_INFINITY);
+        // Finite and within the magnitude every Real parameter keeps (issue 16).
+        assert_eq!(d_amp.valid.lo, -MAGNITUDE_MAX);
         // A controller parameter is found in its FMU.
         assert_eq!(parameter_info("kp").unwrap().nominal, 10.0);
         assert_eq!(
