@@ -120,8 +120,7 @@ fn main() -> ExitCode {
             if platforms.is_empty() {
                 platforms = toolchain::Platform::ALL.to_vec();
             }
-            package::package_platforms(&platforms)
-                .map(drop)
+            package::package_platforms(&platforms).map(drop)
         }
         Command::Reproduce { options } => lab::dispatch("reproduce", &options),
         Command::Sweep { options } => lab::dispatch("sweep", &options),
