@@ -58,6 +58,7 @@ impl Kind {
             Kind::Plant => of::<PlantFmu>(),
             Kind::Adaptive => of::<AdaptiveFmu>(),
             Kind::Pid => of::<PidFmu>(),
+            Kind::Loop => of::<LoopFmu>(),
         }
     }
 
