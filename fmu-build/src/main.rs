@@ -29,7 +29,7 @@ mod venv;
 mod workspace;
 
 /// The project's build automation: code generation, FMU packaging, the tests and checks, the
-/// benchmarks, fuzzing and sanitizers; the paper's experiment and the robustness sweep run
+/// benchmarks, fuzzing and sanitizers; the paper's experiment, the ablation and the robustness sweep run
 /// through the lab (`lab/`), built optimised.
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", bin_name = "cargo xtask", version)]
@@ -62,41 +62,17 @@ enum Command {
     /// built optimised): table, summary.json, CSVs, Figs 1–5 in target/paper/; `cargo xtask
     /// reproduce --help` lists its options
     #[command(disable_help_flag = true)]
-    Reproduce {
-        /// The options of `lab reproduce`
-        #[arg(
-            trailing_var_arg = true,
-            allow_hyphen_values = true,
-            value_name = "OPTIONS"
-        )]
-        options: Vec<OsString>,
-    },
+    Reproduce(LabOptions),
     /// Packages the FMUs and runs a population of drives through them, both controllers on
     /// all cores (`lab sweep`, built optimised), into target/sweep/; `cargo xtask sweep --help`
     /// lists its options
     #[command(disable_help_flag = true)]
-    Sweep {
-        /// The options of `lab sweep`
-        #[arg(
-            trailing_var_arg = true,
-            allow_hyphen_values = true,
-            value_name = "OPTIONS"
-        )]
-        options: Vec<OsString>,
-    },
+    Sweep(LabOptions),
     /// Packages the FMUs and runs the paper's experiment with each part of the adaptive law
     /// switched off in turn, the PID tuned at the same effort (`lab ablation`, built optimised),
     /// into target/ablation/; `cargo xtask ablation --help` lists its options
     #[command(disable_help_flag = true)]
-    Ablation {
-        /// The options of `lab ablation`
-        #[arg(
-            trailing_var_arg = true,
-            allow_hyphen_values = true,
-            value_name = "OPTIONS"
-        )]
-        options: Vec<OsString>,
-    },
+    Ablation(LabOptions),
     /// Runs the benches of fmu-bench/ and the lab's sweep (one core, and through
     /// examples/sweep_dask.py), prints one summary table
     Bench(bench::Options),
@@ -105,6 +81,17 @@ enum Command {
     /// The stages `asan` (the C programs over an AddressSanitizer + LeakSanitizer build) and
     /// `tsan` (16 threads of closed loops under ThreadSanitizer), alone
     Sanitize,
+}
+
+/// The options of a `lab` command, handed to it as they are (its own help and errors).
+#[derive(Debug, clap::Args)]
+struct LabOptions {
+    #[arg(
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        value_name = "OPTIONS"
+    )]
+    options: Vec<OsString>,
 }
 
 fn main() -> ExitCode {
@@ -122,9 +109,9 @@ fn main() -> ExitCode {
             }
             package::package_platforms(&platforms).map(drop)
         }
-        Command::Reproduce { options } => lab::dispatch("reproduce", &options),
-        Command::Sweep { options } => lab::dispatch("sweep", &options),
-        Command::Ablation { options } => lab::dispatch("ablation", &options),
+        Command::Reproduce(lab_options) => lab::dispatch("reproduce", &lab_options.options),
+        Command::Sweep(lab_options) => lab::dispatch("sweep", &lab_options.options),
+        Command::Ablation(lab_options) => lab::dispatch("ablation", &lab_options.options),
         Command::Bench(options) => bench::run_command(options),
         Command::Fuzz(args) => fuzz::run_command(args),
         Command::Sanitize => ctests::sanitize_command(),
@@ -169,10 +156,10 @@ mod tests {
             matches!(cli.command, Command::PackageFmu { platform } if platform == ["x86_64-windows", "darwin"])
         );
         let cli = Cli::try_parse_from(["xtask", "reproduce", "--native"]).unwrap();
-        assert!(matches!(cli.command, Command::Reproduce { options } if options == ["--native"]));
+        assert!(matches!(cli.command, Command::Reproduce(lab) if lab.options == ["--native"]));
         let cli = Cli::try_parse_from(["xtask", "sweep", "--samples", "4", "--help"]).unwrap();
         assert!(
-            matches!(cli.command, Command::Sweep { options } if options == ["--samples", "4", "--help"])
+            matches!(cli.command, Command::Sweep(lab) if lab.options == ["--samples", "4", "--help"])
         );
         let cli = Cli::try_parse_from(["xtask", "bench", "--quick"]).unwrap();
         assert!(matches!(
