@@ -275,6 +275,7 @@ pub fn run_command(only: &[String]) -> Result<(), Error> {
         let result = (stage.run)(&mut ctx);
         let elapsed = start.elapsed();
         timings.push((stage.name, elapsed));
+        println!("{}", disk_line());
         match result {
             Ok(()) => println!(
                 "<== {} passed in {:.1} s",
@@ -306,6 +307,44 @@ pub fn run_command(only: &[String]) -> Result<(), Error> {
         Some(e) => Err(e),
         None => Ok(()),
     }
+}
+
+/// How much disk `target/` takes and how much is left on its file system, after a stage: CI
+/// machines can be small, and a full disk fails a stage far from where the space went.
+fn disk_line() -> String {
+    let target = target_dir();
+    let used = tree_bytes(&target) / 1_000_000;
+    let free = Command::new("df")
+        .args(["-Pm"])
+        .arg(&target)
+        .output()
+        .ok()
+        .and_then(|out| {
+            let text = String::from_utf8_lossy(&out.stdout).into_owned();
+            // `df -P`: the second line's fourth field is the space available, in MB here.
+            text.lines()
+                .nth(1)?
+                .split_whitespace()
+                .nth(3)
+                .map(str::to_owned)
+        })
+        .unwrap_or_else(|| "?".into());
+    format!("    disk: target/ {used} MB, {free} MB free")
+}
+
+/// The bytes of the files under `dir` (symbolic links not followed; unreadable entries skipped).
+fn tree_bytes(dir: &std::path::Path) -> u64 {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .map(|entry| match entry.file_type() {
+            Ok(kind) if kind.is_dir() => tree_bytes(&entry.path()),
+            Ok(kind) if kind.is_file() => entry.metadata().map_or(0, |m| m.len()),
+            _ => 0,
+        })
+        .sum()
 }
 
 /// The stages to run: all, or those named by `--only a,b` (kept in the standard order).
