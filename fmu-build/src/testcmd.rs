@@ -275,6 +275,9 @@ pub fn run_command(only: &[String]) -> Result<(), Error> {
         let result = (stage.run)(&mut ctx);
         let elapsed = start.elapsed();
         timings.push((stage.name, elapsed));
+        if result.is_ok() && std::env::var_os("CI").is_some() {
+            remove_leftovers(stage.name);
+        }
         println!("{}", disk_line());
         match result {
             Ok(()) => println!(
@@ -306,6 +309,31 @@ pub fn run_command(only: &[String]) -> Result<(), Error> {
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+/// What a stage leaves under `target/` that no later stage reads: its own build or prefix.
+/// A CI run (`CI` set) removes it once the stage passed, so that the run's disk peak is one
+/// stage's, not their sum (a CI machine ran out); a developer's machine keeps it for the
+/// next run.
+fn leftovers(stage: &str) -> &'static [&'static str] {
+    match stage {
+        "wine" => &["cross-runs/wine-prefix"],
+        "asan" => &["asan"],
+        "tsan" => &["tsan"],
+        "fuzz" => &["fuzz-replay"],
+        _ => &[],
+    }
+}
+
+fn remove_leftovers(stage: &str) {
+    for dir in leftovers(stage) {
+        let path = target_dir().join(dir);
+        if let Err(e) = std::fs::remove_dir_all(&path) {
+            if e.kind() != std::io::ErrorKind::NotFound {
+                println!("    (could not remove {}: {e})", path.display());
+            }
+        }
     }
 }
 
@@ -401,6 +429,39 @@ mod tests {
             .split(", ")
             .collect();
         assert_eq!(listed, names(&select(&[]).unwrap()));
+    }
+
+    #[test]
+    fn only_a_stage_own_build_is_removed_in_ci() {
+        // What later stages share: the FMUs, the traces, the toolchain and cargo's builds.
+        let shared = [
+            "fmu",
+            "native-traces",
+            "tools",
+            "debug",
+            "release",
+            "sweep-test",
+        ];
+        let mut removed = 0;
+        for stage in &STAGES {
+            for dir in leftovers(stage.name) {
+                assert!(!shared.iter().any(|s| dir.starts_with(s)), "{dir}");
+                removed += 1;
+            }
+        }
+        assert_eq!(removed, 4);
+        assert!(leftovers("pytest").is_empty() && leftovers("no such stage").is_empty());
+    }
+
+    #[test]
+    fn the_disk_line_counts_the_bytes_of_files_below_a_folder() {
+        let dir = std::env::temp_dir().join(format!("hdd-tree-bytes-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("a/b")).unwrap();
+        std::fs::write(dir.join("one"), [0u8; 1000]).unwrap();
+        std::fs::write(dir.join("a/b/two"), [0u8; 234]).unwrap();
+        assert_eq!(tree_bytes(&dir), 1234);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(tree_bytes(&dir), 0);
     }
 
     #[test]
