@@ -172,8 +172,132 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
         Ok(())
     }
 
+    /// FMI 3.0 only: the Integer parameters of the table that FMI 3.0 declares as `UInt64`
+    /// structural parameters (`causality="structuralParameter"`), settable in Configuration
+    /// Mode only and read through `fmi3GetUInt64`; FMI 2.0 keeps them Integer parameters.
+    const STRUCTURAL_PARAMETERS: &'static [ValueReference] = &[];
+
+    /// FMI 3.0 only: array variables, whose sizes follow structural parameters. FMI 2.0
+    /// does not see them (the table's rows are its whole interface).
+    fn arrays() -> &'static [ArrayVariable<Self>] {
+        &[]
+    }
+
     /// Body of `documentation/index.html`: what the model is, its equations.
     fn documentation() -> &'static str;
+}
+
+/// An FMI 3.0 array variable of `Float64` elements (FMI 3.0 §2.4.7.3).
+pub struct ArrayVariable<M> {
+    pub name: &'static str,
+    /// Not shared with any row of the table.
+    pub value_reference: ValueReference,
+    pub description: &'static str,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub unit: Option<&'static str>,
+    /// One structural parameter (a row of [`Model::STRUCTURAL_PARAMETERS`]) per dimension:
+    /// the array's size in that dimension is its value.
+    pub dimensions: &'static [ValueReference],
+    /// Writes the elements in row-major order (the standard's serialisation of arrays);
+    /// `values.len()` is the product of the dimensions' sizes.
+    pub get: fn(&M, &mut [f64]),
+    /// For outputs: the inputs the array depends on directly (feedthrough).
+    pub depends_on: &'static [ValueReference],
+}
+
+/// A periodic input clock with a constant interval (FMI 3.0 §2.4.7.6: `<Clock
+/// causality="input" intervalVariability="constant">`), ticking at `startTime + k·interval`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputClock {
+    pub name: &'static str,
+    /// Not shared with any row of the table or array.
+    pub value_reference: ValueReference,
+    pub description: &'static str,
+    /// The interval, in seconds (`intervalDecimal`).
+    pub interval: f64,
+}
+
+/// A sampled-data law whose sampling FMI 3.0 can show as a periodic input clock. Its clocked
+/// FMU is a separate FMU (`CLOCKED_IDENTIFIER`; FMI 3.0.2 §4.4: an FMU with clocks has Event
+/// Mode and is instantiated with `eventModeUsed = fmi3True`), built from the same table: the
+/// law runs at the clock's ticks in Event Mode, whatever steps the importer takes between
+/// them, and its outputs hold in Step Mode.
+///
+/// The FMI 3.0 layer calls the hooks in this order at a tick at `t`: `clock_ticked(t)` on
+/// `fmi3SetClock(active)` in Event Mode; then any number of sets of inputs and gets of outputs
+/// (the getters and [`Model::update_outputs`] answer the law at `t` on the inputs as set);
+/// then `clock_update(t)` on `fmi3UpdateDiscreteStates`. Between ticks, in Step Mode, only
+/// `hold(t, h)`, never across a tick (the layer refuses a step that would skip one).
+pub trait Clocked: Model {
+    /// The clocked FMU's `modelIdentifier`.
+    const CLOCKED_IDENTIFIER: &'static str;
+    /// One-sentence description of the clocked FMU for its `modelDescription.xml`.
+    const CLOCKED_DESCRIPTION: &'static str;
+    /// The clock.
+    const CLOCK: InputClock;
+    /// The table's variables the clock clocks (`clocks="…"` in the XML): in Step Mode they
+    /// show the value of the last tick.
+    const CLOCKED_VARIABLES: &'static [ValueReference];
+
+    /// The clock ticks at `t` (`fmi3SetClock` with the clock active, in Event Mode).
+    fn clock_ticked(&mut self, t: f64) -> Result<(), ModelError>;
+    /// `fmi3UpdateDiscreteStates` after a tick at `t`: the sample is taken.
+    fn clock_update(&mut self, t: f64) -> Result<(), ModelError>;
+    /// Step Mode from `t` to `t + h`, with no tick inside: the clocked outputs hold.
+    fn hold(&mut self, t: f64, h: f64) -> Result<(), ModelError>;
+    /// Body of the clocked FMU's `documentation/index.html`.
+    fn clocked_documentation() -> &'static str;
+}
+
+/// The FMI 3.0 `instantiationToken` of a model's plain FMU: a hash of its FMI 3.0 interface
+/// (the table as [`guid`] hashes it, the structural parameters and the arrays), so it differs
+/// from the 2.0 GUID and changes exactly when the 3.0 interface does.
+pub fn instantiation_token<M: Model>() -> String {
+    token_of::<M>(M::MODEL_IDENTIFIER, None)
+}
+
+/// The FMI 3.0 `instantiationToken` of a model's clocked FMU (its identifier and clock too).
+pub fn clocked_instantiation_token<M: Clocked>() -> String {
+    token_of::<M>(M::CLOCKED_IDENTIFIER, Some(&M::CLOCK))
+}
+
+fn token_of<M: Model>(identifier: &str, clock: Option<&InputClock>) -> String {
+    let mut hasher = Sha256::new();
+    hasher.update(b"fmi3\n");
+    hasher.update(guid::<M>().as_bytes());
+    hasher.update(identifier.as_bytes());
+    hasher.update(format!("\n{:?}", M::STRUCTURAL_PARAMETERS).as_bytes());
+    for a in M::arrays() {
+        let row = format!(
+            "\n{}|{}|{:?}|{:?}|{}|{:?}|{:?}",
+            a.name,
+            a.value_reference,
+            a.causality,
+            a.variability,
+            a.unit.unwrap_or(""),
+            a.dimensions,
+            a.depends_on
+        );
+        hasher.update(row.as_bytes());
+    }
+    if let Some(clock) = clock {
+        hasher.update(format!("\n{clock:?}").as_bytes());
+    }
+    braced_hex(&hasher.finalize())
+}
+
+/// The first 16 bytes of a digest as a braced GUID string.
+fn braced_hex(digest: &[u8]) -> String {
+    let hex: String = digest.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &hex[0..8],
+        &hex[8..12],
+        &hex[12..16],
+        &hex[16..20],
+        &hex[20..32]
+    )
 }
 
 /// The FMU's GUID: a hash of its interface (identifier and every variable's name, value
@@ -194,16 +318,7 @@ pub fn guid<M: Model>() -> String {
         );
         hasher.update(row.as_bytes());
     }
-    let digest = hasher.finalize();
-    let hex: String = digest.iter().take(16).map(|b| format!("{b:02x}")).collect();
-    format!(
-        "{{{}-{}-{}-{}-{}}}",
-        &hex[0..8],
-        &hex[8..12],
-        &hex[12..16],
-        &hex[16..20],
-        &hex[20..32]
-    )
+    braced_hex(&hasher.finalize())
 }
 
 /// One continuous state of a [`ModelExchange`] model, as the importer's solver sees it.
