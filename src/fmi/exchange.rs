@@ -31,6 +31,21 @@ impl<M: ModelExchange> ExchangeInstance<M> {
         Ok(Self { interface, inner })
     }
 
+    /// Snapshots of this instance carry `key` (FMI 3.0 instances: a key of their own, so
+    /// that no 2.0 state restores into them, nor theirs into a 2.0 instance).
+    pub(crate) fn with_snapshot_key(mut self, key: String) -> Self {
+        self.inner = self.inner.with_snapshot_key(key);
+        self
+    }
+
+    pub(crate) fn inner(&self) -> &Instance<M> {
+        &self.inner
+    }
+
+    pub(crate) fn inner_mut(&mut self) -> &mut Instance<M> {
+        &mut self.inner
+    }
+
     fn is_state(vr: ValueReference) -> bool {
         M::CONTINUOUS_STATES.iter().any(|s| s.state == vr)
     }
@@ -139,6 +154,10 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     #[inline(always)]
     fn state(&self) -> State {
         self.inner.state()
+    }
+
+    fn force_state(&mut self, state: State) {
+        self.inner.force_state(state);
     }
 
     fn time(&self) -> f64 {

@@ -4,8 +4,8 @@ use crate::fmi::error::FmiError;
 use crate::fmi::instance::Component;
 use crate::fmi::logging::Logger;
 use crate::fmi::model::ValueReference;
-use crate::fmi::state::{Call, Interface, State};
-use crate::fmi::types::{fmi2Component, fmi2OK, fmi2Status};
+use crate::fmi::state::{Call, CallKind, Interface, State};
+use crate::fmi::types::{fmi2Component, fmi2Error, fmi2OK, fmi2Status};
 use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -78,11 +78,7 @@ impl<C: Component> Guarded for C {
 impl Handle {
     pub fn new(logger: Logger, component: Box<dyn Guarded>) -> Box<Self> {
         Box::new(Self {
-            guard: Guard {
-                logger,
-                interface: component.interface(),
-                poisoned: false,
-            },
+            guard: Guard::new(logger, component.interface()),
             component,
         })
     }
@@ -162,6 +158,24 @@ impl Handle {
 }
 
 impl Guard {
+    /// The guard of a new instance of `interface`: not poisoned.
+    pub fn new(logger: Logger, interface: Interface) -> Self {
+        Self {
+            logger,
+            interface,
+            poisoned: false,
+        }
+    }
+
+    pub fn logger(&self) -> &Logger {
+        &self.logger
+    }
+
+    /// Whether a panic has made the instance unusable.
+    pub fn poisoned(&self) -> bool {
+        self.poisoned
+    }
+
     /// Runs `body` as `call` on `component`: refused in a state the call is not allowed in
     /// (a poisoned instance is in [`State::Poisoned`]), traced under `logCalls`, panics
     /// caught (and the instance poisoned until a reset or a restored state), and the outcome
@@ -170,11 +184,14 @@ impl Guard {
     /// Everything but the success path is out of line ([`Guard::refuse`],
     /// [`Guard::panicked`], [`Logger::report`]): inlined into each call, the guard is a few
     /// tests around the body.
+    ///
+    /// The same for both versions of the standard: `K` is the version's [`CallKind`], whose
+    /// state table decides, and whose `ERROR_STATE` an `fmiError` moves the instance to.
     #[inline(always)]
-    fn run<C: Component + ?Sized>(
+    pub fn run<C: Component + ?Sized, K: CallKind>(
         &mut self,
         component: &mut C,
-        call: Call,
+        call: K,
         body: impl FnOnce(&mut C, &mut Logger) -> Result<(), FmiError>,
     ) -> fmi2Status {
         self.logger.trace(call.name());
@@ -184,32 +201,54 @@ impl Guard {
             component.state()
         };
         if !call.allowed(self.interface, state) {
-            return self.refuse(call, state);
+            return self.refuse(component, call, state);
         }
         let logger = &mut self.logger;
         match catch_unwind(AssertUnwindSafe(|| body(component, logger))) {
             Ok(Ok(())) => {
                 // Both replace the instance data as a whole: nothing half-updated is left.
-                if matches!(call, Call::Reset | Call::SetFmuState) {
+                if call.replaces_data() {
                     self.poisoned = false;
                 }
                 fmi2OK
             }
-            Ok(Err(error)) => self.logger.report(call.name(), &error),
+            Ok(Err(error)) => self.failed(component, call, &error),
             Err(payload) => self.panicked(call, payload),
         }
     }
 
     #[cold]
     #[inline(never)]
-    fn refuse(&self, call: Call, state: State) -> fmi2Status {
-        self.logger
-            .report(call.name(), &FmiError::IllegalCallSequence { state })
+    fn refuse<C: Component + ?Sized, K: CallKind>(
+        &self,
+        component: &mut C,
+        call: K,
+        state: State,
+    ) -> fmi2Status {
+        self.failed(component, call, &FmiError::IllegalCallSequence { state })
+    }
+
+    /// Logs `error` once; an `fmiError` moves the instance to the version's error state.
+    #[cold]
+    #[inline(never)]
+    fn failed<C: Component + ?Sized, K: CallKind>(
+        &self,
+        component: &mut C,
+        call: K,
+        error: &FmiError,
+    ) -> fmi2Status {
+        let status = self.logger.report(call.name(), error);
+        if let Some(state) = K::ERROR_STATE {
+            if status == fmi2Error && !self.poisoned {
+                component.force_state(state);
+            }
+        }
+        status
     }
 
     #[cold]
     #[inline(never)]
-    fn panicked(&mut self, call: Call, payload: Box<dyn Any + Send>) -> fmi2Status {
+    fn panicked<K: CallKind>(&mut self, call: K, payload: Box<dyn Any + Send>) -> fmi2Status {
         self.poisoned = true;
         let message = panic_message(payload.as_ref());
         self.logger

@@ -16,6 +16,9 @@ const TIME_TOLERANCE: f64 = 1e-9;
 /// What the exported functions call, for any model.
 pub trait Component {
     fn state(&self) -> State;
+    /// Puts the instance in `state` without any other change: the guard's move to the
+    /// state machine's error state (FMI 3.0: Terminated after an `fmi3Error`).
+    fn force_state(&mut self, state: State);
     /// The end of the last successful step (the start time before the first).
     fn time(&self) -> f64;
     fn setup_experiment(
@@ -415,6 +418,10 @@ impl<M: Model> Component for Instance<M> {
         self.current.state
     }
 
+    fn force_state(&mut self, state: State) {
+        self.current.state = state;
+    }
+
     fn time(&self) -> f64 {
         self.current.time
     }
@@ -557,42 +564,7 @@ impl<M: Model> Component for Instance<M> {
 
     #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
-        // Positive and finite; NaN fails both comparisons. (Written so, it is two
-        // comparisons; `h.is_finite() && h > 0.0` compiles to an integer test of the
-        // float's class three times as long.)
-        if !(h > 0.0 && h <= f64::MAX) {
-            return Err(FmiError::InvalidStep { h });
-        }
-        let data = &mut self.current;
-        let slack = TIME_TOLERANCE * data.time.abs().max(1.0);
-        // One comparison that a NaN or infinite `t` fails too (the difference is NaN or
-        // infinite then), instead of a separate test of the float's class.
-        let on_time = (t - data.time).abs() <= slack;
-        if !on_time {
-            return Err(FmiError::TimeMismatch {
-                expected: data.time,
-                got: t,
-            });
-        }
-        // The master's time plus h, so that the two clocks never drift apart.
-        let end = t + h;
-        if let Some(stop) = data.stop_time {
-            if end > stop + TIME_TOLERANCE * stop.abs().max(1.0) {
-                return Err(FmiError::PastStopTime { end, stop });
-            }
-        }
-        data.model.save_step(&mut self.before_step);
-        match self.current.model.do_step(t, h) {
-            Ok(()) if self.results_finite() => {
-                self.current.time = end;
-                Ok(())
-            }
-            Ok(()) => Err(self.refuse_step(end)),
-            Err(e) => {
-                self.current.model.undo_step(&self.before_step);
-                Err(self.fail(e))
-            }
-        }
+        self.do_step_with(t, h, M::do_step)
     }
 
     fn snapshot(&self) -> Snapshot {
@@ -620,6 +592,55 @@ impl<M: Model> Component for Instance<M> {
         // What the model does not check itself: no number anywhere in it is non-finite.
         snapshot::check_finite(&data)?;
         Ok(Snapshot::new(&self.guid, data))
+    }
+}
+
+impl<M: Model> Instance<M> {
+    /// `fmi2DoStep`'s checks, undo and finiteness boundary around `step` (the model's
+    /// [`Model::do_step`], or in an FMI 3.0 clocked instance its `hold`).
+    #[inline(always)]
+    pub(crate) fn do_step_with(
+        &mut self,
+        t: f64,
+        h: f64,
+        step: impl FnOnce(&mut M, f64, f64) -> Result<(), ModelError>,
+    ) -> Result<(), FmiError> {
+        // Positive and finite; NaN fails both comparisons. (Written so, it is two
+        // comparisons; `h.is_finite() && h > 0.0` compiles to an integer test of the
+        // float's class three times as long.)
+        if !(h > 0.0 && h <= f64::MAX) {
+            return Err(FmiError::InvalidStep { h });
+        }
+        let data = &mut self.current;
+        let slack = TIME_TOLERANCE * data.time.abs().max(1.0);
+        // One comparison that a NaN or infinite `t` fails too (the difference is NaN or
+        // infinite then), instead of a separate test of the float's class.
+        let on_time = (t - data.time).abs() <= slack;
+        if !on_time {
+            return Err(FmiError::TimeMismatch {
+                expected: data.time,
+                got: t,
+            });
+        }
+        // The master's time plus h, so that the two clocks never drift apart.
+        let end = t + h;
+        if let Some(stop) = data.stop_time {
+            if end > stop + TIME_TOLERANCE * stop.abs().max(1.0) {
+                return Err(FmiError::PastStopTime { end, stop });
+            }
+        }
+        data.model.save_step(&mut self.before_step);
+        match step(&mut self.current.model, t, h) {
+            Ok(()) if self.results_finite() => {
+                self.current.time = end;
+                Ok(())
+            }
+            Ok(()) => Err(self.refuse_step(end)),
+            Err(e) => {
+                self.current.model.undo_step(&self.before_step);
+                Err(self.fail(e))
+            }
+        }
     }
 }
 
@@ -801,10 +822,14 @@ fn settable<M>(variable: &Variable<M>, state: State) -> bool {
     }
 }
 
-/// Whether initialization has not ended yet in `state`.
+/// Whether initialization has not ended yet in `state` (FMI 3.0's Configuration Mode comes
+/// before it too).
 #[inline(always)]
 fn early(state: State) -> bool {
-    matches!(state, State::Instantiated | State::InitializationMode)
+    matches!(
+        state,
+        State::Instantiated | State::InitializationMode | State::ConfigurationMode
+    )
 }
 
 /// Why `variable` may not be set as a `T` in `state`, in the order the checks are reported:

@@ -26,6 +26,10 @@ pub enum State {
     /// may read it; only `fmi2Reset`, `fmi2SetFMUstate` (both replace the data and end the
     /// poisoning), freeing FMU states and `fmi2FreeInstance` may follow.
     Poisoned,
+    /// FMI 3.0 only: between `fmi3EnterConfigurationMode` and `fmi3ExitConfigurationMode`,
+    /// where structural parameters may be set (FMI 3.0.2 §2.3.7). Last, so that the serde
+    /// indices of the 2.0 states stay as they were.
+    ConfigurationMode,
 }
 
 impl fmt::Display for State {
@@ -248,6 +252,38 @@ impl Call {
             | Self::GetStringStatus => false,
         }
     }
+}
+
+/// What the shared guard ([`crate::fmi::handle::Guard`]) needs to know of a call, for the
+/// calls of either version of the standard (this module's [`Call`], `fmi3::state::Call3`).
+pub trait CallKind: Copy {
+    /// The C name, as it appears in log messages.
+    fn name(self) -> &'static str;
+    /// Whether the version's state table allows the call in `state` of an `interface` instance.
+    fn allowed(self, interface: Interface, state: State) -> bool;
+    /// Whether a successful call replaces the instance data as a whole (a reset, a restored
+    /// state), and so ends a poisoning.
+    fn replaces_data(self) -> bool;
+    /// The state an `fmiError` puts the instance in, if the version's state machine says
+    /// so (FMI 3.0: Terminated, for any error in the super state FMU State Settable).
+    const ERROR_STATE: Option<State>;
+}
+
+impl CallKind for Call {
+    #[inline(always)]
+    fn name(self) -> &'static str {
+        Call::name(self)
+    }
+    #[inline(always)]
+    fn allowed(self, interface: Interface, state: State) -> bool {
+        Call::allowed(self, interface, state)
+    }
+    #[inline(always)]
+    fn replaces_data(self) -> bool {
+        matches!(self, Call::Reset | Call::SetFmuState)
+    }
+    /// In 2.0 a model error sets `Error` itself; a refused call changes nothing.
+    const ERROR_STATE: Option<State> = None;
 }
 
 impl fmt::Display for Call {
