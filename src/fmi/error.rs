@@ -137,6 +137,72 @@ pub enum FmiError {
     Panic {
         message: String,
     },
+    /// FMI 3.0: no model of this library has the `instantiationToken` given.
+    UnknownToken {
+        token: String,
+        known: String,
+    },
+    /// FMI 3.0: an interface (Model Exchange, Scheduled Execution) the FMU does not offer.
+    InterfaceNotOffered {
+        identifier: &'static str,
+        interface: &'static str,
+    },
+    /// FMI 3.0: a clocked FMU instantiated with `eventModeUsed = fmi3False` (FMI 3.0.2
+    /// §2.3.1: "for FMUs that have clocks, eventModeUsed = fmi3True is required").
+    EventModeRequired {
+        identifier: &'static str,
+    },
+    /// FMI 3.0: `eventModeUsed = fmi3True` for an FMU that declares no Event Mode (§2.3.1:
+    /// "the flag may only be fmi3True if hasEventMode = true, otherwise the FMU must raise
+    /// an error").
+    NoEventMode {
+        identifier: &'static str,
+    },
+    /// FMI 3.0: the clock refuses the call.
+    Clock(ClockRefusal),
+}
+
+/// Why a clocked FMU refuses a call: its periodic input clock must tick at each of its
+/// ticks, in Event Mode, and nowhere else.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ClockRefusal {
+    /// The tick at `tick` (the instance's time) has not been handled in Event Mode yet.
+    TickPending { tick: f64 },
+    /// A step from `t` to `end` would pass the tick at `tick`, and early return is not
+    /// allowed.
+    StepSkipsTick { t: f64, end: f64, tick: f64 },
+    /// The clock was set active at `time`, which is not its next tick.
+    OffTick { time: f64, tick: f64 },
+    /// The clock declares `canBeDeactivated="false"`.
+    CannotDeactivate,
+}
+
+impl fmt::Display for ClockRefusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::TickPending { tick } => write!(
+                f,
+                "the clock ticks at t = {tick}, and that tick has not been handled: enter Event \
+                 Mode, set the clock active, then fmi3UpdateDiscreteStates"
+            ),
+            Self::StepSkipsTick { t, end, tick } => write!(
+                f,
+                "the step from t = {t} to t = {end} would pass the clock's tick at t = {tick}: \
+                 step to the tick and handle it in Event Mode (or instantiate with \
+                 earlyReturnAllowed = fmi3True)"
+            ),
+            Self::OffTick { time, tick } => write!(
+                f,
+                "the clock was set active at t = {time}, but its next tick is at t = {tick}"
+            ),
+            Self::CannotDeactivate => {
+                write!(
+                    f,
+                    "the clock cannot be deactivated (canBeDeactivated=\"false\")"
+                )
+            }
+        }
+    }
 }
 
 /// Why a variable may not be set.
@@ -151,6 +217,15 @@ pub enum NotSettable {
 }
 
 impl FmiError {
+    /// The variable the error is about, if it names one that exists (FMI 3.0 messages
+    /// reference it as `#<vr>#`).
+    pub fn variable(&self) -> Option<ValueReference> {
+        match self {
+            Self::WrongType { vr, .. } | Self::NotInJacobian { vr, .. } => Some(*vr),
+            _ => None,
+        }
+    }
+
     /// The status the C function returns for this error.
     pub fn status(&self) -> fmi2Status {
         match self {
@@ -288,6 +363,26 @@ impl fmt::Display for FmiError {
                  left at t = {time} as it was before the step (retry with a smaller step or \
                  other inputs, or restore a state)"
             ),
+            Self::UnknownToken { token, known } => write!(
+                f,
+                "no model with instantiationToken {token} in this binary (it has {known})"
+            ),
+            Self::InterfaceNotOffered {
+                identifier,
+                interface,
+            } => write!(f, "{identifier} does not offer {interface}"),
+            Self::EventModeRequired { identifier } => write!(
+                f,
+                "{identifier} has a clock, so it must be instantiated with eventModeUsed = \
+                 fmi3True (FMI 3.0.2 §2.3.1, §4.4); instantiate the plain FMU without the clock \
+                 for an importer without Event Mode"
+            ),
+            Self::NoEventMode { identifier } => write!(
+                f,
+                "{identifier} declares no Event Mode (hasEventMode=\"false\"), so \
+                 eventModeUsed must be fmi3False (FMI 3.0.2 §2.3.1)"
+            ),
+            Self::Clock(why) => why.fmt(f),
             Self::Panic { message } => write!(
                 f,
                 "internal error (panic: {message}); this instance is unusable until \

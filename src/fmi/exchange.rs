@@ -6,7 +6,7 @@
 //! instance's, so such a model's co-simulation behaves exactly as any other model's.
 
 use crate::fmi::error::FmiError;
-use crate::fmi::instance::{Component, Instance};
+use crate::fmi::instance::{Component, Instance, Lifecycle};
 use crate::fmi::model::{Causality, ModelError, ModelExchange, ValueReference};
 use crate::fmi::snapshot::Snapshot;
 use crate::fmi::state::{Interface, State};
@@ -150,7 +150,7 @@ impl<M: ModelExchange> ExchangeInstance<M> {
     }
 }
 
-impl<M: ModelExchange> Component for ExchangeInstance<M> {
+impl<M: ModelExchange> Lifecycle for ExchangeInstance<M> {
     #[inline(always)]
     fn state(&self) -> State {
         self.inner.state()
@@ -159,7 +159,9 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn force_state(&mut self, state: State) {
         self.inner.force_state(state);
     }
+}
 
+impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn time(&self) -> f64 {
         self.inner.time()
     }

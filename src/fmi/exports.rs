@@ -12,7 +12,7 @@ use crate::fmi::error::FmiError;
 use crate::fmi::handle::{panic_message, Handle};
 use crate::fmi::logging::{Categories, Category, Logger};
 use crate::fmi::registry::{self, ModelEntry};
-use crate::fmi::snapshot::{Snapshot, SnapshotError};
+use crate::fmi::snapshot::{calls, Snapshot};
 use crate::fmi::state::Call;
 use crate::fmi::types::*;
 use std::ffi::{c_char, CStr};
@@ -458,12 +458,9 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::GetFmuState, |component, _| {
-        // SAFETY: a non-NULL `FMUstate` is the importer's writable slot.
-        let slot = unsafe { target(FMUstate, "FMUstate") }?;
-        // SAFETY: a non-NULL `*slot` is, by the standard, a state this FMU returned.
-        unsafe { store(slot, component.snapshot()) };
-        Ok(())
+    // SAFETY: forwarded under the same contract.
+    handle.call(Call::GetFmuState, |component, _| unsafe {
+        calls::get(component, FMUstate)
     })
 }
 
@@ -477,10 +474,9 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::SetFmuState, |component, _| {
-        // SAFETY: a non-NULL `FMUstate` is, by the standard, a state this FMU returned.
-        let snapshot = unsafe { state(FMUstate) }?;
-        component.restore(snapshot)
+    // SAFETY: forwarded under the same contract.
+    handle.call(Call::SetFmuState, |component, _| unsafe {
+        calls::set(component, FMUstate)
     })
 }
 
@@ -498,19 +494,8 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::FreeFmuState, |_, _| {
-        // The standard: a NULL pointer is ignored.
-        if FMUstate.is_null() {
-            return Ok(());
-        }
-        // SAFETY: a non-NULL `FMUstate` is the importer's writable slot.
-        let slot = unsafe { target(FMUstate, "FMUstate") }?;
-        // SAFETY: `*slot` is NULL or a live state this FMU returned; it is cleared right
-        // after, so the importer cannot free it twice through this slot.
-        unsafe { Snapshot::free(*slot) };
-        *slot = ptr::null_mut();
-        Ok(())
-    })
+    // SAFETY: forwarded under the same contract.
+    handle.call(Call::FreeFmuState, |_, _| unsafe { calls::free(FMUstate) })
 }
 
 /// `fmi2SerializedFMUstateSize`.
@@ -527,11 +512,9 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::SerializedFmuStateSize, |component, _| {
-        // SAFETY: a non-NULL `FMUstate` is a state this FMU returned; `size` is writable.
-        let (snapshot, size) = unsafe { (state(FMUstate)?, target(size, "size")?) };
-        *size = component.serialize(snapshot)?.len();
-        Ok(())
+    // SAFETY: forwarded under the same contract.
+    handle.call(Call::SerializedFmuStateSize, |component, _| unsafe {
+        calls::size(component, FMUstate, size)
     })
 }
 
@@ -551,23 +534,9 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::SerializeFmuState, |component, _| {
-        // SAFETY: a non-NULL `FMUstate` is a state this FMU returned; the buffer holds
-        // `size` bytes, as the standard requires.
-        let (snapshot, buffer) = unsafe {
-            let buffer = array_mut(serializedState.cast::<u8>(), size, "serializedState")?;
-            (state(FMUstate)?, buffer)
-        };
-        let bytes = component.serialize(snapshot)?;
-        if bytes.len() != buffer.len() {
-            return Err(SnapshotError::BufferSize {
-                given: buffer.len(),
-                needed: bytes.len(),
-            }
-            .into());
-        }
-        buffer.copy_from_slice(&bytes);
-        Ok(())
+    // SAFETY: forwarded under the same contract.
+    handle.call(Call::SerializeFmuState, |component, _| unsafe {
+        calls::serialize(component, FMUstate, serializedState.cast::<u8>(), size)
     })
 }
 
@@ -587,18 +556,9 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
         return fmi2Error;
     };
-    handle.call(Call::DeserializeFmuState, |component, _| {
-        // SAFETY: the buffer holds `size` bytes; a non-NULL `FMUstate` is a writable slot.
-        let (bytes, slot) = unsafe {
-            (
-                array(serializedState.cast::<u8>(), size, "serializedState")?,
-                target(FMUstate, "FMUstate")?,
-            )
-        };
-        let snapshot = component.deserialize(bytes)?;
-        // SAFETY: a non-NULL `*slot` is, by the standard, a state this FMU returned.
-        unsafe { store(slot, snapshot) };
-        Ok(())
+    // SAFETY: forwarded under the same contract.
+    handle.call(Call::DeserializeFmuState, |component, _| unsafe {
+        calls::deserialize(component, serializedState.cast::<u8>(), size, FMUstate)
     })
 }
 
@@ -1053,7 +1013,7 @@ pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
 ///
 /// # Safety
 /// A non-NULL `ptr` points to `len` initialised elements that nothing writes during `'a`.
-unsafe fn array<'a, T>(
+pub(crate) unsafe fn array<'a, T>(
     ptr: *const T,
     len: usize,
     argument: &'static str,
@@ -1072,7 +1032,7 @@ unsafe fn array<'a, T>(
 /// arrays on this one test; anything else (the NULL of an empty array included) goes the
 /// general way, through [`array`] and [`array_mut`], which accept it or say what is wrong.
 #[inline(always)]
-fn plainly_valid<T, U>(a: *const T, b: *const U, len: usize) -> bool {
+pub(crate) fn plainly_valid<T, U>(a: *const T, b: *const U, len: usize) -> bool {
     let fits = |size: usize| len <= isize::MAX as usize / size.max(1);
     // `&` rather than `&&`: one branch for all of it.
     !a.is_null()
@@ -1087,7 +1047,7 @@ fn plainly_valid<T, U>(a: *const T, b: *const U, len: usize) -> bool {
 ///
 /// # Safety
 /// A non-NULL `ptr` points to `len` elements that only this borrow uses during `'a`.
-unsafe fn array_mut<'a, T>(
+pub(crate) unsafe fn array_mut<'a, T>(
     ptr: *mut T,
     len: usize,
     argument: &'static str,
@@ -1101,7 +1061,11 @@ unsafe fn array_mut<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
 }
 
-fn check_pointer<T>(ptr: *const T, len: usize, argument: &'static str) -> Result<(), FmiError> {
+pub(crate) fn check_pointer<T>(
+    ptr: *const T,
+    len: usize,
+    argument: &'static str,
+) -> Result<(), FmiError> {
     if ptr.is_null() {
         return Err(FmiError::NullPointer { argument });
     }
@@ -1118,7 +1082,10 @@ fn check_pointer<T>(ptr: *const T, len: usize, argument: &'static str) -> Result
 ///
 /// # Safety
 /// A non-NULL `ptr` points to a `T` that only this borrow uses during `'a`.
-unsafe fn target<'a, T>(ptr: *mut T, argument: &'static str) -> Result<&'a mut T, FmiError> {
+pub(crate) unsafe fn target<'a, T>(
+    ptr: *mut T,
+    argument: &'static str,
+) -> Result<&'a mut T, FmiError> {
     check_pointer(ptr, 1, argument)?;
     // SAFETY: non-NULL and aligned (checked), exclusively ours by the contract above.
     Ok(unsafe { &mut *ptr })
@@ -1128,7 +1095,10 @@ unsafe fn target<'a, T>(ptr: *mut T, argument: &'static str) -> Result<&'a mut T
 ///
 /// # Safety
 /// A non-NULL `ptr` is NUL-terminated and unchanged during `'a`.
-unsafe fn c_str<'a>(ptr: *const c_char, argument: &'static str) -> Result<&'a CStr, FmiError> {
+pub(crate) unsafe fn c_str<'a>(
+    ptr: *const c_char,
+    argument: &'static str,
+) -> Result<&'a CStr, FmiError> {
     if ptr.is_null() {
         return Err(FmiError::NullPointer { argument });
     }
@@ -1141,7 +1111,7 @@ unsafe fn c_str<'a>(ptr: *const c_char, argument: &'static str) -> Result<&'a CS
 /// # Safety
 /// A non-NULL `FMUstate` came from this library's `fmi2GetFMUstate` or
 /// `fmi2DeSerializeFMUstate` and has not been freed.
-unsafe fn state<'a>(FMUstate: fmi2FMUstate) -> Result<&'a Snapshot, FmiError> {
+pub(crate) unsafe fn state<'a>(FMUstate: fmi2FMUstate) -> Result<&'a Snapshot, FmiError> {
     // SAFETY: forwarded under the same contract.
     unsafe { Snapshot::from_raw(FMUstate) }
         .map(|s| &*s)
@@ -1154,7 +1124,7 @@ unsafe fn state<'a>(FMUstate: fmi2FMUstate) -> Result<&'a Snapshot, FmiError> {
 ///
 /// # Safety
 /// `*slot` is NULL or a live state this library returned.
-unsafe fn store(slot: &mut fmi2FMUstate, snapshot: Snapshot) {
+pub(crate) unsafe fn store(slot: &mut fmi2FMUstate, snapshot: Snapshot) {
     // SAFETY: by the contract above.
     match unsafe { Snapshot::from_raw(*slot) } {
         Some(existing) => *existing = snapshot,

@@ -1,7 +1,7 @@
 //! What an `fmi2Component` points to, and the guard every call on it runs through.
 
 use crate::fmi::error::FmiError;
-use crate::fmi::instance::Component;
+use crate::fmi::instance::{Component, Lifecycle};
 use crate::fmi::logging::Logger;
 use crate::fmi::model::ValueReference;
 use crate::fmi::state::{Call, CallKind, Interface, State};
@@ -171,11 +171,6 @@ impl Guard {
         &self.logger
     }
 
-    /// Whether a panic has made the instance unusable.
-    pub fn poisoned(&self) -> bool {
-        self.poisoned
-    }
-
     /// Runs `body` as `call` on `component`: refused in a state the call is not allowed in
     /// (a poisoned instance is in [`State::Poisoned`]), traced under `logCalls`, panics
     /// caught (and the instance poisoned until a reset or a restored state), and the outcome
@@ -188,7 +183,7 @@ impl Guard {
     /// The same for both versions of the standard: `K` is the version's [`CallKind`], whose
     /// state table decides, and whose `ERROR_STATE` an `fmiError` moves the instance to.
     #[inline(always)]
-    pub fn run<C: Component + ?Sized, K: CallKind>(
+    pub fn run<C: Lifecycle + ?Sized, K: CallKind>(
         &mut self,
         component: &mut C,
         call: K,
@@ -219,7 +214,7 @@ impl Guard {
 
     #[cold]
     #[inline(never)]
-    fn refuse<C: Component + ?Sized, K: CallKind>(
+    fn refuse<C: Lifecycle + ?Sized, K: CallKind>(
         &self,
         component: &mut C,
         call: K,
@@ -231,7 +226,7 @@ impl Guard {
     /// Logs `error` once; an `fmiError` moves the instance to the version's error state.
     #[cold]
     #[inline(never)]
-    fn failed<C: Component + ?Sized, K: CallKind>(
+    fn failed<C: Lifecycle + ?Sized, K: CallKind>(
         &self,
         component: &mut C,
         call: K,

@@ -13,12 +13,16 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerance for matching a communication point to the instance's time.
 const TIME_TOLERANCE: f64 = 1e-9;
 
-/// What the exported functions call, for any model.
-pub trait Component {
+/// What the guard of a call needs of an instance, in either version of the standard.
+pub trait Lifecycle {
     fn state(&self) -> State;
     /// Puts the instance in `state` without any other change: the guard's move to the
     /// state machine's error state (FMI 3.0: Terminated after an `fmi3Error`).
     fn force_state(&mut self, state: State);
+}
+
+/// What the exported functions call, for any model.
+pub trait Component: Lifecycle {
     /// The end of the last successful step (the start time before the first).
     fn time(&self) -> f64;
     fn setup_experiment(
@@ -393,6 +397,34 @@ impl<M: Model> Instance<M> {
         self.current.time = t;
     }
 
+    /// The start time (`fmi2SetupExperiment`'s, or `fmi3EnterInitializationMode`'s).
+    pub(crate) fn start_time(&self) -> f64 {
+        self.current.start_time
+    }
+
+    /// Writes `value` through the Boolean setters, each byte non-zero as true (FMI 3.0's
+    /// `fmi3Boolean` is one byte), with the checks of [`Component::set_boolean`].
+    pub(crate) fn set_boolean_bytes(
+        &mut self,
+        vr: &[ValueReference],
+        value: &[u8],
+    ) -> Result<(), FmiError> {
+        self.write(vr, value, |b| b != 0)
+    }
+
+    /// Reads Booleans as bytes (1 true, 0 false).
+    pub(crate) fn get_boolean_bytes(
+        &mut self,
+        vr: &[ValueReference],
+        value: &mut [u8],
+    ) -> Result<(), FmiError> {
+        self.update_outputs(vr);
+        for (&r, out) in vr.iter().zip(value) {
+            *out = u8::from(self.read::<bool>(r)?);
+        }
+        Ok(())
+    }
+
     pub(crate) fn model(&self) -> &M {
         &self.current.model
     }
@@ -412,7 +444,7 @@ impl<M: Model> Instance<M> {
     }
 }
 
-impl<M: Model> Component for Instance<M> {
+impl<M: Model> Lifecycle for Instance<M> {
     #[inline(always)]
     fn state(&self) -> State {
         self.current.state
@@ -421,7 +453,9 @@ impl<M: Model> Component for Instance<M> {
     fn force_state(&mut self, state: State) {
         self.current.state = state;
     }
+}
 
+impl<M: Model> Component for Instance<M> {
     fn time(&self) -> f64 {
         self.current.time
     }

@@ -6,12 +6,17 @@
 //! formats it printf-style both show it. For the second, every `%` is written `%%`; and since
 //! the standard reserves `#<type><value reference>#` in messages for variable names, every `#`
 //! is written `##`, its escape for a literal `#`.
+//!
+//! An FMI 3.0 instance logs through `fmi3LogMessageCallback`, which is not printf-style: `%`
+//! stays `%`, `#` is still `##`, and a variable a message is about is referenced as
+//! `#<value reference>#` for the importer to replace by its name (FMI 3.0.2 §2.3.1).
 
 use crate::fmi::error::FmiError;
 use crate::fmi::types::{
     fmi2CallbackFunctions, fmi2CallbackLogger, fmi2ComponentEnvironment, fmi2Discard, fmi2Error,
     fmi2Fatal, fmi2OK, fmi2Status, fmi2Warning,
 };
+use crate::fmi3::types::fmi3LogMessageCallback;
 use std::ffi::{c_char, CStr, CString};
 use std::fmt::{self, Write as _};
 
@@ -130,6 +135,8 @@ impl Categories {
 /// The importer's logger, copied at instantiation together with the instance name.
 pub struct Logger {
     callback: fmi2CallbackLogger,
+    /// Set instead of `callback` for an FMI 3.0 instance.
+    callback3: fmi3LogMessageCallback,
     environment: fmi2ComponentEnvironment,
     instance_name: CString,
     enabled: Categories,
@@ -145,6 +152,7 @@ impl Logger {
     ) -> Self {
         Self {
             callback: functions.logger,
+            callback3: None,
             environment: functions.componentEnvironment,
             instance_name,
             enabled: if logging_on {
@@ -153,6 +161,33 @@ impl Logger {
                 Categories::NONE
             },
         }
+    }
+
+    /// An FMI 3.0 instance's logger: `logging_on` (`loggingOn = fmi3True`) enables every
+    /// category, as FMI 3.0.2 §2.3.1 requires (2.0's choice of the status categories only
+    /// does not carry over).
+    pub fn new3(
+        callback: fmi3LogMessageCallback,
+        environment: *mut std::ffi::c_void,
+        instance_name: CString,
+        logging_on: bool,
+    ) -> Self {
+        Self {
+            callback: None,
+            callback3: callback,
+            environment,
+            instance_name,
+            enabled: if logging_on {
+                Categories::EVERY
+            } else {
+                Categories::NONE
+            },
+        }
+    }
+
+    /// Whether this is an FMI 3.0 instance's logger.
+    pub fn is_fmi3(&self) -> bool {
+        self.callback3.is_some()
     }
 
     /// `fmi2SetDebugLogging`: switch the given categories on or off.
@@ -165,7 +200,7 @@ impl Logger {
     }
 
     pub fn enabled(&self, category: Category) -> bool {
-        self.callback.is_some() && self.enabled.contains(category)
+        (self.callback.is_some() || self.callback3.is_some()) && self.enabled.contains(category)
     }
 
     /// Logs a failed call once and returns its status; errors pass every filter.
@@ -173,10 +208,11 @@ impl Logger {
     #[inline(never)]
     pub fn report(&self, function: &str, error: &FmiError) -> fmi2Status {
         let status = error.status();
-        self.log(
+        self.log_about(
             status,
             Category::for_status(status),
             format_args!("{function}: {error}"),
+            error.variable(),
         );
         status
     }
@@ -198,12 +234,47 @@ impl Logger {
 
     /// Passes one message to the importer; `fmi2Error` and `fmi2Fatal` ignore the filter.
     pub fn log(&self, status: fmi2Status, category: Category, message: fmt::Arguments<'_>) {
-        let Some(callback) = self.callback else {
-            return;
-        };
+        self.log_about(status, category, message, None);
+    }
+
+    /// [`Logger::log`] of a message about `variable`: an FMI 3.0 logger gets it referenced
+    /// as `#<vr>#` at the end, for the importer to show its name.
+    fn log_about(
+        &self,
+        status: fmi2Status,
+        category: Category,
+        message: fmt::Arguments<'_>,
+        variable: Option<crate::fmi::model::ValueReference>,
+    ) {
         if status < fmi2Error && !self.enabled.contains(category) {
             return;
         }
+        if let Some(callback) = self.callback3 {
+            let mut text = Message::plain();
+            // Truncated by `Message` itself if too long, so this cannot fail.
+            let _ = text.write_fmt(message);
+            if let Some(vr) = variable {
+                text.push(b" (#");
+                let _ = write!(text, "{vr}");
+                text.push(b"#)");
+            }
+            // SAFETY: `callback` is the importer's `fmi3LogMessageCallback`, called with the
+            // four arguments the standard defines. Every pointer passed (the environment as
+            // the importer gave it, our CStr and stack buffer) is valid for the duration of
+            // the call, and the importer must not keep them.
+            unsafe {
+                callback(
+                    self.environment,
+                    status,
+                    category.c_name().as_ptr(),
+                    text.as_ptr(),
+                );
+            }
+            return;
+        }
+        let Some(callback) = self.callback else {
+            return;
+        };
         let mut text = Message::new();
         // A message that does not fit is truncated by `Message` itself, so this cannot fail.
         let _ = text.write_fmt(message);
@@ -232,6 +303,8 @@ struct Message {
     bytes: [u8; Self::CAPACITY],
     len: usize,
     truncated: bool,
+    /// Whether `%` is written `%%` (for a printf-style logger: FMI 2.0's).
+    printf: bool,
 }
 
 impl Message {
@@ -243,6 +316,15 @@ impl Message {
             bytes: [0; Self::CAPACITY],
             len: 0,
             truncated: false,
+            printf: true,
+        }
+    }
+
+    /// A message for a logger that is not printf-style (FMI 3.0's): `%` stays `%`.
+    fn plain() -> Self {
+        Self {
+            printf: false,
+            ..Self::new()
         }
     }
 
@@ -287,7 +369,7 @@ impl fmt::Write for Message {
             let mut utf8 = [0; 4];
             let piece = match c {
                 '\0' => b"\\0".as_slice(),
-                '%' => b"%%".as_slice(),
+                '%' if self.printf => b"%%".as_slice(),
                 '#' => b"##".as_slice(),
                 _ => c.encode_utf8(&mut utf8).as_bytes(),
             };
@@ -338,6 +420,13 @@ mod tests {
         let mut m = Message::new();
         write!(m, "a\0b 100% %s %n #r5# ok").unwrap();
         assert_eq!(m.text(), "a\\0b 100%% %%s %%n ##r5## ok");
+    }
+
+    #[test]
+    fn a_plain_message_keeps_percent_and_escapes_hash() {
+        let mut m = Message::plain();
+        write!(m, "100% #5#").unwrap();
+        assert_eq!(m.text(), "100% ##5##");
     }
 
     #[test]

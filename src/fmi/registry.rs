@@ -5,12 +5,43 @@ use crate::fmi::exchange::ExchangeInstance;
 use crate::fmi::handle::Guarded;
 use crate::fmi::instance::Instance;
 use crate::fmi::model::{
-    guid, Access, Causality, Model, ModelExchange, ValueReference, Variability,
+    clocked_instantiation_token, guid, instantiation_token, Access, Causality, Clocked, Model,
+    ModelExchange, ValueReference, Variability,
 };
 use crate::fmi::state::Interface;
+use crate::fmi3::instance::{ClockHooks, Component3, Instance3, Options};
 
 /// Makes an instance of one model for one interface.
 pub type Instantiate = fn() -> Result<Box<dyn Guarded>, FmiError>;
+
+/// Makes an FMI 3.0 instance of one model, as `fmi3Instantiate…` asked for it.
+pub type Instantiate3 = fn(Options) -> Result<Box<dyn Component3>, FmiError>;
+
+/// The clocked FMI 3.0 FMU of a sampled-data model ([`Clocked`]): a separate FMU, with its
+/// own identifier and token, from the same table.
+#[derive(Clone, Copy)]
+pub struct ClockedEntry {
+    pub identifier: &'static str,
+    pub instantiation_token: fn() -> String,
+    pub instantiate: Instantiate3,
+}
+
+impl ClockedEntry {
+    pub const fn of<M: Clocked>() -> Self {
+        Self {
+            identifier: M::CLOCKED_IDENTIFIER,
+            instantiation_token: clocked_instantiation_token::<M>,
+            instantiate: instantiate_clocked::<M>,
+        }
+    }
+}
+
+/// Which FMI 3.0 FMU of an entry a token names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flavour {
+    Plain,
+    Clocked,
+}
 
 /// One variable as the model description declares it, for tools and tests that drive any
 /// model of a registry through the C functions.
@@ -37,6 +68,12 @@ pub struct ModelEntry {
     pub instantiate: fn() -> Result<Box<dyn Guarded>, FmiError>,
     /// `Some` for a model that also offers Model Exchange.
     pub instantiate_model_exchange: Option<Instantiate>,
+    /// FMI 3.0: the plain FMU's `instantiationToken`.
+    pub instantiation_token: fn() -> String,
+    /// FMI 3.0: an instance of the plain FMU (Model Exchange only for a model that offers it).
+    pub instantiate3: Instantiate3,
+    /// FMI 3.0: the clocked FMU, for a sampled-data model.
+    pub clocked: Option<ClockedEntry>,
 }
 
 impl ModelEntry {
@@ -48,6 +85,17 @@ impl ModelEntry {
             model_exchange_sizes: None,
             instantiate: instantiate::<M>,
             instantiate_model_exchange: None,
+            instantiation_token: instantiation_token::<M>,
+            instantiate3: instantiate3::<M>,
+            clocked: None,
+        }
+    }
+
+    /// The entry with its clocked FMI 3.0 FMU too.
+    pub const fn with_clock<M: Clocked>(self) -> Self {
+        Self {
+            clocked: Some(ClockedEntry::of::<M>()),
+            ..self
         }
     }
 
@@ -61,8 +109,105 @@ impl ModelEntry {
             model_exchange_sizes: Some((M::CONTINUOUS_STATES.len(), M::EVENT_INDICATORS.len())),
             instantiate: instantiate_exchange::<M, false>,
             instantiate_model_exchange: Some(instantiate_exchange::<M, true>),
+            instantiation_token: instantiation_token::<M>,
+            instantiate3: instantiate3_exchange::<M>,
+            clocked: None,
         }
     }
+}
+
+/// The key of an FMI 3.0 instance's snapshots: its token and interface, so that no 2.0
+/// state, nor one of the other interface or FMU, restores into it.
+fn snapshot_key(token: &str, interface: Interface) -> String {
+    format!("{token} (FMI 3.0 {interface:?})")
+}
+
+fn instantiate3<M: Model>(options: Options) -> Result<Box<dyn Component3>, FmiError> {
+    if options.interface != Interface::CoSimulation {
+        return Err(FmiError::InterfaceNotOffered {
+            identifier: M::MODEL_IDENTIFIER,
+            interface: "Model Exchange",
+        });
+    }
+    let key = snapshot_key(&instantiation_token::<M>(), options.interface);
+    let inner = Instance::<M>::new()?.with_snapshot_key(key);
+    Ok(Box::new(Instance3::new(
+        inner,
+        M::MODEL_IDENTIFIER,
+        options,
+        None,
+    )?))
+}
+
+fn instantiate3_exchange<M: ModelExchange>(
+    options: Options,
+) -> Result<Box<dyn Component3>, FmiError> {
+    let key = snapshot_key(&instantiation_token::<M>(), options.interface);
+    let inner = ExchangeInstance::<M>::new(options.interface)?.with_snapshot_key(key);
+    Ok(Box::new(Instance3::new(
+        inner,
+        M::MODEL_IDENTIFIER,
+        options,
+        None,
+    )?))
+}
+
+fn instantiate_clocked<M: Clocked>(options: Options) -> Result<Box<dyn Component3>, FmiError> {
+    if options.interface != Interface::CoSimulation {
+        return Err(FmiError::InterfaceNotOffered {
+            identifier: M::CLOCKED_IDENTIFIER,
+            interface: "Model Exchange",
+        });
+    }
+    let key = snapshot_key(&clocked_instantiation_token::<M>(), options.interface);
+    let inner = Instance::<M>::new()?.with_snapshot_key(key);
+    let clock = Some(ClockHooks::<M>::of());
+    Ok(Box::new(Instance3::new(
+        inner,
+        M::CLOCKED_IDENTIFIER,
+        options,
+        clock,
+    )?))
+}
+
+/// The entry and FMU whose FMI 3.0 `instantiationToken` is `token`, or an error that lists
+/// the ones there are.
+pub fn find3<'r>(
+    registry: &'r [ModelEntry],
+    token: &str,
+) -> Result<(&'r ModelEntry, Flavour), FmiError> {
+    for entry in registry {
+        if (entry.instantiation_token)() == token {
+            return Ok((entry, Flavour::Plain));
+        }
+        if let Some(clocked) = entry.clocked.filter(|c| (c.instantiation_token)() == token) {
+            let _ = clocked;
+            return Ok((entry, Flavour::Clocked));
+        }
+    }
+    let mut known = Vec::new();
+    for entry in registry {
+        known.push(format!(
+            "{} {}",
+            entry.identifier,
+            (entry.instantiation_token)()
+        ));
+        if let Some(clocked) = entry.clocked {
+            known.push(format!(
+                "{} {}",
+                clocked.identifier,
+                (clocked.instantiation_token)()
+            ));
+        }
+    }
+    Err(FmiError::UnknownToken {
+        token: token.to_owned(),
+        known: if known.is_empty() {
+            "none".to_owned()
+        } else {
+            known.join(", ")
+        },
+    })
 }
 
 fn instantiate_exchange<M: ModelExchange, const ME: bool>() -> Result<Box<dyn Guarded>, FmiError> {

@@ -285,6 +285,129 @@ fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
     Some(u32::from_le_bytes(bytes.get(at..at + 4)?.try_into().ok()?))
 }
 
+/// The bodies of the FMU-state functions, the same for `fmi2…FMUstate` and `fmi3…FMUState`:
+/// each export is its guard and one of these.
+pub(crate) mod calls {
+    use crate::fmi::error::FmiError;
+    use crate::fmi::exports::{array, array_mut, state, store, target};
+    use crate::fmi::instance::Component;
+    use crate::fmi::snapshot::{Snapshot, SnapshotError};
+    use std::ffi::c_void;
+    use std::ptr;
+
+    /// `GetFMUstate`: a deep copy; a non-NULL `*slot` is overwritten in place.
+    ///
+    /// # Safety
+    /// `slot` is NULL or writable and points to NULL or to a live state of this library.
+    pub(crate) unsafe fn get(
+        component: &dyn Component,
+        slot: *mut *mut c_void,
+    ) -> Result<(), FmiError> {
+        // SAFETY: a non-NULL `slot` is the importer's writable slot.
+        let slot = unsafe { target(slot, "FMUstate") }?;
+        // SAFETY: a non-NULL `*slot` is, by the standard, a state this FMU returned.
+        unsafe { store(slot, component.snapshot()) };
+        Ok(())
+    }
+
+    /// `SetFMUstate`: the instance continues exactly as from where the state was taken.
+    ///
+    /// # Safety
+    /// `fmu_state` is NULL or a live state of this library.
+    pub(crate) unsafe fn set(
+        component: &mut dyn Component,
+        fmu_state: *mut c_void,
+    ) -> Result<(), FmiError> {
+        // SAFETY: a non-NULL `fmu_state` is, by the standard, a state this FMU returned.
+        let snapshot = unsafe { state(fmu_state) }?;
+        component.restore(snapshot)
+    }
+
+    /// `FreeFMUstate`: frees `*slot` and sets it to NULL; NULL is ignored, as the standard says.
+    ///
+    /// # Safety
+    /// `slot` is NULL or writable and points to NULL or to a live state of this library.
+    pub(crate) unsafe fn free(slot: *mut *mut c_void) -> Result<(), FmiError> {
+        if slot.is_null() {
+            return Ok(());
+        }
+        // SAFETY: a non-NULL `slot` is the importer's writable slot.
+        let slot = unsafe { target(slot, "FMUstate") }?;
+        // SAFETY: `*slot` is NULL or a live state this FMU returned; it is cleared right
+        // after, so the importer cannot free it twice through this slot.
+        unsafe { Snapshot::free(*slot) };
+        *slot = ptr::null_mut();
+        Ok(())
+    }
+
+    /// `SerializedFMUstateSize`.
+    ///
+    /// # Safety
+    /// `fmu_state` is NULL or a live state of this library; `size` is NULL or writable.
+    pub(crate) unsafe fn size(
+        component: &dyn Component,
+        fmu_state: *mut c_void,
+        size: *mut usize,
+    ) -> Result<(), FmiError> {
+        // SAFETY: a non-NULL `fmu_state` is a state this FMU returned; `size` is writable.
+        let (snapshot, size) = unsafe { (state(fmu_state)?, target(size, "size")?) };
+        *size = component.serialize(snapshot)?.len();
+        Ok(())
+    }
+
+    /// `SerializeFMUstate`: `size` must be what `SerializedFMUstateSize` said.
+    ///
+    /// # Safety
+    /// `fmu_state` is NULL or a live state of this library; `buffer` holds `size` writable bytes.
+    pub(crate) unsafe fn serialize(
+        component: &dyn Component,
+        fmu_state: *mut c_void,
+        buffer: *mut u8,
+        size: usize,
+    ) -> Result<(), FmiError> {
+        // SAFETY: a non-NULL `fmu_state` is a state this FMU returned; the buffer holds
+        // `size` bytes, as the standard requires.
+        let (snapshot, buffer) = unsafe {
+            let buffer = array_mut(buffer, size, "serializedState")?;
+            (state(fmu_state)?, buffer)
+        };
+        let bytes = component.serialize(snapshot)?;
+        if bytes.len() != buffer.len() {
+            return Err(SnapshotError::BufferSize {
+                given: buffer.len(),
+                needed: bytes.len(),
+            }
+            .into());
+        }
+        buffer.copy_from_slice(&bytes);
+        Ok(())
+    }
+
+    /// `DeSerializeFMUstate`: every field is checked; on failure nothing changes.
+    ///
+    /// # Safety
+    /// `bytes` holds `size` bytes; `slot` is NULL or writable and points to NULL or to a
+    /// live state of this library.
+    pub(crate) unsafe fn deserialize(
+        component: &dyn Component,
+        bytes: *const u8,
+        size: usize,
+        slot: *mut *mut c_void,
+    ) -> Result<(), FmiError> {
+        // SAFETY: the buffer holds `size` bytes; a non-NULL `slot` is writable.
+        let (bytes, slot) = unsafe {
+            (
+                array(bytes, size, "serializedState")?,
+                target(slot, "FMUstate")?,
+            )
+        };
+        let snapshot = component.deserialize(bytes)?;
+        // SAFETY: a non-NULL `*slot` is, by the standard, a state this FMU returned.
+        unsafe { store(slot, snapshot) };
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
