@@ -47,26 +47,44 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
         return fmi2Error;
     };
     handle.call(Call::SetDebugLogging, |_, logger| {
-        // SAFETY: the standard has `categories` point to `nCategories` strings.
-        let names = unsafe { array(categories, nCategories, "categories") }?;
+        // SAFETY: the standard has `categories` point to `nCategories` C strings.
+        let named = unsafe { categories_named(categories, nCategories) }?;
         // No names means every category, except that switching on enables the status
         // categories only: a trace line per call (`logCalls`) must be asked for by name.
-        let mut selected = match (names.is_empty(), loggingOn != fmi2False) {
-            (true, true) => Categories::STATUS,
-            (true, false) => Categories::EVERY,
-            (false, _) => Categories::NONE,
+        let selected = match (named, loggingOn != fmi2False) {
+            (Some(named), _) => named,
+            (None, true) => Categories::STATUS,
+            (None, false) => Categories::EVERY,
         };
-        for &name in names {
-            // SAFETY: each entry is a NUL-terminated string, as the standard requires.
-            let name = unsafe { c_str(name, "categories") }?;
-            let category = Category::parse(name).ok_or_else(|| FmiError::UnknownCategory {
-                name: name.to_string_lossy().into_owned(),
-            })?;
-            selected = selected.with(category);
-        }
         logger.set_debug_logging(loggingOn != fmi2False, selected);
         Ok(())
     })
+}
+
+/// The categories `categories` names (`None` if it names none), for `fmi2SetDebugLogging`
+/// and `fmi3SetDebugLogging`; an unknown name is refused.
+///
+/// # Safety
+/// `categories` holds `n` NUL-terminated C strings (or is NULL with `n = 0`).
+pub(crate) unsafe fn categories_named(
+    categories: *const *const c_char,
+    n: usize,
+) -> Result<Option<Categories>, FmiError> {
+    // SAFETY: by the contract above.
+    let names = unsafe { array(categories, n, "categories") }?;
+    if names.is_empty() {
+        return Ok(None);
+    }
+    let mut selected = Categories::NONE;
+    for &name in names {
+        // SAFETY: each entry is a NUL-terminated string, as the standard requires.
+        let name = unsafe { c_str(name, "categories") }?;
+        let category = Category::parse(name).ok_or_else(|| FmiError::UnknownCategory {
+            name: name.to_string_lossy().into_owned(),
+        })?;
+        selected = selected.with(category);
+    }
+    Ok(Some(selected))
 }
 
 /// `fmi2Instantiate`: the model is chosen by `fmuGUID` among the three this library exports

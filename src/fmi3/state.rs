@@ -265,8 +265,8 @@ impl fmt::Display for Call3 {
 mod tests {
     use super::*;
 
-    /// The table that the header lists: every name once, 73 calls on an instance or making one
-    /// (the header's 74 functions minus `fmi3GetVersion`).
+    /// The table that the header lists: every name once, 74 calls on an instance or making one
+    /// (the header's 75 functions minus `fmi3GetVersion`).
     #[test]
     fn every_call_has_one_distinct_fmi3_name() {
         let mut names: Vec<&str> = Call3::ALL.iter().map(|c| c.name()).collect();
@@ -274,7 +274,7 @@ mod tests {
         names.sort_unstable();
         names.dedup();
         assert_eq!(names.len(), Call3::ALL.len());
-        assert_eq!(names.len(), 73);
+        assert_eq!(names.len(), 74);
     }
 
     /// A step is allowed only in Step Mode of a co-simulation instance; the clock calls only
