@@ -1,0 +1,275 @@
+//! Shared by the `ffi3_*` tests: a Rust `fmi3LogMessageCallback` that records into a
+//! per-instance buffer, and a thin wrapper over the exported `fmi3…` functions.
+
+#![allow(dead_code)]
+
+use hdd_servo_fmu::fmi::model::{instantiation_token, Model, ValueReference};
+use hdd_servo_fmu::fmi3::exports::*;
+use hdd_servo_fmu::fmi3::types::*;
+use std::ffi::{c_char, c_void, CStr, CString};
+use std::ptr;
+use std::sync::Mutex;
+
+/// One logger call as the FMU made it.
+#[derive(Debug, Clone)]
+pub struct Entry {
+    pub status: fmi3Status,
+    pub category: String,
+    pub message: String,
+}
+
+/// What one instance logged.
+#[derive(Default, Debug)]
+pub struct Log {
+    entries: Mutex<Vec<Entry>>,
+}
+
+impl Log {
+    pub fn entries(&self) -> Vec<Entry> {
+        self.entries.lock().unwrap().clone()
+    }
+
+    pub fn clear(&self) {
+        self.entries.lock().unwrap().clear();
+    }
+
+    /// The entries whose message contains `needle`.
+    pub fn matching(&self, needle: &str) -> Vec<Entry> {
+        self.entries()
+            .into_iter()
+            .filter(|e| e.message.contains(needle))
+            .collect()
+    }
+
+    /// Whether an `fmi3Error` line names `function` and contains `needle`.
+    pub fn has_error(&self, function: &str, needle: &str) -> bool {
+        self.entries().iter().any(|e| {
+            e.status == fmi3Error
+                && e.message.starts_with(&format!("{function}: "))
+                && e.message.contains(needle)
+        })
+    }
+}
+
+/// The `fmi3LogMessageCallback`: `environment` is the instance's [`Log`].
+pub unsafe extern "C" fn record(
+    environment: *mut c_void,
+    status: fmi3Status,
+    category: *const c_char,
+    message: *const c_char,
+) {
+    // SAFETY: every test instance gets a live `Log` as its environment, and the FMU passes
+    // NUL-terminated strings valid for this call.
+    let (log, category, message) = unsafe {
+        (
+            &*environment.cast::<Log>(),
+            CStr::from_ptr(category).to_string_lossy().into_owned(),
+            CStr::from_ptr(message).to_string_lossy().into_owned(),
+        )
+    };
+    log.entries.lock().unwrap().push(Entry {
+        status,
+        category,
+        message,
+    });
+}
+
+/// An FMI 3.0 instance made through the exported functions, freed on drop.
+pub struct Fmu3 {
+    pub instance: fmi3Instance,
+    pub log: Box<Log>,
+}
+
+/// How to instantiate.
+#[derive(Debug, Clone, Copy)]
+pub struct Flags {
+    pub logging_on: bool,
+    pub event_mode_used: bool,
+    pub early_return_allowed: bool,
+}
+
+impl Flags {
+    pub const PLAIN: Flags = Flags {
+        logging_on: false,
+        event_mode_used: false,
+        early_return_allowed: false,
+    };
+}
+
+impl Fmu3 {
+    /// A co-simulation instance of the FMU whose token is `token`, or the log of the refusal.
+    pub fn co_simulation(token: &str, flags: Flags) -> Result<Fmu3, Box<Log>> {
+        let log = Box::<Log>::default();
+        let name = CString::new("instance").unwrap();
+        let token = CString::new(token).unwrap();
+        // SAFETY: valid strings, a live log as environment, the recording callback.
+        let instance = unsafe {
+            fmi3InstantiateCoSimulation(
+                name.as_ptr(),
+                token.as_ptr(),
+                ptr::null(),
+                fmi3False,
+                u8::from(flags.logging_on),
+                u8::from(flags.event_mode_used),
+                u8::from(flags.early_return_allowed),
+                ptr::null(),
+                0,
+                (&*log as *const Log).cast_mut().cast(),
+                Some(record),
+                None,
+            )
+        };
+        if instance.is_null() {
+            Err(log)
+        } else {
+            Ok(Fmu3 { instance, log })
+        }
+    }
+
+    /// A plain co-simulation instance of `M`.
+    pub fn plain<M: Model>() -> Fmu3 {
+        Self::co_simulation(&instantiation_token::<M>(), Flags::PLAIN)
+            .unwrap_or_else(|log| panic!("instantiated: {:?}", log.entries()))
+    }
+
+    /// A Model Exchange instance of `M`, or the log.
+    pub fn model_exchange<M: Model>() -> Result<Fmu3, Box<Log>> {
+        let log = Box::<Log>::default();
+        let name = CString::new("instance").unwrap();
+        let token = CString::new(instantiation_token::<M>()).unwrap();
+        // SAFETY: valid strings, a live log as environment, the recording callback.
+        let instance = unsafe {
+            fmi3InstantiateModelExchange(
+                name.as_ptr(),
+                token.as_ptr(),
+                ptr::null(),
+                fmi3False,
+                fmi3False,
+                (&*log as *const Log).cast_mut().cast(),
+                Some(record),
+            )
+        };
+        if instance.is_null() {
+            Err(log)
+        } else {
+            Ok(Fmu3 { instance, log })
+        }
+    }
+
+    pub fn enter_init(&self, start: f64) -> fmi3Status {
+        // SAFETY: a live instance.
+        unsafe { fmi3EnterInitializationMode(self.instance, 0, 0.0, start, 0, 0.0) }
+    }
+
+    pub fn exit_init(&self) -> fmi3Status {
+        // SAFETY: a live instance.
+        unsafe { fmi3ExitInitializationMode(self.instance) }
+    }
+
+    /// Through initialisation at `start`, every call OK.
+    pub fn initialized(self, start: f64) -> Fmu3 {
+        assert_eq!(self.enter_init(start), fmi3OK);
+        assert_eq!(self.exit_init(), fmi3OK, "{:?}", self.log.entries());
+        self
+    }
+
+    pub fn get_f64(&self, vr: &[ValueReference], n_values: usize) -> (fmi3Status, Vec<f64>) {
+        let mut values = vec![f64::NAN; n_values];
+        // SAFETY: arrays of the lengths given.
+        let status = unsafe {
+            fmi3GetFloat64(
+                self.instance,
+                vr.as_ptr(),
+                vr.len(),
+                values.as_mut_ptr(),
+                values.len(),
+            )
+        };
+        (status, values)
+    }
+
+    pub fn set_f64(&self, vr: &[ValueReference], values: &[f64]) -> fmi3Status {
+        // SAFETY: arrays of the lengths given.
+        unsafe {
+            fmi3SetFloat64(
+                self.instance,
+                vr.as_ptr(),
+                vr.len(),
+                values.as_ptr(),
+                values.len(),
+            )
+        }
+    }
+
+    pub fn set_i32(&self, vr: &[ValueReference], values: &[i32]) -> fmi3Status {
+        // SAFETY: arrays of the lengths given.
+        unsafe {
+            fmi3SetInt32(
+                self.instance,
+                vr.as_ptr(),
+                vr.len(),
+                values.as_ptr(),
+                values.len(),
+            )
+        }
+    }
+
+    pub fn set_u64(&self, vr: &[ValueReference], values: &[u64]) -> fmi3Status {
+        // SAFETY: arrays of the lengths given.
+        unsafe {
+            fmi3SetUInt64(
+                self.instance,
+                vr.as_ptr(),
+                vr.len(),
+                values.as_ptr(),
+                values.len(),
+            )
+        }
+    }
+
+    /// `fmi3DoStep`: the status, `earlyReturn` and `lastSuccessfulTime`.
+    pub fn step(&self, t: f64, h: f64) -> (fmi3Status, bool, f64) {
+        let (mut event, mut terminate, mut early, mut last) = (9u8, 9u8, 9u8, f64::NAN);
+        // SAFETY: a live instance and writable out-arguments.
+        let status = unsafe {
+            fmi3DoStep(
+                self.instance,
+                t,
+                h,
+                fmi3True,
+                &mut event,
+                &mut terminate,
+                &mut early,
+                &mut last,
+            )
+        };
+        if status == fmi3OK {
+            assert_eq!((event, terminate), (0, 0), "no event, no termination");
+        }
+        (status, early != 0, last)
+    }
+
+    /// `fmi3UpdateDiscreteStates`: the status and the next event time, if defined.
+    pub fn update(&self) -> (fmi3Status, Option<f64>) {
+        let mut flags = [9u8; 5];
+        let mut next = f64::NAN;
+        // SAFETY: a live instance and writable out-arguments.
+        let status = unsafe {
+            let [a, b, c, d, e] = &mut flags;
+            fmi3UpdateDiscreteStates(self.instance, a, b, c, d, e, &mut next)
+        };
+        (status, (flags[4] != 0).then_some(next))
+    }
+
+    pub fn terminate(&self) -> fmi3Status {
+        // SAFETY: a live instance.
+        unsafe { fmi3Terminate(self.instance) }
+    }
+}
+
+impl Drop for Fmu3 {
+    fn drop(&mut self) {
+        // SAFETY: the instance is live and not used after this.
+        unsafe { fmi3FreeInstance(self.instance) }
+    }
+}
