@@ -5,7 +5,14 @@
 //! describe the sample at `t_k` until an input is set; then (and before the first step) they
 //! are the law at the current time on the inputs. `W_norm` and the estimates are always those at
 //! the current time. `table::LawOutputs` keeps that record.
+//!
+//! In FMI 3.0 the same model is also the clocked FMU `HddAdaptiveControllerClocked`
+//! ([`Clocked`]): the law runs at the ticks of the input clock `sample`, the outputs hold between
+//! them. There the weights are an array output `W` too, sized by the structural `rbf_nodes`.
 
+#[cfg(test)]
+use super::clocked::Phase;
+use super::clocked::{Sampling, Tick, SAMPLE_INTERVAL};
 use super::table::{
     boolean_parameter, input, integer_parameter, output, parameter, Law, LawOutputs,
     ReferenceInputs,
@@ -13,7 +20,11 @@ use super::table::{
 use crate::adaptive::{
     AdaptiveController, AdaptiveParams, Evaluation, InitialEstimates, Measurement,
 };
-use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
+use crate::fmi::model::{
+    ArrayVariable, Causality, Clocked, InputClock, Model, ModelError, ValueReference, Variability,
+    Variable,
+};
+use crate::integrator::IntegrationError;
 use crate::params::{check, ParameterError, Rule};
 use crate::rbf::{MAX_NODES, MAX_NODES_PER_AXIS};
 use crate::reference::{Reference, ReferenceSample};
@@ -36,6 +47,17 @@ pub struct AdaptiveFmu {
     /// What `u`, `e`, `r`, `x_ref` show: the law held over the last step until an input is
     /// set, then the law at `time` on the inputs (see [`LawOutputs`]).
     law: LawOutputs<Evaluation>,
+    /// The clocked FMU's ticks and the inputs of the last sample (never ticks in the plain FMUs).
+    sampling: Sampling<SampledInputs>,
+}
+
+/// What the adaptive law keeps of the sample at a tick: the inputs it was evaluated on, so that
+/// the evaluation with its basis can be computed again, to the bit, for the adaptation over the
+/// interval after it (the held outputs keep only `u`, `e`, `r`, `x_ref`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+struct SampledInputs {
+    measurement: Measurement,
+    reference: Reference,
 }
 
 /// What the outputs `u`, `e`, `r`, `x_ref` show of one evaluation of the law: a held step
@@ -62,6 +84,17 @@ impl Law for Evaluation {
 }
 
 impl LawSignals {
+    /// Every signal finite (one multiplication and addition each, as `results_finite` probes).
+    fn finite(&self) -> bool {
+        let signals = [
+            self.control,
+            self.error,
+            self.filtered_error,
+            self.reference_position,
+        ];
+        signals.iter().fold(0.0, |probe, value| probe + value * 0.0) == 0.0
+    }
+
     /// Checks signals that came from a decoded FMU state: every one finite.
     fn validate(&self) -> Result<(), ParameterError> {
         for (name, value) in [
@@ -145,6 +178,35 @@ impl AdaptiveFmu {
         self.law.read(signal, || self.evaluation())
     }
 
+    /// `W_norm`, the estimates and the held law finite, as `results_finite` probes them.
+    fn adaptation_finite(&self) -> bool {
+        let estimates = self.controller.estimates();
+        let nodes = self.controller.params().lattice.node_count().min(MAX_NODES);
+        let squares: f64 = estimates.weights.as_slice()[..nodes]
+            .iter()
+            .map(|w| w * w)
+            .sum();
+        let probe = [
+            estimates.sigma_hat,
+            estimates.m_hat,
+            estimates.phi_hat,
+            squares,
+        ]
+        .iter()
+        .fold(0.0, |probe, value| probe + value * 0.0);
+        probe == 0.0
+    }
+
+    /// The weights `Ŵ` row-major over the lattice: node `ix·n + iv`, `ix` along `x` (the first
+    /// dimension), `iv` along `dx/dt` (the second), as [`crate::rbf::RbfLattice::centre_of`]
+    /// numbers them.
+    fn weights_into(&self, values: &mut [f64]) {
+        let weights = self.controller.estimates().weights.as_slice();
+        for (value, weight) in values.iter_mut().zip(weights) {
+            *value = *weight;
+        }
+    }
+
     fn set_rbf_nodes(&mut self, nodes: i32) -> Result<(), ModelError> {
         let nodes = usize::try_from(nodes).map_err(|_| ParameterError {
             name: "rbf_nodes",
@@ -160,6 +222,15 @@ const V: ValueReference = 1;
 const XD: ValueReference = 2;
 const VD: ValueReference = 3;
 const AD: ValueReference = 4;
+const U: ValueReference = 5;
+const E: ValueReference = 6;
+const R: ValueReference = 7;
+const X_REF: ValueReference = 8;
+const RBF_NODES: ValueReference = 23;
+/// The weights array `W` (FMI 3.0 only).
+const W: ValueReference = 36;
+/// The clock `sample` (clocked FMI 3.0 FMU only).
+const SAMPLE: ValueReference = 37;
 
 // Direct feedthrough is declared for both reference modes (external_reference is a parameter,
 // the XML is static): with the internal sine the xd, vd, ad entries are merely never exercised.
@@ -206,7 +277,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     ),
     output(
         "u",
-        5,
+        U,
         Some("N"),
         "Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs",
         |s| s.read_law(|law| law.control),
@@ -214,7 +285,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     ),
     output(
         "e",
-        6,
+        E,
         Some("m"),
         "Tracking error e = x - xd (eq. 8) of the sample u was computed from (see u)",
         |s| s.read_law(|law| law.error),
@@ -222,7 +293,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     ),
     output(
         "r",
-        7,
+        R,
         Some("m/s"),
         "Filtered tracking error r = de/dt + lambda*e (eq. 8) of the sample u was computed from (see u)",
         |s| s.read_law(|law| law.filtered_error),
@@ -230,7 +301,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     ),
     output(
         "x_ref",
-        8,
+        X_REF,
         Some("m"),
         "Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd",
         |s| s.read_law(|law| law.reference_position),
@@ -350,7 +421,7 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     ),
     integer_parameter(
         "rbf_nodes",
-        23,
+        RBF_NODES,
         "Nodes n per input of the RBF lattice, n*n Gaussian nodes in all (eq. 6); 1 to 21",
         |s| s.params.lattice.nodes_per_axis as i32,
         |s, n| s.set_rbf_nodes(n),
@@ -452,6 +523,19 @@ static VARIABLES: [Variable<AdaptiveFmu>; 36] = [
     ),
 ];
 
+/// FMI 3.0's array output: the weights, `rbf_nodes` × `rbf_nodes`.
+static ARRAYS: [ArrayVariable<AdaptiveFmu>; 1] = [ArrayVariable {
+    name: "W",
+    value_reference: W,
+    description: "RBF network weights W_hat (eq. 21) at the current time, row-major over the lattice: W[i][j] is the weight of the node centred at the i-th x centre and the j-th dx/dt centre",
+    causality: Causality::Output,
+    variability: Variability::Continuous,
+    unit: Some("N"),
+    dimensions: &[RBF_NODES, RBF_NODES],
+    get: AdaptiveFmu::weights_into,
+    depends_on: &[],
+}];
+
 impl Model for AdaptiveFmu {
     const MODEL_IDENTIFIER: &'static str = "HddAdaptiveController";
     const DESCRIPTION: &'static str =
@@ -475,6 +559,7 @@ impl Model for AdaptiveFmu {
             controller: AdaptiveController::with_zero_estimates(params, reference.selected())
                 .expect("the paper's parameters are valid"),
             law: LawOutputs::new(),
+            sampling: Sampling::new(0.0),
         }
     }
 
@@ -482,7 +567,8 @@ impl Model for AdaptiveFmu {
         check("startTime", start_time, Rule::Finite)?;
         self.controller = self.build()?;
         self.time = start_time;
-        self.law.changed();
+        self.sampling = Sampling::new(start_time);
+        self.law.release();
         Ok(())
     }
 
@@ -501,6 +587,11 @@ impl Model for AdaptiveFmu {
         if let Some(held) = self.law.held() {
             held.validate()?;
         }
+        self.sampling.validate()?;
+        let sample = self.sampling.sample();
+        check("x", sample.measurement.position, Rule::Finite)?;
+        check("v", sample.measurement.velocity, Rule::Finite)?;
+        sample.reference.validate()?;
         Ok(())
     }
 
@@ -530,25 +621,7 @@ impl Model for AdaptiveFmu {
     #[inline]
     fn results_finite(&self) -> Option<bool> {
         let held = self.law.held()?;
-        let estimates = self.controller.estimates();
-        let nodes = self.controller.params().lattice.node_count().min(MAX_NODES);
-        let squares: f64 = estimates.weights.as_slice()[..nodes]
-            .iter()
-            .map(|w| w * w)
-            .sum();
-        let probe = [
-            held.control,
-            held.error,
-            held.filtered_error,
-            held.reference_position,
-            estimates.sigma_hat,
-            estimates.m_hat,
-            estimates.phi_hat,
-            squares,
-        ]
-        .iter()
-        .fold(0.0, |probe, value| probe + value * 0.0);
-        Some(probe == 0.0)
+        Some(held.finite() && self.adaptation_finite())
     }
 
     /// A step changes the time, the estimates and the law outputs: only those are saved,
@@ -557,14 +630,16 @@ impl Model for AdaptiveFmu {
     fn save_step(&self, backup: &mut Self) {
         backup.time = self.time;
         backup.controller.copy_estimates_from(&self.controller);
-        backup.law.undo_step(self.law.held().copied());
+        backup.law.copy_hold_from(&self.law);
+        backup.sampling = self.sampling;
     }
 
     #[inline]
     fn undo_step(&mut self, backup: &Self) {
         self.time = backup.time;
         self.controller.copy_estimates_from(&backup.controller);
-        self.law.undo_step(backup.law.held().copied());
+        self.law.copy_hold_from(&backup.law);
+        self.sampling = backup.sampling;
     }
 
     fn update_outputs(&mut self) {
@@ -573,8 +648,84 @@ impl Model for AdaptiveFmu {
             .compute(|law| controller.evaluate_into(time, measurement, law));
     }
 
+    const STRUCTURAL_PARAMETERS: &'static [ValueReference] = &[RBF_NODES];
+
+    fn arrays() -> &'static [ArrayVariable<Self>] {
+        &ARRAYS
+    }
+
     fn documentation() -> &'static str {
         DOCUMENTATION
+    }
+}
+
+impl Clocked for AdaptiveFmu {
+    const CLOCKED_IDENTIFIER: &'static str = "HddAdaptiveControllerClocked";
+    const CLOCKED_DESCRIPTION: &'static str =
+        "Robust adaptive RBF neural-network position controller for a hard-disk-drive actuator with hysteresis friction, sampled at the ticks of a periodic input clock";
+    const CLOCK: InputClock = InputClock {
+        name: "sample",
+        value_reference: SAMPLE,
+        description: "The sampling instants t_k = startTime + k*1e-4 s: at each tick the law (15) is evaluated on the inputs set in that Event Mode, u held until the next tick, and the estimates adapted over the interval",
+        interval: SAMPLE_INTERVAL,
+    };
+    const CLOCKED_VARIABLES: &'static [ValueReference] = &[U, E, R, X_REF];
+
+    /// Adapts the estimates over the interval since the held sample (evaluated again on its
+    /// inputs: the same bits), then makes the outputs the law at the tick.
+    fn clock_ticked(&mut self, t: f64) -> Result<(), ModelError> {
+        let before = (self.sampling, self.controller);
+        if let Tick::AdaptThenEvaluate {
+            sampled_at,
+            elapsed,
+            sample,
+        } = self.sampling.tick(t, SAMPLE_INTERVAL)?
+        {
+            let controller = &mut self.controller;
+            let law = self.law.recompute(|law| {
+                let current = std::mem::replace(&mut controller.reference, sample.reference);
+                controller.evaluate_into(sampled_at, sample.measurement, law);
+                controller.reference = current;
+            });
+            controller.adapt(law, sample.measurement.velocity, elapsed);
+            if !self.adaptation_finite() {
+                (self.sampling, self.controller) = before;
+                return Err(IntegrationError::NonFinite { t }.into());
+            }
+        }
+        self.time = self.sampling.time(SAMPLE_INTERVAL);
+        self.law.release();
+        Ok(())
+    }
+
+    /// Holds the law at the tick on the inputs as set; a non-finite law is not taken.
+    fn clock_update(&mut self, _t: f64) -> Result<(), ModelError> {
+        let (controller, measurement, time) = (&self.controller, self.measurement, self.time);
+        let sample = SampledInputs {
+            measurement,
+            reference: controller.reference,
+        };
+        self.sampling.take_sample(
+            &mut self.law,
+            time,
+            |law| controller.evaluate_into(time, measurement, law),
+            LawSignals::finite,
+            sample,
+        )
+    }
+
+    /// Only time passes; a step straight after a tick without `fmi3UpdateDiscreteStates`
+    /// takes the tick's sample first.
+    fn hold(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
+        check("communicationStepSize", h, Rule::Positive)?;
+        self.clock_update(t)?;
+        self.time = t + h;
+        self.law.changed();
+        Ok(())
+    }
+
+    fn clocked_documentation() -> &'static str {
+        CLOCKED_DOCUMENTATION
     }
 }
 
@@ -618,3 +769,190 @@ estimates at the FMU's current time; after <code>fmi2DoStep(t_k, h)</code> that 
 <p>An FMU state (<code>fmi2GetFMUstate</code>, serialized or not) includes the held evaluation,
 so a restored instance shows the same outputs.</p>
 "#;
+
+const CLOCKED_DOCUMENTATION: &str = r#"<h1>HddAdaptiveControllerClocked</h1>
+<p>The robust adaptive RBF neural-network controller of <code>HddAdaptiveController</code> (the
+same law, parameters and variables), with its sampling made visible: a periodic input clock
+<code>sample</code> (interval 1e-4 s, <code>intervalVariability="constant"</code>) ticks at
+t_k = startTime + k&middot;1e-4 s, and <code>u</code>, <code>e</code>, <code>r</code>,
+<code>x_ref</code> are clocked by it. The FMU has Event Mode and must be instantiated with
+<code>eventModeUsed = fmi3True</code> (FMI 3.0.2 &sect;4.4); it refuses otherwise.</p>
+<h2>Calling sequence at a tick</h2>
+<ol>
+<li><code>fmi3DoStep</code> up to t_k (any steps; none may pass over a tick), then
+<code>fmi3EnterEventMode</code>.</li>
+<li><code>fmi3SetClock(sample, active)</code>: the estimates (18)&ndash;(21) are adapted over
+[t_(k&minus;1), t_k] with the sample of t_(k&minus;1) held, exactly as the native loop does.</li>
+<li><code>fmi3SetFloat64</code> of <code>x</code>, <code>v</code> (and <code>xd</code>,
+<code>vd</code>, <code>ad</code> with an external reference), then <code>fmi3GetFloat64</code>
+of <code>u</code>: the law (15) at t_k on the inputs as set.</li>
+<li><code>fmi3UpdateDiscreteStates</code>: that sample is taken; then
+<code>fmi3EnterStepMode</code>.</li>
+</ol>
+<p>Between ticks, in Step Mode, only time passes: <code>u</code>, <code>e</code>, <code>r</code>,
+<code>x_ref</code> hold the sample of the last tick, whatever inputs are set, and
+<code>W_norm</code>, <code>W</code> and the estimates stay those at that tick. The law runs at
+the ticks t_k themselves, counted from startTime, so the importer may step its FMUs in any
+order between them and gets the native sampled-data loop bit for bit. A
+<code>fmi3DoStep</code> straight after a tick without <code>fmi3UpdateDiscreteStates</code>
+takes the tick's sample first.</p>
+<p>The period is not a parameter: the plain controllers hold <code>u</code> over whatever
+communication step the importer takes, and a constant-interval clock cannot follow a
+parameter, so the clocked FMU samples at SPEC &sect;5's 1e-4 s.</p>
+"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::adaptive::AdaptiveController;
+    use crate::fmi::model::Access;
+    use crate::models::clocked::loop_tests::{get, set};
+    use crate::rbf::RbfLattice;
+
+    fn row(vr: ValueReference) -> &'static Variable<AdaptiveFmu> {
+        VARIABLES.iter().find(|v| v.value_reference == vr).unwrap()
+    }
+
+    #[test]
+    fn fmi3_rows_are_where_the_contract_says() {
+        assert_eq!(AdaptiveFmu::STRUCTURAL_PARAMETERS, &[23]);
+        assert_eq!(row(23).name, "rbf_nodes");
+        assert!(matches!(row(23).access, Access::Integer { .. }));
+        let names: Vec<_> = AdaptiveFmu::CLOCKED_VARIABLES
+            .iter()
+            .map(|&vr| (row(vr).name, row(vr).causality))
+            .collect();
+        let output = Causality::Output;
+        assert_eq!(
+            names,
+            [
+                ("u", output),
+                ("e", output),
+                ("r", output),
+                ("x_ref", output)
+            ]
+        );
+        let [w] = AdaptiveFmu::arrays() else {
+            panic!("one array")
+        };
+        assert_eq!(
+            (w.name, w.value_reference, w.dimensions),
+            ("W", 36, &[23, 23][..])
+        );
+        assert_eq!(AdaptiveFmu::CLOCK.value_reference, 37);
+        assert_eq!(AdaptiveFmu::CLOCK.interval, 1e-4);
+        for vr in [36, 37] {
+            assert!(
+                VARIABLES.iter().all(|v| v.value_reference != vr),
+                "{vr} taken"
+            );
+        }
+    }
+
+    #[test]
+    fn the_weights_array_is_the_laws_weights_row_major_with_x_first() {
+        let n = 7;
+        let mut fmu = AdaptiveFmu::new();
+        let Access::Integer {
+            set: Some(set_n), ..
+        } = row(23).access
+        else {
+            panic!("rbf_nodes")
+        };
+        set_n(&mut fmu, n as i32).unwrap();
+        fmu.initialize(0.0, None).unwrap();
+        // On the centre of node (ix, iv) = (6, 1), the weight that grows most is that node's.
+        let lattice = RbfLattice {
+            nodes_per_axis: n,
+            ..RbfLattice::default()
+        };
+        let (x, v) = lattice.centre_of(6 * n + 1);
+        let params = AdaptiveParams {
+            lattice,
+            ..AdaptiveParams::default()
+        };
+        let mut law =
+            AdaptiveController::with_zero_estimates(params, Reference::default()).unwrap();
+        let y = Measurement {
+            position: x,
+            velocity: v,
+        };
+        let h = 1e-3;
+        for k in 0..5 {
+            let t = k as f64 * h;
+            set(&mut fmu, "x", x);
+            set(&mut fmu, "v", v);
+            fmu.do_step(t, h).unwrap();
+            law.step(t, y, h);
+        }
+        let mut values = vec![f64::NAN; n * n];
+        (AdaptiveFmu::arrays()[0].get)(&fmu, &mut values);
+        let expected = &law.estimates().weights.as_slice()[..n * n];
+        assert!(values.iter().any(|w| *w != 0.0));
+        for (i, (ours, law)) in values.iter().zip(expected).enumerate() {
+            assert_eq!(ours.to_bits(), law.to_bits(), "node {i}");
+        }
+        let largest = (0..n * n)
+            .max_by(|&a, &b| values[a].total_cmp(&values[b]))
+            .unwrap();
+        assert_eq!(largest, 6 * n + 1);
+        let norm = values.iter().map(|w| w * w).sum::<f64>().sqrt();
+        let w_norm = get(&fmu, "W_norm");
+        assert!(
+            (norm - w_norm).abs() <= 1e-14 * w_norm,
+            "{norm} vs {w_norm}"
+        );
+    }
+
+    /// Ticked at 0 on `v` and sampled (x = 0).
+    fn sampled_at_zero(v: f64) -> AdaptiveFmu {
+        let mut fmu = AdaptiveFmu::new();
+        fmu.initialize(0.0, None).unwrap();
+        fmu.clock_ticked(0.0).unwrap();
+        set(&mut fmu, "x", 0.0);
+        set(&mut fmu, "v", v);
+        fmu
+    }
+
+    #[test]
+    fn a_tick_whose_adaptation_is_not_finite_is_refused_and_changes_nothing() {
+        // r ≈ v = 1e300: u = −k·r is finite, but m̂' ∝ ẍr·r = −λ·v·r overflows.
+        let mut fmu = sampled_at_zero(1e300);
+        let u = get(&fmu, "u");
+        assert!(u.is_finite());
+        fmu.clock_update(0.0).unwrap();
+        fmu.hold(0.0, SAMPLE_INTERVAL).unwrap();
+        let before = fmu.clone();
+        for _ in 0..2 {
+            let err = fmu.clock_ticked(SAMPLE_INTERVAL).unwrap_err();
+            assert!(matches!(
+                err,
+                ModelError::Integration(IntegrationError::NonFinite { .. })
+            ));
+            assert_eq!(fmu.controller, before.controller);
+            assert_eq!(fmu.sampling, before.sampling);
+            assert_eq!(get(&fmu, "u").to_bits(), u.to_bits());
+            assert_eq!(get(&fmu, "m_hat"), 0.0);
+        }
+    }
+
+    #[test]
+    fn a_law_that_is_not_finite_at_a_tick_is_not_sampled() {
+        // r = 1e308: u = −k·r overflows.
+        let mut fmu = sampled_at_zero(1e308);
+        assert!(get(&fmu, "u").is_infinite());
+        let err = fmu.clock_update(0.0).unwrap_err();
+        assert!(matches!(
+            err,
+            ModelError::Integration(IntegrationError::NonFinite { .. })
+        ));
+        assert_eq!(fmu.sampling.phase(), Phase::Ticked);
+        // The tick stays active: inputs that give a finite law are sampled.
+        set(&mut fmu, "v", 0.0);
+        assert_eq!(get(&fmu, "u"), 50.0);
+        fmu.clock_update(0.0).unwrap();
+        assert_eq!(fmu.sampling.phase(), Phase::Held);
+        set(&mut fmu, "v", 1e308);
+        assert_eq!(get(&fmu, "u"), 50.0, "held in Step Mode");
+    }
+}

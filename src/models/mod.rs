@@ -1,6 +1,7 @@
 //! The FMUs: thin adapters from the plain-Rust models to [`crate::fmi::model::Model`].
 
 pub mod adaptive;
+mod clocked;
 pub mod pid;
 pub mod plant;
 pub mod servo_loop;

@@ -4,10 +4,17 @@
 //! over `[t_k, t_k + h]` and integrates `e` over the step. Afterwards `u`, `e`, `x_ref` describe
 //! the sample at `t_k` until an input is set; then (and before the first step) they are the law
 //! at the current time on the inputs, with the integral at the current time (`table::LawOutputs`).
+//!
+//! In FMI 3.0 the same model is also the clocked FMU `HddPidControllerClocked` ([`Clocked`]):
+//! the law runs at the ticks of the input clock `sample`, the outputs hold between them.
 
+#[cfg(test)]
+use super::clocked::Phase;
+use super::clocked::{Sampling, Tick, SAMPLE_INTERVAL};
 use super::table::{boolean_parameter, input, output, parameter, Law, LawOutputs, ReferenceInputs};
 use crate::adaptive::Measurement;
-use crate::fmi::model::{Model, ModelError, ValueReference, Variable};
+use crate::fmi::model::{Clocked, InputClock, Model, ModelError, ValueReference, Variable};
+use crate::integrator::IntegrationError;
 use crate::params::{check, Rule};
 use crate::pid::{PidController, PidEvaluation, PidParams};
 use crate::reference::{Reference, ReferenceSample};
@@ -29,6 +36,9 @@ pub struct PidFmu {
     /// What `u`, `e`, `x_ref` show: the law held over the last step until an input is set,
     /// then the law at `time` on the inputs (see [`LawOutputs`]).
     law: LawOutputs<PidEvaluation>,
+    /// The clocked FMU's ticks (never ticks in the plain FMUs); the held evaluation is the
+    /// whole sample, so the sampling keeps nothing more of it.
+    sampling: Sampling<()>,
 }
 
 /// The PID's evaluation is small: a held step keeps all of it.
@@ -108,6 +118,11 @@ const X: ValueReference = 0;
 const V: ValueReference = 1;
 const XD: ValueReference = 2;
 const VD: ValueReference = 3;
+const U: ValueReference = 4;
+const E: ValueReference = 5;
+const X_REF: ValueReference = 6;
+/// The clock `sample` (clocked FMI 3.0 FMU only).
+const SAMPLE: ValueReference = 14;
 
 // Feedthrough is declared for both reference modes, as in the adaptive controller.
 static VARIABLES: [Variable<PidFmu>; 14] = [
@@ -145,7 +160,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
     ),
     output(
         "u",
-        4,
+        U,
         Some("N"),
         "Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs",
         |s| s.read_law(|law| law.control),
@@ -153,7 +168,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
     ),
     output(
         "e",
-        5,
+        E,
         Some("m"),
         "Tracking error e = x - xd of the sample u was computed from (see u)",
         |s| s.read_law(|law| law.error),
@@ -161,7 +176,7 @@ static VARIABLES: [Variable<PidFmu>; 14] = [
     ),
     output(
         "x_ref",
-        6,
+        X_REF,
         Some("m"),
         "Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd",
         |s| s.read_law(|law| law.reference.position),
@@ -246,6 +261,7 @@ impl Model for PidFmu {
             controller: PidController::new(params, reference.selected())
                 .expect("the default gains are valid"),
             law: LawOutputs::new(),
+            sampling: Sampling::new(0.0),
         }
     }
 
@@ -253,7 +269,8 @@ impl Model for PidFmu {
         check("startTime", start_time, Rule::Finite)?;
         self.controller = PidController::new(self.params, self.reference.selected())?;
         self.time = start_time;
-        self.law.changed();
+        self.sampling = Sampling::new(start_time);
+        self.law.release();
         Ok(())
     }
 
@@ -302,11 +319,68 @@ impl Model for PidFmu {
         if let Some(held) = self.law.held() {
             held.validate()?;
         }
+        self.sampling.validate()?;
         Ok(())
     }
 
     fn documentation() -> &'static str {
         DOCUMENTATION
+    }
+}
+
+impl Clocked for PidFmu {
+    const CLOCKED_IDENTIFIER: &'static str = "HddPidControllerClocked";
+    const CLOCKED_DESCRIPTION: &'static str =
+        "PID position controller for a hard-disk-drive actuator, the baseline of the adaptive controller, sampled at the ticks of a periodic input clock";
+    const CLOCK: InputClock = InputClock {
+        name: "sample",
+        value_reference: SAMPLE,
+        description: "The sampling instants t_k = startTime + k*1e-4 s: at each tick the law is evaluated on the inputs set in that Event Mode, u held until the next tick, and e integrated over the interval",
+        interval: SAMPLE_INTERVAL,
+    };
+    const CLOCKED_VARIABLES: &'static [ValueReference] = &[U, E, X_REF];
+
+    /// Integrates the held sample's `e` over the interval since it, then makes the outputs
+    /// the law at the tick.
+    fn clock_ticked(&mut self, t: f64) -> Result<(), ModelError> {
+        let before = (self.sampling, self.controller);
+        let tick = self.sampling.tick(t, SAMPLE_INTERVAL)?;
+        if let (Tick::AdaptThenEvaluate { elapsed, .. }, Some(held)) = (tick, self.law.held()) {
+            self.controller.advance(held, elapsed);
+            if !self.controller.integral().is_finite() {
+                (self.sampling, self.controller) = before;
+                return Err(IntegrationError::NonFinite { t }.into());
+            }
+        }
+        self.time = self.sampling.time(SAMPLE_INTERVAL);
+        self.law.release();
+        Ok(())
+    }
+
+    /// Holds the law at the tick on the inputs as set; a non-finite law is not taken.
+    fn clock_update(&mut self, _t: f64) -> Result<(), ModelError> {
+        let (controller, measurement, time) = (&self.controller, self.measurement, self.time);
+        self.sampling.take_sample(
+            &mut self.law,
+            time,
+            |law| *law = controller.evaluate(time, measurement),
+            |held| held.validate().is_ok(),
+            (),
+        )
+    }
+
+    /// Only time passes; a step straight after a tick without `fmi3UpdateDiscreteStates`
+    /// takes the tick's sample first.
+    fn hold(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
+        check("communicationStepSize", h, Rule::Positive)?;
+        self.clock_update(t)?;
+        self.time = t + h;
+        self.law.changed();
+        Ok(())
+    }
+
+    fn clocked_documentation() -> &'static str {
+        CLOCKED_DOCUMENTATION
     }
 }
 
@@ -334,3 +408,96 @@ before the first step) they are the law at the current time on the inputs as set
 <code>u</code> right after setting <code>x</code>, <code>v</code> gives the same number as the
 step that follows holds. An FMU state includes the held evaluation.</p>
 "#;
+
+const CLOCKED_DOCUMENTATION: &str = r#"<h1>HddPidControllerClocked</h1>
+<p>The PID baseline of <code>HddPidController</code> (the same law, gains and variables), with
+its sampling made visible: a periodic input clock <code>sample</code> (interval 1e-4 s,
+<code>intervalVariability="constant"</code>) ticks at t_k = startTime + k&middot;1e-4 s, and
+<code>u</code>, <code>e</code>, <code>x_ref</code> are clocked by it. The FMU has Event Mode
+and must be instantiated with <code>eventModeUsed = fmi3True</code> (FMI 3.0.2 &sect;4.4); it
+refuses otherwise.</p>
+<h2>Calling sequence at a tick</h2>
+<ol>
+<li><code>fmi3DoStep</code> up to t_k (any steps; none may pass over a tick), then
+<code>fmi3EnterEventMode</code>.</li>
+<li><code>fmi3SetClock(sample, active)</code>: the held error of t_(k&minus;1) is integrated over
+[t_(k&minus;1), t_k], exactly as the native loop does.</li>
+<li><code>fmi3SetFloat64</code> of <code>x</code>, <code>v</code> (and <code>xd</code>,
+<code>vd</code> with an external reference), then <code>fmi3GetFloat64</code> of
+<code>u</code>: the law at t_k on the inputs as set.</li>
+<li><code>fmi3UpdateDiscreteStates</code>: that sample is taken; then
+<code>fmi3EnterStepMode</code>.</li>
+</ol>
+<p>Between ticks, in Step Mode, only time passes: <code>u</code>, <code>e</code>,
+<code>x_ref</code> hold the sample of the last tick, whatever inputs are set. The law runs at
+the ticks t_k themselves, counted from startTime, so the importer may step its FMUs in any
+order between them and gets the native sampled-data loop bit for bit. A
+<code>fmi3DoStep</code> straight after a tick without <code>fmi3UpdateDiscreteStates</code>
+takes the tick's sample first. The period is SPEC &sect;5's 1e-4 s, not a parameter, as in
+<code>HddAdaptiveControllerClocked</code>.</p>
+"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::clocked::loop_tests::{get, set};
+
+    #[test]
+    fn fmi3_rows_are_where_the_contract_says() {
+        let names: Vec<_> = PidFmu::CLOCKED_VARIABLES
+            .iter()
+            .map(|&vr| {
+                VARIABLES
+                    .iter()
+                    .find(|v| v.value_reference == vr)
+                    .unwrap()
+                    .name
+            })
+            .collect();
+        assert_eq!(names, ["u", "e", "x_ref"]);
+        assert_eq!(PidFmu::CLOCK.value_reference, 14);
+        assert!(VARIABLES.iter().all(|v| v.value_reference != 14));
+        assert!(PidFmu::STRUCTURAL_PARAMETERS.is_empty() && PidFmu::arrays().is_empty());
+    }
+
+    #[test]
+    fn a_law_that_is_not_finite_at_a_tick_is_not_sampled() {
+        let mut fmu = PidFmu::new();
+        fmu.initialize(0.0, None).unwrap();
+        fmu.clock_ticked(0.0).unwrap();
+        set(&mut fmu, "v", 1e308); // kd·ė overflows
+        let err = fmu.clock_update(0.0).unwrap_err();
+        assert!(matches!(
+            err,
+            ModelError::Integration(IntegrationError::NonFinite { .. })
+        ));
+        set(&mut fmu, "v", 0.0);
+        fmu.clock_update(0.0).unwrap();
+        assert_eq!(fmu.sampling.phase(), Phase::Held);
+    }
+
+    #[test]
+    fn a_tick_whose_integral_is_not_finite_is_refused_and_changes_nothing() {
+        // Only the integral term, on e = 1e308: u = 0 at the first tick, and the integral
+        // over the ticks up to 1e30 s overflows.
+        let mut fmu = PidFmu::new();
+        set(&mut fmu, "kp", 0.0);
+        set(&mut fmu, "kd", 0.0);
+        fmu.initialize(0.0, None).unwrap();
+        fmu.clock_ticked(0.0).unwrap();
+        set(&mut fmu, "x", 1e308);
+        fmu.clock_update(0.0).unwrap();
+        assert_eq!(get(&fmu, "u"), 0.0);
+        let before = fmu.clone();
+        let err = fmu.clock_ticked(1e30).unwrap_err();
+        assert!(matches!(
+            err,
+            ModelError::Integration(IntegrationError::NonFinite { .. })
+        ));
+        assert_eq!(fmu.controller, before.controller);
+        assert_eq!(fmu.sampling, before.sampling);
+        // A tick on time integrates it.
+        fmu.clock_ticked(SAMPLE_INTERVAL).unwrap();
+        assert_eq!(fmu.controller.integral(), 1e308 * SAMPLE_INTERVAL);
+    }
+}

@@ -255,6 +255,9 @@ pub struct LawOutputs<E: Law> {
     /// Whether `law` is the law at the current time on the current inputs.
     #[serde(skip)]
     current: bool,
+    /// Whether `held` is the sample of a clock tick (clocked FMI 3.0 FMU): then it holds
+    /// until the next tick, whatever inputs are set ([`LawOutputs::take_sample`]).
+    clock_hold: bool,
 }
 
 impl<E: Law> LawOutputs<E> {
@@ -264,14 +267,49 @@ impl<E: Law> LawOutputs<E> {
             held: None,
             law: E::default(),
             current: false,
+            clock_hold: false,
         }
     }
 
     /// An input, a parameter or the time changed: the outputs become the law at the current
-    /// time on the current inputs again.
+    /// time on the current inputs again, except that a clock's sample holds until its next
+    /// tick ([`LawOutputs::release`]).
     pub fn changed(&mut self) {
-        self.held = None;
+        if !self.clock_hold {
+            self.held = None;
+        }
         self.current = false;
+    }
+
+    /// A clock ticks (or the experiment restarts): the outputs become the law at the current
+    /// time on the current inputs, as [`LawOutputs::changed`] makes them without a clock.
+    pub fn release(&mut self) {
+        self.clock_hold = false;
+        self.changed();
+    }
+
+    /// The sample of a clock tick: like [`LawOutputs::step`], `take` leaves in the slot the law
+    /// the outputs then show, and they hold it until [`LawOutputs::release`].
+    pub fn take_sample(&mut self, take: impl FnOnce(&mut E, bool)) {
+        self.step(take);
+        self.clock_hold = true;
+    }
+
+    /// Takes what `other` holds and whether a clock holds it, not the slot (which is
+    /// computed again when next read): what a model saves before a step and puts back after
+    /// one it undoes.
+    pub fn copy_hold_from(&mut self, other: &Self) {
+        self.held = other.held;
+        self.clock_hold = other.clock_hold;
+        self.current = false;
+    }
+
+    /// Computes the law again in the slot, for a clocked law to adapt over the interval after
+    /// its sample (the held outputs do not keep what the adaptation needs).
+    pub fn recompute(&mut self, evaluate_into: impl FnOnce(&mut E)) -> &E {
+        evaluate_into(&mut self.law);
+        self.current = false;
+        &self.law
     }
 
     /// Stores a measured input of the law (finite only); a refused value changes nothing,
@@ -316,14 +354,6 @@ impl<E: Law> LawOutputs<E> {
     /// The outputs held over the step just taken, if any.
     pub fn held(&self) -> Option<&E::Outputs> {
         self.held.as_ref()
-    }
-
-    /// Puts back what the outputs held before a step that is undone: the held outputs, and
-    /// the law computed again when it is next read (the same bits, from the same inputs and
-    /// estimates), so that the slot itself need not be saved.
-    pub fn undo_step(&mut self, held: Option<E::Outputs>) {
-        self.held = held;
-        self.current = false;
     }
 }
 
