@@ -653,3 +653,45 @@ fn logging_on_enables_every_category_and_messages_are_not_printf() {
     );
     assert!(c.log.matching("%%").is_empty());
 }
+
+/// The weights Ŵ as an array: `nValues` counts its elements (`rbf_nodes`²), written
+/// row-major after the scalars before it; a count that does not fit is refused.
+#[test]
+fn the_weights_array_is_read_with_its_elements() {
+    use hdd_servo_fmu::fmi::model::Model as _;
+    let Some(weights) = AdaptiveFmu::arrays().first() else {
+        panic!("the adaptive controller declares the weights array");
+    };
+    let nodes = weights.dimensions[0];
+    let c = Fmu3::plain::<AdaptiveFmu>().initialized(0.0);
+    let mut n = [0u64];
+    // SAFETY: a live instance and one-element arrays.
+    let status = unsafe { fmi3GetUInt64(c.instance, [nodes].as_ptr(), 1, n.as_mut_ptr(), 1) };
+    assert_eq!(status, fmi3OK);
+    let len = usize::try_from(n[0] * n[0]).unwrap();
+    assert!(len > 1);
+    let (x, u, norm) = (
+        vr::<AdaptiveFmu>("x"),
+        vr::<AdaptiveFmu>("u"),
+        vr::<AdaptiveFmu>("W_norm"),
+    );
+    for k in 0..50 {
+        assert_eq!(c.set_f64(&[x], &[0.2]), fmi3OK);
+        assert_eq!(c.step(k as f64 * H, H).0, fmi3OK);
+    }
+    let (status, values) = c.get_f64(&[u, weights.value_reference, norm], len + 2);
+    assert_eq!(status, fmi3OK, "{:?}", c.log.entries());
+    let w = &values[1..=len];
+    let frobenius = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(frobenius > 0.0);
+    assert!(
+        (frobenius - values[len + 1]).abs() <= 1e-12 * frobenius.max(1.0),
+        "‖W‖ = {frobenius} against W_norm = {}",
+        values[len + 1]
+    );
+    assert_eq!(c.get_f64(&[u, weights.value_reference], len + 1).0, fmi3OK);
+    for wrong in [len, len + 2, 1] {
+        assert_eq!(c.get_f64(&[u, weights.value_reference], wrong).0, fmi3Error);
+        assert!(c.log.has_error("fmi3GetFloat64", "array `values` has"));
+    }
+}

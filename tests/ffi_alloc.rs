@@ -4,6 +4,7 @@
 #![cfg(not(all(target_arch = "aarch64", target_vendor = "apple")))]
 
 mod common;
+mod ffi3_common;
 
 use common::{vr_named as vr, Fmu};
 use hdd_servo_fmu::fmi::model::Model;
@@ -126,6 +127,91 @@ fn the_co_simulation_hot_path_does_not_allocate() {
             allocations_per_window::<PidFmu>(1000, &[], order),
             0,
             "PID loop, {order:?}"
+        );
+    }
+}
+
+/// Allocations during `steps` communication points of plant + controller `C` through the FMI
+/// 3.0 exports: plain (`fmi3GetFloat64`, `fmi3SetFloat64`, `fmi3DoStep`), or the clocked
+/// controller in Event Mode at every tick (`fmi3SetClock`, `fmi3UpdateDiscreteStates`, the
+/// mode changes too).
+fn allocations_per_window3<C: hdd_servo_fmu::fmi::model::Clocked>(
+    steps: usize,
+    clocked: bool,
+) -> usize {
+    use ffi3_common::{Flags, Fmu3};
+    use hdd_servo_fmu::fmi3::exports::*;
+    use hdd_servo_fmu::fmi3::types::fmi3OK;
+    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let controller = if clocked {
+        let flags = Flags {
+            event_mode_used: true,
+            ..Flags::PLAIN
+        };
+        let token = hdd_servo_fmu::fmi::model::clocked_instantiation_token::<C>();
+        Fmu3::co_simulation(&token, flags)
+            .expect("clocked")
+            .initialized(0.0)
+    } else {
+        Fmu3::plain::<C>().initialized(0.0)
+    };
+    let plant_out = [vr::<PlantFmu>("x"), vr::<PlantFmu>("v")];
+    let plant_u = [vr::<PlantFmu>("u")];
+    let controller_in = [vr::<C>("x"), vr::<C>("v")];
+    let controller_u = [vr::<C>("u")];
+    let clock = [C::CLOCK.value_reference];
+    let h = C::CLOCK.interval;
+    let (mut y, mut u) = ([0.0; 2], [0.0; 1]);
+    let (mut flags, mut next, mut last) = ([0u8; 5], 0.0, 0.0);
+    let mut window = |from: usize| {
+        let before = allocations();
+        for k in from..from + steps {
+            let t = k as f64 * h;
+            let (p, c) = (plant.instance, controller.instance);
+            // SAFETY: live instances, arrays of the given lengths, writable out-arguments.
+            unsafe {
+                let mut ok = fmi3GetFloat64(p, plant_out.as_ptr(), 2, y.as_mut_ptr(), 2) == fmi3OK;
+                if clocked {
+                    ok &= fmi3SetClock(c, clock.as_ptr(), 1, [1u8].as_ptr()) == fmi3OK;
+                }
+                ok &= fmi3SetFloat64(c, controller_in.as_ptr(), 2, y.as_ptr(), 2) == fmi3OK;
+                if clocked {
+                    ok &= fmi3GetFloat64(c, controller_u.as_ptr(), 1, u.as_mut_ptr(), 1) == fmi3OK;
+                    let [a, b, d, e, f] = &mut flags;
+                    ok &= fmi3UpdateDiscreteStates(c, a, b, d, e, f, &mut next) == fmi3OK;
+                    ok &= fmi3EnterStepMode(c) == fmi3OK;
+                }
+                let [a, b, d, ..] = &mut flags;
+                ok &= fmi3DoStep(c, t, h, 1, a, b, d, &mut last) == fmi3OK;
+                if clocked {
+                    ok &= fmi3EnterEventMode(c) == fmi3OK;
+                } else {
+                    ok &= fmi3GetFloat64(c, controller_u.as_ptr(), 1, u.as_mut_ptr(), 1) == fmi3OK;
+                }
+                ok &= fmi3SetFloat64(p, plant_u.as_ptr(), 1, u.as_ptr(), 1) == fmi3OK;
+                let [a, b, d, ..] = &mut flags;
+                ok &= fmi3DoStep(p, t, h, 1, a, b, d, &mut last) == fmi3OK;
+                assert!(ok, "step {k}");
+            }
+        }
+        allocations() - before
+    };
+    window(0);
+    window(steps)
+}
+
+#[test]
+fn the_fmi3_hot_path_does_not_allocate() {
+    for clocked in [false, true] {
+        assert_eq!(
+            allocations_per_window3::<AdaptiveFmu>(1000, clocked),
+            0,
+            "adaptive, clocked: {clocked}"
+        );
+        assert_eq!(
+            allocations_per_window3::<PidFmu>(1000, clocked),
+            0,
+            "PID, clocked: {clocked}"
         );
     }
 }
