@@ -6,7 +6,7 @@ mod common;
 mod ffi3_common;
 
 use common::{vr_named as vr, Fmu};
-use ffi3_common::{Flags, Fmu3};
+use ffi3_common::{plain_loop, Flags, Fmu3};
 use hdd_servo_fmu::fmi::exports as fmi2;
 use hdd_servo_fmu::fmi::model::{instantiation_token, Model};
 use hdd_servo_fmu::fmi::types::{fmi2FMUstate, fmi2ModelExchange, fmi2OK};
@@ -46,39 +46,16 @@ fn loop_fmi2<C: Model>(steps: usize) -> Vec<(u64, u64)> {
     trace
 }
 
-/// The same sequence through the 3.0 exports.
-fn loop_fmi3<C: Model>(steps: usize) -> Vec<(u64, u64)> {
-    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
-    let controller = Fmu3::plain::<C>().initialized(0.0);
-    let (px, pv, pu) = (
-        vr::<PlantFmu>("x"),
-        vr::<PlantFmu>("v"),
-        vr::<PlantFmu>("u"),
-    );
-    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
-    let mut trace = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let t = k as f64 * H;
-        let (status, y) = plant.get_f64(&[px, pv], 2);
-        assert_eq!(status, fmi3OK);
-        assert_eq!(controller.set_f64(&[cx, cv], &y), fmi3OK);
-        assert_eq!(controller.step(t, H), (fmi3OK, false, t + H));
-        let (status, u) = controller.get_f64(&[cu], 1);
-        assert_eq!(status, fmi3OK);
-        assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
-        assert_eq!(plant.step(t, H).0, fmi3OK);
-        let (_, x) = plant.get_f64(&[px], 1);
-        trace.push((u[0].to_bits(), x[0].to_bits()));
-    }
-    trace
-}
-
 #[test]
 fn the_fmi3_closed_loop_equals_the_fmi2_loop_bit_for_bit() {
-    let adaptive = loop_fmi3::<AdaptiveFmu>(1500);
+    let adaptive = plain_loop::<AdaptiveFmu>(1500, H);
     assert_eq!(adaptive, loop_fmi2::<AdaptiveFmu>(1500), "adaptive");
     assert!(adaptive.iter().any(|&(u, _)| f64::from_bits(u) != 0.0));
-    assert_eq!(loop_fmi3::<PidFmu>(1000), loop_fmi2::<PidFmu>(1000), "PID");
+    assert_eq!(
+        plain_loop::<PidFmu>(1000, H),
+        loop_fmi2::<PidFmu>(1000),
+        "PID"
+    );
 }
 
 /// Set-then-Get answers what it answers in 2.0: the law at the current time on the inputs.
@@ -220,6 +197,9 @@ fn a_call_in_the_wrong_state_is_refused_and_terminates_the_instance() {
     }
 }
 
+/// A call on a fresh instance, the function it makes and what its log line must say.
+type Case = (&'static str, fn(&Fmu3) -> fmi3Status, &'static str);
+
 /// NULL instance: `fmi3Error` (no logger to tell); NULL arrays, unknown references, wrong
 /// types, NaN: `fmi3Error` with the reason.
 #[test]
@@ -248,7 +228,7 @@ fn bad_arguments_are_refused_with_the_reason() {
         assert_eq!(fmi3Terminate(ptr::null_mut()), fmi3Error);
         fmi3FreeInstance(ptr::null_mut());
     }
-    let cases: [(&str, fn(&Fmu3) -> fmi3Status, &str); 7] = [
+    let cases: [Case; 7] = [
         (
             "fmi3GetFloat64",
             |c| unsafe {
@@ -641,7 +621,7 @@ fn logging_on_enables_every_category_and_messages_are_not_printf() {
         c.log.entries()
     );
     c.log.clear();
-    let unknown = [b"100%\0".as_ptr().cast::<std::ffi::c_char>()];
+    let unknown = [c"100%".as_ptr()];
     // SAFETY: one NUL-terminated category name.
     let status = unsafe { fmi3SetDebugLogging(c.instance, fmi3True, 1, unknown.as_ptr()) };
     assert_eq!(status, fmi3Error);

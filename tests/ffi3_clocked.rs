@@ -7,8 +7,8 @@ mod common;
 mod ffi3_common;
 
 use common::vr_named as vr;
-use ffi3_common::{Flags, Fmu3};
-use hdd_servo_fmu::fmi::model::{clocked_instantiation_token, Clocked, Model};
+use ffi3_common::{plain_loop, Flags, Fmu3};
+use hdd_servo_fmu::fmi::model::{clocked_instantiation_token, Clocked};
 use hdd_servo_fmu::fmi3::exports::*;
 use hdd_servo_fmu::fmi3::types::*;
 use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
@@ -79,30 +79,6 @@ fn event_mode_loop<C: Clocked>(steps: usize, h: f64) -> Vec<u64> {
     trace
 }
 
-/// The plain 3.0 controller in the standard's controller-first sequence.
-fn plain_loop<C: Model>(steps: usize, h: f64) -> Vec<u64> {
-    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
-    let controller = Fmu3::plain::<C>().initialized(0.0);
-    let (px, pv, pu) = (
-        vr::<PlantFmu>("x"),
-        vr::<PlantFmu>("v"),
-        vr::<PlantFmu>("u"),
-    );
-    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
-    let mut trace = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let t = k as f64 * h;
-        let (_, y) = plant.get_f64(&[px, pv], 2);
-        assert_eq!(controller.set_f64(&[cx, cv], &y), fmi3OK);
-        assert_eq!(controller.step(t, h).0, fmi3OK);
-        let (_, u) = controller.get_f64(&[cu], 1);
-        assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
-        assert_eq!(plant.step(t, h).0, fmi3OK);
-        trace.push(u[0].to_bits());
-    }
-    trace
-}
-
 /// Driven in Event Mode, the clocked controllers give the plain controller-first loop's `u`
 /// at every tick, bit for bit, with the plant stepped first.
 #[test]
@@ -110,13 +86,19 @@ fn the_clocked_controllers_in_event_mode_equal_the_controller_first_loop() {
     let h = AdaptiveFmu::CLOCK.interval;
     let adaptive = event_mode_loop::<AdaptiveFmu>(1000, h);
     assert!(adaptive.iter().any(|&u| f64::from_bits(u) != 0.0));
-    assert_eq!(adaptive, plain_loop::<AdaptiveFmu>(1000, h), "adaptive");
-    let h = PidFmu::CLOCK.interval;
     assert_eq!(
-        event_mode_loop::<PidFmu>(1000, h),
-        plain_loop::<PidFmu>(1000, h),
-        "PID"
+        adaptive,
+        controls(plain_loop::<AdaptiveFmu>(1000, h)),
+        "adaptive"
     );
+    let h = PidFmu::CLOCK.interval;
+    let pid = event_mode_loop::<PidFmu>(1000, h);
+    assert_eq!(pid, controls(plain_loop::<PidFmu>(1000, h)), "PID");
+}
+
+/// The `u` of a loop's trace.
+fn controls(trace: Vec<(u64, u64)>) -> Vec<u64> {
+    trace.into_iter().map(|(u, _)| u).collect()
 }
 
 #[test]

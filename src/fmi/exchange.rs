@@ -93,20 +93,8 @@ impl<M: ModelExchange> ExchangeInstance<M> {
         }
     }
 
-    fn check_length(argument: &'static str, given: usize, expected: usize) -> Result<(), FmiError> {
-        if given == expected {
-            Ok(())
-        } else {
-            Err(FmiError::ArrayLength {
-                argument,
-                given,
-                expected,
-            })
-        }
-    }
-
     fn states(argument: &'static str, given: usize) -> Result<(), FmiError> {
-        Self::check_length(argument, given, M::CONTINUOUS_STATES.len())
+        check_length(argument, given, M::CONTINUOUS_STATES.len())
     }
 
     /// `fmi2Discard` naming the first non-finite value of `values` (of the variables `vr`):
@@ -359,7 +347,7 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     }
 
     fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError> {
-        Self::check_length("eventIndicators", z.len(), M::EVENT_INDICATORS.len())?;
+        check_length("eventIndicators", z.len(), M::EVENT_INDICATORS.len())?;
         self.inner.model().event_indicators(z);
         match z.iter().position(|v| !v.is_finite()) {
             None => Ok(()),
@@ -395,5 +383,23 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn enter_continuous_time_mode(&mut self) -> Result<(), FmiError> {
         self.inner.set_state(State::ContinuousTimeMode);
         Ok(())
+    }
+}
+
+/// An array whose length must be `expected` (a model's number of states, of event
+/// indicators, of the other array of a call).
+pub(crate) fn check_length(
+    argument: &'static str,
+    given: usize,
+    expected: usize,
+) -> Result<(), FmiError> {
+    if given == expected {
+        Ok(())
+    } else {
+        Err(FmiError::ArrayLength {
+            argument,
+            given,
+            expected,
+        })
     }
 }

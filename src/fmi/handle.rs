@@ -176,8 +176,8 @@ impl Guard {
     /// caught (and the instance poisoned until a reset or a restored state), and the outcome
     /// logged once and mapped to its status.
     ///
-    /// Everything but the success path is out of line ([`Guard::refuse`],
-    /// [`Guard::panicked`], [`Logger::report`]): inlined into each call, the guard is a few
+    /// Everything but the success path is out of line (`Guard::refuse`,
+    /// `Guard::panicked`, [`Logger::report`]): inlined into each call, the guard is a few
     /// tests around the body.
     ///
     /// The same for both versions of the standard: `K` is the version's [`CallKind`], whose

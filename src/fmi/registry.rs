@@ -123,20 +123,29 @@ fn snapshot_key(token: &str, interface: Interface) -> String {
 }
 
 fn instantiate3<M: Model>(options: Options) -> Result<Box<dyn Component3>, FmiError> {
+    co_simulation3::<M>(
+        M::MODEL_IDENTIFIER,
+        instantiation_token::<M>(),
+        options,
+        None,
+    )
+}
+
+/// A co-simulation-only FMI 3.0 instance of `M` (a plain or a clocked FMU).
+fn co_simulation3<M: Model>(
+    identifier: &'static str,
+    token: String,
+    options: Options,
+    clock: Option<ClockHooks<M>>,
+) -> Result<Box<dyn Component3>, FmiError> {
     if options.interface != Interface::CoSimulation {
         return Err(FmiError::InterfaceNotOffered {
-            identifier: M::MODEL_IDENTIFIER,
+            identifier,
             interface: "Model Exchange",
         });
     }
-    let key = snapshot_key(&instantiation_token::<M>(), options.interface);
-    let inner = Instance::<M>::new()?.with_snapshot_key(key);
-    Ok(Box::new(Instance3::new(
-        inner,
-        M::MODEL_IDENTIFIER,
-        options,
-        None,
-    )?))
+    let inner = Instance::<M>::new()?.with_snapshot_key(snapshot_key(&token, options.interface));
+    Ok(Box::new(Instance3::new(inner, identifier, options, clock)?))
 }
 
 fn instantiate3_exchange<M: ModelExchange>(
@@ -153,21 +162,9 @@ fn instantiate3_exchange<M: ModelExchange>(
 }
 
 fn instantiate_clocked<M: Clocked>(options: Options) -> Result<Box<dyn Component3>, FmiError> {
-    if options.interface != Interface::CoSimulation {
-        return Err(FmiError::InterfaceNotOffered {
-            identifier: M::CLOCKED_IDENTIFIER,
-            interface: "Model Exchange",
-        });
-    }
-    let key = snapshot_key(&clocked_instantiation_token::<M>(), options.interface);
-    let inner = Instance::<M>::new()?.with_snapshot_key(key);
+    let token = clocked_instantiation_token::<M>();
     let clock = Some(ClockHooks::<M>::of());
-    Ok(Box::new(Instance3::new(
-        inner,
-        M::CLOCKED_IDENTIFIER,
-        options,
-        clock,
-    )?))
+    co_simulation3::<M>(M::CLOCKED_IDENTIFIER, token, options, clock)
 }
 
 /// The entry and FMU whose FMI 3.0 `instantiationToken` is `token`, or an error that lists
@@ -180,8 +177,10 @@ pub fn find3<'r>(
         if (entry.instantiation_token)() == token {
             return Ok((entry, Flavour::Plain));
         }
-        if let Some(clocked) = entry.clocked.filter(|c| (c.instantiation_token)() == token) {
-            let _ = clocked;
+        if entry
+            .clocked
+            .is_some_and(|c| (c.instantiation_token)() == token)
+        {
             return Ok((entry, Flavour::Clocked));
         }
     }

@@ -8,6 +8,7 @@
 #![allow(non_snake_case)]
 
 use crate::fmi::error::FmiError;
+use crate::fmi::exchange::check_length;
 use crate::fmi::exports::{array, array_mut, c_str, categories_named, target};
 use crate::fmi::handle::panic_message;
 use crate::fmi::logging::{Categories, Logger};
@@ -1391,8 +1392,8 @@ pub unsafe extern "C" fn fmi3GetDirectionalDerivative(
                 array_mut(sensitivity, nSensitivity, "sensitivity")?,
             )
         };
-        same_length("seed", seed.len(), knowns.len())?;
-        same_length("sensitivity", sensitivity.len(), unknowns.len())?;
+        check_length("seed", seed.len(), knowns.len())?;
+        check_length("sensitivity", sensitivity.len(), unknowns.len())?;
         component
             .shared()
             .directional_derivative(unknowns, knowns, seed, sensitivity)
@@ -2038,17 +2039,4 @@ pub unsafe extern "C" fn fmi3ActivateModelPartition(
             why: "Scheduled Execution (no <ScheduledExecution> element): there are no model partitions to activate",
         })
     })
-}
-
-/// An array whose length must be another's.
-fn same_length(argument: &'static str, given: usize, expected: usize) -> Result<(), FmiError> {
-    if given == expected {
-        Ok(())
-    } else {
-        Err(FmiError::ArrayLength {
-            argument,
-            given,
-            expected,
-        })
-    }
 }

@@ -74,6 +74,44 @@ pub unsafe extern "C" fn record(
     });
 }
 
+/// The value reference of `M`'s variable `name`.
+pub fn vr<M: Model>(name: &str) -> ValueReference {
+    M::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("{} has no `{name}`", M::MODEL_IDENTIFIER))
+        .value_reference
+}
+
+/// The standard's controller-first sequence with the plain 3.0 plant and controller `C`, for
+/// `steps` steps of `h`: the controller's `u` and the plant's `x` at each step, as bits.
+pub fn plain_loop<C: Model>(steps: usize, h: f64) -> Vec<(u64, u64)> {
+    use hdd_servo_fmu::models::plant::PlantFmu;
+    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let controller = Fmu3::plain::<C>().initialized(0.0);
+    let (px, pv, pu) = (
+        vr::<PlantFmu>("x"),
+        vr::<PlantFmu>("v"),
+        vr::<PlantFmu>("u"),
+    );
+    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
+    let mut trace = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t = k as f64 * h;
+        let (status, y) = plant.get_f64(&[px, pv], 2);
+        assert_eq!(status, fmi3OK);
+        assert_eq!(controller.set_f64(&[cx, cv], &y), fmi3OK);
+        assert_eq!(controller.step(t, h), (fmi3OK, false, t + h));
+        let (status, u) = controller.get_f64(&[cu], 1);
+        assert_eq!(status, fmi3OK);
+        assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
+        assert_eq!(plant.step(t, h).0, fmi3OK);
+        let (_, x) = plant.get_f64(&[px], 1);
+        trace.push((u[0].to_bits(), x[0].to_bits()));
+    }
+    trace
+}
+
 /// An FMI 3.0 instance made through the exported functions, freed on drop.
 pub struct Fmu3 {
     pub instance: fmi3Instance,
