@@ -1200,7 +1200,7 @@ pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
     })
 }
 
-/// `fmi3GetVariableDependencies`: not provided, as [`fmi3GetNumberOfVariableDependencies`].
+/// `fmi3GetVariableDependencies`: not provided, as `fmi3GetNumberOfVariableDependencies`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1551,7 +1551,7 @@ pub unsafe extern "C" fn fmi3GetShiftDecimal(
     })
 }
 
-/// `fmi3GetShiftFraction`: not provided, as [`fmi3GetIntervalFraction`].
+/// `fmi3GetShiftFraction`: not provided, as `fmi3GetIntervalFraction`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1594,7 +1594,7 @@ pub unsafe extern "C" fn fmi3SetIntervalDecimal(
     handle.call(Call3::SetIntervalDecimal, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetIntervalFraction`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetIntervalFraction`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1614,7 +1614,7 @@ pub unsafe extern "C" fn fmi3SetIntervalFraction(
     handle.call(Call3::SetIntervalFraction, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetShiftDecimal`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetShiftDecimal`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1633,7 +1633,7 @@ pub unsafe extern "C" fn fmi3SetShiftDecimal(
     handle.call(Call3::SetShiftDecimal, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetShiftFraction`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetShiftFraction`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
