@@ -185,11 +185,6 @@ impl Logger {
         }
     }
 
-    /// Whether this is an FMI 3.0 instance's logger.
-    pub fn is_fmi3(&self) -> bool {
-        self.callback3.is_some()
-    }
-
     /// `fmi2SetDebugLogging`: switch the given categories on or off.
     pub fn set_debug_logging(&mut self, on: bool, categories: Categories) {
         self.enabled = if on {
