@@ -675,3 +675,70 @@ fn the_weights_array_is_read_with_its_elements() {
         assert!(c.log.has_error("fmi3GetFloat64", "array `values` has"));
     }
 }
+
+/// The plant's co-simulation instance answers directional derivatives of its outputs with
+/// respect to its inputs, as its 2.0 one does; the controllers refuse them.
+#[test]
+fn co_simulation_directional_derivatives() {
+    let plant3 = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let plant2 = Fmu::product::<PlantFmu>("p2").initialized(0.0, None);
+    let outputs: Vec<u32> = PlantFmu::variables()
+        .iter()
+        .filter(|v| v.causality == hdd_servo_fmu::fmi::model::Causality::Output)
+        .map(|v| v.value_reference)
+        .collect();
+    let u = [vr::<PlantFmu>("u")];
+    let (mut s3, mut s2) = (vec![0.0; outputs.len()], vec![0.0; outputs.len()]);
+    // SAFETY: live instances and arrays of the lengths given.
+    unsafe {
+        assert_eq!(
+            fmi3GetDirectionalDerivative(
+                plant3.instance,
+                outputs.as_ptr(),
+                outputs.len(),
+                u.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                1,
+                s3.as_mut_ptr(),
+                s3.len()
+            ),
+            fmi3OK,
+            "{:?}",
+            plant3.log.entries()
+        );
+        assert_eq!(
+            fmi2::fmi2GetDirectionalDerivative(
+                plant2.c,
+                outputs.as_ptr(),
+                outputs.len(),
+                u.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                s2.as_mut_ptr()
+            ),
+            fmi2OK
+        );
+    }
+    assert_eq!(s3, s2);
+    let pid = Fmu3::plain::<PidFmu>().initialized(0.0);
+    let mut out = [0.0];
+    // SAFETY: a live instance and arrays of the lengths given.
+    let status = unsafe {
+        fmi3GetDirectionalDerivative(
+            pid.instance,
+            [vr::<PidFmu>("u")].as_ptr(),
+            1,
+            [vr::<PidFmu>("x")].as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            1,
+            out.as_mut_ptr(),
+            1,
+        )
+    };
+    assert_eq!(status, fmi3Error);
+    assert!(pid
+        .log
+        .has_error("fmi3GetDirectionalDerivative", "no directional derivatives"));
+}
