@@ -742,3 +742,26 @@ fn co_simulation_directional_derivatives() {
         .log
         .has_error("fmi3GetDirectionalDerivative", "no directional derivatives"));
 }
+
+/// A panic is `fmi3Error` and poisons the instance: nothing reads its data until
+/// `fmi3Reset` replaces it.
+#[test]
+fn a_panic_poisons_the_fmi3_instance_until_a_reset() {
+    use common::{vr as test_vr, Ramp, TEST_REGISTRY};
+    let token = instantiation_token::<Ramp>();
+    let c = Fmu3::from_registry(TEST_REGISTRY, &token).initialized(0.0);
+    assert_eq!(c.set_i32(&[test_vr::PANIC_AT], &[1]), fmi3OK);
+    assert_eq!(c.step(0.0, 0.1).0, fmi3OK);
+    assert_eq!(c.step(0.1, 0.1).0, fmi3Error);
+    assert!(c
+        .log
+        .has_error("fmi3DoStep", "internal error (panic: test model panics"));
+    assert_eq!(c.get_f64(&[test_vr::X], 1).0, fmi3Error);
+    assert!(c.log.has_error("fmi3GetFloat64", "(state Poisoned)"));
+    // SAFETY: a live instance.
+    assert_eq!(unsafe { fmi3Reset(c.instance) }, fmi3OK);
+    let c = c.initialized(0.0);
+    assert_eq!(c.set_f64(&[test_vr::U], &[1.0]), fmi3OK);
+    assert_eq!(c.step(0.0, 0.5).0, fmi3OK);
+    assert_eq!(c.get_f64(&[test_vr::X], 1), (fmi3OK, vec![0.5]));
+}

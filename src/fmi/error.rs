@@ -385,8 +385,8 @@ impl fmt::Display for FmiError {
             Self::Clock(why) => why.fmt(f),
             Self::Panic { message } => write!(
                 f,
-                "internal error (panic: {message}); this instance is unusable until \
-                 fmi2Reset or fmi2SetFMUstate (other instances are unaffected)"
+                "internal error (panic: {message}); this instance is unusable until it is \
+                 reset or given a saved FMU state (other instances are unaffected)"
             ),
         }
     }

@@ -164,6 +164,35 @@ impl Fmu3 {
         }
     }
 
+    /// A plain co-simulation instance of the entry of `registry` whose token is `token`.
+    pub fn from_registry(
+        registry: &[hdd_servo_fmu::fmi::registry::ModelEntry],
+        token: &str,
+    ) -> Fmu3 {
+        let log = Box::<Log>::default();
+        let name = CString::new("instance").unwrap();
+        let token = CString::new(token).unwrap();
+        let instantiation = Instantiation {
+            instance_name: name.as_ptr(),
+            token: token.as_ptr(),
+            resource_path: ptr::null(),
+            visible: fmi3False,
+            logging_on: fmi3False,
+            environment: (&*log as *const Log).cast_mut().cast(),
+            log_message: Some(record),
+        };
+        let options = hdd_servo_fmu::fmi3::instance::Options {
+            interface: hdd_servo_fmu::fmi::state::Interface::CoSimulation,
+            event_mode_used: false,
+            early_return_allowed: false,
+        };
+        let call = hdd_servo_fmu::fmi3::state::Call3::InstantiateCoSimulation;
+        // SAFETY: valid strings, a live log as environment, the recording callback.
+        let instance = unsafe { instantiate_from(registry, call, instantiation, options) };
+        assert!(!instance.is_null(), "{:?}", log.entries());
+        Fmu3 { instance, log }
+    }
+
     /// A plain co-simulation instance of `M`.
     pub fn plain<M: Model>() -> Fmu3 {
         Self::co_simulation(&instantiation_token::<M>(), Flags::PLAIN)
