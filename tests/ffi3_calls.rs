@@ -765,3 +765,53 @@ fn a_panic_poisons_the_fmi3_instance_until_a_reset() {
     assert_eq!(c.step(0.0, 0.5).0, fmi3OK);
     assert_eq!(c.get_f64(&[test_vr::X], 1), (fmi3OK, vec![0.5]));
 }
+
+/// Issue 16 through 3.0: a step whose result would overflow is `fmi3Discard` and leaves the
+/// instance where it was; a read that would hand out a non-finite number is `fmi3Error`
+/// with NaN in the caller's array. Nothing non-finite leaves with `fmi3OK`.
+#[test]
+fn nothing_non_finite_leaves_with_fmi3_ok() {
+    // Logging on: a Discard is logged under logStatusDiscard only when it is enabled.
+    let flags = Flags {
+        logging_on: true,
+        ..Flags::PLAIN
+    };
+    let c = Fmu3::co_simulation(&instantiation_token::<AdaptiveFmu>(), flags).expect("instance");
+    assert_eq!(c.enter_init(0.0), fmi3OK);
+    for name in ["gamma", "k_sigma", "k_m"] {
+        assert_eq!(c.set_f64(&[vr::<AdaptiveFmu>(name)], &[1e49]), fmi3OK);
+    }
+    assert_eq!(c.exit_init(), fmi3OK);
+    let (x, v) = (vr::<AdaptiveFmu>("x"), vr::<AdaptiveFmu>("v"));
+    let outputs: Vec<u32> = AdaptiveFmu::variables()
+        .iter()
+        .filter(|r| r.causality == hdd_servo_fmu::fmi::model::Causality::Output)
+        .filter(|r| r.type_name() == "Real")
+        .map(|r| r.value_reference)
+        .collect();
+    let mut discarded = 0;
+    for big in [1e154, 1e200, 1e300] {
+        assert_eq!(c.set_f64(&[x, v], &[big, big]), fmi3OK);
+        let (read, values) = c.get_f64(&outputs, outputs.len());
+        assert!(
+            (read == fmi3OK && values.iter().all(|v| v.is_finite()))
+                || (read == fmi3Error && values.iter().all(|v| v.is_nan())),
+            "{big}: {read} {values:?}"
+        );
+        let (status, _, last) = c.step(0.0, H);
+        assert!(status == fmi3OK || status == fmi3Discard, "{big}: {status}");
+        if status == fmi3Discard {
+            discarded += 1;
+            assert_eq!(last, 0.0, "left where it was");
+            assert!(c.log.entries().iter().any(|e| e.status == fmi3Discard
+                && e.message.starts_with("fmi3DoStep: the step to t = ")));
+            if read == fmi3Error {
+                // The read's fmi3Error terminated the instance: nothing more to try.
+                break;
+            }
+        } else {
+            break;
+        }
+    }
+    assert!(discarded > 0, "{:?}", c.log.entries());
+}
