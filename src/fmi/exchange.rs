@@ -6,7 +6,7 @@
 //! instance's, so such a model's co-simulation behaves exactly as any other model's.
 
 use crate::fmi::error::FmiError;
-use crate::fmi::instance::{Component, Instance};
+use crate::fmi::instance::{Component, Instance, Lifecycle};
 use crate::fmi::model::{Causality, ModelError, ModelExchange, ValueReference};
 use crate::fmi::snapshot::Snapshot;
 use crate::fmi::state::{Interface, State};
@@ -29,6 +29,21 @@ impl<M: ModelExchange> ExchangeInstance<M> {
             inner = inner.with_snapshot_key(key);
         }
         Ok(Self { interface, inner })
+    }
+
+    /// Snapshots of this instance carry `key` (FMI 3.0 instances: a key of their own, so
+    /// that no 2.0 state restores into them, nor theirs into a 2.0 instance).
+    pub(crate) fn with_snapshot_key(mut self, key: String) -> Self {
+        self.inner = self.inner.with_snapshot_key(key);
+        self
+    }
+
+    pub(crate) fn inner(&self) -> &Instance<M> {
+        &self.inner
+    }
+
+    pub(crate) fn inner_mut(&mut self) -> &mut Instance<M> {
+        &mut self.inner
     }
 
     fn is_state(vr: ValueReference) -> bool {
@@ -78,20 +93,8 @@ impl<M: ModelExchange> ExchangeInstance<M> {
         }
     }
 
-    fn check_length(argument: &'static str, given: usize, expected: usize) -> Result<(), FmiError> {
-        if given == expected {
-            Ok(())
-        } else {
-            Err(FmiError::ArrayLength {
-                argument,
-                given,
-                expected,
-            })
-        }
-    }
-
     fn states(argument: &'static str, given: usize) -> Result<(), FmiError> {
-        Self::check_length(argument, given, M::CONTINUOUS_STATES.len())
+        check_length(argument, given, M::CONTINUOUS_STATES.len())
     }
 
     /// `fmi2Discard` naming the first non-finite value of `values` (of the variables `vr`):
@@ -135,12 +138,18 @@ impl<M: ModelExchange> ExchangeInstance<M> {
     }
 }
 
-impl<M: ModelExchange> Component for ExchangeInstance<M> {
+impl<M: ModelExchange> Lifecycle for ExchangeInstance<M> {
     #[inline(always)]
     fn state(&self) -> State {
         self.inner.state()
     }
 
+    fn force_state(&mut self, state: State) {
+        self.inner.force_state(state);
+    }
+}
+
+impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn time(&self) -> f64 {
         self.inner.time()
     }
@@ -338,7 +347,7 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     }
 
     fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError> {
-        Self::check_length("eventIndicators", z.len(), M::EVENT_INDICATORS.len())?;
+        check_length("eventIndicators", z.len(), M::EVENT_INDICATORS.len())?;
         self.inner.model().event_indicators(z);
         match z.iter().position(|v| !v.is_finite()) {
             None => Ok(()),
@@ -374,5 +383,23 @@ impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn enter_continuous_time_mode(&mut self) -> Result<(), FmiError> {
         self.inner.set_state(State::ContinuousTimeMode);
         Ok(())
+    }
+}
+
+/// An array whose length must be `expected` (a model's number of states, of event
+/// indicators, of the other array of a call).
+pub(crate) fn check_length(
+    argument: &'static str,
+    given: usize,
+    expected: usize,
+) -> Result<(), FmiError> {
+    if given == expected {
+        Ok(())
+    } else {
+        Err(FmiError::ArrayLength {
+            argument,
+            given,
+            expected,
+        })
     }
 }
