@@ -16,4 +16,5 @@ pub mod reference;
 pub mod trig;
 
 pub mod fmi;
+pub mod fmi3;
 pub mod models;

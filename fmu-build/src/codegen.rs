@@ -1,6 +1,7 @@
 //! `cargo xtask codegen [--check]`: the committed generated files, and their freshness tests.
 //!
-//! Generated: `modelDescription/<modelIdentifier>.xml` (from the variable tables) and
+//! Generated: `modelDescription/<modelIdentifier>.xml` (FMI 2.0) and
+//! `modelDescription/fmi3/<modelIdentifier>.xml` (FMI 3.0), from the variable tables, and
 //! `include/hdd_servo.h` (cbindgen over the `extern "C"` exports).
 
 use crate::error::{io, Error};
@@ -42,6 +43,7 @@ pub fn run(check: bool) -> Result<(), Error> {
 pub fn generated_files() -> Result<Vec<GeneratedFile>, Error> {
     let mut files: Vec<GeneratedFile> = models::all()
         .iter()
+        .chain(&models::fmi3())
         .map(|model| GeneratedFile {
             path: model_description_path(model),
             contents: model_description(model),
@@ -79,7 +81,10 @@ pub fn ensure_file(root: &Path, file: &GeneratedFile, mode: Mode) -> Result<bool
 }
 
 pub fn model_description_path(model: &FmuModel) -> PathBuf {
-    PathBuf::from(format!("modelDescription/{}.xml", model.identifier))
+    model
+        .standard
+        .description_dir()
+        .join(format!("{}.xml", model.identifier))
 }
 
 /// `modelDescription.xml` as committed and packaged (the generator writes the notice itself,

@@ -125,10 +125,12 @@ impl CoSimulation {
     }
 }
 
-/// What the description of a [`ModelExchange`] model adds, as plain data.
+/// What the description of a [`ModelExchange`] model adds, as plain data (both versions).
 pub struct Exchange {
-    states: &'static [ContinuousState],
+    pub(crate) states: &'static [ContinuousState],
     event_indicators: usize,
+    /// The variables the event indicators are (FMI 3.0 lists them by value reference).
+    pub(crate) event_indicator_variables: &'static [u32],
     output_state_dependencies: &'static [(u32, &'static [u32])],
 }
 
@@ -137,16 +139,18 @@ impl Exchange {
         Self {
             states: M::CONTINUOUS_STATES,
             event_indicators: M::EVENT_INDICATORS.len(),
+            event_indicator_variables: M::EVENT_INDICATOR_VARIABLES,
             output_state_dependencies: M::OUTPUT_STATE_DEPENDENCIES,
         }
     }
 
     /// The state whose derivative is `vr`.
-    fn state_of(&self, vr: u32) -> Option<&ContinuousState> {
+    pub(crate) fn state_of(&self, vr: u32) -> Option<&ContinuousState> {
         self.states.iter().find(|s| s.derivative == vr)
     }
 
-    fn output_states(&self, vr: u32) -> &'static [u32] {
+    /// The continuous states the output `vr` depends on directly.
+    pub(crate) fn output_states(&self, vr: u32) -> &'static [u32] {
         self.output_state_dependencies
             .iter()
             .find(|(output, _)| *output == vr)
@@ -191,15 +195,30 @@ impl ModelExchangeElement {
     }
 }
 
+/// `<UnitDefinitions>`, written alike by FMI 2.0 and 3.0.
 #[derive(Serialize)]
-struct UnitDefinitions {
+pub(crate) struct UnitDefinitions {
     #[serde(rename = "Unit")]
     units: Vec<UnitDefinition>,
 }
 
 impl UnitDefinitions {
-    fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.units.is_empty()
+    }
+
+    /// The units `used` names, in the order of [`UNITS`].
+    pub(crate) fn used(used: impl Fn(&str) -> bool) -> Self {
+        Self {
+            units: UNITS
+                .iter()
+                .filter(|u| used(u.name))
+                .map(|u| UnitDefinition {
+                    name: u.name,
+                    base_unit: BaseUnitExponents::from(u),
+                })
+                .collect(),
+        }
     }
 }
 
@@ -211,10 +230,23 @@ struct UnitDefinition {
     base_unit: BaseUnitExponents,
 }
 
+/// `<LogCategories>`, written alike by FMI 2.0 and 3.0.
 #[derive(Serialize)]
-struct LogCategories {
+pub(crate) struct LogCategories {
     #[serde(rename = "Category")]
     categories: Vec<LogCategory>,
+}
+
+impl LogCategories {
+    /// The categories `(name, description)`, in that order.
+    pub(crate) fn of(categories: impl IntoIterator<Item = (&'static str, &'static str)>) -> Self {
+        Self {
+            categories: categories
+                .into_iter()
+                .map(|(name, description)| LogCategory { name, description })
+                .collect(),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -225,8 +257,9 @@ struct LogCategory {
     description: &'static str,
 }
 
+/// `<DefaultExperiment>`, the same in FMI 2.0 and 3.0.
 #[derive(Serialize)]
-struct DefaultExperiment {
+pub(crate) struct DefaultExperiment {
     #[serde(rename = "@startTime")]
     start_time: String,
     #[serde(rename = "@stopTime")]
@@ -235,6 +268,18 @@ struct DefaultExperiment {
     tolerance: Option<String>,
     #[serde(rename = "@stepSize")]
     step_size: String,
+}
+
+impl DefaultExperiment {
+    /// SPEC §4's experiment, with `M`'s tolerance if it integrates.
+    pub(crate) fn of<M: Model>() -> Self {
+        Self {
+            start_time: xs_double(START_TIME),
+            stop_time: xs_double(STOP_TIME),
+            tolerance: M::DEFAULT_TOLERANCE.map(xs_double),
+            step_size: xs_double(STEP_SIZE),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -391,17 +436,7 @@ fn scalar_variable<M>(variable: &Variable<M>, model: &M) -> ScalarVariable {
 
 /// The units the table uses, in the order of [`UNITS`].
 fn unit_definitions<M: Model>() -> UnitDefinitions {
-    let used = |name: &str| M::variables().iter().any(|v| v.unit == Some(name));
-    UnitDefinitions {
-        units: UNITS
-            .iter()
-            .filter(|u| used(u.name))
-            .map(|u| UnitDefinition {
-                name: u.name,
-                base_unit: BaseUnitExponents::from(u),
-            })
-            .collect(),
-    }
+    UnitDefinitions::used(|name| M::variables().iter().any(|v| v.unit == Some(name)))
 }
 
 /// 1-based `ModelVariables` index of the variable with value reference `vr`.
@@ -412,9 +447,10 @@ fn index_of<M: Model>(vr: u32) -> Option<usize> {
         .map(|i| i + 1)
 }
 
-fn join(indices: impl IntoIterator<Item = usize>) -> String {
+/// A space-separated list, as the schemas' `xs:list` attributes take it.
+pub(crate) fn join<T: std::fmt::Display>(items: impl IntoIterator<Item = T>) -> String {
     let mut out = String::new();
-    for i in indices {
+    for i in items {
         if !out.is_empty() {
             out.push(' ');
         }
@@ -542,18 +578,8 @@ fn description<M: Model>(exchange: Option<&Exchange>) -> FmiModelDescription {
             ..CoSimulation::of::<M>()
         },
         unit_definitions: unit_definitions::<M>(),
-        log_categories: LogCategories {
-            categories: LOG_CATEGORIES
-                .iter()
-                .map(|&(name, description)| LogCategory { name, description })
-                .collect(),
-        },
-        default_experiment: DefaultExperiment {
-            start_time: xs_double(START_TIME),
-            stop_time: xs_double(STOP_TIME),
-            tolerance: M::DEFAULT_TOLERANCE.map(xs_double),
-            step_size: xs_double(STEP_SIZE),
-        },
+        log_categories: LogCategories::of(LOG_CATEGORIES.iter().copied()),
+        default_experiment: DefaultExperiment::of::<M>(),
         model_variables: ModelVariables {
             variables: M::variables()
                 .iter()
@@ -585,6 +611,11 @@ pub fn model_description_xml_with_exchange<M: ModelExchange>() -> String {
 }
 
 fn description_xml(description: FmiModelDescription) -> String {
+    to_xml(&description)
+}
+
+/// A model description as a file: the declaration, the notice, the document (both versions).
+pub(crate) fn to_xml(description: &impl Serialize) -> String {
     let mut xml =
         format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<!-- {GENERATED_NOTICE} -->\n");
     let mut serializer = quick_xml::se::Serializer::new(&mut xml);
@@ -613,12 +644,50 @@ fn html_escape(text: &str) -> String {
     out
 }
 
+/// One row of the documentation's variable table.
+pub(crate) struct DocumentationRow {
+    pub name: &'static str,
+    pub value_reference: u32,
+    pub causality: &'static str,
+    pub variability: &'static str,
+    pub type_name: &'static str,
+    pub unit: &'static str,
+    /// The start value, or what stands in for it ("calculated").
+    pub start: String,
+    pub description: &'static str,
+}
+
 /// The complete `documentation/index.html` of `M`: the model's own text and a table of its
 /// variables generated from the variable table.
 pub fn documentation_html<M: Model>() -> String {
     let model = M::new();
+    let rows = M::variables().iter().map(|v| DocumentationRow {
+        name: v.name,
+        value_reference: v.value_reference,
+        causality: causality_name(v.causality),
+        variability: variability_name(v.variability),
+        type_name: v.type_name(),
+        unit: v.unit.unwrap_or(""),
+        start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
+        description: v.description,
+    });
+    documentation_page(
+        M::MODEL_IDENTIFIER,
+        M::documentation(),
+        rows,
+        &format!("GUID {}", guid::<M>()),
+    )
+}
+
+/// `documentation/index.html` of either version: `body`, the variables' table, and a footer
+/// naming the FMU's `identity` (its GUID or instantiation token).
+pub(crate) fn documentation_page(
+    id: &str,
+    body: &str,
+    rows: impl IntoIterator<Item = DocumentationRow>,
+    identity: &str,
+) -> String {
     let mut html = String::new();
-    let id = M::MODEL_IDENTIFIER;
     let _ = write!(
         html,
         "<!DOCTYPE html>\n<!-- {GENERATED_NOTICE} -->\n<html lang=\"en\">\n<head>\n\
@@ -628,33 +697,32 @@ pub fn documentation_html<M: Model>() -> String {
          th, td {{ border: 1px solid #999; padding: 0.2em 0.5em; text-align: left; }}\n\
          </style>\n</head>\n<body>\n"
     );
-    html.push_str(M::documentation());
+    html.push_str(body);
     let _ = write!(
         html,
         "<h2>Variables</h2>\n<table>\n<tr><th>name</th><th>value reference</th>\
          <th>causality</th><th>variability</th><th>type</th><th>unit</th><th>start</th>\
          <th>description</th></tr>\n"
     );
-    for v in M::variables() {
-        let start = start_value(v, &model).unwrap_or_else(|| "calculated".to_owned());
+    for row in rows {
         let _ = writeln!(
             html,
             "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
              <td>{}</td><td>{}</td><td>{}</td></tr>",
-            html_escape(v.name),
-            v.value_reference,
-            causality_name(v.causality),
-            variability_name(v.variability),
-            v.type_name(),
-            html_escape(v.unit.unwrap_or("")),
-            html_escape(&start),
-            html_escape(v.description),
+            html_escape(row.name),
+            row.value_reference,
+            row.causality,
+            row.variability,
+            row.type_name,
+            html_escape(row.unit),
+            html_escape(&row.start),
+            html_escape(row.description),
         );
     }
     let _ = write!(
         html,
-        "</table>\n<p>GUID {}, generated by hdd-servo-fmu {}.</p>\n</body>\n</html>\n",
-        guid::<M>(),
+        "</table>\n<p>{}, generated by hdd-servo-fmu {}.</p>\n</body>\n</html>\n",
+        html_escape(identity),
         env!("CARGO_PKG_VERSION")
     );
     html

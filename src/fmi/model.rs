@@ -342,6 +342,10 @@ pub trait ModelExchange: Model {
     const CONTINUOUS_STATES: &'static [ContinuousState];
     /// One line per event indicator (its sign change is a state event).
     const EVENT_INDICATORS: &'static [&'static str];
+    /// FMI 3.0 only: the Real row each event indicator is (3.0 lists `<EventIndicator
+    /// valueReference=…>`), in the order of `EVENT_INDICATORS`; one per indicator (a test of
+    /// the 3.0 descriptions checks it).
+    const EVENT_INDICATOR_VARIABLES: &'static [ValueReference] = &[];
     /// For outputs: the continuous states each depends on directly.
     const OUTPUT_STATE_DEPENDENCIES: &'static [(ValueReference, &'static [ValueReference])];
 

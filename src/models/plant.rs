@@ -358,6 +358,7 @@ impl ModelExchange for PlantFmu {
     ];
     const EVENT_INDICATORS: &'static [&'static str] =
         &["velocity v: |v| in eq. 4 has its kink where v changes sign"];
+    const EVENT_INDICATOR_VARIABLES: &'static [ValueReference] = &[VR_V];
     const OUTPUT_STATE_DEPENDENCIES: &'static [(ValueReference, &'static [ValueReference])] = &[
         (VR_X, &[VR_X]),
         (VR_V, &[VR_V]),
