@@ -786,3 +786,395 @@ fn the_plant_describes_model_exchange_with_exact_derivative_dependencies() {
         );
     }
 }
+
+/// The FMI 3.0 descriptions, parsed back the same way and checked against the tables and
+/// FMI 3.0.2 §2.4 (what fmpy's validation does not check).
+mod fmi3 {
+    use super::{causality, parse, variability, Element};
+    use hdd_servo_fmu::fmi::model::{
+        clocked_instantiation_token, instantiation_token, Access, Causality, Clocked, Model,
+        ModelExchange, ValueReference,
+    };
+    use hdd_servo_fmu::fmi3::description::{
+        clocked_documentation_html, clocked_model_description_xml, documentation_html,
+        model_description_xml, model_description_xml_with_exchange,
+    };
+    use hdd_servo_fmu::fmi3::TIME_VALUE_REFERENCE;
+    use hdd_servo_fmu::models::adaptive::AdaptiveFmu;
+    use hdd_servo_fmu::models::pid::PidFmu;
+    use hdd_servo_fmu::models::plant::PlantFmu;
+    use hdd_servo_fmu::models::servo_loop::LoopFmu;
+    use std::collections::{BTreeMap, BTreeSet};
+
+    /// One FMU's description and what it must say.
+    struct Case {
+        identifier: &'static str,
+        xml: String,
+        token: String,
+        clock: Option<ValueReference>,
+        clocked: &'static [ValueReference],
+        exchange: bool,
+    }
+
+    fn plain<M: Model>() -> Case {
+        Case {
+            identifier: M::MODEL_IDENTIFIER,
+            xml: model_description_xml::<M>(),
+            token: instantiation_token::<M>(),
+            clock: None,
+            clocked: &[],
+            exchange: false,
+        }
+    }
+
+    fn clocked<M: Clocked>() -> Case {
+        Case {
+            identifier: M::CLOCKED_IDENTIFIER,
+            xml: clocked_model_description_xml::<M>(),
+            token: clocked_instantiation_token::<M>(),
+            clock: Some(M::CLOCK.value_reference),
+            clocked: M::CLOCKED_VARIABLES,
+            exchange: false,
+        }
+    }
+
+    fn cases() -> Vec<Case> {
+        vec![
+            Case {
+                xml: model_description_xml_with_exchange::<PlantFmu>(),
+                exchange: true,
+                ..plain::<PlantFmu>()
+            },
+            plain::<AdaptiveFmu>(),
+            plain::<PidFmu>(),
+            plain::<LoopFmu>(),
+            clocked::<AdaptiveFmu>(),
+            clocked::<PidFmu>(),
+        ]
+    }
+
+    /// The variable elements by value reference.
+    fn variables(root: &Element) -> BTreeMap<ValueReference, &Element> {
+        let mut by_vr = BTreeMap::new();
+        for v in &root.child("ModelVariables").children {
+            let vr = v
+                .expect_attr("valueReference")
+                .parse()
+                .expect("a reference");
+            assert!(by_vr.insert(vr, v).is_none(), "value reference {vr} twice");
+        }
+        by_vr
+    }
+
+    fn references(list: &str) -> Vec<ValueReference> {
+        list.split_whitespace()
+            .map(|vr| vr.parse().expect("a value reference"))
+            .collect()
+    }
+
+    #[test]
+    fn header_names_the_token_version_and_capabilities() {
+        for case in cases() {
+            let (root, prolog) = parse(&case.xml);
+            let id = case.identifier;
+            assert_eq!(root.name, "fmiModelDescription");
+            assert!(prolog[1].contains("do not edit"), "{id}: {prolog:?}");
+            assert_eq!(root.expect_attr("fmiVersion"), "3.0", "{id}");
+            assert_eq!(root.expect_attr("modelName"), id);
+            assert_eq!(root.expect_attr("instantiationToken"), case.token, "{id}");
+            assert_eq!(root.attr("guid"), None, "{id}: guid is 2.0's");
+            assert_eq!(root.attr("numberOfEventIndicators"), None, "{id}");
+            assert_eq!(root.attr("generationDateAndTime"), None, "{id}");
+            let cs = root.child("CoSimulation");
+            assert_eq!(cs.expect_attr("modelIdentifier"), id);
+            let event_mode = if case.clock.is_some() {
+                "true"
+            } else {
+                "false"
+            };
+            assert_eq!(cs.expect_attr("hasEventMode"), event_mode, "{id}");
+            assert_eq!(cs.expect_attr("canGetAndSetFMUState"), "true", "{id}");
+            let jacobian = if case.exchange { "true" } else { "false" };
+            assert_eq!(
+                cs.expect_attr("providesDirectionalDerivatives"),
+                jacobian,
+                "{id}"
+            );
+            let me: Vec<&Element> = root.children_named("ModelExchange").collect();
+            assert_eq!(me.len(), usize::from(case.exchange), "{id}");
+            for me in me {
+                assert_eq!(me.expect_attr("modelIdentifier"), id);
+                assert_eq!(me.expect_attr("providesDirectionalDerivatives"), "true");
+            }
+            // Both files of a model share its log categories.
+            let names: Vec<&str> = root
+                .child("LogCategories")
+                .children_named("Category")
+                .map(|c| c.expect_attr("name"))
+                .collect();
+            let expected: Vec<&str> = hdd_servo_fmu::fmi::logging::LOG_CATEGORIES
+                .iter()
+                .map(|&(name, _)| name)
+                .collect();
+            assert_eq!(names, expected, "{id}");
+        }
+        let tokens: BTreeSet<String> = cases().into_iter().map(|c| c.token).collect();
+        assert_eq!(tokens.len(), 6, "every FMU has its own token");
+    }
+
+    #[test]
+    fn exactly_one_independent_variable_time_without_start() {
+        for case in cases() {
+            let (root, _) = parse(&case.xml);
+            let independent: Vec<&Element> = root
+                .child("ModelVariables")
+                .children
+                .iter()
+                .filter(|v| v.attr("causality") == Some("independent"))
+                .collect();
+            assert_eq!(independent.len(), 1, "{}", case.identifier);
+            let time = independent[0];
+            assert_eq!(time.name, "Float64");
+            assert_eq!(time.expect_attr("name"), "time");
+            assert_eq!(
+                time.expect_attr("valueReference"),
+                TIME_VALUE_REFERENCE.to_string()
+            );
+            assert_eq!(time.expect_attr("variability"), "continuous");
+            assert_eq!(time.attr("start"), None);
+            assert_eq!(time.attr("initial"), None);
+        }
+    }
+
+    /// Every row of `M`'s table appears with its 3.0 type, causality, variability and start.
+    fn check_table<M: Model>(case: &Case) {
+        let (root, _) = parse(&case.xml);
+        let by_vr = variables(&root);
+        let model = M::new();
+        for row in M::variables() {
+            let id = format!("{}.{}", case.identifier, row.name);
+            let v = by_vr[&row.value_reference];
+            assert_eq!(v.expect_attr("name"), row.name, "{id}");
+            assert_eq!(v.expect_attr("description"), row.description, "{id}");
+            let structural = M::STRUCTURAL_PARAMETERS.contains(&row.value_reference);
+            let (ty, start) = match row.access {
+                Access::Real { get, .. } => ("Float64", format!("{:?}", get(&model))),
+                Access::Integer { get, .. } if structural => ("UInt64", get(&model).to_string()),
+                Access::Integer { get, .. } => ("Int32", get(&model).to_string()),
+                Access::Boolean { get, .. } => ("Boolean", get(&model).to_string()),
+            };
+            assert_eq!(v.name, ty, "{id}");
+            let expected_causality = if structural {
+                "structuralParameter"
+            } else {
+                causality(row.causality)
+            };
+            assert_eq!(v.expect_attr("causality"), expected_causality, "{id}");
+            let is_clocked = case.clocked.contains(&row.value_reference);
+            let expected_variability = if is_clocked {
+                "discrete"
+            } else {
+                variability(row.variability)
+            };
+            assert_eq!(v.expect_attr("variability"), expected_variability, "{id}");
+            let clocks = case.clock.filter(|_| is_clocked).map(|c| c.to_string());
+            assert_eq!(v.attr("clocks"), clocks.as_deref(), "{id}");
+            assert_eq!(v.attr("unit"), row.unit, "{id}");
+            match row.causality {
+                Causality::Parameter | Causality::Input => {
+                    assert_eq!(v.attr("start"), Some(start.as_str()), "{id}");
+                }
+                Causality::Output | Causality::Local => {
+                    assert_eq!(v.attr("start"), None, "{id}");
+                    assert_eq!(v.attr("initial"), Some("calculated"), "{id}");
+                }
+            }
+        }
+        let arrays = M::arrays().len();
+        let extra = 1 + arrays + usize::from(case.clock.is_some());
+        assert_eq!(
+            by_vr.len(),
+            M::variables().len() + extra,
+            "{}",
+            case.identifier
+        );
+    }
+
+    #[test]
+    fn every_table_row_appears_with_its_fmi3_type_and_start() {
+        let cases = cases();
+        check_table::<PlantFmu>(&cases[0]);
+        check_table::<AdaptiveFmu>(&cases[1]);
+        check_table::<PidFmu>(&cases[2]);
+        check_table::<LoopFmu>(&cases[3]);
+        check_table::<AdaptiveFmu>(&cases[4]);
+        check_table::<PidFmu>(&cases[5]);
+    }
+
+    #[test]
+    fn dimensions_are_structural_parameters_and_clocks_are_clocks() {
+        let mut arrays = 0;
+        for case in cases() {
+            let (root, _) = parse(&case.xml);
+            let by_vr = variables(&root);
+            for v in by_vr.values() {
+                let id = format!("{}.{}", case.identifier, v.expect_attr("name"));
+                for dimension in v.children_named("Dimension") {
+                    let size = &by_vr[&dimension.expect_attr("valueReference").parse().unwrap()];
+                    assert_eq!(size.name, "UInt64", "{id}");
+                    assert_eq!(size.expect_attr("causality"), "structuralParameter", "{id}");
+                    let start: u64 = size.expect_attr("start").parse().unwrap();
+                    assert!(start > 0, "{id}: a dimension starts at 0");
+                    assert_eq!(dimension.attr("start"), None, "{id}");
+                }
+                arrays += usize::from(v.children_named("Dimension").next().is_some());
+                for clock in references(v.attr("clocks").unwrap_or("")) {
+                    let clock = by_vr[&clock];
+                    assert_eq!(clock.name, "Clock", "{id}");
+                    assert_eq!(v.expect_attr("variability"), "discrete", "{id}");
+                }
+                if v.name == "Clock" {
+                    let vr: ValueReference = v.expect_attr("valueReference").parse().unwrap();
+                    assert_eq!(Some(vr), case.clock, "{id}");
+                    assert_eq!(v.expect_attr("causality"), "input");
+                    assert_eq!(v.expect_attr("intervalVariability"), "constant");
+                    assert_eq!(v.expect_attr("intervalDecimal"), "0.0001");
+                }
+            }
+        }
+        // W in the plain and in the clocked adaptive controller.
+        assert_eq!(arrays, 2);
+    }
+
+    /// What may be a known of an `Output` (§2.4.8: inputs, states, parameters, time, and a
+    /// clocked variable's clock) or of an `InitialUnknown` (inputs, `initial="exact"`, time).
+    fn check_structure(case: &Case, states: &[ValueReference]) {
+        let (root, _) = parse(&case.xml);
+        let by_vr = variables(&root);
+        let structure = root.child("ModelStructure");
+        let id = case.identifier;
+        let listed = |name| -> Vec<(ValueReference, Vec<ValueReference>)> {
+            structure
+                .children_named(name)
+                .map(|u| {
+                    let vr = u.expect_attr("valueReference").parse().unwrap();
+                    (vr, references(u.expect_attr("dependencies")))
+                })
+                .collect()
+        };
+        let causality_of = |vr: &ValueReference| by_vr[vr].attr("causality").unwrap_or("local");
+        let outputs = listed("Output");
+        let expected: Vec<ValueReference> = by_vr
+            .iter()
+            .filter(|(_, v)| v.attr("causality") == Some("output"))
+            .map(|(vr, _)| *vr)
+            .collect();
+        let found: Vec<ValueReference> = outputs.iter().map(|(vr, _)| *vr).collect();
+        assert_eq!(found, expected, "{id}: every output once, in order");
+        for (vr, deps) in &outputs {
+            for dep in deps {
+                let known = matches!(
+                    causality_of(dep),
+                    "input" | "parameter" | "structuralParameter" | "independent"
+                ) || states.contains(dep)
+                    || Some(*dep) == case.clock;
+                assert!(known, "{id}: output {vr} depends on {dep}, not a known");
+            }
+            let clocked = case.clocked.contains(vr);
+            assert_eq!(
+                case.clock.is_some_and(|c| deps.contains(&c)),
+                clocked,
+                "{id}: output {vr} lists its clock iff clocked"
+            );
+        }
+        for (vr, deps) in listed("InitialUnknown") {
+            assert!(!case.clocked.contains(&vr), "{id}: clocked {vr} at init");
+            for dep in deps {
+                let v = by_vr[&dep];
+                let known = v.attr("causality") == Some("input")
+                    || v.attr("initial") == Some("exact")
+                    || v.attr("causality") == Some("independent");
+                assert!(known, "{id}: initial unknown {vr} depends on {dep}");
+            }
+        }
+    }
+
+    #[test]
+    fn model_structure_lists_known_dependencies_only() {
+        let cases = cases();
+        let states: Vec<ValueReference> = PlantFmu::CONTINUOUS_STATES
+            .iter()
+            .map(|s| s.state)
+            .collect();
+        check_structure(&cases[0], &states);
+        for case in &cases[1..] {
+            check_structure(case, &[]);
+        }
+    }
+
+    #[test]
+    fn the_plant_lists_its_derivatives_and_event_indicator_by_reference() {
+        let (root, _) = parse(&model_description_xml_with_exchange::<PlantFmu>());
+        let by_vr = variables(&root);
+        let structure = root.child("ModelStructure");
+        let derivatives: Vec<(&str, &str)> = structure
+            .children_named("ContinuousStateDerivative")
+            .map(|u| {
+                (
+                    u.expect_attr("valueReference"),
+                    u.expect_attr("dependencies"),
+                )
+            })
+            .collect();
+        assert_eq!(derivatives.len(), PlantFmu::CONTINUOUS_STATES.len());
+        for (state, (vr, deps)) in PlantFmu::CONTINUOUS_STATES.iter().zip(&derivatives) {
+            assert_eq!(
+                *vr,
+                state.derivative.to_string(),
+                "the state vector's order"
+            );
+            let mut expected = state.derivative_depends_on.to_vec();
+            expected.sort_unstable();
+            assert_eq!(references(deps), expected);
+            let derivative = by_vr[&state.derivative];
+            assert_eq!(
+                derivative.expect_attr("derivative"),
+                state.state.to_string()
+            );
+        }
+        let indicators: Vec<ValueReference> = structure
+            .children_named("EventIndicator")
+            .map(|u| u.expect_attr("valueReference").parse().unwrap())
+            .collect();
+        assert_eq!(indicators, PlantFmu::EVENT_INDICATOR_VARIABLES);
+        assert_eq!(indicators.len(), PlantFmu::EVENT_INDICATORS.len());
+        for vr in indicators {
+            assert_eq!(by_vr[&vr].name, "Float64");
+            assert_eq!(by_vr[&vr].expect_attr("variability"), "continuous");
+        }
+    }
+
+    #[test]
+    fn documentation_lists_every_variable_time_arrays_and_clock() {
+        let plain = documentation_html::<AdaptiveFmu>();
+        let clocked = clocked_documentation_html::<AdaptiveFmu>();
+        assert!(plain.contains(AdaptiveFmu::documentation()));
+        assert!(clocked.contains(AdaptiveFmu::clocked_documentation()));
+        assert!(plain.contains(&instantiation_token::<AdaptiveFmu>()));
+        assert!(clocked.contains(&clocked_instantiation_token::<AdaptiveFmu>()));
+        for html in [&plain, &clocked] {
+            assert!(html.contains("<tr><td><code>time</code></td><td>1000</td>"));
+            assert!(html.contains("<tr><td><code>W</code></td><td>36</td>"));
+            assert!(html.contains("<td>structuralParameter</td>"));
+            for v in AdaptiveFmu::variables() {
+                let row = format!(
+                    "<tr><td><code>{}</code></td><td>{}</td>",
+                    v.name, v.value_reference
+                );
+                assert!(html.contains(&row), "{}", v.name);
+            }
+        }
+        assert!(clocked.contains("<tr><td><code>sample</code></td><td>37</td>"));
+        assert!(!plain.contains("<code>sample</code>"));
+    }
+}

@@ -3,7 +3,9 @@
 use hdd_servo_fmu::fmi::description::{
     documentation_html, model_description_xml, model_description_xml_with_exchange,
 };
-use hdd_servo_fmu::fmi::model::{guid, instantiation_token, Model, ModelExchange};
+use hdd_servo_fmu::fmi::model::{
+    clocked_instantiation_token, guid, instantiation_token, Clocked, Model, ModelExchange,
+};
 use hdd_servo_fmu::fmi3::description as fmi3;
 use hdd_servo_fmu::models::{
     adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu, servo_loop::LoopFmu,
@@ -75,6 +77,17 @@ fn describe_fmi3_with_exchange<M: ModelExchange>() -> FmuModel {
     }
 }
 
+/// The clocked FMI 3.0 FMU of a sampled law (Co-Simulation with Event Mode and its clock).
+fn describe_clocked<M: Clocked>() -> FmuModel {
+    FmuModel {
+        identifier: M::CLOCKED_IDENTIFIER,
+        standard: Standard::Fmi3,
+        guid: clocked_instantiation_token::<M>,
+        model_description: fmi3::clocked_model_description_xml::<M>,
+        documentation: fmi3::clocked_documentation_html::<M>,
+    }
+}
+
 /// Every FMI 2.0 FMU, in the order they are built and reported.
 pub fn all() -> [FmuModel; 4] {
     [
@@ -92,5 +105,7 @@ pub fn fmi3() -> Vec<FmuModel> {
         describe_fmi3::<AdaptiveFmu>(),
         describe_fmi3::<PidFmu>(),
         describe_fmi3::<LoopFmu>(),
+        describe_clocked::<AdaptiveFmu>(),
+        describe_clocked::<PidFmu>(),
     ]
 }
