@@ -15,6 +15,7 @@ mod crossrun;
 mod ctests;
 mod error;
 mod fmi2;
+mod fmi3;
 mod fuzz;
 mod header;
 mod lab;

@@ -219,10 +219,11 @@ pub fn check_binary(
         }
         Platform::Darwin => {
             let summary = MachOSummary::read(binary)?;
-            let architectures: &[Architecture] = if folder == "darwin64" {
-                &[Architecture::X86_64, Architecture::Aarch64]
-            } else {
-                &[Architecture::Aarch64]
+            // 2.0's darwin64 is universal; 3.0 has one folder per architecture.
+            let architectures: &[Architecture] = match folder {
+                "darwin64" => &[Architecture::X86_64, Architecture::Aarch64],
+                "x86_64-darwin" => &[Architecture::X86_64],
+                _ => &[Architecture::Aarch64],
             };
             (
                 summary.problems(architectures, wanted_exports),

@@ -89,9 +89,7 @@ impl Platform {
 
     /// `(FMI binaries folder, cargo's output folder, file name there, extension in the FMU)`
     /// of each binary.
-    fn outputs(self) -> &'static [(&'static str, &'static str, &'static str, &'static str)] {
-        const SO: &str = "libhdd_servo_fmu.so";
-        const DYLIB: &str = "libhdd_servo_fmu.dylib";
+    fn outputs(self) -> &'static [Output] {
         match self {
             Self::X86_64Linux => &[("linux64", "x86_64-unknown-linux-gnu", SO, "so")],
             Self::X86_64Windows => {
@@ -104,6 +102,68 @@ impl Platform {
             ],
         }
     }
+}
+
+/// `(FMI binaries folder, cargo's output folder, file name there, extension in the FMU)`.
+type Output = (&'static str, &'static str, &'static str, &'static str);
+
+const SO: &str = "libhdd_servo_fmu.so";
+const DYLIB: &str = "libhdd_servo_fmu.dylib";
+
+impl Platform {
+    /// The binaries of the FMI 3.0 FMUs, in the 3.0 platform tuples' folders (FMI 3.0.2
+    /// §2.5.1.4): the same files as [`Self::outputs`], macOS as one thin dylib per
+    /// architecture (cargo-zigbuild leaves both beside the universal one it joins them into).
+    fn fmi3_outputs(self) -> &'static [Output] {
+        match self {
+            Self::X86_64Linux => &[("x86_64-linux", "x86_64-unknown-linux-gnu", SO, "so")],
+            Self::X86_64Windows => &[(
+                "x86_64-windows",
+                "x86_64-pc-windows-gnu",
+                "hdd_servo_fmu.dll",
+                "dll",
+            )],
+            Self::Aarch64Linux => &[("aarch64-linux", "aarch64-unknown-linux-gnu", SO, "so")],
+            Self::Darwin => &[
+                ("x86_64-darwin", "x86_64-apple-darwin", DYLIB, "dylib"),
+                ("aarch64-darwin", "aarch64-apple-darwin", DYLIB, "dylib"),
+            ],
+        }
+    }
+}
+
+/// The binaries [`Zigbuild::build`] made for `platforms`, as the FMI 3.0 FMUs take them.
+pub fn fmi3_binaries(platforms: &[Platform]) -> Result<Vec<Built>, Error> {
+    located(platforms, Platform::fmi3_outputs)
+}
+
+/// Every `outputs` file of `platforms`, in the order of [`Platform::ALL`]; each must exist.
+fn located(
+    platforms: &[Platform],
+    outputs: fn(Platform) -> &'static [Output],
+) -> Result<Vec<Built>, Error> {
+    let mut platforms = platforms.to_vec();
+    platforms.sort();
+    platforms.dedup();
+    let mut built = Vec::new();
+    for platform in platforms {
+        for &(folder, cargo_dir, file, extension) in outputs(platform) {
+            let path = target_dir()
+                .join(cargo_dir)
+                .join(platform.profile())
+                .join(file);
+            if !path.is_file() {
+                return Err(Error::MissingArtifact { path });
+            }
+            built.push(Built {
+                platform,
+                folder,
+                extension,
+                path,
+            });
+        }
+    }
+    Ok(built)
 }
 
 /// One built binary and the FMU folder it goes into.
@@ -221,25 +281,7 @@ impl Zigbuild {
                 self.cargo_zigbuild(profile, &targets)?;
             }
         }
-        let mut built = Vec::new();
-        for platform in platforms {
-            for &(folder, cargo_dir, file, extension) in platform.outputs() {
-                let path = target_dir()
-                    .join(cargo_dir)
-                    .join(platform.profile())
-                    .join(file);
-                if !path.is_file() {
-                    return Err(Error::MissingArtifact { path });
-                }
-                built.push(Built {
-                    platform,
-                    folder,
-                    extension,
-                    path,
-                });
-            }
-        }
-        Ok(built)
+        located(&platforms, Platform::outputs)
     }
 
     /// The licences of what the linker adds to the binaries of `platforms` besides Rust code:
