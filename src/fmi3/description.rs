@@ -534,7 +534,9 @@ fn capabilities(fmu: &Fmu) -> (Option<Interface>, Interface) {
         can_handle_variable_communication_step_size: Some(true),
         max_output_derivative_order: Some(0),
         provides_intermediate_update: Some(false),
-        might_return_early_from_do_step: Some(false),
+        // A clocked FMU's step that would pass a tick stops there when the importer allows
+        // early return (`fmi3DoStep`'s `earlyReturn`), so the tick is handled in Event Mode.
+        might_return_early_from_do_step: Some(fmu.clocking.is_some()),
         // FMI 3.0.2 §4.4: an FMU with clocks has Event Mode.
         has_event_mode: Some(fmu.clocking.is_some()),
         ..common

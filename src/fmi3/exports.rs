@@ -1199,7 +1199,7 @@ pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
     })
 }
 
-/// `fmi3GetVariableDependencies`: not provided, as [`fmi3GetNumberOfVariableDependencies`].
+/// `fmi3GetVariableDependencies`: not provided, as `fmi3GetNumberOfVariableDependencies`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1550,7 +1550,7 @@ pub unsafe extern "C" fn fmi3GetShiftDecimal(
     })
 }
 
-/// `fmi3GetShiftFraction`: not provided, as [`fmi3GetIntervalFraction`].
+/// `fmi3GetShiftFraction`: not provided, as `fmi3GetIntervalFraction`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1593,7 +1593,7 @@ pub unsafe extern "C" fn fmi3SetIntervalDecimal(
     handle.call(Call3::SetIntervalDecimal, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetIntervalFraction`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetIntervalFraction`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1613,7 +1613,7 @@ pub unsafe extern "C" fn fmi3SetIntervalFraction(
     handle.call(Call3::SetIntervalFraction, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetShiftDecimal`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetShiftDecimal`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1632,7 +1632,7 @@ pub unsafe extern "C" fn fmi3SetShiftDecimal(
     handle.call(Call3::SetShiftDecimal, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetShiftFraction`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetShiftFraction`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
