@@ -5,7 +5,7 @@
 use crate::codegen::model_description;
 use crate::error::{io, Error};
 use crate::fmi2::all_functions;
-use crate::models::{self, FmuModel};
+use crate::models::{self, FmuModel, Standard};
 use crate::toolchain::{Built, Platform};
 use crate::workspace::{relative, target_dir};
 use crate::{licenses, portable, toolchain};
@@ -39,20 +39,45 @@ pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
 
 /// Builds the portable cdylib for `platforms` (installing the toolchain and the Rust targets on
 /// first use), refuses any binary that would not load on its platform's baseline with only the
-/// system's libraries, and writes every FMU and the SSP into `target/fmu/`.
+/// system's libraries, and writes every FMU and the SSP into `target/fmu/`, and the FMI 3.0
+/// FMUs (the same binaries under the 3.0 platform folders) into `target/fmu/fmi3/`.
 pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Error> {
     let toolchain = toolchain::ensure()?;
-    let exports: Vec<&str> = all_functions().collect();
+    let built = toolchain.build(platforms)?;
+    let fmi2_exports: Vec<&str> = all_functions().collect();
+    // One binary serves both versions, so each of its copies exports both sets.
+    let exports: Vec<&str> = fmi2_exports
+        .iter()
+        .copied()
+        .chain(crate::fmi3::ALL_FUNCTIONS)
+        .collect();
+    let binaries = checked(built, &exports)?;
+    let fmi3_binaries = checked(toolchain::fmi3_binaries(platforms)?, &exports)?;
+    let licenses = licenses::bundle(&toolchain, platforms)?;
+    let out_dir = fmu_dir();
+    let mut written = write_models(&out_dir, &models::all(), &binaries, &licenses)?;
+    written.extend(write_models(
+        &fmi3_dir(),
+        &models::fmi3(),
+        &fmi3_binaries,
+        &licenses,
+    )?);
+    crate::ssp::write_ssp(&out_dir)?;
+    Ok(written)
+}
+
+/// Reads each built binary and refuses it unless it is portable and exports `exports`.
+fn checked(built: Vec<Built>, exports: &[&str]) -> Result<Vec<Binary>, Error> {
     let mut binaries = Vec::new();
     for Built {
         platform,
         folder,
         extension,
         path,
-    } in toolchain.build(platforms)?
+    } in built
     {
         let bytes = fs::read(&path).map_err(io(&path))?;
-        let description = portable::check_binary(platform, folder, &bytes, &exports)?;
+        let description = portable::check_binary(platform, folder, &bytes, exports)?;
         println!(
             "binaries/{folder}/ ({} bytes) from {}: {description}",
             bytes.len(),
@@ -64,21 +89,33 @@ pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Err
             bytes,
         });
     }
-    let licenses = licenses::bundle(&toolchain, platforms)?;
-    let out_dir = fmu_dir();
-    fs::create_dir_all(&out_dir).map_err(io(&out_dir))?;
+    Ok(binaries)
+}
+
+/// Writes one `<id>.fmu` per model into `out_dir`.
+fn write_models(
+    out_dir: &Path,
+    models: &[FmuModel],
+    binaries: &[Binary],
+    licenses: &[(String, String)],
+) -> Result<Vec<PackagedFmu>, Error> {
+    fs::create_dir_all(out_dir).map_err(io(out_dir))?;
     let mut written = Vec::new();
-    for model in models::all() {
+    for model in models {
         let path = out_dir.join(format!("{}.fmu", model.identifier));
-        write_fmu(&path, &model, &binaries, &licenses)?;
+        write_fmu(&path, model, binaries, licenses)?;
         let size = fs::metadata(&path).map_err(io(&path))?.len();
         let fmu = PackagedFmu {
             identifier: model.identifier,
             path,
             size,
         };
+        let identity = match model.standard {
+            Standard::Fmi2 => "guid",
+            Standard::Fmi3 => "instantiationToken",
+        };
         println!(
-            "{}: wrote {} ({} bytes, guid {})",
+            "{}: wrote {} ({} bytes, {identity} {})",
             fmu.identifier,
             relative(&fmu.path).display(),
             fmu.size,
@@ -86,13 +123,17 @@ pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Err
         );
         written.push(fmu);
     }
-    crate::ssp::write_ssp(&out_dir)?;
     Ok(written)
 }
 
 /// Where the archives go.
 pub fn fmu_dir() -> PathBuf {
     target_dir().join("fmu")
+}
+
+/// Where the FMI 3.0 archives go: `fmi3/` inside [`fmu_dir`], so the 2.0 ones keep their names.
+pub fn fmi3_dir() -> PathBuf {
+    fmu_dir().join("fmi3")
 }
 
 /// The archive's entries (forward slashes, as zip and FMI require) and their contents.
