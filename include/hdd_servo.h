@@ -130,6 +130,161 @@ typedef fmi2Status fmi2GetNominalsOfContinuousStatesTYPE(fmi2Component c, fmi2Re
 
 #endif /* fmi2FunctionTypes_h */
 
+/* The FMI 3.0 types, as the standard's fmi3PlatformTypes.h defines them, unless that
+ * header was included first. */
+#ifndef fmi3PlatformTypes_h
+#define fmi3PlatformTypes_h
+
+#include <stdbool.h>
+#include <stdint.h>
+
+typedef void *fmi3Instance;
+typedef void *fmi3InstanceEnvironment;
+typedef void *fmi3FMUState;
+typedef uint32_t fmi3ValueReference;
+typedef float fmi3Float32;
+typedef double fmi3Float64;
+typedef int8_t fmi3Int8;
+typedef uint8_t fmi3UInt8;
+typedef int16_t fmi3Int16;
+typedef uint16_t fmi3UInt16;
+typedef int32_t fmi3Int32;
+typedef uint32_t fmi3UInt32;
+typedef int64_t fmi3Int64;
+typedef uint64_t fmi3UInt64;
+typedef bool fmi3Boolean;
+typedef char fmi3Char;
+typedef const fmi3Char *fmi3String;
+typedef uint8_t fmi3Byte;
+typedef const fmi3Byte *fmi3Binary;
+typedef bool fmi3Clock;
+#define fmi3True true
+#define fmi3False false
+#define fmi3ClockActive true
+#define fmi3ClockInactive false
+
+#endif /* fmi3PlatformTypes_h */
+
+/* The types of the standard's fmi3FunctionTypes.h, unless that header was included
+ * first: enums, callbacks, and the function types (fmi3XxxTYPE). */
+#ifndef fmi3FunctionTypes_h
+#define fmi3FunctionTypes_h
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum {
+    fmi3OK = 0,
+    fmi3Warning = 1,
+    fmi3Discard = 2,
+    fmi3Error = 3,
+    fmi3Fatal = 4
+} fmi3Status;
+
+typedef enum {
+    fmi3Independent = 0,
+    fmi3Constant = 1,
+    fmi3Fixed = 2,
+    fmi3Tunable = 3,
+    fmi3Discrete = 4,
+    fmi3Dependent = 5
+} fmi3DependencyKind;
+
+typedef enum {
+    fmi3IntervalNotYetKnown = 0,
+    fmi3IntervalUnchanged = 1,
+    fmi3IntervalChanged = 2
+} fmi3IntervalQualifier;
+
+typedef void (*fmi3LogMessageCallback)(fmi3InstanceEnvironment instanceEnvironment, fmi3Status status, fmi3String category, fmi3String message);
+typedef void (*fmi3ClockUpdateCallback)(fmi3InstanceEnvironment instanceEnvironment);
+typedef void (*fmi3IntermediateUpdateCallback)(fmi3InstanceEnvironment instanceEnvironment, fmi3Float64 intermediateUpdateTime, fmi3Boolean intermediateVariableSetRequested, fmi3Boolean intermediateVariableGetAllowed, fmi3Boolean intermediateStepFinished, fmi3Boolean canReturnEarly, fmi3Boolean *earlyReturnRequested, fmi3Float64 *earlyReturnTime);
+typedef void (*fmi3LockPreemptionCallback)(void);
+typedef void (*fmi3UnlockPreemptionCallback)(void);
+
+typedef const char *fmi3GetVersionTYPE(void);
+typedef fmi3Status fmi3SetDebugLoggingTYPE(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String *categories);
+typedef fmi3Instance fmi3InstantiateModelExchangeTYPE(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage);
+typedef fmi3Instance fmi3InstantiateCoSimulationTYPE(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed, const fmi3ValueReference *requiredIntermediateVariables, size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate);
+typedef fmi3Instance fmi3InstantiateScheduledExecutionTYPE(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate, fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption);
+typedef void fmi3FreeInstanceTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3EnterInitializationModeTYPE(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance, fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime);
+typedef fmi3Status fmi3ExitInitializationModeTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3EnterEventModeTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3TerminateTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3ResetTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3GetFloat32TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float32 *values, size_t nValues);
+typedef fmi3Status fmi3GetFloat64TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float64 *values, size_t nValues);
+typedef fmi3Status fmi3GetInt8TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int8 *values, size_t nValues);
+typedef fmi3Status fmi3GetUInt8TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt8 *values, size_t nValues);
+typedef fmi3Status fmi3GetInt16TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int16 *values, size_t nValues);
+typedef fmi3Status fmi3GetUInt16TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt16 *values, size_t nValues);
+typedef fmi3Status fmi3GetInt32TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int32 *values, size_t nValues);
+typedef fmi3Status fmi3GetUInt32TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt32 *values, size_t nValues);
+typedef fmi3Status fmi3GetInt64TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int64 *values, size_t nValues);
+typedef fmi3Status fmi3GetUInt64TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt64 *values, size_t nValues);
+typedef fmi3Status fmi3GetBooleanTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Boolean *values, size_t nValues);
+typedef fmi3Status fmi3GetStringTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3String *values, size_t nValues);
+typedef fmi3Status fmi3GetBinaryTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, size_t *valueSizes, fmi3Binary *values, size_t nValues);
+typedef fmi3Status fmi3GetClockTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Clock *values);
+typedef fmi3Status fmi3SetFloat32TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float32 *values, size_t nValues);
+typedef fmi3Status fmi3SetFloat64TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float64 *values, size_t nValues);
+typedef fmi3Status fmi3SetInt8TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int8 *values, size_t nValues);
+typedef fmi3Status fmi3SetUInt8TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt8 *values, size_t nValues);
+typedef fmi3Status fmi3SetInt16TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int16 *values, size_t nValues);
+typedef fmi3Status fmi3SetUInt16TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt16 *values, size_t nValues);
+typedef fmi3Status fmi3SetInt32TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int32 *values, size_t nValues);
+typedef fmi3Status fmi3SetUInt32TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt32 *values, size_t nValues);
+typedef fmi3Status fmi3SetInt64TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int64 *values, size_t nValues);
+typedef fmi3Status fmi3SetUInt64TYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt64 *values, size_t nValues);
+typedef fmi3Status fmi3SetBooleanTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Boolean *values, size_t nValues);
+typedef fmi3Status fmi3SetStringTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3String *values, size_t nValues);
+typedef fmi3Status fmi3SetBinaryTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const size_t *valueSizes, const fmi3Binary *values, size_t nValues);
+typedef fmi3Status fmi3SetClockTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Clock *values);
+typedef fmi3Status fmi3GetNumberOfVariableDependenciesTYPE(fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies);
+typedef fmi3Status fmi3GetVariableDependenciesTYPE(fmi3Instance instance, fmi3ValueReference dependent, size_t *elementIndicesOfDependent, fmi3ValueReference *independents, size_t *elementIndicesOfIndependents, fmi3DependencyKind *dependencyKinds, size_t nDependencies);
+typedef fmi3Status fmi3GetFMUStateTYPE(fmi3Instance instance, fmi3FMUState *FMUState);
+typedef fmi3Status fmi3SetFMUStateTYPE(fmi3Instance instance, fmi3FMUState FMUState);
+typedef fmi3Status fmi3FreeFMUStateTYPE(fmi3Instance instance, fmi3FMUState *FMUState);
+typedef fmi3Status fmi3SerializedFMUStateSizeTYPE(fmi3Instance instance, fmi3FMUState FMUState, size_t *size);
+typedef fmi3Status fmi3SerializeFMUStateTYPE(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte *serializedState, size_t size);
+typedef fmi3Status fmi3DeserializeFMUStateTYPE(fmi3Instance instance, const fmi3Byte *serializedState, size_t size, fmi3FMUState *FMUState);
+typedef fmi3Status fmi3GetDirectionalDerivativeTYPE(fmi3Instance instance, const fmi3ValueReference *unknowns, size_t nUnknowns, const fmi3ValueReference *knowns, size_t nKnowns, const fmi3Float64 *seed, size_t nSeed, fmi3Float64 *sensitivity, size_t nSensitivity);
+typedef fmi3Status fmi3GetAdjointDerivativeTYPE(fmi3Instance instance, const fmi3ValueReference *unknowns, size_t nUnknowns, const fmi3ValueReference *knowns, size_t nKnowns, const fmi3Float64 *seed, size_t nSeed, fmi3Float64 *sensitivity, size_t nSensitivity);
+typedef fmi3Status fmi3EnterConfigurationModeTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3ExitConfigurationModeTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3GetIntervalDecimalTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float64 *intervals, fmi3IntervalQualifier *qualifiers);
+typedef fmi3Status fmi3GetIntervalFractionTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt64 *counters, fmi3UInt64 *resolutions, fmi3IntervalQualifier *qualifiers);
+typedef fmi3Status fmi3GetShiftDecimalTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float64 *shifts);
+typedef fmi3Status fmi3GetShiftFractionTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt64 *counters, fmi3UInt64 *resolutions);
+typedef fmi3Status fmi3SetIntervalDecimalTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float64 *intervals);
+typedef fmi3Status fmi3SetIntervalFractionTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt64 *counters, const fmi3UInt64 *resolutions);
+typedef fmi3Status fmi3SetShiftDecimalTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float64 *shifts);
+typedef fmi3Status fmi3SetShiftFractionTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt64 *counters, const fmi3UInt64 *resolutions);
+typedef fmi3Status fmi3EvaluateDiscreteStatesTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3UpdateDiscreteStatesTYPE(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime);
+typedef fmi3Status fmi3EnterContinuousTimeModeTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3CompletedIntegratorStepTYPE(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation);
+typedef fmi3Status fmi3SetTimeTYPE(fmi3Instance instance, fmi3Float64 time);
+typedef fmi3Status fmi3SetContinuousStatesTYPE(fmi3Instance instance, const fmi3Float64 *continuousStates, size_t n);
+typedef fmi3Status fmi3GetContinuousStateDerivativesTYPE(fmi3Instance instance, fmi3Float64 *derivatives, size_t n);
+typedef fmi3Status fmi3GetEventIndicatorsTYPE(fmi3Instance instance, fmi3Float64 *eventIndicators, size_t n);
+typedef fmi3Status fmi3GetContinuousStatesTYPE(fmi3Instance instance, fmi3Float64 *continuousStates, size_t n);
+typedef fmi3Status fmi3GetNominalsOfContinuousStatesTYPE(fmi3Instance instance, fmi3Float64 *nominals, size_t n);
+typedef fmi3Status fmi3GetNumberOfEventIndicatorsTYPE(fmi3Instance instance, size_t *nEventIndicators);
+typedef fmi3Status fmi3GetNumberOfContinuousStatesTYPE(fmi3Instance instance, size_t *nContinuousStates);
+typedef fmi3Status fmi3EnterStepModeTYPE(fmi3Instance instance);
+typedef fmi3Status fmi3GetOutputDerivativesTYPE(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int32 *orders, fmi3Float64 *values, size_t nValues);
+typedef fmi3Status fmi3DoStepTYPE(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime);
+typedef fmi3Status fmi3ActivateModelPartitionTYPE(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime);
+
+#ifdef __cplusplus
+}  /* extern "C" */
+#endif
+
+#endif /* fmi3FunctionTypes_h */
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -446,6 +601,575 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real *x, size_t nx);
  * @pre `c` is NULL or a live instance; `x_nominal` holds `nx` writable elements.
  */
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real *x_nominal, size_t nx);
+
+/**
+ * `fmi3GetVersion`. Cannot panic.
+ */
+const char *fmi3GetVersion(void);
+
+/**
+ * `fmi3SetDebugLogging`: no categories means every one of them (FMI 3.0.2 §2.3.1).
+ *
+ * @pre `instance` is NULL or a live instance; `categories` holds `nCategories` C strings.
+ */
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String *categories);
+
+/**
+ * `fmi3InstantiateModelExchange`: the plant only; NULL and a log line for any other token.
+ *
+ * @pre The pointers are NULL or valid for this call, as the standard defines them.
+ */
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage);
+
+/**
+ * `fmi3InstantiateCoSimulation`: a plain FMU (no Event Mode) or a clocked one (Event Mode
+ * required), chosen by `instantiationToken`. No variable has `intermediateUpdate`, so
+ * `requiredIntermediateVariables` must be empty and `intermediateUpdate` is never called.
+ *
+ * @pre The pointers are NULL or valid for this call, as the standard defines them.
+ */
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed, const fmi3ValueReference *requiredIntermediateVariables, size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate);
+
+/**
+ * `fmi3InstantiateScheduledExecution`: not offered (no `<ScheduledExecution>` element);
+ * NULL and a log line.
+ *
+ * @pre The pointers are NULL or valid for this call, as the standard defines them.
+ */
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate, fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption);
+
+/**
+ * `fmi3FreeInstance`: NULL is a no-op.
+ *
+ * @pre `instance` is NULL or a live instance, not used afterwards.
+ */
+void fmi3FreeInstance(fmi3Instance instance);
+
+/**
+ * `fmi3EnterInitializationMode`: the experiment (tolerance, start and stop time) and the mode at once.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance, fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime);
+
+/**
+ * `fmi3ExitInitializationMode`: the model validates its parameters; Event Mode follows in Model Exchange and for a clocked FMU, Step Mode otherwise.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance);
+
+/**
+ * `fmi3EnterEventMode`: Model Exchange, and Co-Simulation instantiated with `eventModeUsed = fmi3True`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3EnterEventMode(fmi3Instance instance);
+
+/**
+ * `fmi3Terminate`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3Terminate(fmi3Instance instance);
+
+/**
+ * `fmi3Reset`: back to the state right after instantiation.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3Reset(fmi3Instance instance);
+
+/**
+ * `fmi3GetFloat32`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetFloat32(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float32 *values, size_t nValues);
+
+/**
+ * `fmi3GetFloat64`: scalars, arrays (their elements row-major, `nValues` counting them) and `time`.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float64 *values, size_t nValues);
+
+/**
+ * `fmi3GetInt8`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetInt8(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int8 *values, size_t nValues);
+
+/**
+ * `fmi3GetUInt8`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetUInt8(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt8 *values, size_t nValues);
+
+/**
+ * `fmi3GetInt16`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetInt16(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int16 *values, size_t nValues);
+
+/**
+ * `fmi3GetUInt16`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetUInt16(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt16 *values, size_t nValues);
+
+/**
+ * `fmi3GetInt32`.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int32 *values, size_t nValues);
+
+/**
+ * `fmi3GetUInt32`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetUInt32(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt32 *values, size_t nValues);
+
+/**
+ * `fmi3GetInt64`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Int64 *values, size_t nValues);
+
+/**
+ * `fmi3GetUInt64`: the structural parameters.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt64 *values, size_t nValues);
+
+/**
+ * `fmi3GetBoolean`: one byte per value, 1 for true.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Boolean *values, size_t nValues);
+
+/**
+ * `fmi3GetString`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3String *values, size_t nValues);
+
+/**
+ * `fmi3GetBinary`: no variable is Binary, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements, `valueSizes` and `values` hold `nValues`.
+ */
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, size_t *valueSizes, fmi3Binary *values, size_t nValues);
+
+/**
+ * `fmi3GetClock`: whether the clock is active (in Event Mode, between `fmi3SetClock` and
+ * `fmi3UpdateDiscreteStates`).
+ *
+ * @pre `instance` is NULL or a live instance; both arrays hold `nValueReferences` elements.
+ */
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Clock *values);
+
+/**
+ * `fmi3SetFloat32`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetFloat32(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float32 *values, size_t nValues);
+
+/**
+ * `fmi3SetFloat64`.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float64 *values, size_t nValues);
+
+/**
+ * `fmi3SetInt8`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetInt8(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int8 *values, size_t nValues);
+
+/**
+ * `fmi3SetUInt8`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetUInt8(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt8 *values, size_t nValues);
+
+/**
+ * `fmi3SetInt16`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetInt16(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int16 *values, size_t nValues);
+
+/**
+ * `fmi3SetUInt16`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetUInt16(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt16 *values, size_t nValues);
+
+/**
+ * `fmi3SetInt32`.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int32 *values, size_t nValues);
+
+/**
+ * `fmi3SetUInt32`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetUInt32(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt32 *values, size_t nValues);
+
+/**
+ * `fmi3SetInt64`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int64 *values, size_t nValues);
+
+/**
+ * `fmi3SetUInt64`: the structural parameters, in Configuration Mode only (FMI 3.0.2 §2.4.7.4).
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt64 *values, size_t nValues);
+
+/**
+ * `fmi3SetBoolean`: one byte per value, any non-zero byte true.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Boolean *values, size_t nValues);
+
+/**
+ * `fmi3SetString`: no variable has this type, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements and `values` holds `nValues`.
+ */
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3String *values, size_t nValues);
+
+/**
+ * `fmi3SetBinary`: no variable is Binary, so only `nValueReferences = 0` succeeds.
+ *
+ * @pre `instance` is NULL or a live instance; `valueReferences` holds `nValueReferences`
+ * elements, `valueSizes` and `values` hold `nValues`.
+ */
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const size_t *valueSizes, const fmi3Binary *values, size_t nValues);
+
+/**
+ * `fmi3SetClock`: a clocked FMU's clock, active exactly at its tick, in Event Mode.
+ *
+ * @pre `instance` is NULL or a live instance; both arrays hold `nValueReferences` elements.
+ */
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Clock *values);
+
+/**
+ * `fmi3GetNumberOfVariableDependencies`: not provided; the dependencies are in the model
+ * description's `<ModelStructure>`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies);
+
+/**
+ * `fmi3GetVariableDependencies`: not provided, as `fmi3GetNumberOfVariableDependencies`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent, size_t *elementIndicesOfDependent, fmi3ValueReference *independents, size_t *elementIndicesOfIndependents, fmi3DependencyKind *dependencyKinds, size_t nDependencies);
+
+/**
+ * `fmi3GetFMUState`: a deep copy; a non-NULL `*FMUState` is overwritten in place.
+ *
+ * @pre `instance` is NULL or a live instance; `FMUState` is NULL or points to NULL or to a live
+ * state.
+ */
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState);
+
+/**
+ * `fmi3SetFMUState`: the instance continues exactly as from where the state was taken; a
+ * 2.0 state, or one of another FMU, is refused.
+ *
+ * @pre `instance` is NULL or a live instance; `FMUState` is NULL or a live state.
+ */
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState);
+
+/**
+ * `fmi3FreeFMUState`: frees `*FMUState` and sets it to NULL; NULL is ignored.
+ *
+ * @pre `instance` is NULL or a live instance; `FMUState` is NULL or points to NULL or to a live
+ * state.
+ */
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState);
+
+/**
+ * `fmi3SerializedFMUStateSize`.
+ *
+ * @pre `instance` is NULL or a live instance; `FMUState` is NULL or a live state; `size` is
+ * writable.
+ */
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size);
+
+/**
+ * `fmi3SerializeFMUState`: `size` must be the value of `fmi3SerializedFMUStateSize`.
+ *
+ * @pre `instance` is NULL or a live instance; `FMUState` is NULL or a live state;
+ * `serializedState` holds `size` writable bytes.
+ */
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte *serializedState, size_t size);
+
+/**
+ * `fmi3DeserializeFMUState`: every field is checked; on failure nothing changes.
+ *
+ * @pre `instance` is NULL or a live instance; `serializedState` holds `size` bytes; `FMUState`
+ * is NULL or points to NULL or to a live state.
+ */
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte *serializedState, size_t size, fmi3FMUState *FMUState);
+
+/**
+ * `fmi3GetDirectionalDerivative`: the plant's analytic Jacobian (Model Exchange and
+ * Co-Simulation instances); refused by the other models. `nSeed` must be `nKnowns` and
+ * `nSensitivity` `nUnknowns` (no array is an unknown or a known).
+ *
+ * @pre `instance` is NULL or a live instance; the arrays hold the numbers of elements given.
+ */
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference *unknowns, size_t nUnknowns, const fmi3ValueReference *knowns, size_t nKnowns, const fmi3Float64 *seed, size_t nSeed, fmi3Float64 *sensitivity, size_t nSensitivity);
+
+/**
+ * `fmi3GetAdjointDerivative`: not provided (`providesAdjointDerivatives="false"`).
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference *unknowns, size_t nUnknowns, const fmi3ValueReference *knowns, size_t nKnowns, const fmi3Float64 *seed, size_t nSeed, fmi3Float64 *sensitivity, size_t nSensitivity);
+
+/**
+ * `fmi3EnterConfigurationMode`: from Instantiated, for a model with structural parameters (the adaptive controller's `rbf_nodes`).
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance);
+
+/**
+ * `fmi3ExitConfigurationMode`: back to Instantiated.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance);
+
+/**
+ * `fmi3GetIntervalDecimal`: the clock's constant interval, `fmi3IntervalUnchanged`.
+ *
+ * @pre `instance` is NULL or a live instance; the arrays hold `nValueReferences` elements.
+ */
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float64 *intervals, fmi3IntervalQualifier *qualifiers);
+
+/**
+ * `fmi3GetIntervalFraction`: not provided; the interval is declared as `intervalDecimal`
+ * only (no `resolution`).
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt64 *counters, fmi3UInt64 *resolutions, fmi3IntervalQualifier *qualifiers);
+
+/**
+ * `fmi3GetShiftDecimal`: 0, the first tick is at the start time.
+ *
+ * @pre `instance` is NULL or a live instance; the arrays hold `nValueReferences` elements.
+ */
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3Float64 *shifts);
+
+/**
+ * `fmi3GetShiftFraction`: not provided, as `fmi3GetIntervalFraction`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, fmi3UInt64 *counters, fmi3UInt64 *resolutions);
+
+/**
+ * `fmi3SetIntervalDecimal`: refused, the interval is constant (`intervalVariability="constant"`).
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float64 *intervals);
+
+/**
+ * `fmi3SetIntervalFraction`: refused, as `fmi3SetIntervalDecimal`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt64 *counters, const fmi3UInt64 *resolutions);
+
+/**
+ * `fmi3SetShiftDecimal`: refused, as `fmi3SetIntervalDecimal`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Float64 *shifts);
+
+/**
+ * `fmi3SetShiftFraction`: refused, as `fmi3SetIntervalDecimal`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3UInt64 *counters, const fmi3UInt64 *resolutions);
+
+/**
+ * `fmi3EvaluateDiscreteStates`: not provided (`providesEvaluateDiscreteStates="false"`).
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance);
+
+/**
+ * `fmi3UpdateDiscreteStates`: a clocked FMU takes its sample here (the tick's law and
+ * adaptation) and names its next tick as the next time event; the other models have no
+ * discrete states, so one call completes the event iteration.
+ *
+ * @pre `instance` is NULL or a live instance; the out-arguments are writable.
+ */
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime);
+
+/**
+ * `fmi3EnterContinuousTimeMode`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance);
+
+/**
+ * `fmi3CompletedIntegratorStep`: never asks for an event or to terminate.
+ *
+ * @pre `instance` is NULL or a live instance; `enterEventMode` and `terminateSimulation` are
+ * writable.
+ */
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation);
+
+/**
+ * `fmi3SetTime`.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time);
+
+/**
+ * `fmi3SetContinuousStates`: `n` must be the number of states.
+ *
+ * @pre `instance` is NULL or a live instance; `continuousStates` holds `n` elements.
+ */
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 *continuousStates, size_t n);
+
+/**
+ * `fmi3GetContinuousStateDerivatives`: `n` must be the number of states.
+ *
+ * @pre `instance` is NULL or a live instance; `derivatives` holds `n` elements.
+ */
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 *derivatives, size_t n);
+
+/**
+ * `fmi3GetEventIndicators`: `n` must be the number of event indicators.
+ *
+ * @pre `instance` is NULL or a live instance; `eventIndicators` holds `n` elements.
+ */
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 *eventIndicators, size_t n);
+
+/**
+ * `fmi3GetContinuousStates`: `n` must be the number of states.
+ *
+ * @pre `instance` is NULL or a live instance; `continuousStates` holds `n` elements.
+ */
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 *continuousStates, size_t n);
+
+/**
+ * `fmi3GetNominalsOfContinuousStates`: `n` must be the number of states.
+ *
+ * @pre `instance` is NULL or a live instance; `nominals` holds `n` elements.
+ */
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 *nominals, size_t n);
+
+/**
+ * `fmi3GetNumberOfEventIndicators`: Model Exchange instances only.
+ *
+ * @pre `instance` is NULL or a live instance; `nEventIndicators` is writable.
+ */
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators);
+
+/**
+ * `fmi3GetNumberOfContinuousStates`: Model Exchange instances only.
+ *
+ * @pre `instance` is NULL or a live instance; `nContinuousStates` is writable.
+ */
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates);
+
+/**
+ * `fmi3EnterStepMode`: from Event Mode, after the clock's sample was taken.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3EnterStepMode(fmi3Instance instance);
+
+/**
+ * `fmi3GetOutputDerivatives`: not provided (`maxOutputDerivativeOrder="0"`).
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference *valueReferences, size_t nValueReferences, const fmi3Int32 *orders, fmi3Float64 *values, size_t nValues);
+
+/**
+ * `fmi3DoStep`: from `currentCommunicationPoint` (the instance's time) to that plus
+ * `communicationStepSize`, as `fmi2DoStep`; a clocked FMU's outputs hold, and a step past
+ * its next tick stops there (`earlyReturn`) if the importer allows early return, and is
+ * refused otherwise. `lastSuccessfulTime` is the instance's time, whatever the status.
+ *
+ * @pre `instance` is NULL or a live instance; the out-arguments are writable.
+ */
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime);
+
+/**
+ * `fmi3ActivateModelPartition`: Scheduled Execution is not offered.
+ *
+ * @pre `instance` is NULL or a live instance.
+ */
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime);
 
 #ifdef __cplusplus
 }  // extern "C"

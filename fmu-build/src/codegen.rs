@@ -215,22 +215,29 @@ mod tests {
     }
 
     #[test]
-    fn header_declares_exactly_the_44_functions() {
+    fn header_declares_exactly_the_44_fmi2_and_75_fmi3_functions() {
         let header = header().unwrap();
         let declared: Vec<String> = header::prototypes(&header)
             .into_iter()
             .map(|p| p.name)
             .collect();
-        let expected: BTreeSet<&str> = all_functions().collect();
+        let expected: BTreeSet<&str> = all_functions().chain(crate::fmi3::ALL_FUNCTIONS).collect();
         let found: BTreeSet<&str> = declared.iter().map(String::as_str).collect();
-        assert_eq!(declared.len(), 44, "{declared:?}");
+        assert_eq!(declared.len(), 44 + 75, "{declared:?}");
         assert_eq!(found, expected);
-        // Self-contained: the only header it includes is the C library's <stddef.h>.
+        // Self-contained: the only headers it includes are the C library's.
         let includes: Vec<&str> = header
             .lines()
             .filter(|l| l.trim_start().starts_with("#include"))
             .collect();
-        assert_eq!(includes, ["#include <stddef.h>"]);
+        assert_eq!(
+            includes,
+            [
+                "#include <stddef.h>",
+                "#include <stdbool.h>",
+                "#include <stdint.h>"
+            ]
+        );
     }
 
     #[test]
@@ -248,8 +255,8 @@ mod tests {
         }
         assert_eq!(
             header.matches("@pre ").count(),
-            header::prototypes(&header).len() - 2,
-            "every function but the two version queries states its precondition"
+            header::prototypes(&header).len() - 3,
+            "every function but the three version queries states its precondition"
         );
     }
 }

@@ -77,20 +77,25 @@ pub fn closed_loop_program(out: &Path, flags: &[&str]) -> Result<PathBuf, Error>
 }
 
 /// `include/hdd_servo.h` compiles on its own as C99 and C++11, after the standard's
-/// `fmi2Functions.h` and before it; and its types are the standard's, definition by
+/// `fmi2Functions.h` and `fmi3Functions.h` and before each; and its types are the standard's, definition by
 /// definition (`check_types.cpp` prints them from either header, the two must agree).
 fn header_checks(fmi_headers: &Path, out: &Path) -> Result<(), Error> {
     let header = root().join(HEADER_PATH);
     let standard = fmi_headers.join("fmi2Functions.h");
     let fmi2_functions = Path::new("fmi2Functions.h");
+    let standard3 = fmi_headers.join("fmi3Functions.h");
+    let fmi3_functions = Path::new("fmi3Functions.h");
     // (include path, file included first, file compiled)
-    let cases: [(&[&Path], Option<&Path>, &Path); 3] = [
+    let cases: [(&[&Path], Option<&Path>, &Path); 5] = [
         // Alone, with no include path at all.
         (&[], None, &header),
         // After the standard's header: its guards keep the types from being defined twice.
         (&[fmi_headers], Some(fmi2_functions), &header),
         // Before it: the standard's header then finds every type it uses already defined.
         (&[fmi_headers], Some(&header), &standard),
+        // The same with FMI 3.0's: its declarations must agree with the exports' prototypes.
+        (&[fmi_headers], Some(fmi3_functions), &header),
+        (&[fmi_headers], Some(&header), &standard3),
     ];
     for language in [Language::C, Language::Cxx] {
         for (include, first, file) in cases {
@@ -413,7 +418,7 @@ mod tests {
             checked += 1;
         }
         // The enums and structs close with `} name;`.
-        for line in header.lines().filter(|l| l.starts_with("} fmi2")) {
+        for line in header.lines().filter(|l| l.starts_with("} fmi")) {
             let name = line.trim_start_matches("} ").trim_end_matches(';');
             assert!(
                 cpp.contains(&format!("TYPE({name});")),
@@ -421,7 +426,8 @@ mod tests {
             );
             checked += 1;
         }
-        assert_eq!(checked, 10 + 4 + 44 + 3 + 2);
+        // FMI 2.0: typedefs, callbacks, functions, enums, structs; then FMI 3.0's.
+        assert_eq!(checked, (10 + 4 + 44 + 3 + 2) + (20 + 5 + 75 + 3));
     }
 
     #[test]

@@ -1,6 +1,6 @@
-//! What makes `include/hdd_servo.h` self-contained: the FMI 2.0 types written out under the
-//! standard's own include guards, the standard's `fmi2XxxTYPE` function types, and the
-//! rustdoc of the exports turned into C documentation.
+//! What makes `include/hdd_servo.h` self-contained: the FMI 2.0 and 3.0 types written out
+//! under the standard's own include guards, the standard's `fmi2XxxTYPE` and `fmi3XxxTYPE`
+//! function types, and the rustdoc of the exports turned into C documentation.
 //!
 //! cbindgen writes the prototypes of the exported functions; [`finish`] puts the types in
 //! front of them. The definitions are those of the standard's `fmi2TypesPlatform.h` and
@@ -14,6 +14,10 @@ use hdd_servo_fmu::fmi::types::{
     fmi2CoSimulation, fmi2Discard, fmi2DoStepStatus, fmi2Error, fmi2False, fmi2Fatal,
     fmi2LastSuccessfulTime, fmi2ModelExchange, fmi2OK, fmi2Pending, fmi2PendingStatus,
     fmi2Terminated, fmi2True, fmi2Warning,
+};
+use hdd_servo_fmu::fmi3::types::{
+    fmi3Discard, fmi3Error, fmi3Fatal, fmi3IntervalChanged, fmi3IntervalNotYetKnown,
+    fmi3IntervalUnchanged, fmi3OK, fmi3Warning,
 };
 
 /// Where cbindgen leaves room for the types (its `after_includes`); replaced by [`finish`].
@@ -103,6 +107,66 @@ const UNEXPORTED_FUNCTIONS: [&str; 10] = [
      size_t nx)",
 ];
 
+/// `fmi3PlatformTypes.h`: `(C type, name)` of each typedef, in the standard's order.
+const FMI3_PLATFORM_TYPEDEFS: [(&str, &str); 20] = [
+    ("void *", "fmi3Instance"),
+    ("void *", "fmi3InstanceEnvironment"),
+    ("void *", "fmi3FMUState"),
+    ("uint32_t ", "fmi3ValueReference"),
+    ("float ", "fmi3Float32"),
+    ("double ", "fmi3Float64"),
+    ("int8_t ", "fmi3Int8"),
+    ("uint8_t ", "fmi3UInt8"),
+    ("int16_t ", "fmi3Int16"),
+    ("uint16_t ", "fmi3UInt16"),
+    ("int32_t ", "fmi3Int32"),
+    ("uint32_t ", "fmi3UInt32"),
+    ("int64_t ", "fmi3Int64"),
+    ("uint64_t ", "fmi3UInt64"),
+    ("bool ", "fmi3Boolean"),
+    ("char ", "fmi3Char"),
+    ("const fmi3Char *", "fmi3String"),
+    ("uint8_t ", "fmi3Byte"),
+    ("const fmi3Byte *", "fmi3Binary"),
+    ("bool ", "fmi3Clock"),
+];
+
+/// The callback pointer types of `fmi3FunctionTypes.h`: `(return type, name, parameters)`.
+const FMI3_CALLBACK_TYPES: [(&str, &str, &str); 5] = [
+    (
+        "void ",
+        "fmi3LogMessageCallback",
+        "fmi3InstanceEnvironment instanceEnvironment, fmi3Status status, \
+         fmi3String category, fmi3String message",
+    ),
+    (
+        "void ",
+        "fmi3ClockUpdateCallback",
+        "fmi3InstanceEnvironment instanceEnvironment",
+    ),
+    (
+        "void ",
+        "fmi3IntermediateUpdateCallback",
+        "fmi3InstanceEnvironment instanceEnvironment, fmi3Float64 intermediateUpdateTime, \
+         fmi3Boolean intermediateVariableSetRequested, \
+         fmi3Boolean intermediateVariableGetAllowed, fmi3Boolean intermediateStepFinished, \
+         fmi3Boolean canReturnEarly, fmi3Boolean *earlyReturnRequested, \
+         fmi3Float64 *earlyReturnTime",
+    ),
+    ("void ", "fmi3LockPreemptionCallback", "void"),
+    ("void ", "fmi3UnlockPreemptionCallback", "void"),
+];
+
+/// `fmi3DependencyKind`'s enumerators, in the standard's order (its values 0 to 5).
+const FMI3_DEPENDENCY_KINDS: [&str; 6] = [
+    "fmi3Independent",
+    "fmi3Constant",
+    "fmi3Fixed",
+    "fmi3Tunable",
+    "fmi3Discrete",
+    "fmi3Dependent",
+];
+
 /// One C function prototype as cbindgen writes it: `head(args)`, where `head` ends in `name`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Prototype {
@@ -121,7 +185,7 @@ impl Prototype {
         let name = head
             .rsplit(|c: char| c.is_whitespace() || c == '*')
             .next()
-            .filter(|name| name.starts_with("fmi2"))?;
+            .filter(|name| name.starts_with("fmi2") || name.starts_with("fmi3"))?;
         if head.len() == name.len() || text.contains(['{', ';']) || head.starts_with("typedef") {
             return None;
         }
@@ -160,40 +224,21 @@ pub fn finish(generated: &str) -> Result<String, Error> {
 }
 
 /// The standard's type definitions, with a function type for every exported prototype and
-/// for every standard function that is not exported.
+/// for every standard function that is not exported: FMI 2.0's, then FMI 3.0's (whose
+/// functions the library exports all).
 fn standard_types(exported: &[Prototype]) -> String {
-    let mut out = String::new();
-    let mut line = |text: &str| {
-        out.push_str(text);
-        out.push('\n');
-    };
-    line("");
-    line("/* The FMI 2.0 types, as the standard's fmi2TypesPlatform.h defines them (default");
-    line(" * platform), unless that header was included first. */");
-    line("#ifndef fmi2TypesPlatform_h");
-    line("#define fmi2TypesPlatform_h");
-    line("");
-    line("#define fmi2TypesPlatform \"default\"");
-    for (c_type, name) in PLATFORM_TYPEDEFS {
-        line(&format!("typedef {c_type}{name};"));
-    }
-    for (name, value) in named!(fmi2True, fmi2False) {
-        line(&format!("#define {name} {value}"));
-    }
-    line("");
-    line("#endif /* fmi2TypesPlatform_h */");
-    line("");
-    line("/* The types of the standard's fmi2FunctionTypes.h, unless that header was included");
-    line(" * first: enums, callbacks, structs, and the function types (fmi2XxxTYPE) for loading");
-    line(" * an FMU with dlsym. */");
-    line("#ifndef fmi2FunctionTypes_h");
-    line("#define fmi2FunctionTypes_h");
-    line("");
-    line("#ifdef __cplusplus");
-    line("extern \"C\" {");
-    line("#endif");
-    line("");
-    let enums: [(&str, &[(&str, i32)]); 3] = [
+    let (fmi3_functions, fmi2_functions): (Vec<Prototype>, Vec<Prototype>) = exported
+        .iter()
+        .cloned()
+        .partition(|p| p.name.starts_with("fmi3"));
+    let mut functions = fmi2_functions.clone();
+    functions.extend(
+        UNEXPORTED_FUNCTIONS
+            .iter()
+            .filter_map(|text| Prototype::parse(text))
+            .filter(|p| !fmi2_functions.iter().any(|e| e.name == p.name)),
+    );
+    let fmi2_enums: [(&str, &[(&str, i32)]); 3] = [
         (
             "fmi2Status",
             &named!(
@@ -216,45 +261,177 @@ fn standard_types(exported: &[Prototype]) -> String {
             ),
         ),
     ];
-    for (name, enumerators) in enums {
-        line("typedef enum {");
+    let fmi2_true = [fmi2True, fmi2False].map(|v| v.to_string());
+    let dependency_kinds: Vec<(&str, i32)> =
+        FMI3_DEPENDENCY_KINDS.iter().copied().zip(0..).collect();
+    let fmi3_enums: [(&str, &[(&str, i32)]); 3] = [
+        (
+            "fmi3Status",
+            &named!(fmi3OK, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal),
+        ),
+        ("fmi3DependencyKind", &dependency_kinds),
+        (
+            "fmi3IntervalQualifier",
+            &named!(
+                fmi3IntervalNotYetKnown,
+                fmi3IntervalUnchanged,
+                fmi3IntervalChanged
+            ),
+        ),
+    ];
+    let mut out = String::new();
+    platform_types(
+        &mut out,
+        &PlatformTypes {
+            guard: "fmi2TypesPlatform_h",
+            comment: &[
+                "/* The FMI 2.0 types, as the standard's fmi2TypesPlatform.h defines them (default",
+                " * platform), unless that header was included first. */",
+            ],
+            preamble: &["#define fmi2TypesPlatform \"default\""],
+            typedefs: &PLATFORM_TYPEDEFS,
+            defines: &[("fmi2True", &fmi2_true[0]), ("fmi2False", &fmi2_true[1])],
+        },
+    );
+    function_types(
+        &mut out,
+        &FunctionTypes {
+            guard: "fmi2FunctionTypes_h",
+            comment: &[
+                "/* The types of the standard's fmi2FunctionTypes.h, unless that header was included",
+                " * first: enums, callbacks, structs, and the function types (fmi2XxxTYPE) for loading",
+                " * an FMU with dlsym. */",
+            ],
+            enums: &fmi2_enums,
+            callbacks: &CALLBACK_TYPES,
+            structs: &STRUCTS,
+            functions: &functions,
+        },
+    );
+    platform_types(
+        &mut out,
+        &PlatformTypes {
+            guard: "fmi3PlatformTypes_h",
+            comment: &[
+                "/* The FMI 3.0 types, as the standard's fmi3PlatformTypes.h defines them, unless that",
+                " * header was included first. */",
+            ],
+            preamble: &["#include <stdbool.h>", "#include <stdint.h>", ""],
+            typedefs: &FMI3_PLATFORM_TYPEDEFS,
+            defines: &[
+                ("fmi3True", "true"),
+                ("fmi3False", "false"),
+                ("fmi3ClockActive", "true"),
+                ("fmi3ClockInactive", "false"),
+            ],
+        },
+    );
+    function_types(
+        &mut out,
+        &FunctionTypes {
+            guard: "fmi3FunctionTypes_h",
+            comment: &[
+                "/* The types of the standard's fmi3FunctionTypes.h, unless that header was included",
+                " * first: enums, callbacks, and the function types (fmi3XxxTYPE). */",
+            ],
+            enums: &fmi3_enums,
+            callbacks: &FMI3_CALLBACK_TYPES,
+            structs: &[],
+            functions: &fmi3_functions,
+        },
+    );
+    out
+}
+
+/// What a version's `…PlatformTypes.h` stand-in writes, under that header's guard.
+struct PlatformTypes<'a> {
+    guard: &'a str,
+    comment: &'a [&'a str],
+    /// Lines after the guard: a platform name, the C headers the types need.
+    preamble: &'a [&'a str],
+    typedefs: &'a [(&'a str, &'a str)],
+    defines: &'a [(&'a str, &'a str)],
+}
+
+/// What a version's `…FunctionTypes.h` stand-in writes, under that header's guard.
+struct FunctionTypes<'a> {
+    guard: &'a str,
+    comment: &'a [&'a str],
+    enums: &'a [(&'a str, &'a [(&'a str, i32)])],
+    callbacks: &'a [(&'a str, &'a str, &'a str)],
+    structs: &'a [(&'a str, &'a [(&'a str, &'a str)])],
+    functions: &'a [Prototype],
+}
+
+fn push_line(out: &mut String, text: &str) {
+    out.push_str(text);
+    out.push('\n');
+}
+
+fn platform_types(out: &mut String, types: &PlatformTypes<'_>) {
+    push_line(out, "");
+    for text in types.comment {
+        push_line(out, text);
+    }
+    push_line(out, &format!("#ifndef {}", types.guard));
+    push_line(out, &format!("#define {}", types.guard));
+    push_line(out, "");
+    for text in types.preamble {
+        push_line(out, text);
+    }
+    for (c_type, name) in types.typedefs {
+        push_line(out, &format!("typedef {c_type}{name};"));
+    }
+    for (name, value) in types.defines {
+        push_line(out, &format!("#define {name} {value}"));
+    }
+    push_line(out, "");
+    push_line(out, &format!("#endif /* {} */", types.guard));
+}
+
+fn function_types(out: &mut String, types: &FunctionTypes<'_>) {
+    push_line(out, "");
+    for text in types.comment {
+        push_line(out, text);
+    }
+    push_line(out, &format!("#ifndef {}", types.guard));
+    push_line(out, &format!("#define {}", types.guard));
+    push_line(out, "");
+    push_line(out, "#ifdef __cplusplus");
+    push_line(out, "extern \"C\" {");
+    push_line(out, "#endif");
+    push_line(out, "");
+    for (name, enumerators) in types.enums {
+        push_line(out, "typedef enum {");
         let rows: Vec<String> = enumerators
             .iter()
             .map(|(enumerator, value)| format!("    {enumerator} = {value}"))
             .collect();
-        line(&rows.join(",\n"));
-        line(&format!("}} {name};"));
-        line("");
+        push_line(out, &rows.join(",\n"));
+        push_line(out, &format!("}} {name};"));
+        push_line(out, "");
     }
-    for (ret, name, args) in CALLBACK_TYPES {
-        line(&format!("typedef {ret}(*{name})({args});"));
+    for (ret, name, args) in types.callbacks {
+        push_line(out, &format!("typedef {ret}(*{name})({args});"));
     }
-    for (name, members) in STRUCTS {
-        line("");
-        line("typedef struct {");
-        for (c_type, member) in members {
-            line(&format!("    {c_type}{member};"));
+    for (name, members) in types.structs {
+        push_line(out, "");
+        push_line(out, "typedef struct {");
+        for (c_type, member) in members.iter() {
+            push_line(out, &format!("    {c_type}{member};"));
         }
-        line(&format!("}} {name};"));
+        push_line(out, &format!("}} {name};"));
     }
-    line("");
-    let mut functions: Vec<Prototype> = exported.to_vec();
-    functions.extend(
-        UNEXPORTED_FUNCTIONS
-            .iter()
-            .filter_map(|text| Prototype::parse(text))
-            .filter(|p| !exported.iter().any(|e| e.name == p.name)),
-    );
-    for function in &functions {
-        line(&function.type_definition());
+    push_line(out, "");
+    for function in types.functions {
+        push_line(out, &function.type_definition());
     }
-    line("");
-    line("#ifdef __cplusplus");
-    line("}  /* extern \"C\" */");
-    line("#endif");
-    line("");
-    line("#endif /* fmi2FunctionTypes_h */");
-    out
+    push_line(out, "");
+    push_line(out, "#ifdef __cplusplus");
+    push_line(out, "}  /* extern \"C\" */");
+    push_line(out, "#endif");
+    push_line(out, "");
+    push_line(out, &format!("#endif /* {} */", types.guard));
 }
 
 /// The exports' rustdoc as C documentation: a `# Safety` section becomes the Doxygen
