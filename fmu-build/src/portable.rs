@@ -219,12 +219,7 @@ pub fn check_binary(
         }
         Platform::Darwin => {
             let summary = MachOSummary::read(binary)?;
-            // 2.0's darwin64 is universal; 3.0 has one folder per architecture.
-            let architectures: &[Architecture] = match folder {
-                "darwin64" => &[Architecture::X86_64, Architecture::Aarch64],
-                "x86_64-darwin" => &[Architecture::X86_64],
-                _ => &[Architecture::Aarch64],
-            };
+            let architectures = darwin_architectures(folder);
             (
                 summary.problems(architectures, wanted_exports),
                 summary.describe(),
@@ -235,6 +230,16 @@ pub fn check_binary(
         Ok(description)
     } else {
         Err(Error::NotPortable { problems })
+    }
+}
+
+/// The slices a macOS binary in `binaries/<folder>/` must hold: FMI 2.0's `darwin64` is
+/// universal, FMI 3.0 has one folder per architecture (`x86_64-darwin`, `aarch64-darwin`).
+fn darwin_architectures(folder: &str) -> &'static [Architecture] {
+    match folder {
+        "darwin64" => &[Architecture::X86_64, Architecture::Aarch64],
+        "x86_64-darwin" => &[Architecture::X86_64],
+        _ => &[Architecture::Aarch64],
     }
 }
 
@@ -522,6 +527,40 @@ fn debug_info(problems: &mut Vec<String>, sections: &[String]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_macos_folder_wants_its_slices() {
+        assert_eq!(
+            darwin_architectures("darwin64"),
+            [Architecture::X86_64, Architecture::Aarch64]
+        );
+        assert_eq!(
+            darwin_architectures("x86_64-darwin"),
+            [Architecture::X86_64]
+        );
+        assert_eq!(
+            darwin_architectures("aarch64-darwin"),
+            [Architecture::Aarch64]
+        );
+        // A thin x86-64 slice where the universal binary belongs is refused.
+        let thin = MachOSummary {
+            universal: false,
+            slices: vec![MachOSlice {
+                architecture: Architecture::X86_64,
+                dylibs: vec![LIBSYSTEM.to_owned()],
+                min_macos: Some((10, 12, 0)),
+                exports: ["fmi3DoStep".to_owned()].into(),
+                debug_sections: Vec::new(),
+            }],
+        };
+        assert!(thin
+            .problems(darwin_architectures("x86_64-darwin"), &["fmi3DoStep"])
+            .is_empty());
+        assert_eq!(
+            thin.problems(darwin_architectures("darwin64"), &["fmi3DoStep"]),
+            ["holds [X86_64], not [X86_64, Aarch64]"]
+        );
+    }
 
     #[test]
     fn glibc_versions_compare_numerically() {

@@ -341,6 +341,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn fmi3_folders_are_the_standard_tuples_of_the_same_files() {
+        let mut folders = Vec::new();
+        for platform in Platform::ALL {
+            for &(folder, cargo_dir, file, extension) in platform.fmi3_outputs() {
+                folders.push(folder);
+                // The file of a 2.0 folder too (macOS: the thin arm64 one, or the x86-64
+                // slice the universal binary is joined from).
+                let shared = platform
+                    .outputs()
+                    .iter()
+                    .any(|o| (o.2, o.3) == (file, extension))
+                    && platform.rust_targets().contains(&cargo_dir);
+                assert!(shared, "{folder}");
+            }
+        }
+        assert_eq!(
+            folders,
+            [
+                "x86_64-linux",
+                "x86_64-windows",
+                "aarch64-linux",
+                "x86_64-darwin",
+                "aarch64-darwin"
+            ]
+        );
+    }
+
+    #[test]
     fn platform_names_round_trip_and_every_binary_has_its_folder() {
         let mut folders = Vec::new();
         for platform in Platform::ALL {
