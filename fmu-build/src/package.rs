@@ -281,6 +281,54 @@ pub mod tests {
         }
     }
 
+    /// `(platform, folder, extension)` of every binary an FMI 3.0 FMU carries (§2.5.1.4).
+    const FMI3_BINARIES: [(Platform, &str, &str); 5] = [
+        (Platform::X86_64Linux, "x86_64-linux", "so"),
+        (Platform::X86_64Windows, "x86_64-windows", "dll"),
+        (Platform::Aarch64Linux, "aarch64-linux", "so"),
+        (Platform::Darwin, "x86_64-darwin", "dylib"),
+        (Platform::Darwin, "aarch64-darwin", "dylib"),
+    ];
+
+    #[test]
+    fn fmi3_fmus_carry_the_same_binaries_under_the_fmi3_folders() {
+        packaged();
+        let exports: Vec<&str> = all_functions().chain(crate::fmi3::ALL_FUNCTIONS).collect();
+        let linux64 = |id: &str| {
+            let path = fmu_dir().join(format!("{id}.fmu"));
+            let mut archive = ZipArchive::new(File::open(path).unwrap()).unwrap();
+            read_entry(&mut archive, &format!("binaries/{PLATFORM}/{id}.so"))
+        };
+        let fmi2_binary = linux64(models::all()[0].identifier);
+        let fmi3_models = models::fmi3();
+        assert_eq!(fmi3_models.len(), 6);
+        for model in fmi3_models {
+            let path = fmi3_dir().join(format!("{}.fmu", model.identifier));
+            let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
+            for (platform, folder, extension) in FMI3_BINARIES {
+                let name = format!("binaries/{folder}/{}.{extension}", model.identifier);
+                let binary = read_entry(&mut archive, &name);
+                portable::check_binary(platform, folder, &binary, &exports)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                if folder == "x86_64-linux" {
+                    assert_eq!(binary, fmi2_binary, "{name}: the 2.0 FMUs' binary");
+                }
+            }
+            let binaries = archive
+                .file_names()
+                .filter(|n| n.starts_with("binaries/"))
+                .count();
+            assert_eq!(binaries, FMI3_BINARIES.len(), "{}", model.identifier);
+            assert_eq!(
+                read_entry(&mut archive, "modelDescription.xml"),
+                (model.model_description)().into_bytes()
+            );
+            assert!(archive
+                .file_names()
+                .any(|n| n.starts_with(licenses::LICENSES_DIR)));
+        }
+    }
+
     #[test]
     fn archive_holds_the_description_binary_and_documentation() {
         let dir = std::env::temp_dir().join(format!("package-test-{}", std::process::id()));
