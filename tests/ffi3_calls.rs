@@ -6,7 +6,7 @@ mod common;
 mod ffi3_common;
 
 use common::{vr_named as vr, Fmu};
-use ffi3_common::{Flags, Fmu3};
+use ffi3_common::{plain_loop, Flags, Fmu3};
 use hdd_servo_fmu::fmi::exports as fmi2;
 use hdd_servo_fmu::fmi::model::{instantiation_token, Model};
 use hdd_servo_fmu::fmi::types::{fmi2FMUstate, fmi2ModelExchange, fmi2OK};
@@ -46,39 +46,16 @@ fn loop_fmi2<C: Model>(steps: usize) -> Vec<(u64, u64)> {
     trace
 }
 
-/// The same sequence through the 3.0 exports.
-fn loop_fmi3<C: Model>(steps: usize) -> Vec<(u64, u64)> {
-    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
-    let controller = Fmu3::plain::<C>().initialized(0.0);
-    let (px, pv, pu) = (
-        vr::<PlantFmu>("x"),
-        vr::<PlantFmu>("v"),
-        vr::<PlantFmu>("u"),
-    );
-    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
-    let mut trace = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let t = k as f64 * H;
-        let (status, y) = plant.get_f64(&[px, pv], 2);
-        assert_eq!(status, fmi3OK);
-        assert_eq!(controller.set_f64(&[cx, cv], &y), fmi3OK);
-        assert_eq!(controller.step(t, H), (fmi3OK, false, t + H));
-        let (status, u) = controller.get_f64(&[cu], 1);
-        assert_eq!(status, fmi3OK);
-        assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
-        assert_eq!(plant.step(t, H).0, fmi3OK);
-        let (_, x) = plant.get_f64(&[px], 1);
-        trace.push((u[0].to_bits(), x[0].to_bits()));
-    }
-    trace
-}
-
 #[test]
 fn the_fmi3_closed_loop_equals_the_fmi2_loop_bit_for_bit() {
-    let adaptive = loop_fmi3::<AdaptiveFmu>(1500);
+    let adaptive = plain_loop::<AdaptiveFmu>(1500, H);
     assert_eq!(adaptive, loop_fmi2::<AdaptiveFmu>(1500), "adaptive");
     assert!(adaptive.iter().any(|&(u, _)| f64::from_bits(u) != 0.0));
-    assert_eq!(loop_fmi3::<PidFmu>(1000), loop_fmi2::<PidFmu>(1000), "PID");
+    assert_eq!(
+        plain_loop::<PidFmu>(1000, H),
+        loop_fmi2::<PidFmu>(1000),
+        "PID"
+    );
 }
 
 /// Set-then-Get answers what it answers in 2.0: the law at the current time on the inputs.
@@ -220,6 +197,9 @@ fn a_call_in_the_wrong_state_is_refused_and_terminates_the_instance() {
     }
 }
 
+/// A call on a fresh instance, the function it makes and what its log line must say.
+type Case = (&'static str, fn(&Fmu3) -> fmi3Status, &'static str);
+
 /// NULL instance: `fmi3Error` (no logger to tell); NULL arrays, unknown references, wrong
 /// types, NaN: `fmi3Error` with the reason.
 #[test]
@@ -248,7 +228,7 @@ fn bad_arguments_are_refused_with_the_reason() {
         assert_eq!(fmi3Terminate(ptr::null_mut()), fmi3Error);
         fmi3FreeInstance(ptr::null_mut());
     }
-    let cases: [(&str, fn(&Fmu3) -> fmi3Status, &str); 7] = [
+    let cases: [Case; 7] = [
         (
             "fmi3GetFloat64",
             |c| unsafe {
@@ -641,7 +621,7 @@ fn logging_on_enables_every_category_and_messages_are_not_printf() {
         c.log.entries()
     );
     c.log.clear();
-    let unknown = [b"100%\0".as_ptr().cast::<std::ffi::c_char>()];
+    let unknown = [c"100%".as_ptr()];
     // SAFETY: one NUL-terminated category name.
     let status = unsafe { fmi3SetDebugLogging(c.instance, fmi3True, 1, unknown.as_ptr()) };
     assert_eq!(status, fmi3Error);
@@ -652,4 +632,186 @@ fn logging_on_enables_every_category_and_messages_are_not_printf() {
         c.log.entries()
     );
     assert!(c.log.matching("%%").is_empty());
+}
+
+/// The weights Ŵ as an array: `nValues` counts its elements (`rbf_nodes`²), written
+/// row-major after the scalars before it; a count that does not fit is refused.
+#[test]
+fn the_weights_array_is_read_with_its_elements() {
+    use hdd_servo_fmu::fmi::model::Model as _;
+    let Some(weights) = AdaptiveFmu::arrays().first() else {
+        panic!("the adaptive controller declares the weights array");
+    };
+    let nodes = weights.dimensions[0];
+    let c = Fmu3::plain::<AdaptiveFmu>().initialized(0.0);
+    let mut n = [0u64];
+    // SAFETY: a live instance and one-element arrays.
+    let status = unsafe { fmi3GetUInt64(c.instance, [nodes].as_ptr(), 1, n.as_mut_ptr(), 1) };
+    assert_eq!(status, fmi3OK);
+    let len = usize::try_from(n[0] * n[0]).unwrap();
+    assert!(len > 1);
+    let (x, u, norm) = (
+        vr::<AdaptiveFmu>("x"),
+        vr::<AdaptiveFmu>("u"),
+        vr::<AdaptiveFmu>("W_norm"),
+    );
+    for k in 0..50 {
+        assert_eq!(c.set_f64(&[x], &[0.2]), fmi3OK);
+        assert_eq!(c.step(k as f64 * H, H).0, fmi3OK);
+    }
+    let (status, values) = c.get_f64(&[u, weights.value_reference, norm], len + 2);
+    assert_eq!(status, fmi3OK, "{:?}", c.log.entries());
+    let w = &values[1..=len];
+    let frobenius = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(frobenius > 0.0);
+    assert!(
+        (frobenius - values[len + 1]).abs() <= 1e-12 * frobenius.max(1.0),
+        "‖W‖ = {frobenius} against W_norm = {}",
+        values[len + 1]
+    );
+    assert_eq!(c.get_f64(&[u, weights.value_reference], len + 1).0, fmi3OK);
+    for wrong in [len, len + 2, 1] {
+        assert_eq!(c.get_f64(&[u, weights.value_reference], wrong).0, fmi3Error);
+        assert!(c.log.has_error("fmi3GetFloat64", "array `values` has"));
+    }
+}
+
+/// The plant's co-simulation instance answers directional derivatives of its outputs with
+/// respect to its inputs, as its 2.0 one does; the controllers refuse them.
+#[test]
+fn co_simulation_directional_derivatives() {
+    let plant3 = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let plant2 = Fmu::product::<PlantFmu>("p2").initialized(0.0, None);
+    let outputs: Vec<u32> = PlantFmu::variables()
+        .iter()
+        .filter(|v| v.causality == hdd_servo_fmu::fmi::model::Causality::Output)
+        .map(|v| v.value_reference)
+        .collect();
+    let u = [vr::<PlantFmu>("u")];
+    let (mut s3, mut s2) = (vec![0.0; outputs.len()], vec![0.0; outputs.len()]);
+    // SAFETY: live instances and arrays of the lengths given.
+    unsafe {
+        assert_eq!(
+            fmi3GetDirectionalDerivative(
+                plant3.instance,
+                outputs.as_ptr(),
+                outputs.len(),
+                u.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                1,
+                s3.as_mut_ptr(),
+                s3.len()
+            ),
+            fmi3OK,
+            "{:?}",
+            plant3.log.entries()
+        );
+        assert_eq!(
+            fmi2::fmi2GetDirectionalDerivative(
+                plant2.c,
+                outputs.as_ptr(),
+                outputs.len(),
+                u.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                s2.as_mut_ptr()
+            ),
+            fmi2OK
+        );
+    }
+    assert_eq!(s3, s2);
+    let pid = Fmu3::plain::<PidFmu>().initialized(0.0);
+    let mut out = [0.0];
+    // SAFETY: a live instance and arrays of the lengths given.
+    let status = unsafe {
+        fmi3GetDirectionalDerivative(
+            pid.instance,
+            [vr::<PidFmu>("u")].as_ptr(),
+            1,
+            [vr::<PidFmu>("x")].as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            1,
+            out.as_mut_ptr(),
+            1,
+        )
+    };
+    assert_eq!(status, fmi3Error);
+    assert!(pid
+        .log
+        .has_error("fmi3GetDirectionalDerivative", "no directional derivatives"));
+}
+
+/// A panic is `fmi3Error` and poisons the instance: nothing reads its data until
+/// `fmi3Reset` replaces it.
+#[test]
+fn a_panic_poisons_the_fmi3_instance_until_a_reset() {
+    use common::{vr as test_vr, Ramp, TEST_REGISTRY};
+    let token = instantiation_token::<Ramp>();
+    let c = Fmu3::from_registry(TEST_REGISTRY, &token).initialized(0.0);
+    assert_eq!(c.set_i32(&[test_vr::PANIC_AT], &[1]), fmi3OK);
+    assert_eq!(c.step(0.0, 0.1).0, fmi3OK);
+    assert_eq!(c.step(0.1, 0.1).0, fmi3Error);
+    assert!(c
+        .log
+        .has_error("fmi3DoStep", "internal error (panic: test model panics"));
+    assert_eq!(c.get_f64(&[test_vr::X], 1).0, fmi3Error);
+    assert!(c.log.has_error("fmi3GetFloat64", "(state Poisoned)"));
+    // SAFETY: a live instance.
+    assert_eq!(unsafe { fmi3Reset(c.instance) }, fmi3OK);
+    let c = c.initialized(0.0);
+    assert_eq!(c.set_f64(&[test_vr::U], &[1.0]), fmi3OK);
+    assert_eq!(c.step(0.0, 0.5).0, fmi3OK);
+    assert_eq!(c.get_f64(&[test_vr::X], 1), (fmi3OK, vec![0.5]));
+}
+
+/// Issue 16 through 3.0: a step whose result would overflow is `fmi3Discard` and leaves the
+/// instance where it was; a read that would hand out a non-finite number is `fmi3Error`
+/// with NaN in the caller's array. Nothing non-finite leaves with `fmi3OK`.
+#[test]
+fn nothing_non_finite_leaves_with_fmi3_ok() {
+    // Logging on: a Discard is logged under logStatusDiscard only when it is enabled.
+    let flags = Flags {
+        logging_on: true,
+        ..Flags::PLAIN
+    };
+    let c = Fmu3::co_simulation(&instantiation_token::<AdaptiveFmu>(), flags).expect("instance");
+    assert_eq!(c.enter_init(0.0), fmi3OK);
+    for name in ["gamma", "k_sigma", "k_m"] {
+        assert_eq!(c.set_f64(&[vr::<AdaptiveFmu>(name)], &[1e49]), fmi3OK);
+    }
+    assert_eq!(c.exit_init(), fmi3OK);
+    let (x, v) = (vr::<AdaptiveFmu>("x"), vr::<AdaptiveFmu>("v"));
+    let outputs: Vec<u32> = AdaptiveFmu::variables()
+        .iter()
+        .filter(|r| r.causality == hdd_servo_fmu::fmi::model::Causality::Output)
+        .filter(|r| r.type_name() == "Real")
+        .map(|r| r.value_reference)
+        .collect();
+    let mut discarded = 0;
+    for big in [1e154, 1e200, 1e300] {
+        assert_eq!(c.set_f64(&[x, v], &[big, big]), fmi3OK);
+        let (read, values) = c.get_f64(&outputs, outputs.len());
+        assert!(
+            (read == fmi3OK && values.iter().all(|v| v.is_finite()))
+                || (read == fmi3Error && values.iter().all(|v| v.is_nan())),
+            "{big}: {read} {values:?}"
+        );
+        let (status, _, last) = c.step(0.0, H);
+        assert!(status == fmi3OK || status == fmi3Discard, "{big}: {status}");
+        if status == fmi3Discard {
+            discarded += 1;
+            assert_eq!(last, 0.0, "left where it was");
+            assert!(c.log.entries().iter().any(|e| e.status == fmi3Discard
+                && e.message.starts_with("fmi3DoStep: the step to t = ")));
+            if read == fmi3Error {
+                // The read's fmi3Error terminated the instance: nothing more to try.
+                break;
+            }
+        } else {
+            break;
+        }
+    }
+    assert!(discarded > 0, "{:?}", c.log.entries());
 }

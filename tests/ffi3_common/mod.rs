@@ -74,6 +74,44 @@ pub unsafe extern "C" fn record(
     });
 }
 
+/// The value reference of `M`'s variable `name`.
+pub fn vr<M: Model>(name: &str) -> ValueReference {
+    M::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("{} has no `{name}`", M::MODEL_IDENTIFIER))
+        .value_reference
+}
+
+/// The standard's controller-first sequence with the plain 3.0 plant and controller `C`, for
+/// `steps` steps of `h`: the controller's `u` and the plant's `x` at each step, as bits.
+pub fn plain_loop<C: Model>(steps: usize, h: f64) -> Vec<(u64, u64)> {
+    use hdd_servo_fmu::models::plant::PlantFmu;
+    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let controller = Fmu3::plain::<C>().initialized(0.0);
+    let (px, pv, pu) = (
+        vr::<PlantFmu>("x"),
+        vr::<PlantFmu>("v"),
+        vr::<PlantFmu>("u"),
+    );
+    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
+    let mut trace = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t = k as f64 * h;
+        let (status, y) = plant.get_f64(&[px, pv], 2);
+        assert_eq!(status, fmi3OK);
+        assert_eq!(controller.set_f64(&[cx, cv], &y), fmi3OK);
+        assert_eq!(controller.step(t, h), (fmi3OK, false, t + h));
+        let (status, u) = controller.get_f64(&[cu], 1);
+        assert_eq!(status, fmi3OK);
+        assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
+        assert_eq!(plant.step(t, h).0, fmi3OK);
+        let (_, x) = plant.get_f64(&[px], 1);
+        trace.push((u[0].to_bits(), x[0].to_bits()));
+    }
+    trace
+}
+
 /// An FMI 3.0 instance made through the exported functions, freed on drop.
 pub struct Fmu3 {
     pub instance: fmi3Instance,
@@ -124,6 +162,35 @@ impl Fmu3 {
         } else {
             Ok(Fmu3 { instance, log })
         }
+    }
+
+    /// A plain co-simulation instance of the entry of `registry` whose token is `token`.
+    pub fn from_registry(
+        registry: &[hdd_servo_fmu::fmi::registry::ModelEntry],
+        token: &str,
+    ) -> Fmu3 {
+        let log = Box::<Log>::default();
+        let name = CString::new("instance").unwrap();
+        let token = CString::new(token).unwrap();
+        let instantiation = Instantiation {
+            instance_name: name.as_ptr(),
+            token: token.as_ptr(),
+            resource_path: ptr::null(),
+            visible: fmi3False,
+            logging_on: fmi3False,
+            environment: (&*log as *const Log).cast_mut().cast(),
+            log_message: Some(record),
+        };
+        let options = hdd_servo_fmu::fmi3::instance::Options {
+            interface: hdd_servo_fmu::fmi::state::Interface::CoSimulation,
+            event_mode_used: false,
+            early_return_allowed: false,
+        };
+        let call = hdd_servo_fmu::fmi3::state::Call3::InstantiateCoSimulation;
+        // SAFETY: valid strings, a live log as environment, the recording callback.
+        let instance = unsafe { instantiate_from(registry, call, instantiation, options) };
+        assert!(!instance.is_null(), "{:?}", log.entries());
+        Fmu3 { instance, log }
     }
 
     /// A plain co-simulation instance of `M`.
