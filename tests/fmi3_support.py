@@ -1,0 +1,316 @@
+"""The packaged FMI 3.0 FMUs for the fmpy suite: unpacked once, instances with a recording logger,
+and the two masters the loop tests drive them with.
+
+`cargo xtask package-fmu` writes them into `target/fmu/fmi3/` beside the 2.0 ones. The FMI 3.0
+logger (`fmi3LogMessageCallback`) is not variadic, so unlike the 2.0 one each collector is its
+own ctypes callback and needs no router. Test modules import the fixtures by name.
+"""
+
+import threading
+from ctypes import byref, c_bool, c_double, c_uint
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from conftest import ESTIMATES, LAW_SIGNALS, LogRecord
+from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Warning
+
+PLAIN_IDS = ("HddPlant", "HddAdaptiveController", "HddPidController", "HddServoLoop")
+CLOCKED_IDS = ("HddAdaptiveControllerClocked", "HddPidControllerClocked")
+FMI3_IDS = PLAIN_IDS + CLOCKED_IDS
+# The clocks' value references as agreed for issue 19: `sample` = 37 (adaptive), 14 (PID).
+SAMPLE_CLOCK = {"HddAdaptiveControllerClocked": 37, "HddPidControllerClocked": 14}
+# The clock's interval, SPEC §5's sampling period.
+SAMPLE_PERIOD = 1e-4
+
+
+class Log3:
+    """The `logMessage` callback handed to fmi3Instantiate…; records (status, category, message)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.records = []
+
+    def __call__(self, environment, status, category, message):
+        record = LogRecord(
+            instance="",
+            status=status,
+            category=(category or b"").decode("utf-8", "replace"),
+            message=(message or b"").decode("utf-8", "replace"),
+        )
+        with self._lock:
+            self.records.append(record)
+
+    def at_least(self, status):
+        with self._lock:
+            return [r for r in self.records if r.status >= status]
+
+    def problems(self):
+        """Every warning or worse: a correct run logs none."""
+        return self.at_least(fmi3Warning)
+
+    def find(self, status, *fragments):
+        """Records of exactly `status` whose message contains every fragment (case-insensitive)."""
+        with self._lock:
+            records = list(self.records)
+        wanted = [f.lower() for f in fragments]
+        return [
+            r for r in records if r.status == status and all(f in r.message.lower() for f in wanted)
+        ]
+
+    def dump(self):
+        with self._lock:
+            return "\n".join(f"[{r.status}] {r.category}: {r.message}" for r in self.records)
+
+
+@dataclass
+class Fmu3:
+    """One packaged FMI 3.0 FMU, unpacked, its model description indexed by variable name."""
+
+    model_id: str
+    path: Path
+    unzipdir: Path = field(repr=False)
+    md: object = field(repr=False)
+    variables: dict = field(default_factory=dict, repr=False)
+
+    def vr(self, *names):
+        return [self.variables[n].valueReference for n in names]
+
+    def set(self, slave, **values):
+        """Sets variables by name through the setter of each one's declared type."""
+        for name, value in values.items():
+            variable = self.variables[name]
+            vr = [variable.valueReference]
+            if variable.type == "Boolean":
+                slave.setBoolean(vr, [bool(value)])
+            elif variable.type == "Int32":
+                slave.setInt32(vr, [int(value)])
+            elif variable.type == "UInt64":
+                slave.setUInt64(vr, [int(value)])
+            else:
+                slave.setFloat64(vr, [float(value)])
+
+    def initialize(self, slave, start_time=0.0, stop_time=None, **values):
+        """The given start values in Instantiated, then enter and exit Initialization Mode."""
+        self.set(slave, **values)
+        slave.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+        slave.exitInitializationMode()
+
+
+@pytest.fixture(scope="session")
+def fmus3(fmu_dir, tmp_path_factory):
+    """Every FMI 3.0 FMU, extracted once per session."""
+    directory = Path(fmu_dir) / "fmi3"
+    missing = [m for m in FMI3_IDS if not (directory / f"{m}.fmu").is_file()]
+    if missing:
+        pytest.fail(
+            f"FMI 3.0 FMUs missing from {directory}: {', '.join(missing)}; "
+            "run `cargo xtask package-fmu`",
+            pytrace=False,
+        )
+    out = {}
+    for model_id in FMI3_IDS:
+        path = directory / f"{model_id}.fmu"
+        unzipdir = Path(fmpy.extract(str(path), str(tmp_path_factory.mktemp(f"fmi3_{model_id}"))))
+        md = fmpy.read_model_description(str(unzipdir), validate=False)
+        out[model_id] = Fmu3(model_id, path, unzipdir, md, {v.name: v for v in md.modelVariables})
+    return out
+
+
+class Slave3Factory:
+    """FMU3Slave (or FMU3Model) instances with a Log3; frees whatever is left at teardown."""
+
+    def __init__(self):
+        self._live = []
+
+    def __call__(self, fmu, log, name=None, event_mode=False, logging_on=True,
+                 model_exchange=False):  # fmt: skip
+        interface = fmu.md.modelExchange if model_exchange else fmu.md.coSimulation
+        cls = FMU3Model if model_exchange else FMU3Slave
+        slave = cls(
+            guid=fmu.md.guid,
+            modelIdentifier=interface.modelIdentifier,
+            unzipDirectory=str(fmu.unzipdir),
+            instanceName=name or fmu.model_id,
+        )
+        try:
+            if model_exchange:
+                slave.instantiate(loggingOn=logging_on, logMessage=log)
+            else:
+                slave.instantiate(loggingOn=logging_on, eventModeUsed=event_mode, logMessage=log)
+        except Exception:
+            slave.freeLibrary()
+            raise
+        self._live.append(slave)
+        return slave
+
+    def close(self):
+        for slave in reversed(self._live):
+            slave.freeInstance()
+        self._live.clear()
+
+
+@pytest.fixture
+def make_slave3():
+    factory = Slave3Factory()
+    yield factory
+    factory.close()
+
+
+@pytest.fixture
+def log3():
+    return Log3()
+
+
+def refs(values):
+    return (c_uint * len(values))(*values)
+
+
+def doubles(n):
+    return (c_double * n)()
+
+
+class Ports:
+    """Fixed ctypes buffers for one FMU's Float64 variables, read and written by name through
+    fmpy's `fmi3GetFloat64`/`fmi3SetFloat64` (each raises on a status above Warning)."""
+
+    def __init__(self, fmu, slave, *names):
+        self.slave, self.c = slave, slave.component
+        self.n = len(names)
+        self.vr = refs(fmu.vr(*names))
+        self.values = doubles(self.n)
+
+    def get(self):
+        self.slave.fmi3GetFloat64(self.c, self.vr, self.n, self.values, self.n)
+        return tuple(self.values)
+
+    def set(self, *values):
+        for i, value in enumerate(values):
+            self.values[i] = value
+        self.slave.fmi3SetFloat64(self.c, self.vr, self.n, self.values, self.n)
+
+
+class Stepper:
+    """`fmi3DoStep` through fmpy with fixed out-arguments; says whether it returned early."""
+
+    def __init__(self, slave):
+        self.slave, self.c = slave, slave.component
+        self._flags = [c_bool() for _ in range(3)]
+        self._last = c_double()
+
+    def __call__(self, t, h):
+        event, terminate, early = self._flags
+        self.slave.fmi3DoStep(self.c, t, h, True, byref(event), byref(terminate), byref(early),
+                              byref(self._last))  # fmt: skip
+        assert not terminate.value, f"terminateSimulation at t = {t}"
+        return early.value
+
+
+def _trace(names, rows, e_all):
+    trace = {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
+    trace["e_all"] = np.array(e_all)
+    return trace
+
+
+def run_closed_loop3(plant, plant_slave, controller, controller_slave, step, steps, stride=1):
+    """The FMI 2.0 suite's master (conftest's `run_closed_loop`, Gauss–Seidel) with FMI 3.0's
+    calls: per point t_k = k·step the controller's estimates and the plant's x, v, z; x, v →
+    controller; controller doStep(t_k); its u, e, x_ref; u → plant; plant doStep(t_k). The same
+    {name: array} at every `stride`-th point plus `e_all`."""
+    estimates = ESTIMATES if "W_norm" in controller.variables else ()
+    plant_out = Ports(plant, plant_slave, "x", "v", "z")
+    plant_u = Ports(plant, plant_slave, "u")
+    measured = Ports(controller, controller_slave, "x", "v")
+    law = Ports(controller, controller_slave, *LAW_SIGNALS)
+    adapted = Ports(controller, controller_slave, *estimates) if estimates else None
+    step_plant, step_controller = Stepper(plant_slave), Stepper(controller_slave)
+    rows, e_all = [], []
+    for k in range(steps + 1):
+        t = k * step
+        est = adapted.get() if adapted else ()
+        x, v, z = plant_out.get()
+        measured.set(x, v)
+        assert not step_controller(t, step)
+        signals = law.get()
+        e_all.append(signals[1])
+        if k % stride == 0:
+            rows.append((t, x, v, z, *signals, *est))
+        if k < steps:
+            plant_u.set(signals[0])
+            assert not step_plant(t, step)
+    return _trace(("t", "x", "v", "z", *LAW_SIGNALS, *estimates), rows, e_all)
+
+
+PLANT_FIRST = "plant-first"
+CONTROLLER_FIRST = "controller-first"
+
+
+def run_clocked_loop(plant, plant_slave, controller, controller_slave, steps, stride=1,
+                     order=PLANT_FIRST, controller_steps=1):  # fmt: skip
+    """The plain plant and a clocked controller, the controller in Event Mode at each tick, as
+    the FMI 3.0.2 text lays it out: "fmi3EnterEventMode" when "an input Clock needs to be set"
+    (Co-Simulation, State: Step Mode); in Event Mode "fmi3SetClock" activates the clock, the
+    clocked variables are computed while it is active, and "each super-dense time instant
+    concludes with a call to fmi3UpdateDiscreteStates", which deactivates it; then
+    fmi3EnterStepMode (State: Event Mode). "During Step Mode, clocked variables can not be set
+    or get", so u, e, x_ref are read at the tick only.
+
+    The controller was instantiated with eventModeUsed = fmi3True and initialized, so it is in
+    Event Mode at t_0 (fmi3ExitInitializationMode with eventModeUsed = fmi3True: Event Mode).
+    Per tick t_k = k·T: (k > 0) enterEventMode; setClock(sample, active); the estimates; the
+    plant's x, v, z → the controller's x, v; its u, e, x_ref; updateDiscreteStates (which must
+    give the next tick as nextEventTime); enterStepMode. Between ticks the plant in one step of
+    T and the controller in `controller_steps` steps, in `order`. Returns what
+    `run_closed_loop3` does.
+    """
+    assert order in (PLANT_FIRST, CONTROLLER_FIRST), order
+    period = SAMPLE_PERIOD
+    estimates = ESTIMATES if "W_norm" in controller.variables else ()
+    clock_vr = refs(controller.vr("sample"))
+    active = (c_bool * 1)(True)
+    plant_out = Ports(plant, plant_slave, "x", "v", "z")
+    plant_u = Ports(plant, plant_slave, "u")
+    measured = Ports(controller, controller_slave, "x", "v")
+    law = Ports(controller, controller_slave, *LAW_SIGNALS)
+    adapted = Ports(controller, controller_slave, *estimates) if estimates else None
+    step_plant, step_controller = Stepper(plant_slave), Stepper(controller_slave)
+    c = controller_slave.component
+    flags = [c_bool() for _ in range(5)]
+    next_event = c_double()
+    rows, e_all = [], []
+    for k in range(steps + 1):
+        t = k * period
+        if k > 0:
+            controller_slave.fmi3EnterEventMode(c)
+        controller_slave.fmi3SetClock(c, clock_vr, 1, active)
+        est = adapted.get() if adapted else ()
+        x, v, z = plant_out.get()
+        measured.set(x, v)
+        signals = law.get()
+        controller_slave.fmi3UpdateDiscreteStates(c, *(byref(f) for f in flags), byref(next_event))
+        need_update, terminate, _, _, next_defined = (f.value for f in flags)
+        assert not need_update and not terminate, f"tick {k}"
+        assert next_defined and abs(next_event.value - (k + 1) * period) <= 1e-12, next_event.value
+        controller_slave.fmi3EnterStepMode(c)
+        e_all.append(signals[1])
+        if k % stride == 0:
+            rows.append((t, x, v, z, *signals, *est))
+        if k == steps:
+            break
+
+        def hold_controller():
+            h = period / controller_steps
+            for j in range(controller_steps):
+                assert not step_controller(t + j * h, h)
+
+        if order == PLANT_FIRST:
+            plant_u.set(signals[0])
+            assert not step_plant(t, period)
+            hold_controller()
+        else:
+            hold_controller()
+            plant_u.set(signals[0])
+            assert not step_plant(t, period)
+    return _trace(("t", "x", "v", "z", *LAW_SIGNALS, *estimates), rows, e_all)
