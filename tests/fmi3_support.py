@@ -14,8 +14,8 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from conftest import ESTIMATES, LAW_SIGNALS, LogRecord
-from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Warning
+from conftest import ESTIMATES, LAW_SIGNALS, LogCollector, LogRecord
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 PLAIN_IDS = ("HddPlant", "HddAdaptiveController", "HddPidController", "HddServoLoop")
 CLOCKED_IDS = ("HddAdaptiveControllerClocked", "HddPidControllerClocked")
@@ -27,42 +27,26 @@ SAMPLE_PERIOD = 1e-4
 
 
 class Log3:
-    """The `logMessage` callback handed to fmi3Instantiate…; records (status, category, message)."""
+    """The `logMessage` callback handed to fmi3Instantiate…; records (status, category, message)
+    and answers the 2.0 collector's queries (fmi3Warning is fmi2Warning, 1)."""
 
     def __init__(self):
         self._lock = threading.Lock()
         self.records = []
 
     def __call__(self, environment, status, category, message):
-        record = LogRecord(
+        self.append(LogRecord(
             instance="",
             status=status,
             category=(category or b"").decode("utf-8", "replace"),
             message=(message or b"").decode("utf-8", "replace"),
-        )
-        with self._lock:
-            self.records.append(record)
+        ))  # fmt: skip
 
-    def at_least(self, status):
-        with self._lock:
-            return [r for r in self.records if r.status >= status]
-
-    def problems(self):
-        """Every warning or worse: a correct run logs none."""
-        return self.at_least(fmi3Warning)
-
-    def find(self, status, *fragments):
-        """Records of exactly `status` whose message contains every fragment (case-insensitive)."""
-        with self._lock:
-            records = list(self.records)
-        wanted = [f.lower() for f in fragments]
-        return [
-            r for r in records if r.status == status and all(f in r.message.lower() for f in wanted)
-        ]
-
-    def dump(self):
-        with self._lock:
-            return "\n".join(f"[{r.status}] {r.category}: {r.message}" for r in self.records)
+    append = LogCollector.append
+    at_least = LogCollector.at_least
+    problems = LogCollector.problems
+    find = LogCollector.find
+    dump = LogCollector.dump
 
 
 @dataclass
@@ -208,10 +192,27 @@ class Stepper:
         return early.value
 
 
-def _trace(names, rows, e_all):
-    trace = {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
-    trace["e_all"] = np.array(e_all)
-    return trace
+class LoopPorts:
+    """The buffers and steppers of one plant ↔ controller loop, as both masters use them."""
+
+    def __init__(self, plant, plant_slave, controller, controller_slave):
+        self.estimates = ESTIMATES if "W_norm" in controller.variables else ()
+        self.plant_out = Ports(plant, plant_slave, "x", "v", "z")
+        self.plant_u = Ports(plant, plant_slave, "u")
+        self.measured = Ports(controller, controller_slave, "x", "v")
+        self.law = Ports(controller, controller_slave, *LAW_SIGNALS)
+        self.adapted = Ports(controller, controller_slave, *self.estimates)
+        self.step_plant, self.step_controller = Stepper(plant_slave), Stepper(controller_slave)
+
+    def read_estimates(self):
+        return self.adapted.get() if self.estimates else ()
+
+    def trace(self, rows, e_all):
+        """{name: array} of the recorded rows, and `e_all`."""
+        names = ("t", "x", "v", "z", *LAW_SIGNALS, *self.estimates)
+        trace = {n: np.array(c) for n, c in zip(names, zip(*rows, strict=True), strict=True)}
+        trace["e_all"] = np.array(e_all)
+        return trace
 
 
 def run_closed_loop3(plant, plant_slave, controller, controller_slave, step, steps, stride=1):
@@ -219,28 +220,22 @@ def run_closed_loop3(plant, plant_slave, controller, controller_slave, step, ste
     calls: per point t_k = k·step the controller's estimates and the plant's x, v, z; x, v →
     controller; controller doStep(t_k); its u, e, x_ref; u → plant; plant doStep(t_k). The same
     {name: array} at every `stride`-th point plus `e_all`."""
-    estimates = ESTIMATES if "W_norm" in controller.variables else ()
-    plant_out = Ports(plant, plant_slave, "x", "v", "z")
-    plant_u = Ports(plant, plant_slave, "u")
-    measured = Ports(controller, controller_slave, "x", "v")
-    law = Ports(controller, controller_slave, *LAW_SIGNALS)
-    adapted = Ports(controller, controller_slave, *estimates) if estimates else None
-    step_plant, step_controller = Stepper(plant_slave), Stepper(controller_slave)
+    io = LoopPorts(plant, plant_slave, controller, controller_slave)
     rows, e_all = [], []
     for k in range(steps + 1):
         t = k * step
-        est = adapted.get() if adapted else ()
-        x, v, z = plant_out.get()
-        measured.set(x, v)
-        assert not step_controller(t, step)
-        signals = law.get()
+        est = io.read_estimates()
+        x, v, z = io.plant_out.get()
+        io.measured.set(x, v)
+        assert not io.step_controller(t, step)
+        signals = io.law.get()
         e_all.append(signals[1])
         if k % stride == 0:
             rows.append((t, x, v, z, *signals, *est))
         if k < steps:
-            plant_u.set(signals[0])
-            assert not step_plant(t, step)
-    return _trace(("t", "x", "v", "z", *LAW_SIGNALS, *estimates), rows, e_all)
+            io.plant_u.set(signals[0])
+            assert not io.step_plant(t, step)
+    return io.trace(rows, e_all)
 
 
 PLANT_FIRST = "plant-first"
@@ -267,28 +262,32 @@ def run_clocked_loop(plant, plant_slave, controller, controller_slave, steps, st
     """
     assert order in (PLANT_FIRST, CONTROLLER_FIRST), order
     period = SAMPLE_PERIOD
-    estimates = ESTIMATES if "W_norm" in controller.variables else ()
+    io = LoopPorts(plant, plant_slave, controller, controller_slave)
     clock_vr = refs(controller.vr("sample"))
     active = (c_bool * 1)(True)
-    plant_out = Ports(plant, plant_slave, "x", "v", "z")
-    plant_u = Ports(plant, plant_slave, "u")
-    measured = Ports(controller, controller_slave, "x", "v")
-    law = Ports(controller, controller_slave, *LAW_SIGNALS)
-    adapted = Ports(controller, controller_slave, *estimates) if estimates else None
-    step_plant, step_controller = Stepper(plant_slave), Stepper(controller_slave)
     c = controller_slave.component
     flags = [c_bool() for _ in range(5)]
     next_event = c_double()
+
+    def hold_controller(t):
+        h = period / controller_steps
+        for j in range(controller_steps):
+            assert not io.step_controller(t + j * h, h)
+
+    def step_plant(t, u):
+        io.plant_u.set(u)
+        assert not io.step_plant(t, period)
+
     rows, e_all = [], []
     for k in range(steps + 1):
         t = k * period
         if k > 0:
             controller_slave.fmi3EnterEventMode(c)
         controller_slave.fmi3SetClock(c, clock_vr, 1, active)
-        est = adapted.get() if adapted else ()
-        x, v, z = plant_out.get()
-        measured.set(x, v)
-        signals = law.get()
+        est = io.read_estimates()
+        x, v, z = io.plant_out.get()
+        io.measured.set(x, v)
+        signals = io.law.get()
         controller_slave.fmi3UpdateDiscreteStates(c, *(byref(f) for f in flags), byref(next_event))
         need_update, terminate, _, _, next_defined = (f.value for f in flags)
         assert not need_update and not terminate, f"tick {k}"
@@ -299,18 +298,10 @@ def run_clocked_loop(plant, plant_slave, controller, controller_slave, steps, st
             rows.append((t, x, v, z, *signals, *est))
         if k == steps:
             break
-
-        def hold_controller():
-            h = period / controller_steps
-            for j in range(controller_steps):
-                assert not step_controller(t + j * h, h)
-
         if order == PLANT_FIRST:
-            plant_u.set(signals[0])
-            assert not step_plant(t, period)
-            hold_controller()
+            step_plant(t, signals[0])
+            hold_controller(t)
         else:
-            hold_controller()
-            plant_u.set(signals[0])
-            assert not step_plant(t, period)
-    return _trace(("t", "x", "v", "z", *LAW_SIGNALS, *estimates), rows, e_all)
+            hold_controller(t)
+            step_plant(t, signals[0])
+    return io.trace(rows, e_all)

@@ -29,15 +29,8 @@ from fmi3_support import (  # noqa: F401 (fmus3, log3 and make_slave3 are fixtur
     run_closed_loop3,
 )
 from fmpy.fmi3 import fmi3Error, fmi3IntervalUnchanged
+from test_closed_loop import ADAPTIVE, COMMON, STEP, STEPS, STRIDE, assert_matches_native
 
-STEP = 1e-4
-STEPS = 10000  # 1 s, the span of the native reference runs
-STRIDE = 10  # the native traces hold every 1 ms
-
-# Trace column ↔ FMU signal; xd is the controller's x_ref output (as in test_closed_loop.py).
-COMMON = {"x": "x", "z": "z", "xd": "x_ref", "e": "e", "u": "u"}
-ADAPTIVE = {**COMMON, "W_norm": "W_norm", "sigma_hat": "sigma_hat", "m_hat": "m_hat",
-            "phi_hat": "phi_hat"}  # fmt: skip
 # Each controller: its 2.0 identifier, its clocked one, its native trace and its columns.
 CONTROLLERS = {
     "adaptive": ("HddAdaptiveController", "HddAdaptiveControllerClocked", 1.0, ADAPTIVE),
@@ -62,19 +55,6 @@ def assert_same_bits(ours, theirs, what):
         )
 
 
-def assert_native(trace, native, columns, what):
-    """Every signal at every recorded point equal to the native trace's (the CSV's shortest
-    round-trip decimals read back: the native doubles themselves)."""
-    assert len(native["t"]) == STEPS // STRIDE + 1, "native trace must span 1 s at 1 ms"
-    np.testing.assert_allclose(trace["t"], native["t"], rtol=0, atol=1e-12)
-    for column, signal in columns.items():
-        diff = np.abs(trace[signal] - native[column])
-        worst = int(np.argmax(diff))
-        assert diff[worst] == 0.0, (
-            f"{what} {column}: |FMU − native| = {diff[worst]:.3e} at t = {native['t'][worst]}"
-        )
-
-
 def plain_loop3(fmus3, make_slave3, log3, controller_id):
     plant, controller = fmus3["HddPlant"], fmus3[controller_id]
     plant_slave = make_slave3(plant, log3, name="plant")
@@ -92,7 +72,7 @@ def test_plain_fmi3_loop_equals_the_fmi2_loop_and_native(
     fmi2 = closed_loop(plain, log, STEP, STEPS, STRIDE)
     fmi3 = plain_loop3(fmus3, make_slave3, log3, plain)
     assert_same_bits(fmi3, fmi2, f"{law}: FMI 3.0 vs FMI 2.0")
-    assert_native(fmi3, native_traces[native], columns, f"{law} FMI 3.0")
+    assert_matches_native(fmi3, native_traces[native], columns)
     assert fmi3["u"][0] == 50.0  # SPEC §6
     assert log3.problems() == [], log3.dump()
     assert log.problems() == [], log.dump()
@@ -135,7 +115,7 @@ def test_clocked_controller_in_event_mode_equals_native(
     _, clocked, native, columns = CONTROLLERS[law]
     trace, controller, slave = clocked_loop(fmus3, make_slave3, log3, clocked, order,
                                             controller_steps)  # fmt: skip
-    assert_native(trace, native_traces[native], columns, f"{clocked} {order}")
+    assert_matches_native(trace, native_traces[native], columns)
     assert trace["u"][0] == 50.0  # SPEC §6
     if law == "adaptive":
         # The weights array beside the norm, after the last tick: W is rbf_nodes × rbf_nodes.
