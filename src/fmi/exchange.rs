@@ -6,7 +6,7 @@
 //! instance's, so such a model's co-simulation behaves exactly as any other model's.
 
 use crate::fmi::error::FmiError;
-use crate::fmi::instance::{Component, Instance};
+use crate::fmi::instance::{Component, Instance, Lifecycle};
 use crate::fmi::model::{Causality, ModelError, ModelExchange, ValueReference};
 use crate::fmi::snapshot::Snapshot;
 use crate::fmi::state::{Interface, State};
@@ -29,6 +29,21 @@ impl<M: ModelExchange> ExchangeInstance<M> {
             inner = inner.with_snapshot_key(key);
         }
         Ok(Self { interface, inner })
+    }
+
+    /// Snapshots of this instance carry `key` (FMI 3.0 instances: a key of their own, so
+    /// that no 2.0 state restores into them, nor theirs into a 2.0 instance).
+    pub(crate) fn with_snapshot_key(mut self, key: String) -> Self {
+        self.inner = self.inner.with_snapshot_key(key);
+        self
+    }
+
+    pub(crate) fn inner(&self) -> &Instance<M> {
+        &self.inner
+    }
+
+    pub(crate) fn inner_mut(&mut self) -> &mut Instance<M> {
+        &mut self.inner
     }
 
     fn is_state(vr: ValueReference) -> bool {
@@ -135,12 +150,18 @@ impl<M: ModelExchange> ExchangeInstance<M> {
     }
 }
 
-impl<M: ModelExchange> Component for ExchangeInstance<M> {
+impl<M: ModelExchange> Lifecycle for ExchangeInstance<M> {
     #[inline(always)]
     fn state(&self) -> State {
         self.inner.state()
     }
 
+    fn force_state(&mut self, state: State) {
+        self.inner.force_state(state);
+    }
+}
+
+impl<M: ModelExchange> Component for ExchangeInstance<M> {
     fn time(&self) -> f64 {
         self.inner.time()
     }
