@@ -150,8 +150,8 @@ def test_clocked_fmu_refuses_instantiation_without_event_mode(fmus3, make_slave3
 # --- fmpy.simulate_fmu ------------------------------------------------------------------------
 
 SIMULATION = {"stop_time": 0.1, "step_size": STEP, "output_interval": 1e-3}
-# The plant alone is pushed by a constant force, so that it moves.
-START_VALUES = {"HddPlant": {"u": 1.0}}
+# The plant alone is pushed by a constant force above its stiction (fs = 1.5 N), so it slides.
+START_VALUES = {"HddPlant": {"u": 5.0}}
 
 
 def outputs_of(fmu2):
@@ -179,7 +179,7 @@ def test_simulate_fmu_runs_each_plain_fmi3_fmu_as_the_fmi2_one(fmus, fmus3, mode
     if "u" in output:
         assert fmi3["u"][0] == 50.0  # SPEC §6, the controllers and the loop alike
     if model_id == "HddPlant":
-        assert np.all(np.diff(fmi3["x"]) > 0), "u = 1 N pushes the actuator forward"
+        assert np.all(np.diff(fmi3["x"]) > 0), "u = 5 N pushes the actuator forward"
 
 
 def test_simulate_fmu_runs_the_fmi3_plant_as_model_exchange(fmus, fmus3):
