@@ -8,6 +8,7 @@
 #![allow(non_snake_case)]
 
 use crate::fmi::error::FmiError;
+use crate::fmi::exchange::check_length;
 use crate::fmi::exports::{array, array_mut, c_str, categories_named, target};
 use crate::fmi::handle::panic_message;
 use crate::fmi::logging::{Categories, Logger};
@@ -1199,7 +1200,7 @@ pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
     })
 }
 
-/// `fmi3GetVariableDependencies`: not provided, as [`fmi3GetNumberOfVariableDependencies`].
+/// `fmi3GetVariableDependencies`: not provided, as `fmi3GetNumberOfVariableDependencies`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1391,8 +1392,8 @@ pub unsafe extern "C" fn fmi3GetDirectionalDerivative(
                 array_mut(sensitivity, nSensitivity, "sensitivity")?,
             )
         };
-        same_length("seed", seed.len(), knowns.len())?;
-        same_length("sensitivity", sensitivity.len(), unknowns.len())?;
+        check_length("seed", seed.len(), knowns.len())?;
+        check_length("sensitivity", sensitivity.len(), unknowns.len())?;
         component
             .shared()
             .directional_derivative(unknowns, knowns, seed, sensitivity)
@@ -1550,7 +1551,7 @@ pub unsafe extern "C" fn fmi3GetShiftDecimal(
     })
 }
 
-/// `fmi3GetShiftFraction`: not provided, as [`fmi3GetIntervalFraction`].
+/// `fmi3GetShiftFraction`: not provided, as `fmi3GetIntervalFraction`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1593,7 +1594,7 @@ pub unsafe extern "C" fn fmi3SetIntervalDecimal(
     handle.call(Call3::SetIntervalDecimal, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetIntervalFraction`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetIntervalFraction`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1613,7 +1614,7 @@ pub unsafe extern "C" fn fmi3SetIntervalFraction(
     handle.call(Call3::SetIntervalFraction, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetShiftDecimal`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetShiftDecimal`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -1632,7 +1633,7 @@ pub unsafe extern "C" fn fmi3SetShiftDecimal(
     handle.call(Call3::SetShiftDecimal, |_, _| Err(CONSTANT_CLOCK))
 }
 
-/// `fmi3SetShiftFraction`: refused, as [`fmi3SetIntervalDecimal`].
+/// `fmi3SetShiftFraction`: refused, as `fmi3SetIntervalDecimal`.
 ///
 /// # Safety
 /// `instance` is NULL or a live instance.
@@ -2038,17 +2039,4 @@ pub unsafe extern "C" fn fmi3ActivateModelPartition(
             why: "Scheduled Execution (no <ScheduledExecution> element): there are no model partitions to activate",
         })
     })
-}
-
-/// An array whose length must be another's.
-fn same_length(argument: &'static str, given: usize, expected: usize) -> Result<(), FmiError> {
-    if given == expected {
-        Ok(())
-    } else {
-        Err(FmiError::ArrayLength {
-            argument,
-            given,
-            expected,
-        })
-    }
 }
