@@ -417,6 +417,8 @@ fn dependency_list(vrs: impl IntoIterator<Item = ValueReference>) -> String {
 /// `InitialUnknown`: every output that is not clocked and every state derivative, on the inputs
 /// among those and (conservatively) every parameter, all `initial="exact"` and so known during
 /// initialization. `EventIndicator`: each indicator's variable with the states it depends on.
+/// The tables do not say which unknowns depend on time itself (the controllers' internal
+/// reference, the plant's d(t)), so `time` is in no list.
 fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
     let exchange = fmu.exchange.as_ref();
     let output_states = |vr| exchange.map_or(&[][..], |e| e.output_states(vr));
