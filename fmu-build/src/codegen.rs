@@ -1,6 +1,7 @@
 //! `cargo xtask codegen [--check]`: the committed generated files, and their freshness tests.
 //!
-//! Generated: `modelDescription/<modelIdentifier>.xml` (from the variable tables) and
+//! Generated: `modelDescription/<modelIdentifier>.xml` (FMI 2.0) and
+//! `modelDescription/fmi3/<modelIdentifier>.xml` (FMI 3.0), from the variable tables, and
 //! `include/hdd_servo.h` (cbindgen over the `extern "C"` exports).
 
 use crate::error::{io, Error};
@@ -42,6 +43,7 @@ pub fn run(check: bool) -> Result<(), Error> {
 pub fn generated_files() -> Result<Vec<GeneratedFile>, Error> {
     let mut files: Vec<GeneratedFile> = models::all()
         .iter()
+        .chain(&models::fmi3())
         .map(|model| GeneratedFile {
             path: model_description_path(model),
             contents: model_description(model),
@@ -79,7 +81,10 @@ pub fn ensure_file(root: &Path, file: &GeneratedFile, mode: Mode) -> Result<bool
 }
 
 pub fn model_description_path(model: &FmuModel) -> PathBuf {
-    PathBuf::from(format!("modelDescription/{}.xml", model.identifier))
+    model
+        .standard
+        .description_dir()
+        .join(format!("{}.xml", model.identifier))
 }
 
 /// `modelDescription.xml` as committed and packaged (the generator writes the notice itself,
@@ -210,22 +215,29 @@ mod tests {
     }
 
     #[test]
-    fn header_declares_exactly_the_44_functions() {
+    fn header_declares_exactly_the_44_fmi2_and_75_fmi3_functions() {
         let header = header().unwrap();
         let declared: Vec<String> = header::prototypes(&header)
             .into_iter()
             .map(|p| p.name)
             .collect();
-        let expected: BTreeSet<&str> = all_functions().collect();
+        let expected: BTreeSet<&str> = all_functions().chain(crate::fmi3::ALL_FUNCTIONS).collect();
         let found: BTreeSet<&str> = declared.iter().map(String::as_str).collect();
-        assert_eq!(declared.len(), 44, "{declared:?}");
+        assert_eq!(declared.len(), 44 + 75, "{declared:?}");
         assert_eq!(found, expected);
-        // Self-contained: the only header it includes is the C library's <stddef.h>.
+        // Self-contained: the only headers it includes are the C library's.
         let includes: Vec<&str> = header
             .lines()
             .filter(|l| l.trim_start().starts_with("#include"))
             .collect();
-        assert_eq!(includes, ["#include <stddef.h>"]);
+        assert_eq!(
+            includes,
+            [
+                "#include <stddef.h>",
+                "#include <stdbool.h>",
+                "#include <stdint.h>"
+            ]
+        );
     }
 
     #[test]
@@ -243,8 +255,8 @@ mod tests {
         }
         assert_eq!(
             header.matches("@pre ").count(),
-            header::prototypes(&header).len() - 2,
-            "every function but the two version queries states its precondition"
+            header::prototypes(&header).len() - 3,
+            "every function but the three version queries states its precondition"
         );
     }
 }

@@ -13,6 +13,7 @@
 //! | Event Mode, `fmi3SetClock`, `fmi3UpdateDiscreteStates` | a clocked FMU's [`crate::fmi::model::Clocked`] hooks |
 //! | every other function of the header | exported; refused with `fmi3Error` and the reason where the capability is not declared |
 
+pub mod description;
 pub mod exports;
 pub mod instance;
 pub mod state;
