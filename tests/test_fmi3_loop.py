@@ -172,8 +172,9 @@ def test_simulate_fmu_runs_each_plain_fmi3_fmu_as_the_fmi2_one(fmus, fmus3, mode
     fmi3 = simulate(fmus3[model_id].path, model_id, output=output)
     fmi2 = simulate(fmus[model_id].path, model_id, output=output)
     assert len(fmi3) == round(SIMULATION["stop_time"] / SIMULATION["output_interval"]) + 1
-    assert_same_bits({n: fmi3[n] for n in ("time", *output)},
-                     {n: fmi2[n] for n in ("time", *output)}, f"simulate_fmu {model_id}")  # fmt: skip
+    columns = ("time", *output)
+    ours, theirs = ({n: run[n] for n in columns} for run in (fmi3, fmi2))
+    assert_same_bits(ours, theirs, f"simulate_fmu {model_id}")
     for name in output:
         assert np.all(np.isfinite(fmi3[name])), name
     if "u" in output:
