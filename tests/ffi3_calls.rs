@@ -675,3 +675,143 @@ fn the_weights_array_is_read_with_its_elements() {
         assert!(c.log.has_error("fmi3GetFloat64", "array `values` has"));
     }
 }
+
+/// The plant's co-simulation instance answers directional derivatives of its outputs with
+/// respect to its inputs, as its 2.0 one does; the controllers refuse them.
+#[test]
+fn co_simulation_directional_derivatives() {
+    let plant3 = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let plant2 = Fmu::product::<PlantFmu>("p2").initialized(0.0, None);
+    let outputs: Vec<u32> = PlantFmu::variables()
+        .iter()
+        .filter(|v| v.causality == hdd_servo_fmu::fmi::model::Causality::Output)
+        .map(|v| v.value_reference)
+        .collect();
+    let u = [vr::<PlantFmu>("u")];
+    let (mut s3, mut s2) = (vec![0.0; outputs.len()], vec![0.0; outputs.len()]);
+    // SAFETY: live instances and arrays of the lengths given.
+    unsafe {
+        assert_eq!(
+            fmi3GetDirectionalDerivative(
+                plant3.instance,
+                outputs.as_ptr(),
+                outputs.len(),
+                u.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                1,
+                s3.as_mut_ptr(),
+                s3.len()
+            ),
+            fmi3OK,
+            "{:?}",
+            plant3.log.entries()
+        );
+        assert_eq!(
+            fmi2::fmi2GetDirectionalDerivative(
+                plant2.c,
+                outputs.as_ptr(),
+                outputs.len(),
+                u.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                s2.as_mut_ptr()
+            ),
+            fmi2OK
+        );
+    }
+    assert_eq!(s3, s2);
+    let pid = Fmu3::plain::<PidFmu>().initialized(0.0);
+    let mut out = [0.0];
+    // SAFETY: a live instance and arrays of the lengths given.
+    let status = unsafe {
+        fmi3GetDirectionalDerivative(
+            pid.instance,
+            [vr::<PidFmu>("u")].as_ptr(),
+            1,
+            [vr::<PidFmu>("x")].as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            1,
+            out.as_mut_ptr(),
+            1,
+        )
+    };
+    assert_eq!(status, fmi3Error);
+    assert!(pid
+        .log
+        .has_error("fmi3GetDirectionalDerivative", "no directional derivatives"));
+}
+
+/// A panic is `fmi3Error` and poisons the instance: nothing reads its data until
+/// `fmi3Reset` replaces it.
+#[test]
+fn a_panic_poisons_the_fmi3_instance_until_a_reset() {
+    use common::{vr as test_vr, Ramp, TEST_REGISTRY};
+    let token = instantiation_token::<Ramp>();
+    let c = Fmu3::from_registry(TEST_REGISTRY, &token).initialized(0.0);
+    assert_eq!(c.set_i32(&[test_vr::PANIC_AT], &[1]), fmi3OK);
+    assert_eq!(c.step(0.0, 0.1).0, fmi3OK);
+    assert_eq!(c.step(0.1, 0.1).0, fmi3Error);
+    assert!(c
+        .log
+        .has_error("fmi3DoStep", "internal error (panic: test model panics"));
+    assert_eq!(c.get_f64(&[test_vr::X], 1).0, fmi3Error);
+    assert!(c.log.has_error("fmi3GetFloat64", "(state Poisoned)"));
+    // SAFETY: a live instance.
+    assert_eq!(unsafe { fmi3Reset(c.instance) }, fmi3OK);
+    let c = c.initialized(0.0);
+    assert_eq!(c.set_f64(&[test_vr::U], &[1.0]), fmi3OK);
+    assert_eq!(c.step(0.0, 0.5).0, fmi3OK);
+    assert_eq!(c.get_f64(&[test_vr::X], 1), (fmi3OK, vec![0.5]));
+}
+
+/// Issue 16 through 3.0: a step whose result would overflow is `fmi3Discard` and leaves the
+/// instance where it was; a read that would hand out a non-finite number is `fmi3Error`
+/// with NaN in the caller's array. Nothing non-finite leaves with `fmi3OK`.
+#[test]
+fn nothing_non_finite_leaves_with_fmi3_ok() {
+    // Logging on: a Discard is logged under logStatusDiscard only when it is enabled.
+    let flags = Flags {
+        logging_on: true,
+        ..Flags::PLAIN
+    };
+    let c = Fmu3::co_simulation(&instantiation_token::<AdaptiveFmu>(), flags).expect("instance");
+    assert_eq!(c.enter_init(0.0), fmi3OK);
+    for name in ["gamma", "k_sigma", "k_m"] {
+        assert_eq!(c.set_f64(&[vr::<AdaptiveFmu>(name)], &[1e49]), fmi3OK);
+    }
+    assert_eq!(c.exit_init(), fmi3OK);
+    let (x, v) = (vr::<AdaptiveFmu>("x"), vr::<AdaptiveFmu>("v"));
+    let outputs: Vec<u32> = AdaptiveFmu::variables()
+        .iter()
+        .filter(|r| r.causality == hdd_servo_fmu::fmi::model::Causality::Output)
+        .filter(|r| r.type_name() == "Real")
+        .map(|r| r.value_reference)
+        .collect();
+    let mut discarded = 0;
+    for big in [1e154, 1e200, 1e300] {
+        assert_eq!(c.set_f64(&[x, v], &[big, big]), fmi3OK);
+        let (read, values) = c.get_f64(&outputs, outputs.len());
+        assert!(
+            (read == fmi3OK && values.iter().all(|v| v.is_finite()))
+                || (read == fmi3Error && values.iter().all(|v| v.is_nan())),
+            "{big}: {read} {values:?}"
+        );
+        let (status, _, last) = c.step(0.0, H);
+        assert!(status == fmi3OK || status == fmi3Discard, "{big}: {status}");
+        if status == fmi3Discard {
+            discarded += 1;
+            assert_eq!(last, 0.0, "left where it was");
+            assert!(c.log.entries().iter().any(|e| e.status == fmi3Discard
+                && e.message.starts_with("fmi3DoStep: the step to t = ")));
+            if read == fmi3Error {
+                // The read's fmi3Error terminated the instance: nothing more to try.
+                break;
+            }
+        } else {
+            break;
+        }
+    }
+    assert!(discarded > 0, "{:?}", c.log.entries());
+}
