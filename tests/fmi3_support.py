@@ -43,6 +43,7 @@ class Log3:
         ))  # fmt: skip
 
     append = LogCollector.append
+    clear = LogCollector.clear
     at_least = LogCollector.at_least
     problems = LogCollector.problems
     find = LogCollector.find

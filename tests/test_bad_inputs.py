@@ -128,6 +128,25 @@ class Case:
         assert self.raw("fmi2DoStep", STEP, STEP, 1) == fmi2OK
 
 
+def assert_refused(row, code, expected, log):
+    """The row's call returned `expected` and logged, at that status, a message matching all
+    the row's regexes (shared with `test_bad_inputs_fmi3.py`)."""
+    assert code == expected, f"{row['function']} returned {code}, not {expected}; log:\n{log.dump()}"
+    patterns = row["log"]
+    matching = [
+        r for r in log.find(expected)
+        if all(re.search(p, r.message, re.IGNORECASE) for p in patterns)
+    ]  # fmt: skip
+    assert matching, f"no status-{expected} message matching {patterns}; log was:\n{log.dump()}"
+
+
+def assert_kept(name, before, after):
+    """A refused setter left the variable as it was (NaN stays NaN)."""
+    assert after == before or (after != after and before != before), (
+        f"`{name}` changed from {before} to {after}"
+    )
+
+
 @pytest.mark.parametrize("row, model_id", ROWS)
 def test_bad_input_is_refused_with_its_reason_and_loses_nothing(row, model_id, fmus, make_slave, log):
     fmu = fmus[model_id]
@@ -141,18 +160,9 @@ def test_bad_input_is_refused_with_its_reason_and_loses_nothing(row, model_id, f
     code = case.raw(row["function"], *args)
 
     expected = STATUSES[row["status"]]
-    assert code == expected, f"{row['function']} returned {code}, not {expected}; log:\n{log.dump()}"
-    patterns = row["log"]
-    matching = [
-        r for r in log.find(expected)
-        if all(re.search(p, r.message, re.IGNORECASE) for p in patterns)
-    ]  # fmt: skip
-    assert matching, f"no status-{expected} message matching {patterns}; log was:\n{log.dump()}"
+    assert_refused(row, code, expected, log)
     if before is not None:
-        after = case.value()
-        assert after == before or (after != after and before != before), (
-            f"`{case.named.name}` changed from {before} to {after}"
-        )
+        assert_kept(case.named.name, before, case.value())
     if state in ("Instantiated", "InitializationMode", "StepComplete"):
         log.clear()
         case.carries_on(state)
