@@ -13,7 +13,13 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// The fuzz targets, in the order they run.
-pub const TARGETS: [&str; 4] = ["fmi_calls", "me_calls", "state_bytes", "plant_numerics"];
+pub const TARGETS: [&str; 5] = [
+    "fmi_calls",
+    "fmi3_calls",
+    "me_calls",
+    "state_bytes",
+    "plant_numerics",
+];
 
 /// The cargo-fuzz release the command installs (pinned, so runs are reproducible).
 const CARGO_FUZZ_VERSION: &str = "0.13.1";

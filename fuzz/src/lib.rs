@@ -9,6 +9,7 @@
 #[path = "../../tests/common/mod.rs"]
 mod common;
 
+pub mod fmi3_calls;
 pub mod fmi_calls;
 pub mod me_calls;
 pub mod plant_numerics;

@@ -29,6 +29,11 @@ fn fmi_calls_corpus() {
 }
 
 #[test]
+fn fmi3_calls_corpus() {
+    replay("fmi3_calls", hdd_servo_fmu_fuzz::fmi3_calls::run);
+}
+
+#[test]
 fn me_calls_corpus() {
     replay("me_calls", hdd_servo_fmu_fuzz::me_calls::run);
 }

@@ -1,0 +1,179 @@
+//! Hand-written FMI 3.0 sequences through the `fmi3_calls` harness: each entry driven into
+//! the modes random bytes rarely reach (Step Mode past a tick, Continuous-Time Mode with
+//! states set), with the values that break arithmetic and calls the state forbids, so that
+//! the harness's invariants are checked there on every `cargo xtask test`.
+
+use hdd_servo_fmu_fuzz::fmi3_calls::{execute, Arrays, Entry, Input, Op, Shadow};
+use hdd_servo_fmu_fuzz::fmi_calls::Ref;
+use hdd_servo_fmu_fuzz::Real;
+
+fn init() -> Vec<Op> {
+    vec![
+        Op::EnterInit {
+            tolerance: None,
+            start: Real::Zero,
+            stop: None,
+        },
+        Op::ExitInit,
+    ]
+}
+
+/// A step of 1e-4 from the instance's time (the sampling period; `Small(n)` is n/256).
+fn step() -> Op {
+    Op::DoStep {
+        h: Real::Bits(1e-4f64.to_bits()),
+        now: true,
+    }
+}
+
+fn bad_values() -> Op {
+    Op::SetFloat64 {
+        refs: vec![Ref::Known(0), Ref::Known(1), Ref::Raw(987_654)],
+        values: vec![Real::Nan, Real::PosInf, Real::Denormal(3)],
+        arrays: Arrays::Valid,
+    }
+}
+
+fn run(entry: Entry, event_mode_used: bool, ops: Vec<Op>) -> Vec<Shadow> {
+    execute(&Input {
+        entry,
+        event_mode_used,
+        early_return_allowed: false,
+        ops,
+    })
+}
+
+#[test]
+fn plain_co_simulation_steps_refuses_and_terminates_on_error() {
+    for entry in [Entry::Plant, Entry::Adaptive, Entry::Pid, Entry::Loop] {
+        let mut ops = vec![
+            step(),
+            Op::SetClock {
+                active: true,
+                raw: None,
+            },
+        ];
+        ops.extend(init());
+        ops.extend([
+            step(),
+            Op::GetOutputs,
+            step(),
+            Op::EnterEventMode,
+            Op::Reset,
+        ]);
+        ops.extend(init());
+        ops.extend([step(), bad_values(), step(), Op::Reset, Op::Adjoint]);
+        let visited = run(entry, false, ops);
+        assert!(visited.contains(&Shadow::Step), "{entry:?}: {visited:?}");
+        assert!(
+            visited.contains(&Shadow::Terminated),
+            "{entry:?}: {visited:?}"
+        );
+        assert_eq!(visited.last(), Some(&Shadow::Terminated), "{entry:?}");
+    }
+}
+
+#[test]
+fn clocked_co_simulation_ticks_and_refuses_a_step_past_the_tick() {
+    for entry in [Entry::AdaptiveClocked, Entry::PidClocked] {
+        // Without Event Mode the instantiation is refused (the harness checks it).
+        assert!(run(entry, false, vec![Op::ExitInit]).is_empty());
+        let mut ops = init();
+        ops.extend([
+            Op::GetClock,
+            Op::SetClock {
+                active: true,
+                raw: None,
+            },
+            Op::GetOutputs,
+            Op::Update,
+            Op::EnterStepMode,
+            step(),
+            Op::SetClock {
+                active: true,
+                raw: None,
+            },
+            Op::EnterEventMode,
+            Op::SetClock {
+                active: true,
+                raw: None,
+            },
+            Op::Update,
+            Op::EnterStepMode,
+            // From the tick, a step of 2e-4 passes the next one: refused.
+            Op::DoStep {
+                h: Real::Bits(2e-4f64.to_bits()),
+                now: true,
+            },
+            step(),
+        ]);
+        let visited = run(entry, true, ops);
+        for state in [Shadow::Event, Shadow::Step, Shadow::Terminated] {
+            assert!(visited.contains(&state), "{entry:?}: {visited:?}");
+        }
+    }
+}
+
+#[test]
+fn model_exchange_integrates_with_bad_states_and_configuration_is_refused() {
+    let mut ops = vec![Op::EnterConfiguration, Op::Reset, Op::GetDerivatives];
+    ops.extend(init());
+    ops.extend([
+        Op::Update,
+        Op::EnterContinuousTime,
+        Op::SetTime { t: Real::Small(1) },
+        Op::SetStates {
+            x: vec![Real::Small(3), Real::Zero, Real::Denormal(1)],
+            short: false,
+        },
+        Op::GetDerivatives,
+        Op::CompletedIntegratorStep,
+        Op::GetOutputs,
+        Op::EnterEventMode,
+        Op::EnterContinuousTime,
+        Op::SetStates {
+            x: vec![Real::Nan, Real::Huge(true), Real::NegInf],
+            short: false,
+        },
+        Op::GetDerivatives,
+        Op::DoStep {
+            h: Real::Small(1),
+            now: true,
+        },
+    ]);
+    let visited = run(Entry::PlantModelExchange, false, ops);
+    for state in [Shadow::Event, Shadow::ContinuousTime, Shadow::Terminated] {
+        assert!(visited.contains(&state), "{visited:?}");
+    }
+}
+
+#[test]
+fn structural_parameter_is_set_in_configuration_mode_only() {
+    let mut ops = vec![
+        Op::SetUInt64 {
+            r: Ref::Known(0),
+            value: 7,
+        },
+        Op::Reset,
+        Op::EnterConfiguration,
+        Op::SetUInt64 {
+            r: Ref::Known(0),
+            value: 7,
+        },
+        Op::GetUInt64 { r: Ref::Raw(23) },
+        Op::ExitConfiguration,
+    ];
+    ops.extend(init());
+    ops.extend([
+        step(),
+        Op::GetFloat64 {
+            refs: vec![Ref::Raw(36)],
+            arrays: Arrays::Short,
+        },
+        Op::GetOutputs,
+    ]);
+    let visited = run(Entry::Adaptive, false, ops);
+    for state in [Shadow::Configuration, Shadow::Initialization, Shadow::Step] {
+        assert!(visited.contains(&state), "{visited:?}");
+    }
+}
