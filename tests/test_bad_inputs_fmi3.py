@@ -258,3 +258,27 @@ def test_a_clocked_fmu_refuses_to_run_without_event_mode(model_id, fmus3, make_s
     row = {"function": "fmi3DoStep"}
     instance_for(fmus3[model_id], row, False, make_slave3, log3).carries_on()
     assert log3.at_least(fmi3Warning) == [], log3.dump()
+
+
+def test_model_exchange_discards_states_outside_the_domain(fmus3, make_slave3, log3):
+    # FMI 3.0.2 §2.2.3: fmi3Discard when a function is evaluated outside its domain (the solver
+    # retries with a smaller step); not an error, so the instance stays in Continuous-Time Mode
+    # and evaluates again once the states are back in range.
+    fmu = fmus3["HddPlant"]
+    case = instance_for(fmu, {"function": "fmi3GetContinuousStateDerivatives"}, True, make_slave3,
+                        log3)  # fmt: skip
+    case.enter("ContinuousTimeMode")
+    n = fmu.md.numberOfContinuousStates
+    good = (c_double * n)()
+    case.ok("fmi3GetContinuousStates", good, n)
+    case.ok("fmi3SetContinuousStates", (c_double * n)(*([1e300] * n)), n)
+    log3.clear()
+    code = case.raw("fmi3GetContinuousStateDerivatives", (c_double * n)(), n)
+    assert code == fmi3Discard, f"returned {code}; log:\n{log3.dump()}"
+    assert log3.find(fmi3Discard, "fmi3GetContinuousStateDerivatives"), log3.dump()
+    log3.clear()
+    case.ok("fmi3SetContinuousStates", good, n)
+    derivatives = (c_double * n)()
+    case.ok("fmi3GetContinuousStateDerivatives", derivatives, n)
+    assert all(d == d and abs(d) < float("inf") for d in derivatives), list(derivatives)
+    assert log3.at_least(fmi3Warning) == [], log3.dump()
