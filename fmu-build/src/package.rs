@@ -40,7 +40,7 @@ pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
 /// Builds the portable cdylib for `platforms` (installing the toolchain and the Rust targets on
 /// first use), refuses any binary that would not load on its platform's baseline with only the
 /// system's libraries, and writes every FMU and the SSP into `target/fmu/`, and the FMI 3.0
-/// FMUs (the same binaries under the 3.0 platform folders) into `target/fmu/fmi3/`.
+/// FMUs (the same binaries under the 3.0 platform folders) and their SSP into `target/fmu/fmi3/`.
 pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Error> {
     let toolchain = toolchain::ensure()?;
     let built = toolchain.build(platforms)?;
@@ -63,6 +63,7 @@ pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Err
         &licenses,
     )?);
     crate::ssp::write_ssp(&out_dir)?;
+    crate::ssp::write_fmi3_ssp(&fmi3_dir())?;
     Ok(written)
 }
 

@@ -17,6 +17,12 @@
 //! A tool that turns the system into one FMU (FMU Manipulation Toolbox's `fmucontainer`) then
 //! finds every port wired, and its FMU has the loop's signals as outputs and the open inputs as
 //! inputs. fmpy reads either.
+//!
+//! `target/fmu/fmi3/HddServoLoop.ssp` is the loop alone again, over the plain FMI 3.0 plant and
+//! controller FMUs (SSP 1.0 names both versions' FMUs `application/x-fmu-sharedlibrary`). Its
+//! components leave out what FMI 3.0 has and SSP 1.0 cannot drive: the structural parameter
+//! `rbf_nodes` (settable in Configuration Mode only, which an SSP engine never enters; it keeps
+//! its start value, the paper's 5) and the array `W` (SSP 1.0 connectors are scalars).
 
 use crate::error::{io, Error};
 use crate::workspace::relative;
@@ -41,6 +47,15 @@ pub const PLANT: &str = "plant";
 pub const CONTROLLER: &str = "controller";
 /// Where the SSD points for the parameter set (relative to the SSD, as SSP 1.0 requires).
 pub const PARAMETER_SET_SOURCE: &str = "resources/PaperExperiment.ssv";
+
+/// Which FMI version's FMUs a system is built over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FmiVersion {
+    /// The FMI 2.0 FMUs in `target/fmu/`.
+    V2,
+    /// The plain FMI 3.0 FMUs in `target/fmu/fmi3/`.
+    V3,
+}
 
 /// The loop's wiring (SPEC §4) as `(start element, output, end element, input)`: the
 /// controller's force drives the plant, the plant's position and velocity are measured.
@@ -339,9 +354,18 @@ fn parameter_value<M>(element: &str, variable: &Variable<M>, model: &M) -> Optio
     })
 }
 
-fn part<M: Model>(name: &'static str) -> Part {
+/// Whether `variable` is part of the component's interface in `version`'s FMU: FMI 3.0 makes
+/// the structural parameters settable in Configuration Mode only, which SSP 1.0 has no step for.
+fn in_interface<M: Model>(variable: &Variable<M>, version: FmiVersion) -> bool {
+    version == FmiVersion::V2 || !M::STRUCTURAL_PARAMETERS.contains(&variable.value_reference)
+}
+
+fn part<M: Model>(name: &'static str, version: FmiVersion) -> Part {
     let model = M::new();
-    let variables = M::variables();
+    let variables: Vec<&Variable<M>> = M::variables()
+        .iter()
+        .filter(|v| in_interface(v, version))
+        .collect();
     Part {
         component: Component {
             name,
@@ -350,7 +374,7 @@ fn part<M: Model>(name: &'static str) -> Part {
             source: resource(M::MODEL_IDENTIFIER),
             implementation: "CoSimulation",
             connectors: Connectors {
-                connectors: variables.iter().filter_map(connector).collect(),
+                connectors: variables.iter().filter_map(|v| connector(v)).collect(),
             },
         },
         parameters: variables
@@ -366,8 +390,11 @@ fn resource(identifier: &str) -> String {
     format!("resources/{identifier}.fmu")
 }
 
-fn parts() -> [Part; 2] {
-    [part::<PlantFmu>(PLANT), part::<AdaptiveFmu>(CONTROLLER)]
+fn parts(version: FmiVersion) -> [Part; 2] {
+    [
+        part::<PlantFmu>(PLANT, version),
+        part::<AdaptiveFmu>(CONTROLLER, version),
+    ]
 }
 
 /// The units the given Real connectors use, in the order of [`UNITS`].
@@ -515,15 +542,24 @@ fn system_structure(mut parts: [Component; 2], ports: bool) -> SystemStructureDe
     }
 }
 
-fn parameter_set(parameters: Vec<Parameter>) -> ParameterSet {
+fn parameter_set(parameters: Vec<Parameter>, version: FmiVersion) -> ParameterSet {
     let units = units(parameters.iter().map(parameter_unit));
     ParameterSet {
         ssv_namespace: SSV_NAMESPACE,
         ssc_namespace: SSC_NAMESPACE,
         version: "1.0",
         name: "PaperExperiment",
-        description: "Every Real and Integer parameter of the plant and the adaptive controller \
-                      at its paper value (SPEC sections 1 and 2)",
+        description: match version {
+            FmiVersion::V2 => {
+                "Every Real and Integer parameter of the plant and the adaptive controller at \
+                 its paper value (SPEC sections 1 and 2)"
+            }
+            FmiVersion::V3 => {
+                "Every Float64 parameter of the plant and the adaptive controller at its paper \
+                 value (SPEC sections 1 and 2); the structural parameter rbf_nodes keeps its \
+                 start value, the paper's"
+            }
+        },
         generation_tool: generation_tool(),
         parameters: Parameters { parameters },
         units,
@@ -545,28 +581,32 @@ fn to_xml(document: &impl Serialize) -> String {
     xml
 }
 
-/// The loop's `SystemStructure.ssd`, the one with the system's ports, the parameter set, and
-/// the model identifiers of the components.
-fn documents() -> (String, String, String, [&'static str; 2]) {
-    let ssd = |ports| {
-        let [plant, controller] = parts();
-        to_xml(&system_structure(
-            [plant.component, controller.component],
-            ports,
-        ))
-    };
-    let [plant, controller] = parts();
+/// The SSD of `version`'s loop, with the system's ports or without.
+fn ssd(version: FmiVersion, ports: bool) -> String {
+    let [plant, controller] = parts(version);
+    to_xml(&system_structure(
+        [plant.component, controller.component],
+        ports,
+    ))
+}
+
+/// The parameter set of `version`'s components and the model identifiers of the components.
+fn parameter_set_and_identifiers(version: FmiVersion) -> (String, [&'static str; 2]) {
+    let [plant, controller] = parts(version);
     let identifiers = [plant.identifier, controller.identifier];
     let mut parameters = plant.parameters;
     parameters.extend(controller.parameters);
-    let ssv = to_xml(&parameter_set(parameters));
-    (ssd(false), ssd(true), ssv, identifiers)
+    (to_xml(&parameter_set(parameters, version)), identifiers)
 }
 
-/// Writes `<fmu_dir>/HddServoLoop.ssp` and `HddServoLoopPorts.ssp` around the FMUs already
-/// packaged there; prints them. Returns the paths in that order.
-pub fn write_ssp(fmu_dir: &Path) -> Result<[PathBuf; 2], Error> {
-    let (ssd, ports_ssd, ssv, identifiers) = documents();
+/// Writes `<fmu_dir>/<stem>.ssp` for each `(stem, ssd)` around `version`'s FMUs already
+/// packaged in `fmu_dir`; prints them. Returns the paths in that order.
+fn write_archives<const N: usize>(
+    fmu_dir: &Path,
+    version: FmiVersion,
+    systems: [(&str, String); N],
+) -> Result<[PathBuf; N], Error> {
+    let (ssv, identifiers) = parameter_set_and_identifiers(version);
     let mut resources = vec![(PARAMETER_SET_SOURCE.to_owned(), ssv.into_bytes())];
     for identifier in identifiers {
         let fmu = fmu_dir.join(format!("{identifier}.fmu"));
@@ -575,21 +615,46 @@ pub fn write_ssp(fmu_dir: &Path) -> Result<[PathBuf; 2], Error> {
         }
         resources.push((resource(identifier), fs::read(&fmu).map_err(io(&fmu))?));
     }
-    let write = |stem: &str, ssd: String| -> Result<PathBuf, Error> {
+    let mut written = Vec::with_capacity(N);
+    for (stem, ssd) in systems {
         let path = fmu_dir.join(format!("{stem}.ssp"));
         let mut entries = vec![("SystemStructure.ssd".to_owned(), ssd.into_bytes())];
         entries.extend(resources.iter().cloned());
         write_archive(&path, &entries)?;
         let size = fs::metadata(&path).map_err(io(&path))?.len();
         println!(
-            "{stem}: wrote {} ({size} bytes, {} + {})",
+            "{stem}: wrote {} ({size} bytes, {} + {}, FMI {version:?})",
             relative(&path).display(),
             identifiers[0],
             identifiers[1]
         );
-        Ok(path)
-    };
-    Ok([write(SYSTEM_NAME, ssd)?, write(PORTS_ARCHIVE, ports_ssd)?])
+        written.push(path);
+    }
+    Ok(written
+        .try_into()
+        .expect("one path per system written above"))
+}
+
+/// Writes `<fmu_dir>/HddServoLoop.ssp` and `HddServoLoopPorts.ssp` around the FMI 2.0 FMUs
+/// already packaged there; prints them. Returns the paths in that order.
+pub fn write_ssp(fmu_dir: &Path) -> Result<[PathBuf; 2], Error> {
+    let version = FmiVersion::V2;
+    write_archives(
+        fmu_dir,
+        version,
+        [
+            (SYSTEM_NAME, ssd(version, false)),
+            (PORTS_ARCHIVE, ssd(version, true)),
+        ],
+    )
+}
+
+/// Writes `<fmi3_dir>/HddServoLoop.ssp`, the loop alone over the plain FMI 3.0 FMUs already
+/// packaged there; prints it and returns its path.
+pub fn write_fmi3_ssp(fmi3_dir: &Path) -> Result<PathBuf, Error> {
+    let version = FmiVersion::V3;
+    let [path] = write_archives(fmi3_dir, version, [(SYSTEM_NAME, ssd(version, false))])?;
+    Ok(path)
 }
 
 /// Writes the archive next to `path` first, so a failure never leaves a truncated SSP.
@@ -664,7 +729,7 @@ mod tests {
 
     #[test]
     fn the_system_drives_every_input_once_and_exposes_every_output() {
-        let [plant, controller] = parts();
+        let [plant, controller] = parts(FmiVersion::V2);
         let components = [plant.component, controller.component];
         let (system, connections) = system_ports(&components);
         let kinds = |kind: &str| -> Vec<&str> {
@@ -745,7 +810,7 @@ mod tests {
 
     #[test]
     fn connectors_and_parameters_follow_the_variable_tables() {
-        let [plant, controller] = parts();
+        let [plant, controller] = parts(FmiVersion::V2);
         let names = |p: &Part, kind: &str| -> Vec<&str> {
             p.component
                 .connectors
@@ -781,6 +846,163 @@ mod tests {
         );
         assert_eq!(value(&plant, "plant.sigma0").as_deref(), Some("100000.0"));
         assert_eq!(value(&controller, "controller.external_reference"), None);
+    }
+
+    /// The scalar `(name, type element, causality)` of every variable line in a 3.0
+    /// description; an array (its line opens a `<Dimension>` element) is no scalar.
+    fn fmi3_scalars(xml: &str) -> Vec<(String, String, String)> {
+        let attribute = |line: &str, name: &str| {
+            let start = line.find(&format!(" {name}=\""))? + name.len() + 3;
+            Some(line[start..][..line[start..].find('"')?].to_owned())
+        };
+        xml.lines()
+            .map(str::trim)
+            .filter(|l| l.ends_with("/>") && l.contains(" valueReference="))
+            .filter_map(|l| {
+                let element = l[1..].split(' ').next()?.to_owned();
+                Some((attribute(l, "name")?, element, attribute(l, "causality")?))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fmi3_connectors_are_the_fmi3_descriptions_scalar_interface() {
+        use hdd_servo_fmu::fmi3::description::{
+            model_description_xml, model_description_xml_with_exchange,
+        };
+        let [plant, controller] = parts(FmiVersion::V3);
+        let descriptions = [
+            (plant, model_description_xml_with_exchange::<PlantFmu>()),
+            (controller, model_description_xml::<AdaptiveFmu>()),
+        ];
+        for (part, xml) in &descriptions {
+            let element = |t: ConnectorType| match t {
+                ConnectorType::Real { .. } => "Float64",
+                ConnectorType::Integer {} => "Int32",
+                ConnectorType::Boolean {} => "Boolean",
+            };
+            let mut connectors: Vec<(String, String, String)> = part
+                .component
+                .connectors
+                .connectors
+                .iter()
+                .map(|c| (c.name.into(), element(c.value_type).into(), c.kind.into()))
+                .collect();
+            // Every input, output and parameter is a connector; the independent `time`, the
+            // structural parameters and the arrays are not (SSP 1.0 cannot drive them).
+            let mut interface: Vec<_> = fmi3_scalars(xml)
+                .into_iter()
+                .filter(|(_, _, c)| ["input", "output", "parameter"].contains(&c.as_str()))
+                .collect();
+            connectors.sort();
+            interface.sort();
+            assert_eq!(connectors, interface, "{}", part.component.name);
+        }
+        // The controller's 3.0 description has what its connectors leave out.
+        let controller_xml = &descriptions[1].1;
+        assert!(fmi3_scalars(controller_xml).contains(&(
+            "rbf_nodes".into(),
+            "UInt64".into(),
+            "structuralParameter".into()
+        )));
+        assert!(controller_xml.contains(r#"<Float64 name="W" valueReference="36""#));
+        assert!(!descriptions[1]
+            .0
+            .parameters
+            .iter()
+            .any(|p| p.name == "controller.rbf_nodes"));
+    }
+
+    #[test]
+    fn fmi3_loop_is_the_fmi2_loop_without_the_structural_parameter() {
+        let names = |version| {
+            let [plant, controller] = parts(version);
+            let connectors = [&plant, &controller]
+                .iter()
+                .flat_map(|p| {
+                    let element = p.component.name;
+                    p.component
+                        .connectors
+                        .connectors
+                        .iter()
+                        .map(move |c| format!("{element}.{}", c.name))
+                })
+                .collect::<Vec<_>>();
+            let mut parameters = plant.parameters;
+            parameters.extend(controller.parameters);
+            let parameters: Vec<String> = parameters.into_iter().map(|p| p.name).collect();
+            (connectors, parameters)
+        };
+        let (mut connectors2, mut parameters2) = names(FmiVersion::V2);
+        let (connectors3, parameters3) = names(FmiVersion::V3);
+        connectors2.retain(|n| n != "controller.rbf_nodes");
+        parameters2.retain(|n| n != "controller.rbf_nodes");
+        assert_eq!(connectors3, connectors2);
+        assert_eq!(parameters3, parameters2);
+        assert_eq!(
+            parameters3.len(),
+            13 + 21,
+            "the Float64 parameters of the 3.0 descriptions"
+        );
+        // The same wiring, every connection's ends in the 3.0 interface.
+        let ssd3 = ssd(FmiVersion::V3, false);
+        for (start, output, end, input) in CONNECTIONS {
+            let line = format!(
+                r#"<ssd:Connection startElement="{start}" startConnector="{output}" endElement="{end}" endConnector="{input}"/>"#
+            );
+            assert!(ssd3.contains(&line), "{line}");
+            assert!(connectors3.contains(&format!("{start}.{output}")));
+            assert!(connectors3.contains(&format!("{end}.{input}")));
+        }
+        assert_eq!(ssd3.matches("<ssd:Connection ").count(), CONNECTIONS.len());
+    }
+
+    #[test]
+    fn fmi3_archive_holds_the_loop_over_the_fmi3_fmus() {
+        let dir = std::env::temp_dir().join(format!("ssp3-test-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        for id in ["HddPlant", "HddAdaptiveController"] {
+            fs::write(dir.join(format!("{id}.fmu")), format!("fmi3 {id}")).unwrap();
+        }
+        let path = write_fmi3_ssp(&dir).unwrap();
+        assert_eq!(path, dir.join("HddServoLoop.ssp"));
+        assert!(!dir.join("HddServoLoopPorts.ssp").exists());
+        let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
+        let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
+        names.sort();
+        assert_eq!(
+            names,
+            [
+                "SystemStructure.ssd",
+                "resources/HddAdaptiveController.fmu",
+                "resources/HddPlant.fmu",
+                "resources/PaperExperiment.ssv"
+            ]
+        );
+        let mut read = |name: &str| {
+            let mut text = String::new();
+            archive
+                .by_name(name)
+                .unwrap()
+                .read_to_string(&mut text)
+                .unwrap();
+            text
+        };
+        assert_eq!(read("resources/HddPlant.fmu"), "fmi3 HddPlant");
+        let ssd = read("SystemStructure.ssd");
+        assert_eq!(ssd, super::ssd(FmiVersion::V3, false));
+        assert!(ssd.contains(r#"type="application/x-fmu-sharedlibrary""#));
+        assert!(!ssd.contains(r#"name="rbf_nodes""#));
+        let ssv = read(PARAMETER_SET_SOURCE);
+        assert!(ssv.contains(r#"<ssv:Parameter name="controller.lambda""#));
+        assert!(!ssv.contains("controller.rbf_nodes"));
+
+        fs::remove_file(dir.join("HddAdaptiveController.fmu")).unwrap();
+        assert!(matches!(
+            write_fmi3_ssp(&dir),
+            Err(Error::MissingArtifact { path }) if path.ends_with("HddAdaptiveController.fmu")
+        ));
+        fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
