@@ -688,6 +688,7 @@ fn write_archive(path: &Path, entries: &[(String, Vec<u8>)]) -> Result<(), Error
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeMap;
     use std::io::Read;
     use zip::ZipArchive;
 
@@ -957,21 +958,30 @@ mod tests {
         assert_eq!(ssd3.matches("<ssd:Connection ").count(), CONNECTIONS.len());
     }
 
-    #[test]
-    fn fmi3_archive_holds_the_loop_over_the_fmi3_fmus() {
-        let dir = std::env::temp_dir().join(format!("ssp3-test-{}", std::process::id()));
+    /// A fresh directory `<stem>-<pid>` in the temp dir with a stand-in `<id>.fmu` (the text
+    /// `<content> <id>`) for the plant and the controller.
+    fn stand_in_fmus(stem: &str, content: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("{stem}-{}", std::process::id()));
         fs::create_dir_all(&dir).unwrap();
         for id in ["HddPlant", "HddAdaptiveController"] {
-            fs::write(dir.join(format!("{id}.fmu")), format!("fmi3 {id}")).unwrap();
+            fs::write(dir.join(format!("{id}.fmu")), format!("{content} {id}")).unwrap();
         }
-        let path = write_fmi3_ssp(&dir).unwrap();
-        assert_eq!(path, dir.join("HddServoLoop.ssp"));
-        assert!(!dir.join("HddServoLoopPorts.ssp").exists());
-        let mut archive = ZipArchive::new(File::open(&path).unwrap()).unwrap();
-        let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
-        names.sort();
+        dir
+    }
+
+    /// The archive's entries as text (the stand-in FMUs are text), after checking that they
+    /// are the system, the parameter set and both FMUs.
+    fn entries(path: &Path) -> BTreeMap<String, String> {
+        let mut archive = ZipArchive::new(File::open(path).unwrap()).unwrap();
+        let mut entries = BTreeMap::new();
+        for i in 0..archive.len() {
+            let mut entry = archive.by_index(i).unwrap();
+            let mut text = String::new();
+            entry.read_to_string(&mut text).unwrap();
+            entries.insert(entry.name().to_owned(), text);
+        }
         assert_eq!(
-            names,
+            entries.keys().collect::<Vec<_>>(),
             [
                 "SystemStructure.ssd",
                 "resources/HddAdaptiveController.fmu",
@@ -979,15 +989,17 @@ mod tests {
                 "resources/PaperExperiment.ssv"
             ]
         );
-        let mut read = |name: &str| {
-            let mut text = String::new();
-            archive
-                .by_name(name)
-                .unwrap()
-                .read_to_string(&mut text)
-                .unwrap();
-            text
-        };
+        entries
+    }
+
+    #[test]
+    fn fmi3_archive_holds_the_loop_over_the_fmi3_fmus() {
+        let dir = stand_in_fmus("ssp3-test", "fmi3");
+        let path = write_fmi3_ssp(&dir).unwrap();
+        assert_eq!(path, dir.join("HddServoLoop.ssp"));
+        assert!(!dir.join("HddServoLoopPorts.ssp").exists());
+        let archive = entries(&path);
+        let read = |name: &str| archive[name].clone();
         assert_eq!(read("resources/HddPlant.fmu"), "fmi3 HddPlant");
         let ssd = read("SystemStructure.ssd");
         assert_eq!(ssd, super::ssd(FmiVersion::V3, false));
@@ -1007,38 +1019,15 @@ mod tests {
 
     #[test]
     fn archive_holds_the_system_the_parameter_set_and_both_fmus() {
-        let dir = std::env::temp_dir().join(format!("ssp-test-{}", std::process::id()));
-        fs::create_dir_all(&dir).unwrap();
-        for id in ["HddPlant", "HddAdaptiveController"] {
-            fs::write(dir.join(format!("{id}.fmu")), format!("not really {id}")).unwrap();
-        }
+        let dir = stand_in_fmus("ssp-test", "not really");
         let [loop_only, ports] = write_ssp(&dir).unwrap();
         assert!(
             loop_only.ends_with("HddServoLoop.ssp") && ports.ends_with("HddServoLoopPorts.ssp")
         );
         let mut systems = Vec::new();
         for path in [&loop_only, &ports] {
-            let mut archive = ZipArchive::new(File::open(path).unwrap()).unwrap();
-            let mut names: Vec<String> = archive.file_names().map(str::to_owned).collect();
-            names.sort();
-            assert_eq!(
-                names,
-                [
-                    "SystemStructure.ssd",
-                    "resources/HddAdaptiveController.fmu",
-                    "resources/HddPlant.fmu",
-                    "resources/PaperExperiment.ssv"
-                ]
-            );
-            let mut read = |name: &str| {
-                let mut text = String::new();
-                archive
-                    .by_name(name)
-                    .unwrap()
-                    .read_to_string(&mut text)
-                    .unwrap();
-                text
-            };
+            let archive = entries(path);
+            let read = |name: &str| archive[name].clone();
             assert_eq!(read("resources/HddPlant.fmu"), "not really HddPlant");
             let ssd = read("SystemStructure.ssd");
             assert!(ssd.contains(r#"source="resources/HddAdaptiveController.fmu""#));
