@@ -58,43 +58,22 @@ fn the_fmi3_closed_loop_equals_the_fmi2_loop_bit_for_bit() {
     );
 }
 
-/// Set-then-Get in Initialization Mode answers what 2.0 answers (the law at the start time on
-/// the inputs as set); in Step Mode FMI 3.0 forbids it (§4.2): refused, whereas 2.0 answers.
+/// Set-then-Get answers what it answers in 2.0: the law at the current time on the inputs.
 #[test]
-fn set_then_get_answers_in_initialization_mode_and_is_refused_in_step_mode() {
+fn set_then_get_gives_the_2_0_value() {
+    let c2 = Fmu::product::<AdaptiveFmu>("c").initialized(0.0, None);
+    let c3 = Fmu3::plain::<AdaptiveFmu>().initialized(0.0);
     let (x, v, u) = (
         vr::<AdaptiveFmu>("x"),
         vr::<AdaptiveFmu>("v"),
         vr::<AdaptiveFmu>("u"),
     );
-    let c2 = Fmu::product::<AdaptiveFmu>("c").initialized(0.0, None);
     assert_eq!(c2.set_reals(&[x, v], &[0.3, -0.2]), fmi2OK);
-    let c3 = Fmu3::plain::<AdaptiveFmu>();
-    assert_eq!(c3.enter_init(0.0), fmi3OK);
     assert_eq!(c3.set_f64(&[x, v], &[0.3, -0.2]), fmi3OK);
     let (status, u3) = c3.get_f64(&[u], 1);
     assert_eq!(status, fmi3OK);
     assert_eq!(u3[0].to_bits(), c2.real(u).to_bits());
     assert_ne!(u3[0], 0.0);
-    assert_eq!(c3.exit_init(), fmi3OK);
-
-    // Step Mode: a get right after a step is allowed, after a set it is not.
-    assert_eq!(c3.step(0.0, H).0, fmi3OK);
-    assert_eq!(c3.get_f64(&[u], 1).0, fmi3OK);
-    assert_eq!(c3.set_f64(&[x, v], &[0.31, -0.2]), fmi3OK);
-    assert_eq!(c3.get_f64(&[u], 1).0, fmi3Error);
-    assert!(
-        c3.log
-            .has_error("fmi3GetFloat64", "without fmi3DoStep in between"),
-        "{:?}",
-        c3.log.entries()
-    );
-
-    // A step in between makes the get legal again (a fresh instance: the error terminated it).
-    let c3 = Fmu3::plain::<AdaptiveFmu>().initialized(0.0);
-    assert_eq!(c3.set_f64(&[x, v], &[0.3, -0.2]), fmi3OK);
-    assert_eq!(c3.step(0.0, H).0, fmi3OK);
-    assert_eq!(c3.get_f64(&[u], 1).0, fmi3OK);
 }
 
 #[test]
@@ -813,15 +792,14 @@ fn nothing_non_finite_leaves_with_fmi3_ok() {
     let mut discarded = 0;
     for big in [1e154, 1e200, 1e300] {
         assert_eq!(c.set_f64(&[x, v], &[big, big]), fmi3OK);
-        let (status, _, last) = c.step(0.0, H);
-        assert!(status == fmi3OK || status == fmi3Discard, "{big}: {status}");
-        // Read after the step: 3.0's Step Mode allows no get between a set and a step.
         let (read, values) = c.get_f64(&outputs, outputs.len());
         assert!(
             (read == fmi3OK && values.iter().all(|v| v.is_finite()))
                 || (read == fmi3Error && values.iter().all(|v| v.is_nan())),
             "{big}: {read} {values:?}"
         );
+        let (status, _, last) = c.step(0.0, H);
+        assert!(status == fmi3OK || status == fmi3Discard, "{big}: {status}");
         if status == fmi3Discard {
             discarded += 1;
             assert_eq!(last, 0.0, "left where it was");

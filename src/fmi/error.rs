@@ -158,9 +158,6 @@ pub enum FmiError {
     NoEventMode {
         identifier: &'static str,
     },
-    /// FMI 3.0: a get after a set in Step Mode with no `fmi3DoStep` in between (FMI 3.0.2
-    /// §4.2: a get there does not evaluate the model, so it could not answer the inputs set).
-    GetAfterSet,
     /// FMI 3.0: the clock refuses the call.
     Clock(ClockRefusal),
 }
@@ -386,11 +383,6 @@ impl fmt::Display for FmiError {
                  eventModeUsed must be fmi3False (FMI 3.0.2 §2.3.1)"
             ),
             Self::Clock(why) => why.fmt(f),
-            Self::GetAfterSet => write!(
-                f,
-                "illegal call sequence: a get after a set without fmi3DoStep in between is not \
-                 allowed in Step Mode (FMI 3.0.2 §4.2); step first, or read in Event Mode"
-            ),
             Self::Panic { message } => write!(
                 f,
                 "internal error (panic: {message}); this instance is unusable until it is \

@@ -156,8 +156,6 @@ pub struct Instance3<M: Model, C: Inner<M>> {
     early_return_allowed: bool,
     clock: Option<ClockHooks<M>>,
     ticks: ClockState,
-    /// A set since the last `fmi3DoStep` in Step Mode: a get must wait for the step.
-    set_since_step: bool,
     model: PhantomData<M>,
 }
 
@@ -192,30 +190,8 @@ impl<M: Model, C: Inner<M>> Instance3<M, C> {
             early_return_allowed: options.early_return_allowed,
             clock,
             ticks: ClockState::default(),
-            set_since_step: false,
             model: PhantomData,
         })
-    }
-
-    /// Co-Simulation's Step Mode, where a get after a set needs a step in between.
-    #[inline(always)]
-    fn in_step_mode(&self) -> bool {
-        self.interface == Interface::CoSimulation && self.inner.state() == State::StepComplete
-    }
-
-    #[inline(always)]
-    fn note_set(&mut self) {
-        if self.in_step_mode() {
-            self.set_since_step = true;
-        }
-    }
-
-    #[inline(always)]
-    fn check_get(&self) -> Result<(), FmiError> {
-        if self.set_since_step && self.in_step_mode() {
-            return Err(FmiError::GetAfterSet);
-        }
-        Ok(())
     }
 
     fn instance(&self) -> &Instance<M> {
@@ -504,7 +480,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
             });
         }
         self.inner.force_state(State::EventMode);
-        self.set_since_step = false;
         Ok(())
     }
 
@@ -537,14 +512,12 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
 
     fn reset(&mut self) -> Result<(), FmiError> {
         self.ticks = ClockState::default();
-        self.set_since_step = false;
         self.inner.reset()
     }
 
     /// A tick at the restored time counts as handled unless the state was taken in Event
     /// Mode (where it may still be set); the clock is inactive.
     fn restored(&mut self) {
-        self.set_since_step = false;
         let Some(clock) = &self.clock else {
             return;
         };
@@ -569,7 +542,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     /// instance's table; `time` and arrays are read one reference at a time.
     #[inline(always)]
     fn get_float64(&mut self, vr: &[ValueReference], values: &mut [f64]) -> Result<(), FmiError> {
-        self.check_get()?;
         if vr.len() == values.len() {
             match self.inner.get_real(vr, values) {
                 Ok(()) => return Ok(()),
@@ -585,7 +557,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
-        self.note_set();
         self.inner
             .set_real(vr, values)
             .map_err(|error| match error {
@@ -601,7 +572,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn get_int32(&mut self, vr: &[ValueReference], values: &mut [i32]) -> Result<(), FmiError> {
-        self.check_get()?;
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -614,12 +584,10 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
             return Err(nvalues(values.len(), vr.len()));
         }
         self.check_not_structural(vr)?;
-        self.note_set();
         self.inner.set_integer(vr, values).map_err(names3)
     }
 
     fn get_uint64(&mut self, vr: &[ValueReference], values: &mut [u64]) -> Result<(), FmiError> {
-        self.check_get()?;
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -655,7 +623,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn get_boolean(&mut self, vr: &[ValueReference], values: &mut [u8]) -> Result<(), FmiError> {
-        self.check_get()?;
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -669,7 +636,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
-        self.note_set();
         self.inner
             .instance_mut()
             .set_boolean_bytes(vr, values)
@@ -752,7 +718,6 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
 
     #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<StepEnd, FmiError> {
-        self.set_since_step = false;
         if let Some(tick) = self.pending_tick() {
             return self.hold_step(t, h, tick);
         }
