@@ -2012,7 +2012,7 @@ pub unsafe extern "C" fn fmi3DoStep(
         *terminate = fmi3False;
         *last = component.shared_ref().time();
         *early = match result {
-            Ok(end) => u8::from(end.early_return),
+            Ok(returned_early) => u8::from(returned_early),
             Err(_) => fmi3False,
         };
         result.map(|_| ())

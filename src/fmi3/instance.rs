@@ -22,15 +22,6 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 /// communication point to the instance's time).
 const TICK_TOLERANCE: f64 = 1e-9;
 
-/// What an `fmi3DoStep` reports besides its status.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepEnd {
-    /// The instance's time after the step (`lastSuccessfulTime`).
-    pub last_successful_time: f64,
-    /// Whether the step ended before `t + h` (`earlyReturn`): at a clock tick.
-    pub early_return: bool,
-}
-
 /// What the FMI 3.0 exports call, for any model.
 pub trait Component3: Lifecycle {
     /// The 2.0 face of the same instance, for what both versions do alike (reset, FMU
@@ -83,7 +74,9 @@ pub trait Component3: Lifecycle {
     ) -> Result<(), FmiError>;
     /// `fmi3GetShiftDecimal`: 0 (the first tick is at the start time).
     fn get_shift(&self, vr: &[ValueReference], shifts: &mut [f64]) -> Result<(), FmiError>;
-    fn do_step(&mut self, t: f64, h: f64) -> Result<StepEnd, FmiError>;
+    /// `Ok(true)`: the step returned early, at a clock tick, before `t + h` (`earlyReturn`);
+    /// the instance's time is `lastSuccessfulTime` either way.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<bool, FmiError>;
     /// The sizes Model Exchange reports (`fmi3GetNumberOf…`): states and event indicators.
     fn model_exchange_sizes(&self) -> (usize, usize);
 }
@@ -94,8 +87,11 @@ pub struct ClockHooks<M> {
     pub clocked_variables: &'static [ValueReference],
     pub ticked: fn(&mut M, f64) -> Result<(), ModelError>,
     pub update: fn(&mut M, f64) -> Result<(), ModelError>,
-    pub hold: fn(&mut M, f64, f64) -> Result<(), ModelError>,
+    pub hold: HoldHook<M>,
 }
+
+/// [`Clocked::hold`]: Step Mode between ticks.
+pub type HoldHook<M> = fn(&mut M, f64, f64) -> Result<(), ModelError>;
 
 impl<M: Clocked> ClockHooks<M> {
     pub fn of() -> Self {
@@ -207,10 +203,14 @@ impl<M: Model, C: Inner<M>> Instance3<M, C> {
         TICK_TOLERANCE * t.abs().max(1.0)
     }
 
-    /// The next tick not handled yet, if the model has a clock.
-    fn pending_tick(&self) -> Option<f64> {
+    /// The next tick not handled yet and the hook that holds the outputs until it, if the
+    /// model has a clock.
+    fn pending_tick(&self) -> Option<(f64, HoldHook<M>)> {
         let clock = self.clock.as_ref()?;
-        Some(self.tick_time(clock.clock.interval, self.ticks.handled))
+        Some((
+            self.tick_time(clock.clock.interval, self.ticks.handled),
+            clock.hold,
+        ))
     }
 
     fn array(vr: ValueReference) -> Option<&'static ArrayVariable<M>> {
@@ -362,11 +362,13 @@ impl<M: Model, C: Inner<M>> Instance3<M, C> {
     }
 
     /// A clocked step: the outputs hold, up to the next tick at most.
-    fn hold_step(&mut self, t: f64, h: f64, tick: f64) -> Result<StepEnd, FmiError> {
-        let hold = match &self.clock {
-            Some(clock) => clock.hold,
-            None => return Err(FmiError::Unsupported { why: "no clock" }),
-        };
+    fn hold_step(
+        &mut self,
+        t: f64,
+        h: f64,
+        tick: f64,
+        hold: HoldHook<M>,
+    ) -> Result<bool, FmiError> {
         let slack = Self::slack(tick);
         if t >= tick - slack {
             return Err(FmiError::Clock(ClockRefusal::TickPending { tick }));
@@ -383,10 +385,7 @@ impl<M: Model, C: Inner<M>> Instance3<M, C> {
         // An early return stops at the tick, which the importer then handles in Event Mode.
         let h = if early { tick - t } else { h };
         self.inner.instance_mut().do_step_with(t, h, hold)?;
-        Ok(StepEnd {
-            last_successful_time: self.inner.time(),
-            early_return: early,
-        })
+        Ok(early)
     }
 }
 
@@ -717,15 +716,12 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     #[inline(always)]
-    fn do_step(&mut self, t: f64, h: f64) -> Result<StepEnd, FmiError> {
-        if let Some(tick) = self.pending_tick() {
-            return self.hold_step(t, h, tick);
+    fn do_step(&mut self, t: f64, h: f64) -> Result<bool, FmiError> {
+        if let Some((tick, hold)) = self.pending_tick() {
+            return self.hold_step(t, h, tick, hold);
         }
         self.inner.do_step(t, h)?;
-        Ok(StepEnd {
-            last_successful_time: self.inner.time(),
-            early_return: false,
-        })
+        Ok(false)
     }
 
     fn model_exchange_sizes(&self) -> (usize, usize) {
