@@ -29,7 +29,9 @@ Two engines run a worker's samples:
 
 Without `--scheduler` the script starts a `LocalCluster` of `--workers` processes (default: one
 per core) with one thread each. `--timing` writes the wall time of the runs (after the cluster is
-up) as JSON: samples, threads, seconds, samples per second per thread.
+up) as JSON: samples, threads, seconds, samples per second per thread; and the CPU time the
+runs cost the whole cluster (every worker process with the programs it ran, the scheduler, and
+this client), as cpu_seconds and samples per CPU second.
 """
 
 import argparse
@@ -38,6 +40,7 @@ import csv
 import json
 import math
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -107,6 +110,30 @@ def extracted(path):
         if key not in _EXTRACTED:
             _EXTRACTED[key] = Extracted(key)
         return _EXTRACTED[key]
+
+
+# The dask configuration the script runs its cluster with (see `main`).
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def cpu_seconds():
+    """The CPU time of this process and the children it has waited for (the lab's runs)."""
+    own, children = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def cluster_cpu_seconds(client, local):
+    """The CPU time so far of every worker, the scheduler and this client. A LocalCluster's
+    scheduler and nannies live in this process, so they are counted once, with the client."""
+    total = sum(client.run(cpu_seconds).values()) + cpu_seconds()
+    if not local:
+        total += client.run_on_scheduler(cpu_seconds)
+    return total
 
 
 def extractions():
@@ -434,8 +461,14 @@ def main(argv=None):
                  "(`cargo xtask sweep` builds it), or give --engine fmpy")  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
 
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
+    # Each task runs for seconds, and no dashboard is up: the bookkeeping meant for short tasks
+    # and for the dashboard (a 10 ms sampling profiler, a 20 ms tick, a 500 ms system monitor)
+    # would cost the idle cluster 0.09 CPU s per second, a tenth of a core. A worker started
+    # by a LocalCluster gets this configuration; give an external cluster's workers the same.
+    dask.config.set(QUIET_CLUSTER)
     cluster = None
     if args.scheduler is None:
         cluster = LocalCluster(
@@ -450,6 +483,7 @@ def main(argv=None):
         module = __import__(Path(__file__).stem)
         fmu_dir = str(args.fmu_dir.resolve())
         threads = sum(client.nthreads().values())
+        cpu_before = cluster_cpu_seconds(client, local=cluster is not None)
         started = time.perf_counter()
         if args.engine == "lab":
             size = args.chunk or max(1, math.ceil(len(samples) / (2 * threads)))
@@ -473,6 +507,7 @@ def main(argv=None):
                 rate = done / (time.perf_counter() - started)
                 print(f"{done}/{len(futures)} tasks, {rate:.2f} tasks/s", file=sys.stderr)
         wall = time.perf_counter() - started
+        cpu = cluster_cpu_seconds(client, local=cluster is not None) - cpu_before
         per_worker = client.run(module.extractions) if args.engine == "fmpy" else None
     finally:
         client.close()
@@ -491,12 +526,13 @@ def main(argv=None):
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"samples: {len(samples)}, runs: {len(rows)}, failed: {failed}")
     print(f"wall time: {wall:.3f} s ({len(samples) / wall:.3f} samples/s on {threads} threads, "
-          f"{len(tasks)} tasks)")  # fmt: skip
+          f"{len(tasks)} tasks; {cpu:.3f} CPU s, {len(samples) / cpu:.3f} samples per CPU s)")  # fmt: skip
     if per_worker is not None:
         print(f"FMUs extracted per worker: {sorted(per_worker.values())}")
     if args.timing is not None:
         timing = {"samples": len(samples), "threads": threads, "seconds": wall,
-                  "samples_per_second_per_thread": len(samples) / (wall * threads)}  # fmt: skip
+                  "samples_per_second_per_thread": len(samples) / (wall * threads),
+                  "cpu_seconds": cpu, "samples_per_cpu_second": len(samples) / cpu}  # fmt: skip
         args.timing.write_text(json.dumps(timing, indent=2) + "\n")
     print(f"results: {path}")
 

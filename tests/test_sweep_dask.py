@@ -15,6 +15,7 @@ import importlib.util
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -260,7 +261,20 @@ def test_the_lab_engine_writes_the_rust_sweeps_results_byte_for_byte(rust_sweep,
     assert (tmp_path / "results.csv").read_bytes() == (rust_sweep / "results.csv").read_bytes()
     measured = json.loads(timing.read_text())
     assert measured["samples"] == 20 and measured["threads"] == 2, measured
-    print(f"sweep_dask.py --engine lab: {measured['samples_per_second_per_thread']:.1f} samples/s per worker")
+    assert measured["cpu_seconds"] > 0, measured
+    assert measured["samples_per_cpu_second"] == pytest.approx(20 / measured["cpu_seconds"])
+    print(f"sweep_dask.py --engine lab: {measured['samples_per_second_per_thread']:.1f} samples/s per worker, "
+          f"{measured['cpu_seconds']:.2f} CPU s")  # fmt: skip
+
+
+def test_a_workers_cpu_time_counts_the_programs_it_ran():
+    dask_script = load_module()
+    # What a chunk costs is spent in the `lab` process a worker waits for: a child burning
+    # 0.3 s of CPU must show in the worker's count.
+    burn = "import time\nend = time.process_time() + 0.3\nwhile time.process_time() < end: pass"
+    before = dask_script.cpu_seconds()
+    subprocess.run([sys.executable, "-c", burn], check=True)
+    assert dask_script.cpu_seconds() - before >= 0.3
 
 
 def test_the_lab_engine_gives_the_fmpy_engines_rows_and_refusals(local_run, samples_csv, fmu_dir, lab, tmp_path):

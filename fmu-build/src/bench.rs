@@ -120,12 +120,16 @@ struct Timing {
     samples: usize,
     seconds: f64,
     samples_per_second_per_thread: f64,
+    /// The CPU time of the runs: the lab's process, or for Dask every process of the cluster.
+    cpu_seconds: f64,
 }
 
 /// The lab's sweep on one thread, then its samples through the Dask script on one worker
 /// (each task a chunk handed to `lab sweep-samples`), in alternating rounds, the fastest of
 /// each kept (this machine's load moves single runs by up to 2×); both rows per core, against
 /// the loop bench's cost per run, and the two results.csv compared byte for byte each round.
+/// The Dask row compares per core twice: by wall time, and by the CPU time the whole cluster
+/// spent (which a loaded machine's share of the cores does not move).
 fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, Error> {
     let (samples, t_end, rounds) = if options.quick {
         (4, 0.5, 1)
@@ -174,8 +178,9 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
         let round: [Timing; 2] = [read_json(&rust_timing)?, read_json(&dask_timing)?];
         fastest = Some(match fastest {
             None => round,
-            Some(best) => [0, 1].map(|i| {
-                if round[i].seconds < best[i].seconds {
+            Some(best) => [0, 1].map(|i| Timing {
+                cpu_seconds: round[i].cpu_seconds.min(best[i].cpu_seconds),
+                ..if round[i].seconds < best[i].seconds {
                     round[i]
                 } else {
                     best[i]
@@ -191,6 +196,7 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
     let ratio = per_run(&rust_timing) / (loop_per_second * t_end);
     let speed =
         dask_timing.samples_per_second_per_thread / rust_timing.samples_per_second_per_thread;
+    let cpu_speed = rust_timing.cpu_seconds / dask_timing.cpu_seconds;
     Ok(vec![
         Row {
             item: 3,
@@ -209,8 +215,10 @@ fn sweep_rows(options: &Options, python: &Path, out: &Path) -> Result<Vec<Row>, 
             value: format!("{:.2} samples/s", dask_timing.samples_per_second_per_thread),
             note: format!(
                 "examples/sweep_dask.py on 1 worker, each task a chunk for `lab sweep-samples`, \
-                 fastest of {rounds}: {speed:.2}× the lab's sweep (target ≥ 0.8×); results.csv \
-                 byte-identical"
+                 fastest of {rounds}: {speed:.2}× the lab's sweep by wall time, {cpu_speed:.2}× \
+                 by CPU time ({:.2} s against the lab's {:.2} s, the whole cluster counted; \
+                 target ≥ 0.8×); results.csv byte-identical",
+                dask_timing.cpu_seconds, rust_timing.cpu_seconds,
             ),
         },
     ])

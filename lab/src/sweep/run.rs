@@ -183,34 +183,42 @@ pub fn sweep<R: LoopRunner>(
     let plan = design.plan()?;
     let samples = plan.samples();
     write_samples(out, design, &plan, &samples)?;
-    let started = Instant::now();
+    let (started, cpu_before) = (Instant::now(), cpu_seconds());
     let rows = run_samples(runner, design, &plan, &samples, progress);
-    let timing = Timing::of(samples.len(), started.elapsed());
+    let timing = Timing::of(samples.len(), started.elapsed(), cpu_seconds() - cpu_before);
     let names: Vec<String> = plan.names().iter().map(|n| n.to_string()).collect();
     let written = write_results(out, RunSettings::of(design), &names, &samples, rows)?;
     Ok((written, timing))
 }
 
-/// The wall time of a sweep's runs on the current rayon pool (`--timing`, which `cargo xtask
-/// bench` reads for its row "sweep, samples per second per core").
+/// The wall and CPU time of a sweep's runs on the current rayon pool (`--timing`, which `cargo
+/// xtask bench` reads for its row "sweep, samples per second per core").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timing {
     pub samples: usize,
     pub threads: usize,
     pub seconds: f64,
+    /// The process's CPU time over the runs, all threads: what a core spent, whatever share of
+    /// it a loaded machine gave this process.
+    pub cpu_seconds: f64,
 }
 
 impl Timing {
-    fn of(samples: usize, wall: std::time::Duration) -> Self {
+    fn of(samples: usize, wall: std::time::Duration, cpu_seconds: f64) -> Self {
         Self {
             samples,
             threads: rayon::current_num_threads(),
             seconds: wall.as_secs_f64(),
+            cpu_seconds,
         }
     }
 
     pub fn per_thread(&self) -> f64 {
         self.samples as f64 / (self.seconds * self.threads as f64)
+    }
+
+    pub fn per_cpu_second(&self) -> f64 {
+        self.samples as f64 / self.cpu_seconds
     }
 
     fn write(&self, path: &std::path::Path) -> Result<(), Box<dyn Error>> {
@@ -219,10 +227,25 @@ impl Timing {
             "threads": self.threads,
             "seconds": self.seconds,
             "samples_per_second_per_thread": self.per_thread(),
+            "cpu_seconds": self.cpu_seconds,
+            "samples_per_cpu_second": self.per_cpu_second(),
         });
         std::fs::write(path, format!("{json:#}\n"))
             .map_err(|e| format!("{}: {e}", path.display()).into())
     }
+}
+
+/// The CPU time this process has used so far, user and system, over all its threads.
+fn cpu_seconds() -> f64 {
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::uninit();
+    // SAFETY: `getrusage` writes a whole `rusage` through the pointer, which points at one; it
+    // fails only for an unknown `who`, and RUSAGE_SELF is known.
+    let status = unsafe { libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr()) };
+    assert_eq!(status, 0, "getrusage(RUSAGE_SELF) cannot fail");
+    // SAFETY: a successful `getrusage` has written the whole struct.
+    let usage = unsafe { usage.assume_init() };
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    seconds(usage.ru_utime) + seconds(usage.ru_stime)
 }
 
 /// A bar counting samples, with their rate and the time left.
