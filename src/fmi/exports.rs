@@ -2,14 +2,14 @@
 //! under the standard's names.
 //!
 //! Each is written out (cbindgen must see it) and does four things: guard (find the
-//! [`Handle`], which checks the state, catches panics and reports errors), decode (NULL,
+//! [`Handle2`], which checks the state, catches panics and reports errors), decode (NULL,
 //! alignment and length checks of every pointer), call the
 //! [`Component`](crate::fmi::instance::Component), encode.
 
 #![allow(non_snake_case)]
 
 use crate::fmi::error::FmiError;
-use crate::fmi::handle::{panic_message, Handle};
+use crate::fmi::handle::{panic_message, Handle2};
 use crate::fmi::logging::{Categories, Category, Logger};
 use crate::fmi::registry::{self, ModelEntry};
 use crate::fmi::snapshot::{calls, Snapshot};
@@ -43,7 +43,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     categories: *const fmi2String,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetDebugLogging, |_, logger| {
@@ -165,7 +165,7 @@ pub unsafe fn instantiate_from(
         }
     }));
     let error = match built {
-        Ok(Ok(component)) => return Handle::new(logger, component).into_raw(),
+        Ok(Ok(component)) => return Handle2::new(logger, component).into_raw(),
         Ok(Err(error)) => error,
         Err(payload) => FmiError::Panic {
             message: panic_message(payload.as_ref()),
@@ -182,7 +182,7 @@ pub unsafe fn instantiate_from(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     // SAFETY: the importer hands over NULL or a live instance for the last time.
-    unsafe { Handle::free(c) }
+    unsafe { Handle2::free(c, Call::FreeInstance) }
 }
 
 /// `fmi2SetupExperiment`.
@@ -199,7 +199,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stopTime: fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetupExperiment, |component, _| {
@@ -216,7 +216,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::EnterInitializationMode, |component, _| {
@@ -231,7 +231,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::ExitInitializationMode, |component, _| {
@@ -246,7 +246,7 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::Terminate, |component, _| component.terminate())
@@ -259,7 +259,7 @@ pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::Reset, |component, _| component.reset())
@@ -277,7 +277,7 @@ pub unsafe extern "C" fn fmi2GetReal(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     if plainly_valid(vr, value, nvr) {
@@ -310,7 +310,7 @@ pub unsafe extern "C" fn fmi2GetInteger(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetInteger, |component, _| {
@@ -332,7 +332,7 @@ pub unsafe extern "C" fn fmi2GetBoolean(
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetBoolean, |component, _| {
@@ -354,7 +354,7 @@ pub unsafe extern "C" fn fmi2GetString(
     value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetString, |component, _| {
@@ -376,7 +376,7 @@ pub unsafe extern "C" fn fmi2SetReal(
     value: *const fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     if plainly_valid(vr, value, nvr) {
@@ -409,7 +409,7 @@ pub unsafe extern "C" fn fmi2SetInteger(
     value: *const fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetInteger, |component, _| {
@@ -431,7 +431,7 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     value: *const fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetBoolean, |component, _| {
@@ -453,7 +453,7 @@ pub unsafe extern "C" fn fmi2SetString(
     value: *const fmi2String,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetString, |component, _| {
@@ -473,7 +473,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     // SAFETY: forwarded under the same contract.
@@ -489,7 +489,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     // SAFETY: forwarded under the same contract.
@@ -509,7 +509,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     // SAFETY: forwarded under the same contract.
@@ -527,7 +527,7 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     size: *mut usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     // SAFETY: forwarded under the same contract.
@@ -549,7 +549,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     size: usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     // SAFETY: forwarded under the same contract.
@@ -571,7 +571,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     // SAFETY: forwarded under the same contract.
@@ -597,7 +597,7 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetDirectionalDerivative, |component, _| {
@@ -629,7 +629,7 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     value: *const fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetRealInputDerivatives, |_, _| {
@@ -654,7 +654,7 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetRealOutputDerivatives, |_, _| {
@@ -679,7 +679,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.do_step(currentCommunicationPoint, communicationStepSize)
@@ -692,7 +692,7 @@ pub unsafe extern "C" fn fmi2DoStep(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::CancelStep, |_, _| {
@@ -713,7 +713,7 @@ pub unsafe extern "C" fn fmi2GetStatus(
     value: *mut fmi2Status,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetStatus, |_, _| {
@@ -734,7 +734,7 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetRealStatus, |component, _| {
@@ -759,7 +759,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetIntegerStatus, |_, _| {
@@ -780,7 +780,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetBooleanStatus, |_, _| {
@@ -805,7 +805,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetStringStatus, |_, _| {
@@ -825,7 +825,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::EnterEventMode, |component, _| {
@@ -844,7 +844,7 @@ pub unsafe extern "C" fn fmi2NewDiscreteStates(
     fmi2eventInfo: *mut fmi2EventInfo,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::NewDiscreteStates, |_, _| {
@@ -869,7 +869,7 @@ pub unsafe extern "C" fn fmi2NewDiscreteStates(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::EnterContinuousTimeMode, |component, _| {
@@ -892,7 +892,7 @@ pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
     terminateSimulation: *mut fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::CompletedIntegratorStep, |_, _| {
@@ -916,7 +916,7 @@ pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetTime, |component, _| component.set_time(time))
@@ -933,7 +933,7 @@ pub unsafe extern "C" fn fmi2SetContinuousStates(
     nx: usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::SetContinuousStates, |component, _| {
@@ -954,7 +954,7 @@ pub unsafe extern "C" fn fmi2GetDerivatives(
     nx: usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetDerivatives, |component, _| {
@@ -975,7 +975,7 @@ pub unsafe extern "C" fn fmi2GetEventIndicators(
     ni: usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetEventIndicators, |component, _| {
@@ -996,7 +996,7 @@ pub unsafe extern "C" fn fmi2GetContinuousStates(
     nx: usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetContinuousStates, |component, _| {
@@ -1017,7 +1017,7 @@ pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
     nx: usize,
 ) -> fmi2Status {
     // SAFETY: the importer passes NULL or a live instance it does not use concurrently.
-    let Some(handle) = (unsafe { Handle::from_raw(c) }) else {
+    let Some(handle) = (unsafe { Handle2::from_raw(c) }) else {
         return fmi2Error;
     };
     handle.call(Call::GetNominalsOfContinuousStates, |component, _| {

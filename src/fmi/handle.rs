@@ -5,16 +5,20 @@ use crate::fmi::instance::{Component, Lifecycle};
 use crate::fmi::logging::Logger;
 use crate::fmi::model::ValueReference;
 use crate::fmi::state::{Call, CallKind, Interface, State};
-use crate::fmi::types::{fmi2Component, fmi2Error, fmi2OK, fmi2Status};
+use crate::fmi::types::{fmi2Error, fmi2OK, fmi2Status};
 use std::any::Any;
+use std::ffi::c_void;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-/// One instance as the importer holds it: the model behind [`Guarded`] and the guard of its
-/// calls.
-pub struct Handle {
+/// One instance as the importer holds it: the component behind it (a [`Guarded`] 2.0 one,
+/// or a 3.0 one) and the guard of its calls; the C pointer of either version points to one.
+pub struct Handle<C: ?Sized> {
     guard: Guard,
-    component: Box<dyn Guarded>,
+    component: Box<C>,
 }
+
+/// What an `fmi2Component` points to.
+pub type Handle2 = Handle<dyn Guarded>;
 
 /// What every call on an instance checks and reports through, besides the component itself:
 /// its logger, its interface and whether a panic has made it unusable.
@@ -30,7 +34,7 @@ pub struct Guard {
 /// every step) run whole in one dynamic call, guard included: compiled for each model, the
 /// state check, the call and the mapping of its result are then one function with no
 /// dynamic call or `Result` in memory between them. Every other call goes through
-/// [`Handle::call`], the same guard around a `dyn Component`.
+/// [`Handle::call`], the same guard around the `dyn Guarded`.
 pub trait Guarded: Component {
     fn get_real_guarded(
         &mut self,
@@ -75,37 +79,36 @@ impl<C: Component> Guarded for C {
     }
 }
 
-impl Handle {
-    pub fn new(logger: Logger, component: Box<dyn Guarded>) -> Box<Self> {
-        Box::new(Self {
-            guard: Guard::new(logger, component.interface()),
-            component,
-        })
+impl<C: Lifecycle + ?Sized> Handle<C> {
+    pub fn with_guard(guard: Guard, component: Box<C>) -> Box<Self> {
+        Box::new(Self { guard, component })
     }
 
-    pub fn into_raw(self: Box<Self>) -> fmi2Component {
+    pub fn into_raw(self: Box<Self>) -> *mut c_void {
         Box::into_raw(self).cast()
     }
 
     /// # Safety
-    /// `c` is NULL or came from [`Handle::into_raw`] and has not been freed, and no other
-    /// call uses it for `'a`: the standard forbids concurrent calls on one instance, and
-    /// a callback (the logger) calling back into the instance that is logging is such a
-    /// call too, which the standard's callbacks have no reason to make.
-    pub unsafe fn from_raw<'a>(c: fmi2Component) -> Option<&'a mut Handle> {
-        // SAFETY: by the contract above, a non-NULL `c` is a live, exclusive `Handle`.
-        unsafe { c.cast::<Handle>().as_mut() }
+    /// `c` is NULL or came from `Handle::<C>::into_raw` (the same `C`) and has not been
+    /// freed, and no other call uses it for `'a`: the standard forbids concurrent calls on
+    /// one instance, and a callback (the logger) calling back into the instance that is
+    /// logging is such a call too, which the standard's callbacks have no reason to make.
+    pub unsafe fn from_raw<'a>(c: *mut c_void) -> Option<&'a mut Self> {
+        // SAFETY: by the contract above, a non-NULL `c` is a live, exclusive `Handle<C>`.
+        unsafe { c.cast::<Self>().as_mut() }
     }
 
+    /// Frees the instance, `call` being the version's `FreeInstance` (for the trace).
+    ///
     /// # Safety
     /// As for [`Handle::from_raw`]; `c` is not used again afterwards.
-    pub unsafe fn free(c: fmi2Component) {
+    pub unsafe fn free<K: CallKind>(c: *mut c_void, call: K) {
         if c.is_null() {
             return;
         }
-        // SAFETY: by the contract above, `c` is the pointer of a leaked `Box<Handle>`.
-        let handle = unsafe { Box::from_raw(c.cast::<Handle>()) };
-        handle.guard.logger.trace(Call::FreeInstance.name());
+        // SAFETY: by the contract above, `c` is the pointer of a leaked `Box<Handle<C>>`.
+        let handle = unsafe { Box::from_raw(c.cast::<Self>()) };
+        handle.guard.logger.trace(call.name());
         // A panicking drop must not unwind into C; the memory is lost then, nothing else.
         let _ = catch_unwind(AssertUnwindSafe(move || drop(handle)));
     }
@@ -115,30 +118,36 @@ impl Handle {
     }
 
     /// Runs `body` as `call` on the component, guarded as the hot calls are: refused in a
-    /// state the call is not allowed in (a poisoned instance is in [`State::Poisoned`]),
-    /// traced under `logCalls`, panics caught (and the instance poisoned until a reset or a
-    /// restored state), and the outcome logged once and mapped to its status.
-    pub fn call(
+    /// state the call is not allowed in by the version's table `K` (a poisoned instance is
+    /// in [`State::Poisoned`]), traced under `logCalls`, panics caught (and the instance
+    /// poisoned until a reset or a restored state), and the outcome logged once and mapped
+    /// to its status.
+    #[inline(always)]
+    pub fn call<K: CallKind>(
         &mut self,
-        call: Call,
-        body: impl FnOnce(&mut dyn Component, &mut Logger) -> Result<(), FmiError>,
+        call: K,
+        body: impl FnOnce(&mut C, &mut Logger) -> Result<(), FmiError>,
     ) -> fmi2Status {
-        self.guard
-            .run(&mut *self.component, call, |component, logger| {
-                body(component, logger)
-            })
+        self.guard.run(&mut *self.component, call, body)
     }
 
     /// [`Handle::call`] out of line: the general path of a hot call, so that its export
     /// stays a few tests and a jump.
     #[cold]
     #[inline(never)]
-    pub fn call_cold(
+    pub fn call_cold<K: CallKind>(
         &mut self,
-        call: Call,
-        body: impl FnOnce(&mut dyn Component, &mut Logger) -> Result<(), FmiError>,
+        call: K,
+        body: impl FnOnce(&mut C, &mut Logger) -> Result<(), FmiError>,
     ) -> fmi2Status {
         self.call(call, body)
+    }
+}
+
+impl Handle2 {
+    pub fn new(logger: Logger, component: Box<dyn Guarded>) -> Box<Self> {
+        let guard = Guard::new(logger, component.interface());
+        Self::with_guard(guard, component)
     }
 
     /// `fmi2GetReal` with its arrays decoded.

@@ -267,7 +267,7 @@ pub unsafe fn instantiate_from(
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeInstance(instance: fmi3Instance) {
     // SAFETY: the importer hands over NULL or a live instance for the last time.
-    unsafe { Handle3::free(instance) }
+    unsafe { Handle3::free(instance, Call3::FreeInstance) }
 }
 
 /// `fmi3EnterInitializationMode`: the experiment (tolerance, start and stop time) and the mode at once.

@@ -5,18 +5,16 @@
 
 use crate::fmi::error::{ClockRefusal, FmiError, NotSettable};
 use crate::fmi::exchange::ExchangeInstance;
-use crate::fmi::handle::Guard;
+use crate::fmi::handle::{Guard, Handle};
 use crate::fmi::instance::{Component, Instance, Lifecycle};
 use crate::fmi::logging::Logger;
 use crate::fmi::model::{
     ArrayVariable, Clocked, InputClock, Model, ModelError, ModelExchange, ValueReference,
 };
 use crate::fmi::state::{Interface, State};
-use crate::fmi3::state::Call3;
-use crate::fmi3::types::{fmi3Instance, fmi3IntervalUnchanged, fmi3Status};
+use crate::fmi3::types::fmi3IntervalUnchanged;
 use crate::fmi3::TIME_VALUE_REFERENCE;
 use std::marker::PhantomData;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// Relative tolerance for matching a time to a clock tick (as the 2.0 layer matches a
 /// communication point to the instance's time).
@@ -741,56 +739,11 @@ fn nvalues(given: usize, expected: usize) -> FmiError {
 }
 
 /// What an `fmi3Instance` points to: the instance behind [`Component3`] and the guard of
-/// its calls (the 2.0 layer's [`Guard`], with 3.0's state table).
-pub struct Handle3 {
-    guard: Guard,
-    component: Box<dyn Component3>,
-}
+/// its calls (the one of the 2.0 layer, with 3.0's state table).
+pub type Handle3 = Handle<dyn Component3>;
 
 impl Handle3 {
     pub fn new(logger: Logger, interface: Interface, component: Box<dyn Component3>) -> Box<Self> {
-        Box::new(Self {
-            guard: Guard::new(logger, interface),
-            component,
-        })
-    }
-
-    pub fn into_raw(self: Box<Self>) -> fmi3Instance {
-        Box::into_raw(self).cast()
-    }
-
-    /// # Safety
-    /// `instance` is NULL or came from [`Handle3::into_raw`] and has not been freed, and no
-    /// other call uses it for `'a` (the standard forbids concurrent calls on one instance).
-    pub unsafe fn from_raw<'a>(instance: fmi3Instance) -> Option<&'a mut Handle3> {
-        // SAFETY: by the contract above, a non-NULL `instance` is a live, exclusive `Handle3`.
-        unsafe { instance.cast::<Handle3>().as_mut() }
-    }
-
-    /// # Safety
-    /// As for [`Handle3::from_raw`]; `instance` is not used again afterwards.
-    pub unsafe fn free(instance: fmi3Instance) {
-        if instance.is_null() {
-            return;
-        }
-        // SAFETY: by the contract above, `instance` is the pointer of a leaked `Box<Handle3>`.
-        let handle = unsafe { Box::from_raw(instance.cast::<Handle3>()) };
-        handle.guard.logger().trace(Call3::FreeInstance.name());
-        // A panicking drop must not unwind into C; the memory is lost then, nothing else.
-        let _ = catch_unwind(AssertUnwindSafe(move || drop(handle)));
-    }
-
-    /// Runs `body` as `call`, guarded as every 2.0 call is (state check by 3.0's table, an
-    /// `fmi3Error` moving the instance to Terminated, panics caught, errors logged once).
-    #[inline(always)]
-    pub fn call(
-        &mut self,
-        call: Call3,
-        body: impl FnOnce(&mut dyn Component3, &mut Logger) -> Result<(), FmiError>,
-    ) -> fmi3Status {
-        self.guard
-            .run(&mut *self.component, call, |component, logger| {
-                body(component, logger)
-            })
+        Self::with_guard(Guard::new(logger, interface), component)
     }
 }
