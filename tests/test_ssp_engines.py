@@ -126,10 +126,10 @@ def engines(ssp_path, tmp_path_factory):
 # The README's figures ("Which artefact for which tool"): max |Δx| against the exact loop and
 # RMS e = x − xd on the 1 ms grid (the exact loop's is 0.05601 there, 0.05602 over every step).
 README = {
-    "libcosim": ("3e-04", "0.05598"),
-    "ecos": ("3e-04", "0.05598"),
-    "fmpy": ("3e-04", "0.05606"),
-    "fmucontainer": ("3e-04", "0.05598"),
+    "libcosim": ("2.7e-04", "0.05598"),
+    "ecos": ("2.7e-04", "0.05598"),
+    "fmpy": ("3.2e-04", "0.05606"),
+    "fmucontainer": ("2.7e-04", "0.05598"),
 }
 
 
@@ -143,7 +143,7 @@ def test_engine_runs_the_packaged_ssp_within_the_jacobi_delay(engine, engines, n
     max_dx = float(np.max(np.abs(dx)))
     print(f"{engine}: 10 s in {wall:.2f} s, max|Δx| = {max_dx:.3e} m, RMS e {rms(e):.5f} "
           f"(exact loop {rms(native['e']):.5f} on the grid, {run['rms_error']:.5f} every step)")  # fmt: skip
-    assert (f"{max_dx:.0e}", f"{rms(e):.5f}") == README[engine]
+    assert (f"{max_dx:.1e}", f"{rms(e):.5f}") == README[engine]
     assert f"{rms(native['e']):.5f}" == "0.05601"
 
 
