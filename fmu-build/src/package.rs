@@ -42,8 +42,10 @@ pub fn package_fmus() -> Result<Vec<PackagedFmu>, Error> {
 /// system's libraries, and writes every FMU and the SSP into `target/fmu/`, and the FMI 3.0
 /// FMUs (the same binaries under the 3.0 platform folders) and their SSP into `target/fmu/fmi3/`.
 pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Error> {
+    let started = std::time::Instant::now();
     let toolchain = toolchain::ensure()?;
     let built = toolchain.build(platforms)?;
+    let build_seconds = started.elapsed().as_secs_f64();
     let fmi2_exports: Vec<&str> = all_functions().collect();
     // One binary serves both versions, so each of its copies exports both sets.
     let exports: Vec<&str> = fmi2_exports
@@ -64,6 +66,13 @@ pub fn package_platforms(platforms: &[Platform]) -> Result<Vec<PackagedFmu>, Err
     )?);
     crate::ssp::write_ssp(&out_dir)?;
     crate::ssp::write_fmi3_ssp(&fmi3_dir())?;
+    // The cold time of a first `package-fmu` is what the README states per platform set.
+    println!(
+        "package-fmu: {} platform(s) built in {build_seconds:.1} s, {} FMUs and 3 SSPs written, {:.1} s in all",
+        platforms.len(),
+        written.len(),
+        started.elapsed().as_secs_f64()
+    );
     Ok(written)
 }
 
