@@ -507,6 +507,21 @@ impl SampledLoop {
         Ok(())
     }
 
+    /// Copies from `other` what [`SampledLoop::advance`] changes: the plant, the estimates
+    /// (or the integral) and the instant; the law's slot is stale after it. What the loop FMU
+    /// saves before a step and puts back if the step is refused: a few hundred bytes, not
+    /// the whole loop with the adaptive law's slot and every weight of the lattice's capacity.
+    /// `other` may have another configuration; what a step does not change stays `self`'s.
+    pub fn copy_progress_from(&mut self, other: &Self) {
+        self.plant = other.plant;
+        match (&mut self.controller, &other.controller) {
+            (Controller::Adaptive(to), Controller::Adaptive(from)) => to.copy_estimates_from(from),
+            (to, from) => to.clone_from(from),
+        }
+        self.periods = other.periods;
+        self.current = false;
+    }
+
     /// Checks a loop that did not come from [`SampledLoop::new`] (a decoded FMU state).
     pub fn validate(&self) -> Result<(), ParameterError> {
         check("sample_period", self.period, Rule::Positive)?;
@@ -559,4 +574,52 @@ pub fn run(config: &LoopConfig, mut progress: impl FnMut(f64)) -> Result<LoopRes
     progress(1.0);
     let (metrics, trace) = recorder.finish();
     Ok(LoopResult { metrics, trace })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::adaptive::AdaptiveParams;
+    use crate::pid::PidParams;
+
+    /// The trajectory of `periods` periods from `loop_`, every sample's bits.
+    fn trajectory(mut loop_: SampledLoop, periods: u64) -> Vec<[u64; 4]> {
+        (0..periods)
+            .map(|_| {
+                let s = loop_.sample();
+                loop_.advance(1).unwrap();
+                [s.x, s.u, s.w_norm, s.sigma_hat].map(f64::to_bits)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_step_put_back_from_a_copy_of_its_progress_goes_on_as_if_never_taken() {
+        let controllers = [
+            ControllerConfig::Adaptive(AdaptiveParams::default()),
+            ControllerConfig::Pid(PidParams::default()),
+        ];
+        for controller in controllers {
+            let config = LoopConfig::paper(controller);
+            let mut running = SampledLoop::new(&config, 0.0).unwrap();
+            running.advance(3000).unwrap();
+            let untouched = running.clone();
+            // The backup starts as another loop: the other controller, at another instant.
+            let other = match controller {
+                ControllerConfig::Adaptive(_) => ControllerConfig::Pid(PidParams::default()),
+                ControllerConfig::Pid(_) => ControllerConfig::Adaptive(AdaptiveParams::default()),
+            };
+            let mut backup = SampledLoop::new(&LoopConfig::paper(other), 0.5).unwrap();
+            backup.copy_progress_from(&running);
+            running.advance(250).unwrap();
+            assert_ne!(running.time(), untouched.time());
+            running.copy_progress_from(&backup);
+            assert_eq!(
+                trajectory(running, 2000),
+                trajectory(untouched, 2000),
+                "{}",
+                controller.name()
+            );
+        }
+    }
 }

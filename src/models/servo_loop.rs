@@ -607,6 +607,18 @@ impl Model for LoopFmu {
         Ok(())
     }
 
+    /// Only the running loop's progress: the default copy of the whole model (both
+    /// controllers' settings and the loop with its law's slot) cost 15 000 instructions a step.
+    #[inline]
+    fn save_step(&self, backup: &mut Self) {
+        backup.running.copy_progress_from(&self.running);
+    }
+
+    #[inline]
+    fn undo_step(&mut self, backup: &Self) {
+        self.running.copy_progress_from(&backup.running);
+    }
+
     fn update_outputs(&mut self) {
         self.running.evaluate();
     }
