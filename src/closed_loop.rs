@@ -507,6 +507,15 @@ impl SampledLoop {
         Ok(())
     }
 
+    /// The PID's `∫e dt` (0 with the adaptive law): what the loop advances that no signal
+    /// shows when `Ki = 0`.
+    pub fn pid_integral(&self) -> f64 {
+        match &self.controller {
+            Controller::Adaptive(_) => 0.0,
+            Controller::Pid(c) => c.integral(),
+        }
+    }
+
     /// Copies from `other` what [`SampledLoop::advance`] changes: the plant, the estimates
     /// (or the integral) and the instant; the law's slot is stale after it. What the loop FMU
     /// saves before a step and puts back if the step is refused: a few hundred bytes, not

@@ -1004,6 +1004,54 @@ mod tests {
         );
     }
 
+    /// The loop FMU's own answer is the table's too (outputs and the PID's integral), with
+    /// either law, after a step, on an external reference near and far enough to overflow
+    /// the law (the plant's integrator refuses a step long before its state overflows).
+    #[test]
+    fn the_loop_model_tells_finite_results_as_the_table_does() {
+        use crate::models::servo_loop::LoopFmu;
+        let vr = |name: &str| {
+            LoopFmu::variables()
+                .iter()
+                .find(|v| v.name == name)
+                .map(|v| v.value_reference)
+                .expect("a variable of the loop's table")
+        };
+        let mut overflowed = 0;
+        for law in [0, 1] {
+            for xd in [0.1, 1e300, 1e308, -1e308] {
+                let mut instance = Instance::<LoopFmu>::new().expect("an instance");
+                instance
+                    .set_integer(&[vr("controller")], &[law])
+                    .expect("a law");
+                instance
+                    .set_boolean(&[vr("external_reference")], &[fmi2True])
+                    .expect("an external reference");
+                instance.enter_initialization_mode().expect("init");
+                instance.exit_initialization_mode().expect("initialized");
+                let end = instance.time() + 1e-3;
+                instance
+                    .current
+                    .model
+                    .do_step(instance.time(), 1e-3)
+                    .expect("a step");
+                instance.current.time = end;
+                instance.set_real(&[vr("xd")], &[xd]).expect("x_d");
+                let table = instance.results_finite_by_table();
+                assert_eq!(
+                    instance.current.model.results_finite(),
+                    Some(table),
+                    "law {law}, x_d {xd}"
+                );
+                overflowed += usize::from(!table);
+            }
+        }
+        assert!(
+            overflowed > 0 && overflowed < 8,
+            "both cases seen: {overflowed}"
+        );
+    }
+
     /// A fixed parameter may be set before initialization ends, not after.
     #[test]
     fn a_fixed_parameter_is_refused_after_initialization_whatever_the_call_length() {

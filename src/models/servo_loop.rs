@@ -12,7 +12,9 @@ use super::adaptive::AdaptiveFmu;
 use super::pid::PidFmu;
 use super::plant::PlantFmu;
 use super::table::{input, integer_parameter, output, parameter, set_checked};
-use crate::closed_loop::{ControllerConfig, LoopConfig, LoopInputs, LoopSignals, SampledLoop};
+use crate::closed_loop::{
+    ControllerConfig, LoopConfig, LoopInputs, LoopSignals, Sample, SampledLoop,
+};
 use crate::fmi::description::STEP_SIZE;
 use crate::fmi::model::{
     Access, Causality, Model, ModelError, Setter, ValueReference, Variability, Variable,
@@ -604,7 +606,56 @@ impl Model for LoopFmu {
             return Err(refused(Rule::Within(period, longest)).into());
         }
         self.running.advance(periods)?;
+        // The law at the new instant, which the outputs show and the next period holds: the
+        // step check below and the importer's reads then take it from the slot.
+        self.running.evaluate();
         Ok(())
+    }
+
+    const HIDDEN_STATES: &'static [&'static str] = &["integral of e"];
+
+    fn hidden_states(&self) -> impl IntoIterator<Item = f64> {
+        [self.running.pid_integral()]
+    }
+
+    /// Every output is a field of the loop's signals: one `signals()` for all twelve, where
+    /// the table would build them once per output.
+    #[inline]
+    fn results_finite(&self) -> Option<bool> {
+        let LoopSignals {
+            sample:
+                Sample {
+                    t: _,
+                    x,
+                    xd,
+                    e,
+                    u,
+                    w_norm,
+                    sigma_hat,
+                    m_hat,
+                    phi_hat,
+                    z,
+                },
+            velocity,
+            friction,
+            filtered_error,
+        } = self.running.signals();
+        let values = [
+            x,
+            xd,
+            e,
+            u,
+            w_norm,
+            sigma_hat,
+            m_hat,
+            phi_hat,
+            z,
+            velocity,
+            friction,
+            filtered_error,
+            self.running.pid_integral(),
+        ];
+        Some(values.iter().fold(0.0, |probe, v| probe + v * 0.0) == 0.0)
     }
 
     /// Only the running loop's progress: the default copy of the whole model (both
