@@ -12,9 +12,7 @@ use super::adaptive::AdaptiveFmu;
 use super::pid::PidFmu;
 use super::plant::PlantFmu;
 use super::table::{input, integer_parameter, output, parameter, set_checked};
-use crate::closed_loop::{
-    ControllerConfig, LoopConfig, LoopInputs, LoopSignals, Sample, SampledLoop,
-};
+use crate::closed_loop::{ControllerConfig, LoopConfig, LoopInputs, LoopSignals, SampledLoop};
 use crate::fmi::description::STEP_SIZE;
 use crate::fmi::model::{
     Access, Causality, Model, ModelError, Setter, ValueReference, Variability, Variable,
@@ -623,33 +621,21 @@ impl Model for LoopFmu {
     #[inline]
     fn results_finite(&self) -> Option<bool> {
         let LoopSignals {
-            sample:
-                Sample {
-                    t: _,
-                    x,
-                    xd,
-                    e,
-                    u,
-                    w_norm,
-                    sigma_hat,
-                    m_hat,
-                    phi_hat,
-                    z,
-                },
+            sample: s,
             velocity,
             friction,
             filtered_error,
         } = self.running.signals();
         let values = [
-            x,
-            xd,
-            e,
-            u,
-            w_norm,
-            sigma_hat,
-            m_hat,
-            phi_hat,
-            z,
+            s.x,
+            s.xd,
+            s.e,
+            s.u,
+            s.w_norm,
+            s.sigma_hat,
+            s.m_hat,
+            s.phi_hat,
+            s.z,
             velocity,
             friction,
             filtered_error,
