@@ -1,132 +1,184 @@
-//! An unpacked FMI 2.0 co-simulation FMU loaded through its C ABI, and its instances.
+//! An unpacked FMI 2.0 or FMI 3.0 co-simulation FMU loaded through its C ABI, and its
+//! instances: one generic path ([`Fmu`], [`Instance`]) over the two standards' function tables
+//! ([`Standard`]: [`Fmi2`] in `fmi2`, [`Fmi3`] in `fmi3`).
 //!
-//! Only the functions the master calls are looked up. Every status is checked: `fmi2OK` and
-//! `fmi2Warning` go on (a warning is printed by the logger), anything else is an error that
+//! Only the functions the master calls are looked up. Every status is checked: `OK` and
+//! `Warning` go on (a warning is printed by the logger), anything else is an error that
 //! carries the FMU's own message when it logged one.
 
+mod fmi2;
+mod fmi3;
+
+pub use fmi2::Fmi2;
+pub use fmi3::{DiscreteStates, Fmi3};
+
 use super::description::{DescriptionError, ModelDescription, VariableType};
-use hdd_servo_fmu::fmi::types::{
-    fmi2Boolean, fmi2CallbackFunctions, fmi2CallbackLogger, fmi2CoSimulation, fmi2Component,
-    fmi2ComponentEnvironment, fmi2Discard, fmi2Error, fmi2False, fmi2Fatal, fmi2Integer, fmi2OK,
-    fmi2Pending, fmi2Real, fmi2Status, fmi2String, fmi2True, fmi2Type, fmi2ValueReference,
-    fmi2Warning,
-};
 use libloading::Library;
-use std::ffi::{c_char, c_void, CStr, CString};
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::fmt;
 use std::io::{self, Write as _};
 use std::path::{Path, PathBuf};
-use std::ptr::{self, NonNull};
+use std::ptr::NonNull;
 use std::sync::Mutex;
 
-/// The FMI platform folder of the binaries this master can load.
-const PLATFORM: &str = "linux64";
+/// A value reference, the same `unsigned int` in both standards.
+pub type ValueReference = u32;
 
-// The C prototypes of fmi2FunctionTypes.h, under the standard's names.
-#[allow(non_camel_case_types)]
-type fmi2GetVersionTYPE = unsafe extern "C" fn() -> *const c_char;
-#[allow(non_camel_case_types)]
-type fmi2InstantiateTYPE = unsafe extern "C" fn(
-    fmi2String,
-    fmi2Type,
-    fmi2String,
-    fmi2String,
-    *const fmi2CallbackFunctions,
-    fmi2Boolean,
-    fmi2Boolean,
-) -> fmi2Component;
-#[allow(non_camel_case_types)]
-type fmi2FreeInstanceTYPE = unsafe extern "C" fn(fmi2Component);
-#[allow(non_camel_case_types)]
-type fmi2SetupExperimentTYPE = unsafe extern "C" fn(
-    fmi2Component,
-    fmi2Boolean,
-    fmi2Real,
-    fmi2Real,
-    fmi2Boolean,
-    fmi2Real,
-) -> fmi2Status;
-/// `fmi2EnterInitializationMode`, `fmi2ExitInitializationMode`, `fmi2Terminate`.
-#[allow(non_camel_case_types)]
-type fmi2ComponentTYPE = unsafe extern "C" fn(fmi2Component) -> fmi2Status;
-#[allow(non_camel_case_types)]
-type fmi2GetRealTYPE = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *mut fmi2Real,
-) -> fmi2Status;
-#[allow(non_camel_case_types)]
-type fmi2SetRealTYPE = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2Real,
-) -> fmi2Status;
-#[allow(non_camel_case_types)]
-type fmi2SetIntegerTYPE = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2Integer,
-) -> fmi2Status;
-#[allow(non_camel_case_types)]
-type fmi2SetBooleanTYPE = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2Boolean,
-) -> fmi2Status;
-#[allow(non_camel_case_types)]
-type fmi2DoStepTYPE =
-    unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> fmi2Status;
+/// One FMI standard's C API as the generic importer calls it. Each call returns the
+/// standard's status as the C `int` it is; [`Instance`] checks it.
+pub trait Standard: Sized + 'static {
+    /// `fmiVersion` of the descriptions this standard's FMUs carry.
+    const VERSION: &'static str;
+    /// The platform folder under `binaries/` of the binaries this master can load.
+    const PLATFORM: &'static str;
+    /// The status names, indexed by the status value (`OK` = 0 …).
+    const STATUS_NAMES: &'static [&'static str];
+    const GET_FLOAT64: &'static str;
+    const SET_FLOAT64: &'static str;
+    const SET_INT32: &'static str;
+    const SET_BOOLEAN: &'static str;
+    const DO_STEP: &'static str;
+    const TERMINATE: &'static str;
+    const EXIT_INITIALIZATION_MODE: &'static str;
+    /// The functions the master calls, copied out of the library.
+    type Api;
+    /// What the instance's [`LogContext`] holds for the FMU besides the message (2.0: the
+    /// callback structure the FMU may keep a pointer to).
+    type Callbacks;
 
-/// The functions the master calls, copied out of the library.
-struct Api {
-    instantiate: fmi2InstantiateTYPE,
-    free_instance: fmi2FreeInstanceTYPE,
-    setup_experiment: fmi2SetupExperimentTYPE,
-    enter_initialization_mode: fmi2ComponentTYPE,
-    exit_initialization_mode: fmi2ComponentTYPE,
-    terminate: fmi2ComponentTYPE,
-    get_real: fmi2GetRealTYPE,
-    set_real: fmi2SetRealTYPE,
-    set_integer: fmi2SetIntegerTYPE,
-    set_boolean: fmi2SetBooleanTYPE,
-    do_step: fmi2DoStepTYPE,
+    /// Looks the functions up and checks the version the library reports.
+    ///
+    /// # Safety
+    /// `library` must be an FMU binary of this standard, kept loaded while the table is used.
+    unsafe fn load_api(library: &Library, path: &Path) -> Result<Self::Api, ImportError>;
+
+    /// The instantiation argument naming the unpacked `resources/` folder.
+    fn resources(dir: &Path) -> String;
+
+    /// The callbacks for a context at `environment`.
+    fn callbacks(environment: *mut c_void) -> Self::Callbacks;
+
+    /// A co-simulation instance, or NULL.
+    ///
+    /// # Safety
+    /// `context` lives at a fixed address until the instance is freed.
+    unsafe fn instantiate(
+        api: &Self::Api,
+        context: &LogContext<Self>,
+        token: &CStr,
+        resources: &CStr,
+        event_mode_used: bool,
+    ) -> *mut c_void;
+
+    /// # Safety
+    /// A live instance, never used again.
+    unsafe fn free_instance(api: &Self::Api, instance: *mut c_void);
+
+    /// `fmi2SetupExperiment` and `fmi2EnterInitializationMode`, or
+    /// `fmi3EnterInitializationMode`, each status checked.
+    fn enter_initialization_mode(
+        instance: &mut Instance<'_, Self>,
+        start: f64,
+        stop: f64,
+    ) -> Result<(), ImportError>;
+
+    /// # Safety
+    /// A live instance not used elsewhere meanwhile (the same for the calls below, whose
+    /// arrays are of equal length).
+    unsafe fn exit_initialization_mode(api: &Self::Api, instance: *mut c_void) -> c_int;
+    /// # Safety
+    /// As [`Standard::exit_initialization_mode`].
+    unsafe fn terminate(api: &Self::Api, instance: *mut c_void) -> c_int;
+    /// # Safety
+    /// As [`Standard::exit_initialization_mode`].
+    unsafe fn get_float64(
+        api: &Self::Api,
+        instance: *mut c_void,
+        vr: &[ValueReference],
+        values: &mut [f64],
+    ) -> c_int;
+    /// # Safety
+    /// As [`Standard::exit_initialization_mode`].
+    unsafe fn set_float64(
+        api: &Self::Api,
+        instance: *mut c_void,
+        vr: &[ValueReference],
+        values: &[f64],
+    ) -> c_int;
+    /// # Safety
+    /// As [`Standard::exit_initialization_mode`].
+    unsafe fn set_int32(
+        api: &Self::Api,
+        instance: *mut c_void,
+        vr: ValueReference,
+        value: i32,
+    ) -> c_int;
+    /// # Safety
+    /// As [`Standard::exit_initialization_mode`].
+    unsafe fn set_boolean(
+        api: &Self::Api,
+        instance: *mut c_void,
+        vr: ValueReference,
+        value: bool,
+    ) -> c_int;
+    /// `DoStep(t, h)` without rollback; the outcome the FMU reported beyond the status.
+    ///
+    /// # Safety
+    /// As [`Standard::exit_initialization_mode`].
+    unsafe fn do_step(
+        api: &Self::Api,
+        instance: *mut c_void,
+        t: f64,
+        h: f64,
+    ) -> (c_int, StepOutcome);
 }
 
-/// A status other than `fmi2OK`/`fmi2Warning`, as returned by an FMU.
+/// What a `DoStep` reported beside its status (FMI 3.0 only; 2.0 reports nothing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepOutcome {
+    pub event_handling_needed: bool,
+    pub terminate_simulation: bool,
+    pub early_return: bool,
+}
+
+/// A status other than `OK`/`Warning`, as returned by an FMU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
     Discard,
     Error,
     Fatal,
+    /// FMI 2.0 only.
     Pending,
-    /// Not a value of the `fmi2Status` enum.
-    Invalid(fmi2Status),
+    /// Not a value of the standard's status enum.
+    Invalid(c_int),
 }
 
 impl Status {
-    fn of(status: fmi2Status) -> Self {
-        match status {
-            s if s == fmi2Discard => Self::Discard,
-            s if s == fmi2Error => Self::Error,
-            s if s == fmi2Fatal => Self::Fatal,
-            s if s == fmi2Pending => Self::Pending,
-            other => Self::Invalid(other),
+    /// The status named `names[status]` (so one past the standard's last is invalid).
+    fn of(status: c_int, names: &[&str]) -> Self {
+        let named = usize::try_from(status)
+            .ok()
+            .and_then(|i| names.get(i).copied());
+        match named {
+            Some("Discard") => Self::Discard,
+            Some("Error") => Self::Error,
+            Some("Fatal") => Self::Fatal,
+            Some("Pending") => Self::Pending,
+            _ => Self::Invalid(status),
         }
     }
 }
 
+/// The status without its standard's prefix: `Error`; [`ImportError::Call`] adds the prefix
+/// of the function that returned it (`fmi2Error`, `fmi3Error`).
 impl fmt::Display for Status {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Discard => f.write_str("fmi2Discard"),
-            Self::Error => f.write_str("fmi2Error"),
-            Self::Fatal => f.write_str("fmi2Fatal"),
-            Self::Pending => f.write_str("fmi2Pending"),
-            Self::Invalid(n) => write!(f, "invalid status {n}"),
+            Self::Discard => f.write_str("Discard"),
+            Self::Error => f.write_str("Error"),
+            Self::Fatal => f.write_str("Fatal"),
+            Self::Pending => f.write_str("Pending"),
+            Self::Invalid(n) => write!(f, " status {n} (invalid)"),
         }
     }
 }
@@ -142,6 +194,12 @@ pub enum ImportError {
         path: PathBuf,
         source: DescriptionError,
     },
+    /// A description of the other standard than the importer that was asked to load it.
+    WrongStandard {
+        path: PathBuf,
+        expected: &'static str,
+        found: String,
+    },
     Load {
         path: PathBuf,
         source: libloading::Error,
@@ -151,7 +209,7 @@ pub enum ImportError {
         symbol: &'static str,
         source: libloading::Error,
     },
-    /// `fmi2GetVersion` or `fmi2GetTypesPlatform` answered something else.
+    /// `fmi2GetVersion`, `fmi2GetTypesPlatform` or `fmi3GetVersion` answered something else.
     Version {
         path: PathBuf,
         function: &'static str,
@@ -168,8 +226,9 @@ pub enum ImportError {
         expected: VariableType,
         found: VariableType,
     },
-    /// `fmi2Instantiate` returned NULL.
+    /// `fmi2Instantiate` or `fmi3InstantiateCoSimulation` returned NULL.
     Instantiate {
+        function: &'static str,
         instance: String,
         message: Option<String>,
     },
@@ -179,6 +238,14 @@ pub enum ImportError {
         status: Status,
         /// The last error the FMU logged during the call.
         message: Option<String>,
+    },
+    /// A call returned `OK` but asked for what this master does not do (an FMI 3.0 flag:
+    /// `terminateSimulation`, `eventHandlingNeeded`, `earlyReturn`, a discrete-state
+    /// iteration that does not settle).
+    Unhandled {
+        instance: String,
+        function: &'static str,
+        what: &'static str,
     },
 }
 
@@ -191,6 +258,15 @@ impl fmt::Display for ImportError {
         match self {
             Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
             Self::Description { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::WrongStandard {
+                path,
+                expected,
+                found,
+            } => write!(
+                f,
+                "{}: fmiVersion is `{found}`; this importer loads `{expected}`",
+                path.display()
+            ),
             Self::Load { path, source } => write!(f, "cannot load {}: {source}", path.display()),
             Self::Symbol {
                 path,
@@ -214,8 +290,12 @@ impl fmt::Display for ImportError {
                 expected,
                 found,
             } => write!(f, "{model}.{name} is {found}, expected {expected}"),
-            Self::Instantiate { instance, message } => {
-                write!(f, "fmi2Instantiate of `{instance}` returned NULL")?;
+            Self::Instantiate {
+                function,
+                instance,
+                message,
+            } => {
+                write!(f, "{function} of `{instance}` returned NULL")?;
                 because(f, message)
             }
             Self::Call {
@@ -224,9 +304,19 @@ impl fmt::Display for ImportError {
                 status,
                 message,
             } => {
-                write!(f, "{function} on `{instance}` returned {status}")?;
+                // `fmi2` or `fmi3`: the standard the status belongs to.
+                let prefix = function.get(..4).unwrap_or_default();
+                write!(f, "{function} on `{instance}` returned {prefix}{status}")?;
                 because(f, message)
             }
+            Self::Unhandled {
+                instance,
+                function,
+                what,
+            } => write!(
+                f,
+                "{function} on `{instance}` reported {what}, which this master does not handle"
+            ),
         }
     }
 }
@@ -245,7 +335,7 @@ impl std::error::Error for ImportError {
 /// Looks up `name`.
 ///
 /// # Safety
-/// `T` must be the C prototype the FMI 2.0 standard gives `name`.
+/// `T` must be the C prototype the FMI standard of the library gives `name`.
 unsafe fn symbol<T: Copy>(
     library: &Library,
     path: &Path,
@@ -261,6 +351,34 @@ unsafe fn symbol<T: Copy>(
     })
 }
 
+/// Checks that the library's `function` (taking nothing, returning a static string) answers
+/// `expected`.
+///
+/// # Safety
+/// `function` must have the C prototype `const char* f(void)` in the library.
+unsafe fn check_version(
+    library: &Library,
+    path: &Path,
+    function: &'static str,
+    expected: &'static str,
+) -> Result<(), ImportError> {
+    type GetVersion = unsafe extern "C" fn() -> *const c_char;
+    // SAFETY: the caller guarantees the prototype; the string returned is static.
+    let found = unsafe {
+        let get: GetVersion = symbol(library, path, function)?;
+        text(get())
+    };
+    if found != expected {
+        return Err(ImportError::Version {
+            path: path.to_owned(),
+            function,
+            expected,
+            found,
+        });
+    }
+    Ok(())
+}
+
 /// A string an FMU returned, or `<NULL>`.
 ///
 /// # Safety
@@ -274,31 +392,18 @@ unsafe fn text(p: *const c_char) -> String {
     }
 }
 
-/// `file://` URI of `path`, percent-encoding all but the unreserved characters and `/`.
-fn file_uri(path: &Path) -> String {
-    let mut uri = String::from("file://");
-    for &b in path.as_os_str().as_encoded_bytes() {
-        if b.is_ascii_alphanumeric() || b"/-._~".contains(&b) {
-            uri.push(char::from(b));
-        } else {
-            uri.push_str(&format!("%{b:02X}"));
-        }
-    }
-    uri
-}
-
-/// One unpacked FMU with its binary loaded.
-pub struct Fmu {
+/// One unpacked FMU of standard `V` with its binary loaded.
+pub struct Fmu<V: Standard = Fmi2> {
     description: ModelDescription,
     guid: CString,
-    resource_location: CString,
-    api: Api,
+    resources: CString,
+    api: V::Api,
     /// Keeps the functions in `api` mapped; fields drop in order, so this goes last.
     _library: Library,
 }
 
-impl Fmu {
-    /// Reads `dir/modelDescription.xml` and loads `dir/binaries/linux64/<modelIdentifier>.so`.
+impl<V: Standard> Fmu<V> {
+    /// Reads `dir/modelDescription.xml` and loads `dir/binaries/<platform>/<modelIdentifier>.so`.
     pub fn load(dir: &Path) -> Result<Self, ImportError> {
         let xml_path = dir.join("modelDescription.xml");
         let xml = std::fs::read_to_string(&xml_path).map_err(|source| ImportError::Io {
@@ -310,9 +415,16 @@ impl Fmu {
                 path: xml_path.clone(),
                 source,
             })?;
+        if description.fmi_version != V::VERSION {
+            return Err(ImportError::WrongStandard {
+                path: xml_path,
+                expected: V::VERSION,
+                found: description.fmi_version,
+            });
+        }
         let binary = dir
             .join("binaries")
-            .join(PLATFORM)
+            .join(V::PLATFORM)
             .join(format!("{}.so", description.model_identifier));
         // SAFETY: loading runs the library's initialisers; an FMU binary is built to be
         // loaded this way, and ours has none beyond Rust's std.
@@ -320,49 +432,17 @@ impl Fmu {
             path: binary.clone(),
             source,
         })?;
-        let path = binary.as_path();
-        // SAFETY (each lookup): the type is the standard's prototype of the named function.
-        let api = unsafe {
-            Api {
-                instantiate: symbol(&library, path, "fmi2Instantiate")?,
-                free_instance: symbol(&library, path, "fmi2FreeInstance")?,
-                setup_experiment: symbol(&library, path, "fmi2SetupExperiment")?,
-                enter_initialization_mode: symbol(&library, path, "fmi2EnterInitializationMode")?,
-                exit_initialization_mode: symbol(&library, path, "fmi2ExitInitializationMode")?,
-                terminate: symbol(&library, path, "fmi2Terminate")?,
-                get_real: symbol(&library, path, "fmi2GetReal")?,
-                set_real: symbol(&library, path, "fmi2SetReal")?,
-                set_integer: symbol(&library, path, "fmi2SetInteger")?,
-                set_boolean: symbol(&library, path, "fmi2SetBoolean")?,
-                do_step: symbol(&library, path, "fmi2DoStep")?,
-            }
-        };
-        for (function, expected) in [
-            ("fmi2GetVersion", "2.0"),
-            ("fmi2GetTypesPlatform", "default"),
-        ] {
-            // SAFETY: both take nothing and return a static NUL-terminated string.
-            let found = unsafe {
-                let get: fmi2GetVersionTYPE = symbol(&library, path, function)?;
-                text(get())
-            };
-            if found != expected {
-                return Err(ImportError::Version {
-                    path: binary.clone(),
-                    function,
-                    expected,
-                    found,
-                });
-            }
-        }
+        // SAFETY: the binary of an FMU whose description is of standard `V`; `library` is
+        // kept beside the table.
+        let api = unsafe { V::load_api(&library, &binary)? };
         let guid = CString::new(description.guid.clone())
             .expect("the parser refuses a GUID with a NUL byte");
-        let resource_location = CString::new(file_uri(&dir.join("resources")))
+        let resources = CString::new(V::resources(&dir.join("resources")))
             .expect("a path read from the file system has no NUL byte");
         Ok(Self {
             description,
             guid,
-            resource_location,
+            resources,
             api,
             _library: library,
         })
@@ -377,7 +457,7 @@ impl Fmu {
         &self,
         name: &str,
         expected: VariableType,
-    ) -> Result<fmi2ValueReference, ImportError> {
+    ) -> Result<ValueReference, ImportError> {
         let model = || self.description.model_identifier.clone();
         let variable =
             self.description
@@ -397,33 +477,37 @@ impl Fmu {
         Ok(variable.value_reference)
     }
 
-    /// `fmi2Instantiate` as co-simulation, invisible, with logging off (errors still arrive).
-    pub fn instantiate(&self, instance_name: &str) -> Result<Instance<'_>, ImportError> {
+    /// A co-simulation instance, invisible, with logging off (errors still arrive); with
+    /// `event_mode_used` (FMI 3.0 only) the master drives the FMU's Event Mode.
+    fn instantiate_as(
+        &self,
+        instance_name: &str,
+        function: &'static str,
+        event_mode_used: bool,
+    ) -> Result<Instance<'_, V>, ImportError> {
         let context = ContextBox::new(instance_name);
         // SAFETY: the strings are NUL-terminated and live as long as `self`/`context`; the
-        // callbacks point to `context`, which outlives the instance (freed after it in `Drop`).
-        let component = unsafe {
-            let c = context.as_ref();
-            (self.api.instantiate)(
-                c.instance_name.as_ptr(),
-                fmi2CoSimulation,
-                self.guid.as_ptr(),
-                self.resource_location.as_ptr(),
-                &c.callbacks,
-                fmi2False,
-                fmi2False,
+        // context outlives the instance (freed after it in `Drop`).
+        let instance = unsafe {
+            V::instantiate(
+                &self.api,
+                context.as_ref(),
+                &self.guid,
+                &self.resources,
+                event_mode_used,
             )
         };
-        match NonNull::new(component) {
-            Some(component) => Ok(Instance {
+        match NonNull::new(instance) {
+            Some(instance) => Ok(Instance {
                 fmu: self,
-                component,
+                instance,
                 context,
                 fatal: false,
             }),
             None => {
                 let message = context.take_error();
                 Err(ImportError::Instantiate {
+                    function,
                     instance: instance_name.to_owned(),
                     message,
                 })
@@ -432,39 +516,33 @@ impl Fmu {
     }
 }
 
-/// What the logger callback reaches through `componentEnvironment`.
-struct LogContext {
+/// What the logger callback reaches through its environment pointer.
+pub struct LogContext<V: Standard> {
     instance_name: CString,
     /// Kept as long as the instance, since an FMU may hold on to the pointer it was given.
-    callbacks: fmi2CallbackFunctions,
+    callbacks: V::Callbacks,
     last_error: Mutex<Option<String>>,
 }
 
 /// Owner of a heap [`LogContext`] whose address the FMU holds, so it is never moved or
 /// borrowed mutably once handed out.
-struct ContextBox(NonNull<LogContext>);
+struct ContextBox<V: Standard>(NonNull<LogContext<V>>);
 
-impl ContextBox {
+impl<V: Standard> ContextBox<V> {
     fn new(instance_name: &str) -> Self {
         let name = CString::new(instance_name.replace('\0', "\\0"))
             .expect("interior NULs were just replaced");
-        let raw = Box::into_raw(Box::new(LogContext {
+        let raw = Box::into_raw(Box::new(LogContext::<V> {
             instance_name: name,
-            callbacks: fmi2CallbackFunctions {
-                logger: logger(),
-                allocateMemory: None,
-                freeMemory: None,
-                stepFinished: None,
-                componentEnvironment: ptr::null_mut(),
-            },
+            callbacks: V::callbacks(std::ptr::null_mut()),
             last_error: Mutex::new(None),
         }));
         // SAFETY: `raw` is the live allocation just made and nothing else refers to it yet.
-        unsafe { (*raw).callbacks.componentEnvironment = raw.cast::<c_void>() };
+        unsafe { (*raw).callbacks = V::callbacks(raw.cast::<c_void>()) };
         Self(NonNull::new(raw).expect("Box::into_raw is never NULL"))
     }
 
-    fn as_ref(&self) -> &LogContext {
+    fn as_ref(&self) -> &LogContext<V> {
         // SAFETY: the allocation lives until this box is dropped, and is only ever shared.
         unsafe { self.0.as_ref() }
     }
@@ -474,9 +552,9 @@ impl ContextBox {
     }
 }
 
-/// Dropped only when the FMU can no longer call the logger: after `fmi2FreeInstance` (the
+/// Dropped only when the FMU can no longer call the logger: after the instance is freed (the
 /// field outlives [`Instance`]'s own `drop`), or when instantiation failed.
-impl Drop for ContextBox {
+impl<V: Standard> Drop for ContextBox<V> {
     fn drop(&mut self) {
         // SAFETY: made by `Box::into_raw` in `ContextBox::new`, freed only here.
         drop(unsafe { Box::from_raw(self.0.as_ptr()) });
@@ -488,109 +566,51 @@ fn lock(m: &Mutex<Option<String>>) -> std::sync::MutexGuard<'_, Option<String>> 
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// Our logger as the standard's variadic `fmi2CallbackLogger`.
-#[cfg(all(
-    target_os = "linux",
-    any(target_arch = "x86_64", target_arch = "aarch64")
-))]
-fn logger() -> fmi2CallbackLogger {
-    let shim: extern "C" fn(
-        fmi2ComponentEnvironment,
-        fmi2String,
-        fmi2Status,
-        fmi2String,
-        fmi2String,
-        *const c_char,
-    ) = log_message;
-    // SAFETY: Rust stable cannot define a variadic function, so the logger is a non-variadic
-    // one with the first variadic argument as a sixth parameter. On the System V x86-64 and
-    // the (non-Apple) AAPCS64 ABIs the first six integer/pointer arguments of a variadic call
-    // travel in the same registers as those of a non-variadic one, so the shim receives the
-    // five fixed arguments and the first variadic one unchanged; it reads that sixth one as a
-    // string only when the format is exactly "%s" (which is how every message of ours is
-    // logged), and never looks for further arguments.
-    Some(unsafe {
-        std::mem::transmute::<
-            extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                fmi2Status,
-                fmi2String,
-                fmi2String,
-                *const c_char,
-            ),
-            unsafe extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                fmi2Status,
-                fmi2String,
-                fmi2String,
-                ...
-            ),
-        >(shim)
-    })
-}
-
-/// Elsewhere no logger is passed (the standard's FMUs then stay silent).
-#[cfg(not(all(
-    target_os = "linux",
-    any(target_arch = "x86_64", target_arch = "aarch64")
-)))]
-fn logger() -> fmi2CallbackLogger {
-    None
-}
-
-/// Prints the message with the instance name; errors are also kept for the failing call's error.
-extern "C" fn log_message(
-    environment: fmi2ComponentEnvironment,
-    instance: fmi2String,
-    status: fmi2Status,
-    category: fmi2String,
-    format: fmi2String,
-    first_argument: *const c_char,
+/// Prints one message the FMU logged with its instance name; an error (a status of
+/// `Error` or worse) is also kept for the failing call's [`ImportError`]. Both standards'
+/// loggers end here.
+///
+/// # Safety
+/// `environment` is NULL or the live `LogContext<V>` given at instantiation.
+unsafe fn report<V: Standard>(
+    environment: *mut c_void,
+    instance: &str,
+    status: c_int,
+    category: &str,
+    message: String,
 ) {
-    // Nothing may unwind into the FMU.
-    let _ = std::panic::catch_unwind(|| {
-        // SAFETY: the FMU passes NULL or NUL-terminated strings valid for this call.
-        let (instance, category, format) =
-            unsafe { (text(instance), text(category), text(format)) };
-        let message = if format == "%s" {
-            // SAFETY: "%s" consumes exactly one argument, a NUL-terminated string.
-            unsafe { text(first_argument) }
-        } else {
-            // Other formats would need their arguments, which this logger cannot read.
-            format
-        };
-        // Indexed by the enum's values, fmi2OK = 0 … fmi2Pending = 5.
-        const LABELS: [&str; 6] = ["ok", "warning", "discard", "error", "fatal", "pending"];
-        let label = usize::try_from(status)
-            .ok()
-            .and_then(|i| LABELS.get(i))
-            .unwrap_or(&"invalid-status");
-        let _ = writeln!(
-            io::stderr().lock(),
-            "[{instance}] {label} {category}: {message}"
-        );
-        if status >= fmi2Error && !environment.is_null() {
-            // SAFETY: the environment is the `LogContext` given at instantiation, alive until
-            // the instance is freed.
-            let context = unsafe { &*environment.cast::<LogContext>() };
-            *lock(&context.last_error) = Some(message);
-        }
-    });
+    let label = usize::try_from(status)
+        .ok()
+        .and_then(|i| V::STATUS_NAMES.get(i))
+        .unwrap_or(&"invalid-status")
+        .to_ascii_lowercase();
+    let _ = writeln!(
+        io::stderr().lock(),
+        "[{instance}] {label} {category}: {message}"
+    );
+    let is_error = matches!(
+        Status::of(status, V::STATUS_NAMES),
+        Status::Error | Status::Fatal
+    );
+    if is_error && !environment.is_null() {
+        // SAFETY: the caller's guarantee.
+        let context = unsafe { &*environment.cast::<LogContext<V>>() };
+        *lock(&context.last_error) = Some(message);
+    }
 }
 
 /// A live instance of an [`Fmu`]; freed on drop.
-pub struct Instance<'a> {
-    fmu: &'a Fmu,
-    component: NonNull<c_void>,
-    context: ContextBox,
-    /// After `fmi2Fatal` nothing may be called, not even `fmi2FreeInstance`.
+pub struct Instance<'a, V: Standard = Fmi2> {
+    fmu: &'a Fmu<V>,
+    instance: NonNull<c_void>,
+    context: ContextBox<V>,
+    /// After `Fatal` nothing may be called, not even the function that frees the instance.
     fatal: bool,
 }
 
-impl Instance<'_> {
-    fn name(&self) -> String {
+impl<V: Standard> Instance<'_, V> {
+    /// The name the instance was made with.
+    pub fn instance_name(&self) -> String {
         self.context
             .as_ref()
             .instance_name
@@ -598,134 +618,143 @@ impl Instance<'_> {
             .into_owned()
     }
 
-    fn c(&self) -> fmi2Component {
-        self.component.as_ptr()
+    fn c(&self) -> *mut c_void {
+        self.instance.as_ptr()
     }
 
-    fn check(&mut self, function: &'static str, status: fmi2Status) -> Result<(), ImportError> {
-        if status == fmi2OK || status == fmi2Warning {
+    fn check(&mut self, function: &'static str, status: c_int) -> Result<(), ImportError> {
+        // `OK` and `Warning` are 0 and 1 in both standards.
+        if status == 0 || status == 1 {
             return Ok(());
         }
-        let status = Status::of(status);
+        let status = Status::of(status, V::STATUS_NAMES);
         self.fatal |= status == Status::Fatal;
         Err(ImportError::Call {
-            instance: self.name(),
+            instance: self.instance_name(),
             function,
             status,
             message: self.context.take_error(),
         })
     }
 
-    /// Refuses any call after `fmi2Fatal`.
+    /// Refuses any call after `Fatal`.
     fn alive(&self, function: &'static str) -> Result<(), ImportError> {
         if self.fatal {
             return Err(ImportError::Call {
-                instance: self.name(),
+                instance: self.instance_name(),
                 function,
                 status: Status::Fatal,
-                message: Some("not called: the instance returned fmi2Fatal before".to_owned()),
+                message: Some("not called: the instance returned Fatal before".to_owned()),
             });
         }
         Ok(())
     }
 
-    pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Result<(), ImportError> {
-        self.alive("fmi2SetupExperiment")?;
-        // SAFETY: a live instance, not used from elsewhere (`&mut self`).
-        let status = unsafe {
-            (self.fmu.api.setup_experiment)(
-                self.c(),
-                fmi2False,
-                0.0,
-                start,
-                if stop.is_some() { fmi2True } else { fmi2False },
-                stop.unwrap_or(0.0),
-            )
-        };
-        self.check("fmi2SetupExperiment", status)
-    }
-
-    pub fn enter_initialization_mode(&mut self) -> Result<(), ImportError> {
-        self.lifecycle(
-            "fmi2EnterInitializationMode",
-            self.fmu.api.enter_initialization_mode,
-        )
-    }
-
-    pub fn exit_initialization_mode(&mut self) -> Result<(), ImportError> {
-        self.lifecycle(
-            "fmi2ExitInitializationMode",
-            self.fmu.api.exit_initialization_mode,
-        )
-    }
-
-    pub fn terminate(&mut self) -> Result<(), ImportError> {
-        self.lifecycle("fmi2Terminate", self.fmu.api.terminate)
-    }
-
-    fn lifecycle(
+    /// `call` on the live instance, its status checked as `function`'s.
+    fn call(
         &mut self,
         function: &'static str,
-        call: fmi2ComponentTYPE,
+        call: impl FnOnce(&V::Api, *mut c_void) -> c_int,
     ) -> Result<(), ImportError> {
         self.alive(function)?;
-        // SAFETY: a live instance, not used from elsewhere (`&mut self`).
-        let status = unsafe { call(self.c()) };
+        let status = call(&self.fmu.api, self.c());
         self.check(function, status)
     }
 
+    /// An `OK` call's flag the master does not handle, as an error.
+    fn unhandled(&self, function: &'static str, what: &'static str) -> ImportError {
+        ImportError::Unhandled {
+            instance: self.instance_name(),
+            function,
+            what,
+        }
+    }
+
+    /// Initialization Mode for an experiment over `[start, stop]`.
+    pub fn enter_initialization_mode(&mut self, start: f64, stop: f64) -> Result<(), ImportError> {
+        V::enter_initialization_mode(self, start, stop)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Result<(), ImportError> {
+        // SAFETY: a live instance, not used from elsewhere (`&mut self`).
+        self.call(V::EXIT_INITIALIZATION_MODE, |api, c| unsafe {
+            V::exit_initialization_mode(api, c)
+        })
+    }
+
+    pub fn terminate(&mut self) -> Result<(), ImportError> {
+        // SAFETY: a live instance, not used from elsewhere (`&mut self`).
+        self.call(V::TERMINATE, |api, c| unsafe { V::terminate(api, c) })
+    }
+
+    /// `fmi2GetReal` / `fmi3GetFloat64` of `N` scalars.
     pub fn get_real<const N: usize>(
         &mut self,
-        vr: &[fmi2ValueReference; N],
+        vr: &[ValueReference; N],
     ) -> Result<[f64; N], ImportError> {
-        self.alive("fmi2GetReal")?;
         let mut value = [f64::NAN; N];
         // SAFETY: both arrays hold N elements; a live instance used only here.
-        let status =
-            unsafe { (self.fmu.api.get_real)(self.c(), vr.as_ptr(), N, value.as_mut_ptr()) };
-        self.check("fmi2GetReal", status).map(|()| value)
+        self.call(V::GET_FLOAT64, |api, c| unsafe {
+            V::get_float64(api, c, vr, &mut value)
+        })
+        .map(|()| value)
     }
 
+    /// `fmi2SetReal` / `fmi3SetFloat64` of `N` scalars.
     pub fn set_real<const N: usize>(
         &mut self,
-        vr: &[fmi2ValueReference; N],
+        vr: &[ValueReference; N],
         value: &[f64; N],
     ) -> Result<(), ImportError> {
-        self.alive("fmi2SetReal")?;
         // SAFETY: both arrays hold N elements; a live instance used only here.
-        let status = unsafe { (self.fmu.api.set_real)(self.c(), vr.as_ptr(), N, value.as_ptr()) };
-        self.check("fmi2SetReal", status)
+        self.call(V::SET_FLOAT64, |api, c| unsafe {
+            V::set_float64(api, c, vr, value)
+        })
     }
 
-    pub fn set_integer(&mut self, vr: fmi2ValueReference, value: i32) -> Result<(), ImportError> {
-        self.alive("fmi2SetInteger")?;
-        // SAFETY: one-element arrays; a live instance used only here.
-        let status = unsafe { (self.fmu.api.set_integer)(self.c(), &vr, 1, &value) };
-        self.check("fmi2SetInteger", status)
+    /// `fmi2SetInteger` / `fmi3SetInt32` of one scalar.
+    pub fn set_integer(&mut self, vr: ValueReference, value: i32) -> Result<(), ImportError> {
+        // SAFETY: one value; a live instance used only here.
+        self.call(V::SET_INT32, |api, c| unsafe {
+            V::set_int32(api, c, vr, value)
+        })
     }
 
-    pub fn set_boolean(&mut self, vr: fmi2ValueReference, value: bool) -> Result<(), ImportError> {
-        self.alive("fmi2SetBoolean")?;
-        let value = if value { fmi2True } else { fmi2False };
-        // SAFETY: one-element arrays; a live instance used only here.
-        let status = unsafe { (self.fmu.api.set_boolean)(self.c(), &vr, 1, &value) };
-        self.check("fmi2SetBoolean", status)
+    pub fn set_boolean(&mut self, vr: ValueReference, value: bool) -> Result<(), ImportError> {
+        // SAFETY: one value; a live instance used only here.
+        self.call(V::SET_BOOLEAN, |api, c| unsafe {
+            V::set_boolean(api, c, vr, value)
+        })
     }
 
-    /// `fmi2DoStep(t, h)`; the master never rolls back, hence `noSetFMUStatePriorToCurrentPoint`.
+    /// `DoStep(t, h)`; the master never rolls back, hence `noSetFMUStatePriorToCurrentPoint`.
+    /// A 3.0 step that asks to terminate, to handle an event or returned early is an error:
+    /// none of that happens in the loops this master runs.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), ImportError> {
-        self.alive("fmi2DoStep")?;
+        let mut outcome = StepOutcome::default();
         // SAFETY: a live instance, not used from elsewhere (`&mut self`).
-        let status = unsafe { (self.fmu.api.do_step)(self.c(), t, h, fmi2True) };
-        self.check("fmi2DoStep", status)
+        self.call(V::DO_STEP, |api, c| {
+            let (status, reported) = unsafe { V::do_step(api, c, t, h) };
+            outcome = reported;
+            status
+        })?;
+        let refused = [
+            (outcome.terminate_simulation, "terminateSimulation"),
+            (outcome.event_handling_needed, "eventHandlingNeeded"),
+            (outcome.early_return, "an early return"),
+        ];
+        match refused.iter().find(|(set, _)| *set) {
+            Some((_, what)) => Err(self.unhandled(V::DO_STEP, what)),
+            None => Ok(()),
+        }
     }
 }
 
-impl Drop for Instance<'_> {
+impl<V: Standard> Drop for Instance<'_, V> {
     fn drop(&mut self) {
         if !self.fatal {
             // SAFETY: the instance is live and never used again.
-            unsafe { (self.fmu.api.free_instance)(self.c()) };
+            unsafe { V::free_instance(&self.fmu.api, self.c()) };
         }
         // `context` is dropped after this: the FMU calls the logger only inside our calls.
     }
@@ -736,18 +765,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn resource_uris_escape_what_a_uri_cannot_hold() {
+    fn statuses_are_named_as_in_each_standard() {
+        assert_eq!(Status::of(3, Fmi2::STATUS_NAMES), Status::Error);
+        assert_eq!(Status::of(2, Fmi3::STATUS_NAMES), Status::Discard);
+        assert_eq!(Status::of(4, Fmi2::STATUS_NAMES), Status::Fatal);
+        assert_eq!(Status::of(5, Fmi2::STATUS_NAMES), Status::Pending);
+        // FMI 3.0 has no fmi3Pending.
+        assert_eq!(Status::of(5, Fmi3::STATUS_NAMES), Status::Invalid(5));
+        assert_eq!(Status::of(17, Fmi2::STATUS_NAMES), Status::Invalid(17));
+        let call = |function| ImportError::Call {
+            instance: "i".to_owned(),
+            function,
+            status: Status::Error,
+            message: None,
+        };
         assert_eq!(
-            file_uri(Path::new("/tmp/a b/FMU_1.x~/résumé")),
-            "file:///tmp/a%20b/FMU_1.x~/r%C3%A9sum%C3%A9"
+            call("fmi2DoStep").to_string(),
+            "fmi2DoStep on `i` returned fmi2Error"
         );
-    }
-
-    #[test]
-    fn statuses_are_named_as_in_the_standard() {
-        assert_eq!(Status::of(3).to_string(), "fmi2Error");
-        assert_eq!(Status::of(2), Status::Discard);
-        assert_eq!(Status::of(4), Status::Fatal);
-        assert_eq!(Status::of(17), Status::Invalid(17));
+        assert_eq!(
+            call("fmi3SetClock").to_string(),
+            "fmi3SetClock on `i` returned fmi3Error"
+        );
     }
 }

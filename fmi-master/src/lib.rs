@@ -1,17 +1,21 @@
-//! A small FMI 2.0 co-simulation master: the paper's closed loop (SPEC §5) run through the
-//! packaged FMUs, as any importer would run them.
+//! A small FMI 2.0 and FMI 3.0 co-simulation master: the paper's closed loop (SPEC §5) run
+//! through the packaged FMUs, as any importer would run them.
 //!
 //! The FMUs are unpacked ([`unpack`]), their `modelDescription.xml` read ([`description`]) and
-//! their binaries loaded through the C ABI ([`importer`]); variables are found by name in the
-//! descriptions. What to run is plain data ([`experiment::Experiment`]), run by any
-//! [`experiment::LoopRunner`]: [`FmuLoop`] here, [`experiment::NativeLoop`] the plain-Rust loop;
-//! both record through [`hdd_servo_fmu::closed_loop::Recorder`]. Per communication point `t_k = k·h` the loop follows one [`Sequence`]; the
-//! default, [`Sequence::GaussSeidel`], is the standard's calling sequence (plant outputs →
-//! controller inputs → controller `fmi2DoStep(t_k, h)` → controller `u` → plant input → plant
-//! `fmi2DoStep(t_k, h)`) and runs the native loop exactly.
+//! their binaries loaded through the C ABI ([`importer`], one generic path over both
+//! standards); variables are found by name in the descriptions. What to run is plain data
+//! ([`experiment::Experiment`]), run by any [`experiment::LoopRunner`]: [`FmuLoop`] (the FMI 2.0
+//! FMUs) and [`fmi3_loop::Fmu3Loop`] (the FMI 3.0 ones, plain or clocked in Event Mode) here,
+//! [`experiment::NativeLoop`] the plain-Rust loop; all record through
+//! [`hdd_servo_fmu::closed_loop::Recorder`]. Per communication point `t_k = k·h` the loop
+//! follows one schedule (a [`Sequence`], or [`fmi3_loop::Schedule3`]'s Event Mode for the
+//! clocked 3.0 controllers); the default, [`Sequence::GaussSeidel`], is the standard's calling
+//! sequence (plant outputs → controller inputs → controller `DoStep(t_k, h)` → controller `u`
+//! → plant input → plant `DoStep(t_k, h)`) and runs the native loop exactly.
 
 pub mod description;
 pub mod experiment;
+pub mod fmi3_loop;
 pub mod importer;
 pub mod overrides;
 
@@ -20,9 +24,8 @@ use experiment::{Experiment, LoopRunner, RunKind};
 use hdd_servo_fmu::closed_loop::{LoopResult, Recorder, Sample};
 use hdd_servo_fmu::fmi::description::model_description_xml;
 use hdd_servo_fmu::fmi::model::Model;
-use hdd_servo_fmu::fmi::types::fmi2ValueReference;
 use hdd_servo_fmu::models::{adaptive::AdaptiveFmu, pid::PidFmu, plant::PlantFmu};
-use importer::{Fmu, ImportError, Instance};
+use importer::{Fmi2, Fmi3, Fmu, ImportError, Instance, Standard, ValueReference};
 use overrides::Override;
 use std::fmt;
 use std::fs::{self, File};
@@ -79,7 +82,7 @@ pub fn unpack(fmu: &Path, dest: &Path) -> Result<(), UnpackError> {
 
 /// Loads an FMU given as an unpacked folder, or as an `.fmu` archive that is first unpacked
 /// into `unpack_root/<file stem>/`.
-pub fn load(fmu: &Path, unpack_root: &Path) -> Result<Fmu, MasterError> {
+pub fn load<V: Standard>(fmu: &Path, unpack_root: &Path) -> Result<Fmu<V>, MasterError> {
     if fmu.is_dir() {
         return Ok(Fmu::load(fmu)?);
     }
@@ -115,10 +118,21 @@ pub enum MasterError {
         name: String,
         value: f64,
     },
-    /// A String or Enumeration parameter, which `--param` cannot set.
+    /// A parameter of a type `--param` cannot set (String, Enumeration, …).
     Unsupported {
         name: String,
         variable_type: VariableType,
+    },
+    /// A controller to be driven in Event Mode whose description has no clock or no
+    /// `hasEventMode="true"`.
+    NoClock {
+        model: String,
+    },
+    /// A communication step other than the clocked controller's clock interval: its law runs
+    /// at the ticks only, so the native loop at that step cannot be reproduced.
+    StepIsNotTheClockInterval {
+        step: f64,
+        interval: f64,
     },
 }
 
@@ -153,6 +167,15 @@ impl fmt::Display for MasterError {
                 f,
                 "parameter `{name}` is a {variable_type}: not settable here"
             ),
+            Self::NoClock { model } => write!(
+                f,
+                "{model} has no input clock with an interval and Event Mode to drive"
+            ),
+            Self::StepIsNotTheClockInterval { step, interval } => write!(
+                f,
+                "the communication step {step} s is not the clocked controllers' clock \
+                 interval {interval} s (run the plain FMI 3.0 controllers for other steps)"
+            ),
         }
     }
 }
@@ -178,36 +201,153 @@ impl From<ImportError> for MasterError {
 enum Start {
     Real(f64),
     Integer(i32),
+    /// FMI 3.0's `UInt64` (the structural parameter `rbf_nodes`).
+    UInt64(u64),
     Boolean(bool),
+}
+
+/// A whole number in `[min, max]`, or `None`.
+fn whole(value: f64, min: f64, max: f64) -> Option<f64> {
+    (value.fract() == 0.0 && value >= min && value <= max).then_some(value)
 }
 
 /// Converts `value` to the variable's type.
 fn start(name: &str, variable_type: VariableType, value: f64) -> Result<Start, MasterError> {
+    let not_an_integer = || MasterError::NotAnInteger {
+        name: name.to_owned(),
+        value,
+    };
     match variable_type {
-        VariableType::Real => Ok(Start::Real(value)),
-        VariableType::Integer => {
-            let whole = value.fract() == 0.0
-                && value >= f64::from(i32::MIN)
-                && value <= f64::from(i32::MAX);
-            if whole {
-                // Whole and in range, so the conversion is exact.
-                Ok(Start::Integer(value as i32))
-            } else {
-                Err(MasterError::NotAnInteger {
-                    name: name.to_owned(),
-                    value,
-                })
-            }
+        VariableType::Real | VariableType::Float64 => Ok(Start::Real(value)),
+        // Whole and in range, so the conversions are exact.
+        VariableType::Integer | VariableType::Int32 => {
+            whole(value, f64::from(i32::MIN), f64::from(i32::MAX))
+                .map(|v| Start::Integer(v as i32))
+                .ok_or_else(not_an_integer)
         }
+        // 2^53: beyond it not every whole f64 is a distinct u64 the user meant.
+        VariableType::UInt64 => whole(value, 0.0, 9_007_199_254_740_992.0)
+            .map(|v| Start::UInt64(v as u64))
+            .ok_or_else(not_an_integer),
         VariableType::Boolean if value == 0.0 || value == 1.0 => Ok(Start::Boolean(value == 1.0)),
         VariableType::Boolean => Err(MasterError::NotABoolean {
             name: name.to_owned(),
             value,
         }),
-        VariableType::String | VariableType::Enumeration => Err(MasterError::Unsupported {
+        _ => Err(MasterError::Unsupported {
             name: name.to_owned(),
             variable_type,
         }),
+    }
+}
+
+/// A start value to set, where its variable is.
+#[derive(Debug, Clone, PartialEq)]
+struct StartValue {
+    name: String,
+    vr: ValueReference,
+    value: Start,
+    /// A 3.0 structural parameter: set in Configuration Mode.
+    structural: bool,
+}
+
+/// What the loop needs of a standard beyond [`Standard`]: how an instance is made and given
+/// its start values.
+pub(crate) trait Master: Standard {
+    /// The type of the loop's `Real`/`Float64` ports.
+    const FLOAT: VariableType;
+
+    /// A co-simulation instance of `fmu`, through Event Mode if `event_mode` (3.0 only).
+    fn instance<'a>(
+        fmu: &'a Fmu<Self>,
+        name: &str,
+        event_mode: bool,
+    ) -> Result<Instance<'a, Self>, ImportError>;
+
+    /// Sets a UInt64 start value, which only 3.0 has.
+    fn set_uint64(
+        instance: &mut Instance<'_, Self>,
+        start: &StartValue,
+        value: u64,
+    ) -> Result<(), MasterError>;
+
+    /// Sets `starts` on a freshly made instance.
+    fn apply(instance: &mut Instance<'_, Self>, starts: &[StartValue]) -> Result<(), MasterError>;
+}
+
+/// Sets one start value.
+fn set_start<V: Master>(
+    instance: &mut Instance<'_, V>,
+    start: &StartValue,
+) -> Result<(), MasterError> {
+    match start.value {
+        Start::Real(v) => instance.set_real(&[start.vr], &[v])?,
+        Start::Integer(v) => instance.set_integer(start.vr, v)?,
+        Start::Boolean(v) => instance.set_boolean(start.vr, v)?,
+        Start::UInt64(v) => V::set_uint64(instance, start, v)?,
+    }
+    Ok(())
+}
+
+impl Master for Fmi2 {
+    const FLOAT: VariableType = VariableType::Real;
+
+    fn instance<'a>(
+        fmu: &'a Fmu<Fmi2>,
+        name: &str,
+        event_mode: bool,
+    ) -> Result<Instance<'a, Fmi2>, ImportError> {
+        debug_assert!(!event_mode, "2.0 co-simulation has no Event Mode");
+        fmu.instantiate(name)
+    }
+
+    /// A 2.0 description has no UInt64 variable for a start value to come from.
+    fn set_uint64(
+        _instance: &mut Instance<'_, Fmi2>,
+        start: &StartValue,
+        _value: u64,
+    ) -> Result<(), MasterError> {
+        Err(MasterError::Unsupported {
+            name: start.name.clone(),
+            variable_type: VariableType::UInt64,
+        })
+    }
+
+    fn apply(instance: &mut Instance<'_, Fmi2>, starts: &[StartValue]) -> Result<(), MasterError> {
+        starts.iter().try_for_each(|s| set_start(instance, s))
+    }
+}
+
+impl Master for Fmi3 {
+    const FLOAT: VariableType = VariableType::Float64;
+
+    fn instance<'a>(
+        fmu: &'a Fmu<Fmi3>,
+        name: &str,
+        event_mode: bool,
+    ) -> Result<Instance<'a, Fmi3>, ImportError> {
+        fmu.instantiate(name, event_mode)
+    }
+
+    fn set_uint64(
+        instance: &mut Instance<'_, Fmi3>,
+        start: &StartValue,
+        value: u64,
+    ) -> Result<(), MasterError> {
+        Ok(instance.set_uint64(start.vr, value)?)
+    }
+
+    /// The structural parameters in Configuration Mode (FMI 3.0.2 §2.4.7.4), then the others
+    /// in Instantiated, each in the order given.
+    fn apply(instance: &mut Instance<'_, Fmi3>, starts: &[StartValue]) -> Result<(), MasterError> {
+        let (structural, others): (Vec<&StartValue>, Vec<&StartValue>) =
+            starts.iter().partition(|s| s.structural);
+        if !structural.is_empty() {
+            instance.enter_configuration_mode()?;
+            structural.iter().try_for_each(|s| set_start(instance, s))?;
+            instance.exit_configuration_mode()?;
+        }
+        others.iter().try_for_each(|s| set_start(instance, s))
     }
 }
 
@@ -216,8 +356,8 @@ fn start(name: &str, variable_type: VariableType, value: f64) -> Result<Start, M
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Sequence {
     /// The standard's calling sequence, controller first: get the plant's `x`, `v` → set them
-    /// on the controller → controller `fmi2DoStep(t_k, h)` → get `u` (the value held over
-    /// `[t_k, t_k + h]`) → set it on the plant → plant `fmi2DoStep(t_k, h)`. Exact.
+    /// on the controller → controller `DoStep(t_k, h)` → get `u` (the value held over
+    /// `[t_k, t_k + h]`) → set it on the plant → plant `DoStep(t_k, h)`. Exact.
     #[default]
     GaussSeidel,
     /// Get the plant's `x`, `v` → set them on the controller → get `u` right away (the
@@ -243,33 +383,37 @@ impl Sequence {
 }
 
 /// The value references one run uses, found by name once before the loop.
-struct Ports {
+pub(crate) struct Ports {
     /// Plant outputs `x`, `v`, `z`.
-    plant_out: [fmi2ValueReference; 3],
+    plant_out: [ValueReference; 3],
     /// Plant input `u`.
-    plant_u: [fmi2ValueReference; 1],
+    plant_u: [ValueReference; 1],
     /// Controller inputs `x`, `v`.
-    controller_in: [fmi2ValueReference; 2],
+    controller_in: [ValueReference; 2],
     /// Controller outputs `u`, `e`, `x_ref`.
-    controller_out: [fmi2ValueReference; 3],
+    controller_out: [ValueReference; 3],
     /// `W_norm`, `sigma_hat`, `m_hat`, `phi_hat`: the adaptive controller's only.
-    estimates: Option<[fmi2ValueReference; 4]>,
+    estimates: Option<[ValueReference; 4]>,
 }
 
-/// The value references of the Real variables `names` of `fmu`.
-fn reals<const N: usize>(
-    fmu: &Fmu,
+/// The value references of the Real (3.0: Float64) variables `names` of `fmu`.
+fn reals<V: Master, const N: usize>(
+    fmu: &Fmu<V>,
     names: [&str; N],
-) -> Result<[fmi2ValueReference; N], ImportError> {
+) -> Result<[ValueReference; N], ImportError> {
     let mut vr = [0; N];
     for (slot, name) in vr.iter_mut().zip(names) {
-        *slot = fmu.value_reference(name, VariableType::Real)?;
+        *slot = fmu.value_reference(name, V::FLOAT)?;
     }
     Ok(vr)
 }
 
 impl Ports {
-    fn find(plant: &Fmu, controller: &Fmu, kind: RunKind) -> Result<Self, ImportError> {
+    fn find<V: Master>(
+        plant: &Fmu<V>,
+        controller: &Fmu<V>,
+        kind: RunKind,
+    ) -> Result<Self, ImportError> {
         Ok(Self {
             plant_out: reals(plant, ["x", "v", "z"])?,
             plant_u: reals(plant, ["u"])?,
@@ -284,46 +428,138 @@ impl Ports {
             },
         })
     }
+
+    /// The controller's estimates (zero for the PID).
+    fn estimates<V: Standard>(
+        &self,
+        controller: &mut Instance<'_, V>,
+    ) -> Result<[f64; 4], ImportError> {
+        match &self.estimates {
+            Some(vr) => controller.get_real(vr),
+            None => Ok([0.0; 4]),
+        }
+    }
 }
 
 /// The plant and controller instances of one run, initialized and ready to step at 0.
-struct Pair<'a> {
-    plant: Instance<'a>,
-    controller: Instance<'a>,
-    ports: Ports,
+pub(crate) struct Pair<'a, V: Standard> {
+    pub plant: Instance<'a, V>,
+    pub controller: Instance<'a, V>,
+    pub ports: Ports,
 }
 
-/// The three FMUs, loaded once and shared by every run (instances are per run).
-pub struct FmuLoop {
-    plant: Fmu,
-    adaptive: Fmu,
-    pid: Fmu,
-    sequence: Sequence,
+/// What the controller gave at a communication point `t_k`: the sample the loop records.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Controls {
+    /// The force the plant is given over `[t_k, t_k + h]`.
+    pub u: f64,
+    pub e: f64,
+    pub x_ref: f64,
+    /// `W_norm`, `sigma_hat`, `m_hat`, `phi_hat` at `t_k`.
+    pub estimates: [f64; 4],
 }
 
-impl FmuLoop {
-    /// Unpacks `<fmus>/<id>.fmu` into `<unpack_root>/<id>/` for each FMU and loads it.
-    pub fn open(fmus: &Path, unpack_root: &Path) -> Result<Self, MasterError> {
-        let load = |identifier: &str| load(&fmus.join(format!("{identifier}.fmu")), unpack_root);
-        Ok(Self {
-            plant: load(PlantFmu::MODEL_IDENTIFIER)?,
-            adaptive: load(AdaptiveFmu::MODEL_IDENTIFIER)?,
-            pid: load(PidFmu::MODEL_IDENTIFIER)?,
-            sequence: Sequence::default(),
+/// One way of running the two FMUs through a communication step, for the standard `V`.
+pub(crate) trait Schedule<V: Standard> {
+    /// At `t_k` with the plant's `x`, `v`: what the controller gives (`last`: `t_k` is the
+    /// end, after which nothing is stepped).
+    fn sample(
+        &self,
+        pair: &mut Pair<'_, V>,
+        t: f64,
+        h: f64,
+        x_v: [f64; 2],
+        last: bool,
+    ) -> Result<Controls, ImportError>;
+
+    /// From `t_k` to `t_k + h`, the plant given `u`.
+    fn cross(&self, pair: &mut Pair<'_, V>, t: f64, h: f64, u: f64) -> Result<(), ImportError>;
+}
+
+/// The plain sequences work the same through both standards' calls.
+impl<V: Standard> Schedule<V> for Sequence {
+    fn sample(
+        &self,
+        pair: &mut Pair<'_, V>,
+        t: f64,
+        h: f64,
+        x_v: [f64; 2],
+        last: bool,
+    ) -> Result<Controls, ImportError> {
+        let Pair {
+            controller, ports, ..
+        } = pair;
+        // Read before any input is set: the estimates at t_k (adapted up to t_k by the last
+        // step), and the u the controller holds from t_{k−1} (Jacobi's input).
+        let estimates = ports.estimates(controller)?;
+        let [u, e, x_ref] = match self {
+            Sequence::GaussSeidel => {
+                controller.set_real(&ports.controller_in, &x_v)?;
+                controller.do_step(t, h)?;
+                controller.get_real(&ports.controller_out)?
+            }
+            Sequence::SetThenGet => {
+                controller.set_real(&ports.controller_in, &x_v)?;
+                let out = controller.get_real(&ports.controller_out)?;
+                if !last {
+                    controller.do_step(t, h)?;
+                }
+                out
+            }
+            Sequence::Jacobi => {
+                let [delayed] = controller.get_real(&[ports.controller_out[0]])?;
+                controller.set_real(&ports.controller_in, &x_v)?;
+                controller.do_step(t, h)?;
+                // The sample at t_k the controller computed; its u reaches the plant
+                // only over the next step.
+                let [_, e, x_ref] = controller.get_real(&ports.controller_out)?;
+                [delayed, e, x_ref]
+            }
+        };
+        Ok(Controls {
+            u,
+            e,
+            x_ref,
+            estimates,
         })
     }
 
-    /// The same FMUs, run with `sequence` from now on.
-    pub fn with_sequence(mut self, sequence: Sequence) -> Self {
-        self.set_sequence(sequence);
-        self
+    /// The controller has stepped in [`Schedule::sample`]: the plant follows.
+    fn cross(&self, pair: &mut Pair<'_, V>, t: f64, h: f64, u: f64) -> Result<(), ImportError> {
+        pair.plant.set_real(&pair.ports.plant_u, &[u])?;
+        pair.plant.do_step(t, h)
+    }
+}
+
+/// The plant and the two controllers of one standard, loaded once and shared by every run
+/// (instances are per run).
+pub(crate) struct Fmus<V: Standard> {
+    plant: Fmu<V>,
+    adaptive: Fmu<V>,
+    pid: Fmu<V>,
+    /// The controllers are driven through Event Mode (the clocked 3.0 FMUs).
+    event_mode: bool,
+}
+
+impl<V: Master> Fmus<V> {
+    /// Unpacks `<fmus>/<id>.fmu` into `<unpack_root>/<id>/` for the plant and the controllers
+    /// `adaptive`, `pid`, and loads them.
+    fn open(
+        fmus: &Path,
+        unpack_root: &Path,
+        [adaptive, pid]: [&str; 2],
+        event_mode: bool,
+    ) -> Result<Self, MasterError> {
+        let load = |identifier: &str| load(&fmus.join(format!("{identifier}.fmu")), unpack_root);
+        Ok(Self {
+            plant: load(PlantFmu::MODEL_IDENTIFIER)?,
+            adaptive: load(adaptive)?,
+            pid: load(pid)?,
+            event_mode,
+        })
     }
 
-    pub fn set_sequence(&mut self, sequence: Sequence) {
-        self.sequence = sequence;
-    }
-
-    fn controller(&self, kind: RunKind) -> &Fmu {
+    fn controller(&self, kind: RunKind) -> &Fmu<V> {
         match kind {
             RunKind::Adaptive { .. } => &self.adaptive,
             RunKind::Pid { .. } => &self.pid,
@@ -339,20 +575,24 @@ impl FmuLoop {
     /// `--param` values this FMU has as parameters (a parameter of another FMU only is skipped).
     fn start_values(
         &self,
-        fmu: &Fmu,
+        fmu: &Fmu<V>,
         own: &[(&str, f64)],
         parameters: &[Override],
-    ) -> Result<Vec<(fmi2ValueReference, Start)>, MasterError> {
+    ) -> Result<Vec<StartValue>, MasterError> {
         let all = [&self.plant, &self.adaptive, &self.pid].map(Fmu::description);
-        let is_parameter = |d: &ModelDescription, name: &str| {
-            d.variable(name).is_some_and(|v| v.causality == "parameter")
-        };
+        let is_parameter =
+            |d: &ModelDescription, name: &str| d.variable(name).is_some_and(|v| v.is_parameter());
         let given = parameters.iter().map(|p| (p.name.as_str(), p.value));
         let mut values = Vec::new();
         for (name, value) in own.iter().copied().chain(given) {
             let own = fmu.description().variable(name);
-            if let Some(v) = own.filter(|v| v.causality == "parameter") {
-                values.push((v.value_reference, start(name, v.variable_type, value)?));
+            if let Some(v) = own.filter(|v| v.is_parameter()) {
+                values.push(StartValue {
+                    name: name.to_owned(),
+                    vr: v.value_reference,
+                    value: start(name, v.variable_type, value)?,
+                    structural: v.is_structural(),
+                });
             } else if all.iter().any(|d| is_parameter(d, name)) {
                 continue;
             } else if let Some((d, v)) = all.iter().find_map(|d| d.variable(name).map(|v| (d, v))) {
@@ -372,10 +612,15 @@ impl FmuLoop {
     }
 
     /// Instantiates, applies the start values and initializes the plant for `[0, stop]` and
-    /// the controller for `[0, stop + h]`: the controller's `fmi2DoStep(t_n, h)` at the last
+    /// the controller for `[0, stop + h]`: the controller's `DoStep(t_n, h)` at the last
     /// point `t_n = stop` computes the final sample's `u`, `e`, `x_ref` (the plant takes no
     /// step there).
-    fn set_up(&self, experiment: &Experiment, stop: f64, h: f64) -> Result<Pair<'_>, MasterError> {
+    fn set_up(
+        &self,
+        experiment: &Experiment,
+        stop: f64,
+        h: f64,
+    ) -> Result<Pair<'_, V>, MasterError> {
         let controller_fmu = self.controller(experiment.kind);
         let parameters = &experiment.parameters;
         let plant_starts = self.start_values(&self.plant, &[], parameters)?;
@@ -383,24 +628,13 @@ impl FmuLoop {
             self.start_values(controller_fmu, &kind_starts(experiment.kind), parameters)?;
         let ports = Ports::find(&self.plant, controller_fmu, experiment.kind)?;
         let label = experiment.kind.label();
-        let name = |fmu: &Fmu| format!("{label}/{}", fmu.description().model_identifier);
-        let mut plant = self.plant.instantiate(&name(&self.plant))?;
-        let mut controller = controller_fmu.instantiate(&name(controller_fmu))?;
-        for (instance, starts, stop) in [
-            (&mut plant, &plant_starts, stop),
-            (&mut controller, &controller_starts, stop + h),
-        ] {
-            for &(vr, value) in starts {
-                match value {
-                    Start::Real(v) => instance.set_real(&[vr], &[v])?,
-                    Start::Integer(v) => instance.set_integer(vr, v)?,
-                    Start::Boolean(v) => instance.set_boolean(vr, v)?,
-                }
-            }
-            instance.setup_experiment(0.0, Some(stop))?;
-        }
-        plant.enter_initialization_mode()?;
-        controller.enter_initialization_mode()?;
+        let name = |fmu: &Fmu<V>| format!("{label}/{}", fmu.description().model_identifier);
+        let mut plant = V::instance(&self.plant, &name(&self.plant), false)?;
+        let mut controller = V::instance(controller_fmu, &name(controller_fmu), self.event_mode)?;
+        V::apply(&mut plant, &plant_starts)?;
+        V::apply(&mut controller, &controller_starts)?;
+        plant.enter_initialization_mode(0.0, stop)?;
+        controller.enter_initialization_mode(0.0, stop + h)?;
         plant.exit_initialization_mode()?;
         controller.exit_initialization_mode()?;
         Ok(Pair {
@@ -408,6 +642,98 @@ impl FmuLoop {
             controller,
             ports,
         })
+    }
+
+    /// Sets the run up as far as initialization, so bad start values surface before any run.
+    fn check(&self, experiment: &Experiment) -> Result<(), MasterError> {
+        let timing = experiment.base_config();
+        self.set_up(
+            experiment,
+            timing.step_count() as f64 * timing.step,
+            timing.step,
+        )
+        .map(drop)
+    }
+
+    /// Samples at `t = k·h`, `k = 0…n`, as [`hdd_servo_fmu::closed_loop::run`] does: the
+    /// plant's state at `t_k`, the controller's estimates at `t_k` and the law it computed from
+    /// that sample (`e`, `x_ref`); `u` is the force the plant is given over `[t_k, t_k + h]`.
+    fn run(
+        &self,
+        schedule: &impl Schedule<V>,
+        experiment: &Experiment,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<LoopResult, MasterError> {
+        let timing = experiment.base_config();
+        let n = timing.step_count();
+        let h = timing.step;
+        // The last step ends at n·h, which `t_end` is rounded to.
+        let mut pair = self.set_up(experiment, n as f64 * h, h)?;
+        let mut recorder = Recorder::new(timing.record_stride(), n + 1);
+        let report_every = (n / 100).max(1);
+        for k in 0..=n {
+            let t = k as f64 * h;
+            // After the last step only the sample is taken: the plant is not stepped.
+            let last = k == n;
+            let [x, v, z] = pair.plant.get_real(&pair.ports.plant_out)?;
+            let c = schedule.sample(&mut pair, t, h, [x, v], last)?;
+            let [w_norm, sigma_hat, m_hat, phi_hat] = c.estimates;
+            recorder.push(Sample {
+                t,
+                x,
+                xd: c.x_ref,
+                e: c.e,
+                u: c.u,
+                w_norm,
+                sigma_hat,
+                m_hat,
+                phi_hat,
+                z,
+            });
+            if !last {
+                schedule.cross(&mut pair, t, h, c.u)?;
+            }
+            if k % report_every == 0 {
+                progress(k as f64 / n as f64);
+            }
+        }
+        pair.controller.terminate()?;
+        pair.plant.terminate()?;
+        progress(1.0);
+        let (metrics, trace) = recorder.finish();
+        Ok(LoopResult { metrics, trace })
+    }
+}
+
+/// The three FMI 2.0 FMUs under one [`Sequence`].
+pub struct FmuLoop {
+    fmus: Fmus<Fmi2>,
+    sequence: Sequence,
+}
+
+impl FmuLoop {
+    /// Unpacks `<fmus>/<id>.fmu` into `<unpack_root>/<id>/` for each FMU and loads it.
+    pub fn open(fmus: &Path, unpack_root: &Path) -> Result<Self, MasterError> {
+        let controllers = [AdaptiveFmu::MODEL_IDENTIFIER, PidFmu::MODEL_IDENTIFIER];
+        Ok(Self {
+            fmus: Fmus::open(fmus, unpack_root, controllers, false)?,
+            sequence: Sequence::default(),
+        })
+    }
+
+    /// The same FMUs, run with `sequence` from now on.
+    pub fn with_sequence(mut self, sequence: Sequence) -> Self {
+        self.set_sequence(sequence);
+        self
+    }
+
+    pub fn set_sequence(&mut self, sequence: Sequence) {
+        self.sequence = sequence;
+    }
+
+    /// Every parameter name of the three FMUs, each once, in the files' order.
+    pub fn parameter_names(&self) -> Vec<String> {
+        self.fmus.parameter_names()
     }
 }
 
@@ -455,102 +781,21 @@ impl LoopRunner for FmuLoop {
         "fmu"
     }
 
-    /// Sets the run up as far as initialization, so bad start values surface before any run.
     fn check(&self, experiment: &Experiment) -> Result<(), MasterError> {
-        let timing = experiment.base_config();
-        self.set_up(
-            experiment,
-            timing.step_count() as f64 * timing.step,
-            timing.step,
-        )
-        .map(drop)
+        self.fmus.check(experiment)
     }
 
-    /// Samples at `t = k·h`, `k = 0…n`, as [`hdd_servo_fmu::closed_loop::run`] does: the
-    /// plant's state at `t_k`, the controller's estimates at `t_k` and the law it computed from
-    /// that sample (`e`, `x_ref`); `u` is the force the plant is given over `[t_k, t_k + h]`.
     fn run(
         &self,
         experiment: &Experiment,
         progress: &mut dyn FnMut(f64),
     ) -> Result<LoopResult, MasterError> {
-        let timing = experiment.base_config();
-        let n = timing.step_count();
-        let h = timing.step;
-        // The last step ends at n·h, which `t_end` is rounded to.
-        let Pair {
-            mut plant,
-            mut controller,
-            ports,
-        } = self.set_up(experiment, n as f64 * h, h)?;
-        let mut recorder = Recorder::new(timing.record_stride(), n + 1);
-        let report_every = (n / 100).max(1);
-        for k in 0..=n {
-            let t = k as f64 * h;
-            // After the last step only the sample is taken: the plant is not stepped.
-            let last = k == n;
-            // Read before any input is set: the estimates at t_k (adapted up to t_k by the
-            // last step), and the u the controller holds from t_{k−1} (Jacobi's input).
-            let [w_norm, sigma_hat, m_hat, phi_hat] = match &ports.estimates {
-                Some(vr) => controller.get_real(vr)?,
-                None => [0.0; 4],
-            };
-            let [x, v, z] = plant.get_real(&ports.plant_out)?;
-            let (u, e, x_ref) = match self.sequence {
-                Sequence::GaussSeidel => {
-                    controller.set_real(&ports.controller_in, &[x, v])?;
-                    controller.do_step(t, h)?;
-                    let [u, e, x_ref] = controller.get_real(&ports.controller_out)?;
-                    (u, e, x_ref)
-                }
-                Sequence::SetThenGet => {
-                    controller.set_real(&ports.controller_in, &[x, v])?;
-                    let [u, e, x_ref] = controller.get_real(&ports.controller_out)?;
-                    if !last {
-                        controller.do_step(t, h)?;
-                    }
-                    (u, e, x_ref)
-                }
-                Sequence::Jacobi => {
-                    let [delayed] = controller.get_real(&[ports.controller_out[0]])?;
-                    controller.set_real(&ports.controller_in, &[x, v])?;
-                    controller.do_step(t, h)?;
-                    // The sample at t_k the controller computed; its u reaches the plant
-                    // only over the next step.
-                    let [_, e, x_ref] = controller.get_real(&ports.controller_out)?;
-                    (delayed, e, x_ref)
-                }
-            };
-            recorder.push(Sample {
-                t,
-                x,
-                xd: x_ref,
-                e,
-                u,
-                w_norm,
-                sigma_hat,
-                m_hat,
-                phi_hat,
-                z,
-            });
-            if !last {
-                plant.set_real(&ports.plant_u, &[u])?;
-                plant.do_step(t, h)?;
-            }
-            if k % report_every == 0 {
-                progress(k as f64 / n as f64);
-            }
-        }
-        controller.terminate()?;
-        plant.terminate()?;
-        progress(1.0);
-        let (metrics, trace) = recorder.finish();
-        Ok(LoopResult { metrics, trace })
+        self.fmus.run(&self.sequence, experiment, progress)
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     //! The FMU loop against the native one, on the packaged FMUs: `HDD_FMU_DIR`, or the
     //! workspace's `target/fmu/`. `cargo xtask test` packages them before `cargo test`; by hand,
     //! run `cargo xtask package-fmu` first. Each test unpacks them into its own folder.
@@ -560,12 +805,12 @@ mod tests {
     use importer::Status;
 
     /// The workspace's `target/`.
-    fn target_dir() -> PathBuf {
+    pub(crate) fn target_dir() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../target")
     }
 
     /// The packaged FMUs.
-    fn packaged() -> PathBuf {
+    pub(crate) fn packaged() -> PathBuf {
         let dir = std::env::var_os("HDD_FMU_DIR")
             .map(PathBuf::from)
             .unwrap_or_else(|| target_dir().join("fmu"));
@@ -578,36 +823,46 @@ mod tests {
     }
 
     /// The loaded FMUs of one test, unpacked into their own folder, removed afterwards.
-    struct Fixture {
-        fmus: Option<FmuLoop>,
+    pub(crate) struct Fixture<L = FmuLoop> {
+        fmus: Option<L>,
         dir: PathBuf,
     }
 
-    impl Fixture {
-        fn new(test: &str) -> Self {
+    impl<L> Fixture<L> {
+        /// The FMUs `open` loads from the folder it is given to unpack them into.
+        pub(crate) fn open(test: &str, open: impl FnOnce(&Path) -> L) -> Self {
             let dir = target_dir()
                 .join("fmu-unpacked-tests")
                 .join(format!("{test}-{}", std::process::id()));
-            let fmus = FmuLoop::open(&packaged(), &dir).unwrap();
             Self {
-                fmus: Some(fmus),
+                fmus: Some(open(&dir)),
                 dir,
             }
         }
 
-        fn fmus(&self) -> &FmuLoop {
+        pub(crate) fn fmus(&self) -> &L {
             self.fmus.as_ref().expect("present until drop")
+        }
+
+        pub(crate) fn fmus_mut(&mut self) -> &mut L {
+            self.fmus.as_mut().expect("present until drop")
+        }
+    }
+
+    impl Fixture {
+        fn new(test: &str) -> Self {
+            Self::open(test, |dir| FmuLoop::open(&packaged(), dir).unwrap())
         }
 
         /// The FMUs, run with `sequence`.
         fn under(&mut self, sequence: Sequence) -> &FmuLoop {
-            let fmus = self.fmus.as_mut().expect("present until drop");
+            let fmus = self.fmus_mut();
             fmus.set_sequence(sequence);
             fmus
         }
     }
 
-    impl Drop for Fixture {
+    impl<L> Drop for Fixture<L> {
         fn drop(&mut self) {
             // Unload before the binaries are deleted.
             self.fmus = None;
@@ -616,7 +871,7 @@ mod tests {
     }
 
     /// The signals the acceptance criterion names, by name.
-    fn signals(s: &Sample) -> [(&'static str, f64); 9] {
+    pub(crate) fn signals(s: &Sample) -> [(&'static str, f64); 9] {
         [
             ("x", s.x),
             ("xd", s.xd),
@@ -726,7 +981,7 @@ mod tests {
     }
 
     /// Every communication step recorded, over the paper's full 10 s.
-    fn every_step(kind: RunKind) -> Experiment {
+    pub(crate) fn every_step(kind: RunKind) -> Experiment {
         let paper = Experiment::paper(kind);
         Experiment {
             record_interval: paper.step,
@@ -961,29 +1216,34 @@ mod tests {
             Err(MasterError::NotABoolean { .. })
         ));
         // The FMU itself refuses m = -1: its status and logged reason come back.
-        match fmus.check(&with("m=-1")) {
-            Err(MasterError::Import(ImportError::Call {
-                instance,
-                function,
-                status,
-                message,
-            })) => {
-                assert_eq!(instance, "adaptive_lambda1/HddPlant");
-                assert_eq!((function, status), ("fmi2SetReal", Status::Error));
-                let message = message.expect("the FMU logged why");
-                assert!(
-                    message.contains("`m`") && message.contains("-1"),
-                    "{message}"
-                );
-            }
-            other => panic!("expected fmi2SetReal to fail, got {other:?}"),
-        }
+        assert_the_plant_refused_m(fmus.check(&with("m=-1")), "fmi2SetReal");
         // A kind-specific name is skipped for the other controller.
         let pid_only = Experiment {
             kind: RunKind::PAPER_PID,
             ..with("k=20")
         };
         fmus.check(&pid_only).unwrap();
+    }
+
+    /// `result` is the plant's refusal of `m = -1` by `function`, with the reason it logged.
+    pub(crate) fn assert_the_plant_refused_m(result: Result<(), MasterError>, function: &str) {
+        match result {
+            Err(MasterError::Import(ImportError::Call {
+                instance,
+                function: called,
+                status,
+                message,
+            })) => {
+                assert_eq!(instance, "adaptive_lambda1/HddPlant");
+                assert_eq!((called, status), (function, Status::Error));
+                let message = message.expect("the FMU logged why");
+                assert!(
+                    message.contains("`m`") && message.contains("-1"),
+                    "{message}"
+                );
+            }
+            other => panic!("expected {function} to fail, got {other:?}"),
+        }
     }
 
     #[test]
