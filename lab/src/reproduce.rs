@@ -1,8 +1,9 @@
 //! `cargo xtask reproduce`: the paper's experiment (SPEC §5) — adaptive NN vs PID and the λ study —
 //! with its table, `summary.json`, CSV traces and Figs. 1–5.
 //!
-//! By default the runs go through the packaged FMUs under [`hdd_fmi_master::FmuLoop`]; `--native` runs
-//! the plain-Rust loop instead. Both record through the same [`hdd_servo_fmu::closed_loop::Recorder`].
+//! By default the runs go through the packaged FMUs under [`hdd_fmi_master::FmuLoop`]; `--fmi 3`
+//! runs the FMI 3.0 FMUs under [`hdd_fmi_master::fmi3_loop::Fmu3Loop`] (the clocked controllers
+//! in Event Mode by default), `--native` the plain-Rust loop instead. Both record through the same [`hdd_servo_fmu::closed_loop::Recorder`].
 //! `--update-docs` runs the README's plan ([`crate::readme`]) and rewrites its results.
 //!
 //! Output files in `--out` (default `target/paper/`): `summary.json`; one trace per run named
@@ -16,8 +17,9 @@ use crate::workspace::FmuDir;
 use hdd_fmi_master::experiment::{
     Experiment, LoopRunner, NativeLoop, RunKind, PAPER_LAMBDAS, PAPER_PID_GAIN,
 };
+use hdd_fmi_master::fmi3_loop::{Schedule3, StepOrder};
 use hdd_fmi_master::overrides::{self, known_names, Override};
-use hdd_fmi_master::{self as master, FmuLoop, Sequence};
+use hdd_fmi_master::{self as master, Sequence};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -33,7 +35,9 @@ use std::time::{Duration, Instant};
     long_about = "Runs the paper's experiment (SPEC §5): the adaptive NN controller for each λ of the \
 study (λ = 1 is also the comparison run) and the PID baseline. By default it runs the packaged \
 FMUs (`cargo xtask reproduce` packages them first) under the workspace's FMI 2.0 co-simulation \
-master; --native runs the plain-Rust loop. \
+master; --fmi 3 runs the FMI 3.0 FMUs instead (by default the clocked controllers, driven in Event \
+Mode at each tick of their 1e-4 s clock; --fmi3-controllers plain for the plain ones); --native \
+runs the plain-Rust loop. Every exact choice gives the same table, bit for bit. \
 Prints a table and writes summary.json, one CSV trace per run (adaptive_lambda<λ>.csv, pid.csv for \
 the paper's PID gains, pid_gain<G>.csv for others) and fig1..fig5 PNGs.",
     after_help = param_names_help()
@@ -70,6 +74,22 @@ pub struct ReproduceArgs {
     /// Run the native loop instead of the FMUs
     #[arg(long)]
     native: bool,
+    /// FMI version of the FMUs the master runs: 2 (target/fmu/*.fmu) or 3 (target/fmu/fmi3/)
+    /// [default: 2]
+    #[arg(long, value_name = "V", value_parser = fmi_version)]
+    fmi: Option<Fmi>,
+    /// With --fmi 3, the controller FMUs: clocked (HddAdaptiveControllerClocked,
+    /// HddPidControllerClocked in Event Mode: at each tick of their clock fmi3EnterEventMode,
+    /// fmi3SetClock, set x and v, get u, fmi3UpdateDiscreteStates, fmi3EnterStepMode; the step
+    /// must be the clock's 1e-4 s) | plain (HddAdaptiveController, HddPidController without
+    /// Event Mode, under --sequence as the 2.0 ones) [default: clocked]
+    #[arg(long, value_enum, value_name = "C")]
+    fmi3_controllers: Option<Fmi3Controllers>,
+    /// With --fmi 3 and the clocked controllers, which FMU takes its fmi3DoStep first between
+    /// two ticks: plant-first | controller-first (the same results either way) [default:
+    /// plant-first]
+    #[arg(long, value_enum, value_name = "O")]
+    step_order: Option<Order>,
     /// The master's calling sequence: gauss-seidel (the standard's, exact; default) |
     /// set-then-get (exact, outside the standard) | jacobi (both FMUs step on the previous
     /// outputs: a one-step delay)
@@ -99,6 +119,36 @@ fn param_names_help() -> String {
         names.join(", "),
         known_names()
     )
+}
+
+/// The FMI version of the FMUs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Fmi {
+    #[default]
+    Two,
+    Three,
+}
+
+fn fmi_version(text: &str) -> Result<Fmi, String> {
+    match text.trim() {
+        "2" | "2.0" => Ok(Fmi::Two),
+        "3" | "3.0" => Ok(Fmi::Three),
+        _ => Err(format!("`{text}`: expected 2 or 3")),
+    }
+}
+
+/// The FMI 3.0 controller FMUs `--fmi 3` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Fmi3Controllers {
+    Clocked,
+    Plain,
+}
+
+/// `--step-order`: [`StepOrder`] on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Order {
+    PlantFirst,
+    ControllerFirst,
 }
 
 /// Which controllers to run.
@@ -136,6 +186,9 @@ struct Options {
     bench: Option<usize>,
     update_docs: bool,
     sequence: Sequence,
+    fmi: Fmi,
+    /// What `--fmi 3` runs.
+    schedule3: Schedule3,
     fmus: FmuDir,
 }
 
@@ -143,6 +196,13 @@ struct Options {
 #[derive(Debug, Clone, PartialEq)]
 pub enum OptionsError {
     SequenceWithNative,
+    FmiWithNative,
+    /// An option of `--fmi 3` without it.
+    NeedsFmi3(&'static str),
+    /// `--sequence` with the clocked 3.0 controllers, which run in Event Mode.
+    SequenceWithClocked,
+    /// `--step-order` with the plain 3.0 controllers, which run under `--sequence`.
+    StepOrderWithPlain,
     LambdaWithoutAdaptive,
     PidGainWithoutPid,
     /// An option that would change the README's fixed plan, given with `--update-docs`.
@@ -155,6 +215,20 @@ impl fmt::Display for OptionsError {
             Self::SequenceWithNative => {
                 write!(f, "`--sequence` is the FMU master's; `--native` has none")
             }
+            Self::FmiWithNative => {
+                write!(f, "`--fmi` chooses the FMUs; `--native` runs none")
+            }
+            Self::NeedsFmi3(option) => write!(f, "`{option}` needs `--fmi 3`"),
+            Self::SequenceWithClocked => write!(
+                f,
+                "`--sequence` is for the plain controllers (`--fmi3-controllers plain`); the \
+                 clocked ones run in Event Mode at their ticks (`--step-order`)"
+            ),
+            Self::StepOrderWithPlain => write!(
+                f,
+                "`--step-order` is for the clocked controllers; the plain ones run under \
+                 `--sequence`"
+            ),
             Self::LambdaWithoutAdaptive => {
                 write!(
                     f,
@@ -230,6 +304,9 @@ impl TryFrom<ReproduceArgs> for Options {
                 ("--param", !args.param.is_empty()),
                 ("--no-figures", args.no_figures),
                 ("--native", args.native),
+                ("--fmi", args.fmi.is_some()),
+                ("--fmi3-controllers", args.fmi3_controllers.is_some()),
+                ("--step-order", args.step_order.is_some()),
                 ("--sequence", args.sequence.is_some()),
                 ("--bench", args.bench.is_some()),
             ];
@@ -240,6 +317,11 @@ impl TryFrom<ReproduceArgs> for Options {
         if args.native && args.sequence.is_some() {
             return Err(OptionsError::SequenceWithNative);
         }
+        if args.native && args.fmi.is_some() {
+            return Err(OptionsError::FmiWithNative);
+        }
+        let fmi = args.fmi.unwrap_or_default();
+        let schedule3 = schedule3(&args, fmi)?;
         let controllers = args.controller.unwrap_or(Controllers::Both);
         if !controllers.runs_adaptive() && !args.lambda.is_empty() {
             return Err(OptionsError::LambdaWithoutAdaptive);
@@ -273,8 +355,37 @@ impl TryFrom<ReproduceArgs> for Options {
             bench: args.bench,
             update_docs: args.update_docs,
             sequence: args.sequence.unwrap_or_default(),
+            fmi,
+            schedule3,
             fmus: args.fmus,
         })
+    }
+}
+
+/// What `--fmi 3` runs, from `--fmi3-controllers`, `--step-order` and `--sequence`.
+fn schedule3(args: &ReproduceArgs, fmi: Fmi) -> Result<Schedule3, OptionsError> {
+    if fmi != Fmi::Three {
+        for (option, given) in [
+            ("--fmi3-controllers", args.fmi3_controllers.is_some()),
+            ("--step-order", args.step_order.is_some()),
+        ] {
+            if given {
+                return Err(OptionsError::NeedsFmi3(option));
+            }
+        }
+    }
+    match args.fmi3_controllers.unwrap_or(Fmi3Controllers::Clocked) {
+        Fmi3Controllers::Clocked if fmi == Fmi::Three && args.sequence.is_some() => {
+            Err(OptionsError::SequenceWithClocked)
+        }
+        Fmi3Controllers::Clocked => Ok(Schedule3::EventMode(match args.step_order {
+            None | Some(Order::PlantFirst) => StepOrder::PlantFirst,
+            Some(Order::ControllerFirst) => StepOrder::ControllerFirst,
+        })),
+        Fmi3Controllers::Plain if args.step_order.is_some() => {
+            Err(OptionsError::StepOrderWithPlain)
+        }
+        Fmi3Controllers::Plain => Ok(Schedule3::Plain(args.sequence.unwrap_or_default())),
     }
 }
 
@@ -416,11 +527,25 @@ pub fn run(args: ReproduceArgs) -> Result<(), Box<dyn Error>> {
     if options.native && options.bench.is_none() {
         return reproduce(&NativeLoop, &options);
     }
-    let mut opened = options.fmus.open()?;
-    opened.fmus.set_sequence(options.sequence);
+    match options.fmi {
+        Fmi::Two => {
+            let mut opened = options.fmus.open()?;
+            opened.fmus.set_sequence(options.sequence);
+            through_fmus(&opened.fmus, &options)
+        }
+        Fmi::Three => {
+            let mut opened = options.fmus.open3()?;
+            opened.fmus.set_schedule(options.schedule3);
+            through_fmus(&opened.fmus, &options)
+        }
+    }
+}
+
+/// `--bench` or the experiment through the loaded FMUs.
+fn through_fmus<R: LoopRunner>(fmus: &R, options: &Options) -> Result<(), Box<dyn Error>> {
     match options.bench {
-        Some(repetitions) => bench(&opened.fmus, &options.plan(), repetitions),
-        None => reproduce(&opened.fmus, &options),
+        Some(repetitions) => bench(fmus, &options.plan(), repetitions),
+        None => reproduce(fmus, options),
     }
 }
 
@@ -439,8 +564,10 @@ fn reproduce<R: LoopRunner>(runner: &R, options: &Options) -> Result<(), Box<dyn
         options.step,
         options.t_end,
         match runner.through() {
-            "fmu" => "FMUs (FMI 2.0 co-simulation)",
-            _ => "native loop",
+            "fmu" => "FMUs (FMI 2.0 co-simulation)".to_owned(),
+            "fmu3" | "fmu3-event-mode" =>
+                format!("FMUs (FMI 3.0 co-simulation, {})", options.schedule3.name()),
+            _ => "native loop".to_owned(),
         }
     );
     let runs = execute(runner, &plan)?;
@@ -489,7 +616,11 @@ fn time_runs<R: LoopRunner>(
 }
 
 /// `--bench`: each planned run through both loops in turn on this thread, timed.
-fn bench(fmus: &FmuLoop, plan: &[Experiment], repetitions: usize) -> Result<(), Box<dyn Error>> {
+fn bench<R: LoopRunner>(
+    fmus: &R,
+    plan: &[Experiment],
+    repetitions: usize,
+) -> Result<(), Box<dyn Error>> {
     println!(
         "bench: median (fastest) of {repetitions} runs each, one thread, {} profile",
         if cfg!(debug_assertions) {
@@ -657,6 +788,9 @@ mod tests {
             &["--param", "kp=1"],
             &["--no-figures"],
             &["--bench", "1"],
+            &["--fmi", "3"],
+            &["--fmi3-controllers", "plain"],
+            &["--step-order", "plant-first"],
         ] {
             let mut args = vec!["--update-docs"];
             args.extend_from_slice(other);
@@ -672,6 +806,125 @@ mod tests {
                 Err(Refused::Options(OptionsError::NotWithUpdateDocs(other[0])))
             );
         }
+    }
+
+    #[test]
+    fn fmi_3_runs_the_clocked_controllers_in_event_mode_unless_told_otherwise() {
+        let two = parse(&[]).unwrap();
+        assert_eq!(two.fmi, Fmi::Two);
+        let three = parse(&["--fmi", "3"]).unwrap();
+        assert_eq!(
+            (three.fmi, three.schedule3),
+            (Fmi::Three, Schedule3::EventMode(StepOrder::PlantFirst))
+        );
+        assert_eq!(three.plan(), two.plan());
+        let order = parse(&["--fmi=3", "--step-order", "controller-first"]).unwrap();
+        assert_eq!(
+            order.schedule3,
+            Schedule3::EventMode(StepOrder::ControllerFirst)
+        );
+        let plain = parse(&["--fmi", "3", "--fmi3-controllers", "plain"]).unwrap();
+        assert_eq!(plain.schedule3, Schedule3::Plain(Sequence::GaussSeidel));
+        let jacobi = parse(&[
+            "--fmi",
+            "3",
+            "--fmi3-controllers=plain",
+            "--sequence",
+            "jacobi",
+        ])
+        .unwrap();
+        assert_eq!(jacobi.schedule3, Schedule3::Plain(Sequence::Jacobi));
+        for (args, refused) in [
+            (&["--fmi", "3", "--native"][..], OptionsError::FmiWithNative),
+            (
+                &["--fmi3-controllers", "plain"],
+                OptionsError::NeedsFmi3("--fmi3-controllers"),
+            ),
+            (
+                &["--fmi", "2", "--step-order", "plant-first"],
+                OptionsError::NeedsFmi3("--step-order"),
+            ),
+            (
+                &["--fmi", "3", "--sequence", "jacobi"],
+                OptionsError::SequenceWithClocked,
+            ),
+            (
+                &[
+                    "--fmi",
+                    "3",
+                    "--fmi3-controllers",
+                    "plain",
+                    "--step-order",
+                    "plant-first",
+                ],
+                OptionsError::StepOrderWithPlain,
+            ),
+        ] {
+            assert_eq!(parse(args), Err(Refused::Options(refused)), "{args:?}");
+        }
+        assert_clap(&["--fmi", "4"], ErrorKind::ValueValidation, &["2 or 3"]);
+        assert_clap(
+            &["--fmi", "3", "--fmi3-controllers", "both"],
+            ErrorKind::InvalidValue,
+            &["clocked", "plain"],
+        );
+    }
+
+    /// The paper's plan (all six runs, shortened to `t_end`) as `reproduce` runs it with the
+    /// command line `args`: its records, through the loop `args` picks.
+    fn records(args: &[&str], t_end: &str) -> Vec<RunRecord> {
+        let packaged = crate::workspace::tests::packaged();
+        let dir = packaged.to_str().expect("a UTF-8 path");
+        let mut all = vec!["--t-end", t_end, "--fmu-dir", dir];
+        all.extend_from_slice(args);
+        let options = parse(&all).unwrap();
+        let plan = options.plan();
+        assert_eq!(plan.len(), 6);
+        match (options.native, options.fmi) {
+            (true, _) => execute(&NativeLoop, &plan).unwrap(),
+            (false, Fmi::Two) => {
+                let mut opened = options.fmus.open().unwrap();
+                opened.fmus.set_sequence(options.sequence);
+                execute(&opened.fmus, &plan).unwrap()
+            }
+            (false, Fmi::Three) => {
+                let mut opened = options.fmus.open3().unwrap();
+                opened.fmus.set_schedule(options.schedule3);
+                execute(&opened.fmus, &plan).unwrap()
+            }
+        }
+    }
+
+    /// `reproduce --fmi 3` (the clocked controllers in Event Mode, either step order, and the
+    /// plain ones) prints the table `reproduce` and `reproduce --native` print, every figure
+    /// of merit equal bit for bit, over the paper's full 10 s.
+    #[test]
+    fn the_table_through_the_fmi_3_fmus_is_the_fmi_2_and_the_native_table() {
+        let native = records(&["--native"], "10");
+        let table = report::table(&native);
+        let fmi2 = records(&[], "10");
+        assert_eq!(report::table(&fmi2), table);
+        for args in [
+            &["--fmi", "3"][..],
+            &["--fmi", "3", "--step-order", "controller-first"],
+            &["--fmi", "3", "--fmi3-controllers", "plain"],
+        ] {
+            let runs = records(args, "10");
+            assert_eq!(report::table(&runs), table, "{args:?}");
+            for (a, b) in native.iter().zip(&runs) {
+                assert_eq!(a.kind, b.kind);
+                assert_eq!(a.metrics, b.metrics, "{args:?}, {}", a.kind.label());
+            }
+            let expected = if args.contains(&"plain") {
+                "fmu3"
+            } else {
+                "fmu3-event-mode"
+            };
+            assert!(runs.iter().all(|r| r.through == expected), "{args:?}");
+        }
+        // Through the 2.0 FMUs under Jacobi the table changes: the comparison can fail.
+        let jacobi = records(&["--sequence", "jacobi"], "10");
+        assert_ne!(report::table(&jacobi), table);
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! pass their folder as `--fmu-dir`. Run alone (`cargo run --release -p hdd-lab -- …`), it
 //! takes `target/fmu/` of the workspace, which `cargo xtask package-fmu` writes.
 
+use hdd_fmi_master::fmi3_loop::Fmu3Loop;
 use hdd_fmi_master::{FmuLoop, MasterError};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -25,7 +26,8 @@ pub fn default_fmu_dir() -> PathBuf {
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct FmuDir {
     /// Folder with the packaged FMUs (HddPlant.fmu, HddAdaptiveController.fmu,
-    /// HddPidController.fmu) [default: target/fmu/ in the workspace]
+    /// HddPidController.fmu; the FMI 3.0 ones in its fmi3/) [default: target/fmu/ in the
+    /// workspace]
     #[arg(long = "fmu-dir", value_name = "DIR")]
     dir: Option<PathBuf>,
 }
@@ -72,13 +74,25 @@ impl FmuDir {
 
     /// The three FMUs loaded, unpacked into a folder of this process alone (several lab
     /// processes may run at once, e.g. the Dask workers' chunks).
-    pub fn open(&self) -> Result<Opened, OpenError> {
-        let dir = self.path();
+    pub fn open(&self) -> Result<Opened<FmuLoop>, OpenError> {
+        Self::open_with(self.path(), FmuLoop::open)
+    }
+
+    /// The FMI 3.0 FMUs of `fmi3/` (the plant, the plain and the clocked controllers), loaded
+    /// in the same way.
+    pub fn open3(&self) -> Result<Opened<Fmu3Loop>, OpenError> {
+        Self::open_with(self.path().join("fmi3"), Fmu3Loop::open)
+    }
+
+    fn open_with<L>(
+        dir: PathBuf,
+        open: impl FnOnce(&Path, &Path) -> Result<L, MasterError>,
+    ) -> Result<Opened<L>, OpenError> {
         if !dir.join("HddPlant.fmu").is_file() {
             return Err(OpenError::NotPackaged(dir));
         }
         let scratch = Scratch::new()?;
-        let fmus = FmuLoop::open(&dir, &scratch.0).map_err(OpenError::Master)?;
+        let fmus = open(&dir, &scratch.0).map_err(OpenError::Master)?;
         Ok(Opened {
             fmus,
             _scratch: scratch,
@@ -86,10 +100,11 @@ impl FmuDir {
     }
 }
 
-/// Loaded FMUs and the folder they were unpacked into, removed after they are unloaded.
-pub struct Opened {
+/// Loaded FMUs (a [`FmuLoop`] or a [`Fmu3Loop`]) and the folder they were unpacked into,
+/// removed after they are unloaded.
+pub struct Opened<L> {
     // Declared first, so dropped (and the binaries unloaded) before the folder goes.
-    pub fmus: FmuLoop,
+    pub fmus: L,
     _scratch: Scratch,
 }
 
