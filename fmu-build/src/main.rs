@@ -10,6 +10,8 @@ use std::ffi::OsString;
 use std::process::ExitCode;
 
 mod bench;
+#[cfg(test)]
+mod binary_fixtures;
 mod codegen;
 mod crossrun;
 mod ctests;

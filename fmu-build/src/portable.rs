@@ -365,7 +365,7 @@ pub struct MachOSlice {
     pub dylibs: Vec<String>,
     /// The minimum macOS version (`LC_BUILD_VERSION` or `LC_VERSION_MIN_MACOSX`).
     pub min_macos: Option<(u32, u32, u32)>,
-    /// Its external symbols, without the leading `_` of C names.
+    /// The C names of its external symbols (`_f` is C's `f`; others are left out).
     pub exports: BTreeSet<String>,
     /// Sections of the `__DWARF` segment.
     pub debug_sections: Vec<String>,
@@ -416,11 +416,12 @@ impl MachOSlice {
                 _ => {}
             }
         }
+        // A C function `f` is the symbol `_f` (what `dlsym(handle, "f")` looks up); a symbol
+        // without the underscore is no C function of that name.
         for export in file.exports().map_err(read_error)? {
-            let name = lossy(export.name());
-            slice
-                .exports
-                .insert(name.strip_prefix('_').unwrap_or(&name).to_owned());
+            if let Some(name) = export.name().strip_prefix(b"_") {
+                slice.exports.insert(lossy(name));
+            }
         }
         for section in file.sections() {
             if section.segment_name().map_err(read_error)? == Some("__DWARF") {
@@ -527,6 +528,8 @@ fn debug_info(problems: &mut Vec<String>, sections: &[String]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::binary_fixtures::{universal, Dll, Dylib, MinMacos};
+    use object::pe;
 
     #[test]
     fn each_macos_folder_wants_its_slices() {
@@ -597,6 +600,231 @@ mod tests {
             ]
         );
         assert_eq!(summary.newest_glibc(), Some((2, 34)));
+    }
+
+    /// Every function the packaged binary must export: the 44 `fmi2…` and the 3.0 set.
+    fn wanted() -> Vec<&'static str> {
+        crate::fmi2::all_functions()
+            .chain(crate::fmi3::ALL_FUNCTIONS)
+            .collect()
+    }
+
+    /// The problems `check_binary` reports for `binary` in `binaries/<folder>/`, none if it
+    /// passes (and then its description must name the format).
+    fn reported(platform: Platform, folder: &str, binary: &[u8]) -> Vec<String> {
+        match check_binary(platform, folder, binary, &wanted()) {
+            Ok(description) => {
+                assert!(
+                    description.starts_with("PE x86-64") || description.starts_with("Mach-O"),
+                    "{description}"
+                );
+                Vec::new()
+            }
+            Err(Error::NotPortable { problems }) => problems,
+            Err(other) => panic!("{folder}: not read: {other}"),
+        }
+    }
+
+    fn windows(dll: &Dll) -> Vec<String> {
+        reported(Platform::X86_64Windows, "win64", &dll.bytes())
+    }
+
+    #[test]
+    fn a_dll_that_breaks_one_windows_rule_is_refused_for_that_rule() {
+        let good = Dll::portable(&wanted());
+        assert_eq!(windows(&good), Vec::<String>::new());
+        let summary = PeSummary::read(&good.bytes()).unwrap();
+        assert_eq!(summary.exports.len(), wanted().len());
+        assert_eq!(summary.imported_functions, 2);
+
+        let arm = Dll {
+            machine: pe::IMAGE_FILE_MACHINE_ARM64,
+            ..good.clone()
+        };
+        assert_eq!(windows(&arm), ["is for Some(Aarch64), not x86-64"]);
+
+        // The MinGW runtime DLLs a gcc-linked build needs and the MSVC redistributable's: a
+        // plain Windows has none of them. Names compare case-blind, as Windows loads them.
+        for (dll, name) in [
+            ("libgcc_s_seh-1.dll", "libgcc_s_seh-1.dll"),
+            ("LIBWINPTHREAD-1.DLL", "libwinpthread-1.dll"),
+            ("libstdc++-6.dll", "libstdc++-6.dll"),
+            ("VCRUNTIME140.dll", "vcruntime140.dll"),
+        ] {
+            let mut bad = good.clone();
+            bad.imports
+                .push((dll.into(), vec!["_Unwind_Resume".into()]));
+            assert_eq!(
+                windows(&bad),
+                [format!("imports {name}, not part of Windows")]
+            );
+        }
+
+        for missing in ["fmi2DoStep", "fmi3GetFloat64", "fmi3UpdateDiscreteStates"] {
+            let mut bad = good.clone();
+            bad.exports.retain(|e| e != missing);
+            assert_eq!(windows(&bad), [format!("does not export `{missing}`")]);
+        }
+
+        let dwarf = Dll {
+            debug_section: true,
+            ..good.clone()
+        };
+        assert_eq!(windows(&dwarf), ["carries debug info (.debug_info)"]);
+        let pdb = Dll {
+            pdb: Some("C:\\build\\hdd_servo_fmu.pdb".into()),
+            ..good.clone()
+        };
+        assert_eq!(
+            windows(&pdb),
+            ["carries debug info (CodeView C:\\build\\hdd_servo_fmu.pdb)"]
+        );
+
+        // Several faults at once: each is reported.
+        let worst = Dll {
+            machine: pe::IMAGE_FILE_MACHINE_I386,
+            exports: Vec::new(),
+            debug_section: true,
+            ..good
+        };
+        let problems = windows(&worst);
+        assert_eq!(problems.len(), 1 + wanted().len() + 1, "{problems:?}");
+        assert_eq!(problems[0], "is for Some(I386), not x86-64");
+    }
+
+    fn macos(folder: &str, binary: &[u8]) -> Vec<String> {
+        reported(Platform::Darwin, folder, binary)
+    }
+
+    fn x86_64() -> Dylib {
+        Dylib::portable(macho::CPU_TYPE_X86_64, &wanted())
+    }
+
+    fn arm64() -> Dylib {
+        Dylib::portable(macho::CPU_TYPE_ARM64, &wanted())
+    }
+
+    fn fat(x86_64: &Dylib, arm64: &Dylib) -> Vec<u8> {
+        universal(&[
+            (macho::CPU_TYPE_X86_64, x86_64.bytes()),
+            (macho::CPU_TYPE_ARM64, arm64.bytes()),
+        ])
+    }
+
+    #[test]
+    fn a_dylib_that_breaks_one_macos_rule_is_refused_for_that_rule() {
+        assert_eq!(
+            macos("aarch64-darwin", &arm64().bytes()),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            macos("x86_64-darwin", &x86_64().bytes()),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            macos("darwin64", &fat(&x86_64(), &arm64())),
+            Vec::<String>::new()
+        );
+        let summary = MachOSummary::read(&fat(&x86_64(), &arm64())).unwrap();
+        assert!(summary.universal);
+        assert_eq!(summary.slices[1].min_macos, Some((11, 0, 0)));
+        assert_eq!(summary.slices[0].exports.len(), wanted().len());
+
+        // Architecture: the wrong thin slice, a universal file where a thin one belongs, a
+        // universal file that lacks a slice.
+        assert_eq!(
+            macos("aarch64-darwin", &x86_64().bytes()),
+            ["holds [X86_64], not [Aarch64]"]
+        );
+        assert_eq!(
+            macos("x86_64-darwin", &fat(&x86_64(), &arm64())),
+            ["holds [X86_64, Aarch64], not [X86_64]"]
+        );
+        let arm_only = universal(&[(macho::CPU_TYPE_ARM64, arm64().bytes())]);
+        assert_eq!(
+            macos("darwin64", &arm_only),
+            ["holds [Aarch64], not [X86_64, Aarch64]"]
+        );
+
+        // Only libSystem: libc++, a framework or a Homebrew library are refused, in the
+        // slice that links it.
+        for path in [
+            "/usr/lib/libc++.1.dylib",
+            "/System/Library/Frameworks/CoreFoundation.framework/Versions/A/CoreFoundation",
+            "/opt/homebrew/lib/libgcc_s.1.dylib",
+        ] {
+            let mut bad = x86_64();
+            bad.dylibs.push(path.into());
+            assert_eq!(
+                macos("darwin64", &fat(&bad, &arm64())),
+                [format!("X86_64 links {path}, not libSystem")]
+            );
+        }
+
+        // The minimum macOS: stated in either load command, and no newer than the target's.
+        let with = |dylib: Dylib, min_macos| Dylib { min_macos, ..dylib };
+        assert_eq!(
+            macos("aarch64-darwin", &with(arm64(), MinMacos::Unstated).bytes()),
+            ["Aarch64 states no minimum macOS version"]
+        );
+        let ios = MinMacos::BuildVersion(macho::PLATFORM_IOS, (11, 0, 0));
+        assert_eq!(
+            macos("aarch64-darwin", &with(arm64(), ios).bytes()),
+            ["Aarch64 states no minimum macOS version"]
+        );
+        let sonoma = MinMacos::BuildVersion(macho::PLATFORM_MACOS, (14, 0, 0));
+        assert_eq!(
+            macos("aarch64-darwin", &with(arm64(), sonoma).bytes()),
+            ["Aarch64 needs macOS (14, 0, 0), newer than the target's default"]
+        );
+        let old_style = |v| with(x86_64(), MinMacos::VersionMin(v)).bytes();
+        assert_eq!(
+            macos("x86_64-darwin", &old_style((10, 12, 0))),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            macos("x86_64-darwin", &old_style((10, 13, 0))),
+            ["X86_64 needs macOS (10, 13, 0), newer than the target's default"]
+        );
+        // 11.0 is right for arm64 and too new for the x86-64 slice of the same file.
+        let big_sur = MinMacos::BuildVersion(macho::PLATFORM_MACOS, (11, 0, 0));
+        assert_eq!(
+            macos("darwin64", &fat(&with(x86_64(), big_sur), &arm64())),
+            ["X86_64 needs macOS (11, 0, 0), newer than the target's default"]
+        );
+
+        // The exports: a missing function, and one without C's leading underscore (which
+        // `dlsym` would not find).
+        let mut bad = arm64();
+        bad.symbols.retain(|s| s != "_fmi3DoStep");
+        assert_eq!(
+            macos("darwin64", &fat(&x86_64(), &bad)),
+            ["Aarch64 does not export `fmi3DoStep`"]
+        );
+        let mut bad = arm64();
+        for symbol in &mut bad.symbols {
+            if symbol == "_fmi2GetReal" {
+                *symbol = "fmi2GetReal".into();
+            }
+        }
+        assert_eq!(
+            macos("aarch64-darwin", &bad.bytes()),
+            ["Aarch64 does not export `fmi2GetReal`"]
+        );
+
+        let dwarf = Dylib {
+            dwarf: true,
+            ..x86_64()
+        };
+        assert_eq!(
+            macos("darwin64", &fat(&dwarf, &arm64())),
+            ["X86_64 carries debug info (__debug_info)"]
+        );
+
+        // An ELF file where a dylib belongs is not read as one.
+        let elf = std::fs::read(std::env::current_exe().unwrap()).unwrap();
+        let err = check_binary(Platform::Darwin, "darwin64", &elf, &wanted()).unwrap_err();
+        assert!(err.to_string().contains("is not a Mach-O dylib"), "{err}");
     }
 
     /// This test executable is linked by the host toolchain against the host's glibc (2.36 on
