@@ -84,19 +84,19 @@
     </Float64>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="5" dependencies="0 1 2 3 4"/>
-    <Output valueReference="6" dependencies="0 2"/>
-    <Output valueReference="7" dependencies="0 1 2 3"/>
-    <Output valueReference="8" dependencies="2"/>
+    <Output valueReference="5" dependencies="0 1 2 3 4 1000"/>
+    <Output valueReference="6" dependencies="0 2 1000"/>
+    <Output valueReference="7" dependencies="0 1 2 3 1000"/>
+    <Output valueReference="8" dependencies="2 1000"/>
     <Output valueReference="9" dependencies=""/>
     <Output valueReference="10" dependencies=""/>
     <Output valueReference="11" dependencies=""/>
     <Output valueReference="12" dependencies=""/>
     <Output valueReference="36" dependencies=""/>
-    <InitialUnknown valueReference="5" dependencies="0 1 2 3 4 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
-    <InitialUnknown valueReference="6" dependencies="0 2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
-    <InitialUnknown valueReference="7" dependencies="0 1 2 3 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
-    <InitialUnknown valueReference="8" dependencies="2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
+    <InitialUnknown valueReference="5" dependencies="0 1 2 3 4 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
+    <InitialUnknown valueReference="6" dependencies="0 2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
+    <InitialUnknown valueReference="7" dependencies="0 1 2 3 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
+    <InitialUnknown valueReference="8" dependencies="2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
     <InitialUnknown valueReference="9" dependencies="13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
     <InitialUnknown valueReference="10" dependencies="13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
     <InitialUnknown valueReference="11" dependencies="13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>

@@ -85,10 +85,10 @@
     <Clock name="sample" valueReference="37" description="The sampling instants t_k = startTime + k*1e-4 s: at each tick the law (15) is evaluated on the inputs set in that Event Mode, u held until the next tick, and the estimates adapted over the interval" causality="input" variability="discrete" intervalVariability="constant" intervalDecimal="0.0001"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="5" dependencies="0 1 2 3 4 37"/>
-    <Output valueReference="6" dependencies="0 2 37"/>
-    <Output valueReference="7" dependencies="0 1 2 3 37"/>
-    <Output valueReference="8" dependencies="2 37"/>
+    <Output valueReference="5" dependencies="0 1 2 3 4 37 1000"/>
+    <Output valueReference="6" dependencies="0 2 37 1000"/>
+    <Output valueReference="7" dependencies="0 1 2 3 37 1000"/>
+    <Output valueReference="8" dependencies="2 37 1000"/>
     <Output valueReference="9" dependencies=""/>
     <Output valueReference="10" dependencies=""/>
     <Output valueReference="11" dependencies=""/>

@@ -55,11 +55,11 @@
     <Boolean name="external_reference" valueReference="13" description="false: track the internal A*sin(omega*t); true: track the inputs xd, vd" causality="parameter" variability="fixed" initial="exact" start="false"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="4" dependencies="0 1 2 3"/>
-    <Output valueReference="5" dependencies="0 2"/>
-    <Output valueReference="6" dependencies="2"/>
-    <InitialUnknown valueReference="4" dependencies="0 1 2 3 7 8 9 10 11 12 13"/>
-    <InitialUnknown valueReference="5" dependencies="0 2 7 8 9 10 11 12 13"/>
-    <InitialUnknown valueReference="6" dependencies="2 7 8 9 10 11 12 13"/>
+    <Output valueReference="4" dependencies="0 1 2 3 1000"/>
+    <Output valueReference="5" dependencies="0 2 1000"/>
+    <Output valueReference="6" dependencies="2 1000"/>
+    <InitialUnknown valueReference="4" dependencies="0 1 2 3 7 8 9 10 11 12 13 1000"/>
+    <InitialUnknown valueReference="5" dependencies="0 2 7 8 9 10 11 12 13 1000"/>
+    <InitialUnknown valueReference="6" dependencies="2 7 8 9 10 11 12 13 1000"/>
   </ModelStructure>
 </fmiModelDescription>

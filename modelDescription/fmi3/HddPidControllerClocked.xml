@@ -56,8 +56,8 @@
     <Clock name="sample" valueReference="14" description="The sampling instants t_k = startTime + k*1e-4 s: at each tick the law is evaluated on the inputs set in that Event Mode, u held until the next tick, and e integrated over the interval" causality="input" variability="discrete" intervalVariability="constant" intervalDecimal="0.0001"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="4" dependencies="0 1 2 3 14"/>
-    <Output valueReference="5" dependencies="0 2 14"/>
-    <Output valueReference="6" dependencies="2 14"/>
+    <Output valueReference="4" dependencies="0 1 2 3 14 1000"/>
+    <Output valueReference="5" dependencies="0 2 14 1000"/>
+    <Output valueReference="6" dependencies="2 14 1000"/>
   </ModelStructure>
 </fmiModelDescription>

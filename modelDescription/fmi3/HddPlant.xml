@@ -72,14 +72,14 @@
     <Output valueReference="4" dependencies="2 3 5"/>
     <Output valueReference="5" dependencies="5"/>
     <ContinuousStateDerivative valueReference="19" dependencies="3"/>
-    <ContinuousStateDerivative valueReference="20" dependencies="0 1 2 3 5"/>
+    <ContinuousStateDerivative valueReference="20" dependencies="0 1 2 3 5 1000"/>
     <ContinuousStateDerivative valueReference="21" dependencies="2 3 5"/>
     <InitialUnknown valueReference="2" dependencies="6 7 8 9 10 11 12 13 14 15 16 17 18"/>
     <InitialUnknown valueReference="3" dependencies="6 7 8 9 10 11 12 13 14 15 16 17 18"/>
     <InitialUnknown valueReference="4" dependencies="6 7 8 9 10 11 12 13 14 15 16 17 18"/>
     <InitialUnknown valueReference="5" dependencies="6 7 8 9 10 11 12 13 14 15 16 17 18"/>
     <InitialUnknown valueReference="19" dependencies="6 7 8 9 10 11 12 13 14 15 16 17 18"/>
-    <InitialUnknown valueReference="20" dependencies="0 1 6 7 8 9 10 11 12 13 14 15 16 17 18"/>
+    <InitialUnknown valueReference="20" dependencies="0 1 6 7 8 9 10 11 12 13 14 15 16 17 18 1000"/>
     <InitialUnknown valueReference="21" dependencies="6 7 8 9 10 11 12 13 14 15 16 17 18"/>
     <EventIndicator valueReference="3" dependencies="3"/>
   </ModelStructure>

@@ -111,10 +111,10 @@
     <Output valueReference="5" dependencies=""/>
     <Output valueReference="6" dependencies=""/>
     <Output valueReference="7" dependencies=""/>
-    <Output valueReference="8" dependencies="1 2 3"/>
-    <Output valueReference="9" dependencies="1"/>
-    <Output valueReference="10" dependencies="1 2"/>
-    <Output valueReference="11" dependencies="1"/>
+    <Output valueReference="8" dependencies="1 2 3 1000"/>
+    <Output valueReference="9" dependencies="1 1000"/>
+    <Output valueReference="10" dependencies="1 2 1000"/>
+    <Output valueReference="11" dependencies="1 1000"/>
     <Output valueReference="12" dependencies=""/>
     <Output valueReference="13" dependencies=""/>
     <Output valueReference="14" dependencies=""/>
@@ -123,10 +123,10 @@
     <InitialUnknown valueReference="5" dependencies="16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
     <InitialUnknown valueReference="6" dependencies="16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
     <InitialUnknown valueReference="7" dependencies="16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
-    <InitialUnknown valueReference="8" dependencies="1 2 3 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
-    <InitialUnknown valueReference="9" dependencies="1 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
-    <InitialUnknown valueReference="10" dependencies="1 2 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
-    <InitialUnknown valueReference="11" dependencies="1 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
+    <InitialUnknown valueReference="8" dependencies="1 2 3 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 1000"/>
+    <InitialUnknown valueReference="9" dependencies="1 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 1000"/>
+    <InitialUnknown valueReference="10" dependencies="1 2 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 1000"/>
+    <InitialUnknown valueReference="11" dependencies="1 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 1000"/>
     <InitialUnknown valueReference="12" dependencies="16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
     <InitialUnknown valueReference="13" dependencies="16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>
     <InitialUnknown valueReference="14" dependencies="16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56"/>

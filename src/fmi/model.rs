@@ -112,6 +112,10 @@ pub trait Model: Clone + Send + Sync + Serialize + DeserializeOwned + 'static {
     const DESCRIPTION: &'static str;
     /// Relative tolerance suggested in the `DefaultExperiment`, for models that integrate.
     const DEFAULT_TOLERANCE: Option<f64> = None;
+    /// The outputs and state derivatives that depend on time itself, not only through the
+    /// states, inputs and parameters (an internal reference xd(t), a disturbance d(t)): FMI 3.0
+    /// lists its independent variable among their dependencies (FMI 3.0.2 §2.4.8).
+    const TIME_DEPENDENT: &'static [ValueReference] = &[];
 
     /// The variable table, sorted by value reference.
     fn variables() -> &'static [Variable<Self>];

@@ -417,10 +417,15 @@ fn dependency_list(vrs: impl IntoIterator<Item = ValueReference>) -> String {
 /// `InitialUnknown`: every output that is not clocked and every state derivative, on the inputs
 /// among those and (conservatively) every parameter, all `initial="exact"` and so known during
 /// initialization. `EventIndicator`: each indicator's variable with the states it depends on.
-/// The tables do not say which unknowns depend on time itself (the controllers' internal
-/// reference, the plant's d(t)), so `time` is in no list.
+/// Each of [`Model::TIME_DEPENDENT`] also lists `time`: §2.4.8 counts the independent variable
+/// among the knowns, so an unknown that does not list it must not depend on it.
 fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
     let exchange = fmu.exchange.as_ref();
+    let time_of = |vr: ValueReference| {
+        M::TIME_DEPENDENT
+            .contains(&vr)
+            .then_some(TIME_VALUE_REFERENCE)
+    };
     let output_states = |vr| exchange.map_or(&[][..], |e| e.output_states(vr));
     let clock_of = |vr| {
         fmu.clocking
@@ -455,15 +460,23 @@ fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
                 .iter()
                 .chain(output_states(vr))
                 .copied()
-                .chain(clock_of(vr));
+                .chain(clock_of(vr))
+                .chain(time_of(vr));
             Unknown {
                 value_reference: vr,
                 dependencies: dependency_list(deps),
             }
         })
-        .chain(array_outputs.clone().map(|a| Unknown {
-            value_reference: a.value_reference,
-            dependencies: dependency_list(a.depends_on.iter().copied()),
+        .chain(array_outputs.clone().map(|a| {
+            Unknown {
+                value_reference: a.value_reference,
+                dependencies: dependency_list(
+                    a.depends_on
+                        .iter()
+                        .copied()
+                        .chain(time_of(a.value_reference)),
+                ),
+            }
         }))
         .collect();
 
@@ -472,7 +485,12 @@ fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
         .iter()
         .map(|s| Unknown {
             value_reference: s.derivative,
-            dependencies: dependency_list(s.derivative_depends_on.iter().copied()),
+            dependencies: dependency_list(
+                s.derivative_depends_on
+                    .iter()
+                    .copied()
+                    .chain(time_of(s.derivative)),
+            ),
         })
         .collect();
 
@@ -483,7 +501,8 @@ fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
                 .iter()
                 .filter(|vr| is_input(vr))
                 .copied()
-                .chain(parameters()),
+                .chain(parameters())
+                .chain(time_of(vr)),
         ),
     };
     let mut initial_unknowns: Vec<Unknown> = table_outputs
@@ -693,4 +712,85 @@ pub fn clocked_documentation_html<M: Clocked>() -> String {
         documentation_rows::<M>(&fmu),
         &format!("instantiationToken {}", fmu.token),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::adaptive::AdaptiveFmu;
+    use crate::models::pid::PidFmu;
+    use crate::models::plant::PlantFmu;
+    use crate::models::servo_loop::LoopFmu;
+
+    /// Every unknown of `structure` with its dependency list split into value references.
+    fn unknowns(structure: &ModelStructure) -> Vec<(&'static str, ValueReference, Vec<u32>)> {
+        let split = |u: &Unknown| {
+            u.dependencies
+                .split_whitespace()
+                .map(|d| d.parse().unwrap())
+                .collect()
+        };
+        [
+            ("Output", &structure.outputs),
+            (
+                "ContinuousStateDerivative",
+                &structure.continuous_state_derivatives,
+            ),
+            ("InitialUnknown", &structure.initial_unknowns),
+        ]
+        .into_iter()
+        .flat_map(|(kind, list)| {
+            list.iter()
+                .map(move |u| (kind, u.value_reference, split(u)))
+        })
+        .collect()
+    }
+
+    /// `time` is listed exactly for the unknowns whose value moves when only the time does: a
+    /// model started at 0 s and one started at 0.3 s (same parameters, inputs and states)
+    /// read different values of those and the same of every other Real unknown.
+    fn time_listed_where_time_alone_moves_the_value<M: Model>(fmu: &Fmu) {
+        let at = |t| {
+            let mut model = M::new();
+            model.start_at(t);
+            model
+        };
+        let (early, late) = (at(0.0), at(0.3));
+        let mut moved = 0;
+        for (kind, vr, dependencies) in unknowns(&model_structure::<M>(fmu)) {
+            let lists_time = dependencies.contains(&TIME_VALUE_REFERENCE);
+            let Some(variable) = M::variables().iter().find(|v| v.value_reference == vr) else {
+                // The arrays (the weights W): only through the adaptation, a state.
+                assert!(!lists_time, "{}: {kind} {vr} lists time", fmu.identifier);
+                continue;
+            };
+            let Access::Real { get, .. } = variable.access else {
+                panic!("{}: {kind} {} is not Real", fmu.identifier, variable.name);
+            };
+            let moves = get(&early) != get(&late);
+            assert_eq!(
+                lists_time,
+                moves,
+                "{}: {kind} {} ({} at 0 s, {} at 0.3 s) dependencies {dependencies:?}",
+                fmu.identifier,
+                variable.name,
+                get(&early),
+                get(&late)
+            );
+            moved += usize::from(moves);
+        }
+        assert!(moved > 0, "{}: nothing depends on time", fmu.identifier);
+    }
+
+    #[test]
+    fn the_unknowns_that_depend_on_time_itself_list_it() {
+        time_listed_where_time_alone_moves_the_value::<PlantFmu>(&plain::<PlantFmu>(Some(
+            Exchange::of::<PlantFmu>(),
+        )));
+        time_listed_where_time_alone_moves_the_value::<AdaptiveFmu>(&plain::<AdaptiveFmu>(None));
+        time_listed_where_time_alone_moves_the_value::<AdaptiveFmu>(&clocked::<AdaptiveFmu>());
+        time_listed_where_time_alone_moves_the_value::<PidFmu>(&plain::<PidFmu>(None));
+        time_listed_where_time_alone_moves_the_value::<PidFmu>(&clocked::<PidFmu>());
+        time_listed_where_time_alone_moves_the_value::<LoopFmu>(&plain::<LoopFmu>(None));
+    }
 }

@@ -540,6 +540,8 @@ impl Model for AdaptiveFmu {
     const MODEL_IDENTIFIER: &'static str = "HddAdaptiveController";
     const DESCRIPTION: &'static str =
         "Robust adaptive RBF neural-network position controller for a hard-disk-drive actuator with hysteresis friction";
+    /// The law's outputs see time through the internal reference xd = A*sin(omega*t).
+    const TIME_DEPENDENT: &'static [ValueReference] = &[U, E, R, X_REF];
 
     fn variables() -> &'static [Variable<Self>] {
         &VARIABLES

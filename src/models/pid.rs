@@ -243,6 +243,8 @@ impl Model for PidFmu {
     const MODEL_IDENTIFIER: &'static str = "HddPidController";
     const DESCRIPTION: &'static str =
         "PID position controller for a hard-disk-drive actuator, the baseline of the adaptive controller";
+    /// The law's outputs see time through the internal reference xd = A*sin(omega*t).
+    const TIME_DEPENDENT: &'static [ValueReference] = &[U, E, X_REF];
 
     fn variables() -> &'static [Variable<Self>] {
         &VARIABLES

@@ -258,6 +258,8 @@ impl crate::fmi::model::Model for PlantFmu {
         "Hard-disk-drive voice-coil actuator with LuGre pivot friction and a sinusoidal disturbance";
     /// The integrator's own default relative tolerance, so importers that honour it change nothing.
     const DEFAULT_TOLERANCE: Option<f64> = Some(1e-6);
+    /// The acceleration sees time through the disturbance d(t) = d_amp*sin(d_omega*t).
+    const TIME_DEPENDENT: &'static [ValueReference] = &[VR_DER_V];
 
     fn variables() -> &'static [Variable<Self>] {
         &VARIABLES

@@ -552,6 +552,8 @@ impl Model for LoopFmu {
     const MODEL_IDENTIFIER: &'static str = "HddServoLoop";
     const DESCRIPTION: &'static str =
         "The paper's sampled-data hard-disk-drive servo loop in one FMU: the LuGre VCM plant closed by the adaptive RBFNN controller or the PID";
+    /// `u`, `e`, `r` and `x_ref` see time through the internal reference xd = A*sin(omega*t).
+    const TIME_DEPENDENT: &'static [ValueReference] = &[8, 9, 10, 11];
 
     fn variables() -> &'static [Variable<Self>] {
         &TABLE.rows[..TABLE.len]
