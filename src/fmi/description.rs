@@ -7,6 +7,7 @@ use crate::fmi::logging::LOG_CATEGORIES;
 use crate::fmi::model::{guid, Access, Causality, ContinuousState, Model, ModelExchange, Variable};
 use crate::fmi::units::{BaseUnitExponents, UNITS};
 use serde::Serialize;
+use std::borrow::Cow;
 use std::fmt::Write as _;
 
 /// `DefaultExperiment` of every FMU (SPEC §4): the paper's 10 s at a 10 kHz servo rate.
@@ -654,7 +655,7 @@ pub(crate) struct DocumentationRow {
     pub unit: &'static str,
     /// The start value, or what stands in for it ("calculated").
     pub start: String,
-    pub description: &'static str,
+    pub description: Cow<'static, str>,
 }
 
 /// The complete `documentation/index.html` of `M`: the model's own text and a table of its
@@ -669,7 +670,7 @@ pub fn documentation_html<M: Model>() -> String {
         type_name: v.type_name(),
         unit: v.unit.unwrap_or(""),
         start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
-        description: v.description,
+        description: v.description.into(),
     });
     documentation_page(
         M::MODEL_IDENTIFIER,
@@ -716,7 +717,7 @@ pub(crate) fn documentation_page(
             row.type_name,
             html_escape(row.unit),
             html_escape(&row.start),
-            html_escape(row.description),
+            html_escape(&row.description),
         );
     }
     let _ = write!(

@@ -18,6 +18,27 @@ use crate::fmi::model::{
 };
 use crate::fmi3::TIME_VALUE_REFERENCE;
 use serde::Serialize;
+use std::borrow::Cow;
+
+/// The 2.0 functions the shared variable descriptions name, and their 3.0 counterparts.
+const FMI3_NAMES: [(&str, &str); 3] = [
+    ("fmi2DoStep", "fmi3DoStep"),
+    ("fmi2SetReal", "fmi3SetFloat64"),
+    ("fmi2GetReal", "fmi3GetFloat64"),
+];
+
+/// A description shared with the 2.0 table in 3.0's words, so the 2.0 files keep theirs.
+fn fmi3_wording(text: &'static str) -> Cow<'static, str> {
+    FMI3_NAMES
+        .iter()
+        .fold(Cow::Borrowed(text), |text, (fmi2, fmi3)| {
+            if text.contains(fmi2) {
+                Cow::Owned(text.replace(fmi2, fmi3))
+            } else {
+                text
+            }
+        })
+}
 
 /// The independent variable's name and description.
 const TIME_NAME: &str = "time";
@@ -138,7 +159,7 @@ struct VariableAttributes {
     #[serde(rename = "@valueReference")]
     value_reference: ValueReference,
     #[serde(rename = "@description")]
-    description: &'static str,
+    description: Cow<'static, str>,
     #[serde(rename = "@causality")]
     causality: &'static str,
     #[serde(rename = "@variability")]
@@ -305,7 +326,7 @@ fn table_variable<M: Model>(variable: &Variable<M>, model: &M, fmu: &Fmu) -> Mod
     let attributes = VariableAttributes {
         name: variable.name,
         value_reference: vr,
-        description: variable.description,
+        description: fmi3_wording(variable.description),
         causality: causality_of(variable),
         // Clocked variables change only at their clock's ticks (§2.4.7.4: discrete).
         variability: if clock.is_some() {
@@ -353,7 +374,7 @@ fn array_variable<M: Model>(array: &ArrayVariable<M>, model: &M) -> ModelVariabl
     ModelVariable::Float64(VariableAttributes {
         name: array.name,
         value_reference: array.value_reference,
-        description: array.description,
+        description: fmi3_wording(array.description),
         causality: causality_name(array.causality),
         variability: variability_name(array.variability),
         initial: initial_name(array.causality),
@@ -374,7 +395,7 @@ fn model_variables<M: Model>(fmu: &Fmu) -> Vec<ModelVariable> {
     let time = ModelVariable::Float64(VariableAttributes {
         name: TIME_NAME,
         value_reference: TIME_VALUE_REFERENCE,
-        description: TIME_DESCRIPTION,
+        description: TIME_DESCRIPTION.into(),
         causality: "independent",
         variability: "continuous",
         unit: Some("s"),
@@ -384,7 +405,7 @@ fn model_variables<M: Model>(fmu: &Fmu) -> Vec<ModelVariable> {
         ModelVariable::Clock(VariableAttributes {
             name: c.clock.name,
             value_reference: c.clock.value_reference,
-            description: c.clock.description,
+            description: c.clock.description.into(),
             causality: "input",
             variability: "discrete",
             interval_variability: Some("constant"),
@@ -643,7 +664,7 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
         type_name: "Float64",
         unit: "s",
         start: "startTime".to_owned(),
-        description: TIME_DESCRIPTION,
+        description: TIME_DESCRIPTION.into(),
     };
     let rows = M::variables().iter().map(|v| {
         let clocked = fmu
@@ -662,7 +683,7 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
             type_name: ElementType::of(v).name(),
             unit: v.unit.unwrap_or(""),
             start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
-            description: v.description,
+            description: fmi3_wording(v.description),
         }
     });
     let arrays = M::arrays().iter().map(|a| DocumentationRow {
@@ -673,7 +694,7 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
         type_name: "Float64 array",
         unit: a.unit.unwrap_or(""),
         start: "calculated".to_owned(),
-        description: a.description,
+        description: fmi3_wording(a.description),
     });
     let clock = fmu.clocking.as_ref().map(|c| DocumentationRow {
         name: c.clock.name,
@@ -683,7 +704,7 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
         type_name: "Clock",
         unit: "",
         start: format!("interval {} s", xs_double(c.clock.interval)),
-        description: c.clock.description,
+        description: c.clock.description.into(),
     });
     std::iter::once(time)
         .chain(rows)
@@ -780,6 +801,60 @@ mod tests {
             moved += usize::from(moves);
         }
         assert!(moved > 0, "{}: nothing depends on time", fmu.identifier);
+    }
+
+    /// Every 3.0 file of every model: its XML and its documentation page.
+    fn fmi3_files() -> Vec<(&'static str, String)> {
+        vec![
+            (
+                "HddPlant.xml",
+                model_description_xml_with_exchange::<PlantFmu>(),
+            ),
+            (
+                "HddAdaptiveController.xml",
+                model_description_xml::<AdaptiveFmu>(),
+            ),
+            (
+                "HddAdaptiveControllerClocked.xml",
+                clocked_model_description_xml::<AdaptiveFmu>(),
+            ),
+            ("HddPidController.xml", model_description_xml::<PidFmu>()),
+            (
+                "HddPidControllerClocked.xml",
+                clocked_model_description_xml::<PidFmu>(),
+            ),
+            ("HddServoLoop.xml", model_description_xml::<LoopFmu>()),
+            (
+                "HddAdaptiveController.html",
+                documentation_html::<AdaptiveFmu>(),
+            ),
+            (
+                "HddAdaptiveControllerClocked.html",
+                clocked_documentation_html::<AdaptiveFmu>(),
+            ),
+        ]
+    }
+
+    #[test]
+    fn the_3_0_variable_descriptions_name_3_0_functions() {
+        let u = AdaptiveFmu::variables()
+            .iter()
+            .find(|v| v.name == "u")
+            .unwrap();
+        assert!(u.description.contains("After fmi2DoStep(t, h)"));
+        assert!(fmi3_wording(u.description).contains("After fmi3DoStep(t, h)"));
+        for (name, text) in fmi3_files() {
+            let in_xml = name.ends_with(".xml");
+            // The page's rows, not its prose (the model's 2.0 documentation text).
+            let rows = if in_xml {
+                &text[..]
+            } else {
+                &text[text.find("<table").unwrap()..]
+            };
+            assert!(!rows.contains("fmi2"), "{name} names a 2.0 function");
+        }
+        let adaptive = &fmi3_files()[1].1;
+        assert_eq!(adaptive.matches("fmi3DoStep(t, h)").count(), 2);
     }
 
     #[test]
