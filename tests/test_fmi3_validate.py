@@ -230,7 +230,9 @@ def test_same_binary_and_table_as_the_fmi2_fmu(fmu_dir, fmi3_dir, model_id):
         vr = int(sv.get("valueReference"))
         v = variables[vr]
         assert v.get("name") == sv.get("name"), vr
-        assert v.get("description") == sv.get("description"), vr
+        # The same words, naming the 3.0 function where the 2.0 text names fmi2DoStep.
+        assert v.get("description") == sv.get("description").replace("fmi2DoStep", "fmi3DoStep"), vr
+        assert "fmi2" not in v.get("description"), vr
         (typed,) = list(sv)
         assert v.tag in fmi2_types[typed.tag], v.get("name")
         assert v.get("start") == typed.get("start"), v.get("name")
