@@ -53,6 +53,18 @@ fn event_mode_loop<C: Clocked>(steps: usize, h: f64) -> Vec<u64> {
         vr::<PlantFmu>("u"),
     );
     let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
+    // The rows declared discrete (not clocked): they change in Event Mode only.
+    let discrete: Vec<u32> = C::DISCRETE_VARIABLES
+        .iter()
+        .copied()
+        .filter(|d| C::variables().iter().any(|v| v.value_reference == *d))
+        .collect();
+    let bits = |values: Vec<f64>| values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let read_discrete = || match discrete.len() {
+        0 => Vec::new(),
+        n => bits(controller.get_f64(&discrete, n).1),
+    };
+    let first_discrete = read_discrete();
     let mut trace = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * h;
@@ -70,12 +82,20 @@ fn event_mode_loop<C: Clocked>(steps: usize, h: f64) -> Vec<u64> {
         // Whatever order the FMUs are stepped in: the plant first here.
         assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
         assert_eq!(plant.step(t, h).0, fmi3OK);
+        let before_step = read_discrete();
         assert_eq!(controller.step(t, h), (fmi3OK, false, t + h));
-        // The clocked output holds in Step Mode.
+        // The clocked output holds in Step Mode, and so do the discrete ones.
         assert_eq!(controller.get_f64(&[cu], 1).1[0].to_bits(), u[0].to_bits());
+        assert_eq!(
+            read_discrete(),
+            before_step,
+            "tick {k}: changed in Step Mode"
+        );
         assert_eq!(enter_event_mode(&controller), fmi3OK);
         trace.push(u[0].to_bits());
     }
+    // ... and the adaptation does move them at the ticks.
+    assert!(discrete.is_empty() || read_discrete() != first_discrete);
     trace
 }
 

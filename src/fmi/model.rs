@@ -243,6 +243,10 @@ pub trait Clocked: Model {
     /// The table's variables the clock clocks (`clocks="…"` in the XML): in Step Mode they
     /// show the value of the last tick.
     const CLOCKED_VARIABLES: &'static [ValueReference];
+    /// The other outputs (rows or arrays) that change only at the ticks, in Event Mode: the
+    /// XML declares them `discrete` but not clocked, so they stay readable in Step Mode, where
+    /// FMI 3.0.2 §4.2 forbids getting a clocked variable.
+    const DISCRETE_VARIABLES: &'static [ValueReference] = &[];
 
     /// The clock ticks at `t` (`fmi3SetClock` with the clock active, in Event Mode).
     fn clock_ticked(&mut self, t: f64) -> Result<(), ModelError>;

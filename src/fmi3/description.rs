@@ -14,7 +14,7 @@ use crate::fmi::description::{
 use crate::fmi::logging::Category;
 use crate::fmi::model::{
     clocked_instantiation_token, instantiation_token, Access, ArrayVariable, Causality, Clocked,
-    InputClock, Model, ModelExchange, ValueReference, Variable,
+    InputClock, Model, ModelExchange, ValueReference, Variability, Variable,
 };
 use crate::fmi3::TIME_VALUE_REFERENCE;
 use serde::Serialize;
@@ -225,6 +225,8 @@ struct Unknown {
 struct Clocking {
     clock: InputClock,
     clocked: &'static [ValueReference],
+    /// [`Clocked::DISCRETE_VARIABLES`].
+    discrete: &'static [ValueReference],
 }
 
 impl Clocking {
@@ -232,11 +234,28 @@ impl Clocking {
         Self {
             clock: M::CLOCK,
             clocked: M::CLOCKED_VARIABLES,
+            discrete: M::DISCRETE_VARIABLES,
         }
     }
 
     fn clocks(&self, vr: ValueReference) -> bool {
         self.clocked.contains(&vr)
+    }
+}
+
+impl Fmu {
+    /// The `variability` of variable `vr`, whose table says `declared`: `discrete` for what
+    /// changes only at a clock's ticks (§2.4.7.4), clocked or not.
+    fn variability(&self, vr: ValueReference, declared: Variability) -> &'static str {
+        let ticked = self
+            .clocking
+            .as_ref()
+            .is_some_and(|c| c.clocks(vr) || c.discrete.contains(&vr));
+        if ticked {
+            "discrete"
+        } else {
+            variability_name(declared)
+        }
     }
 }
 
@@ -328,12 +347,7 @@ fn table_variable<M: Model>(variable: &Variable<M>, model: &M, fmu: &Fmu) -> Mod
         value_reference: vr,
         description: fmi3_wording(variable.description),
         causality: causality_of(variable),
-        // Clocked variables change only at their clock's ticks (§2.4.7.4: discrete).
-        variability: if clock.is_some() {
-            "discrete"
-        } else {
-            variability_name(variable.variability)
-        },
+        variability: fmu.variability(vr, variable.variability),
         clocks: clock.map(|c| c.clock.value_reference.to_string()),
         initial: initial_name(variable.causality),
         unit: variable.unit,
@@ -369,14 +383,14 @@ fn array_values<M: Model>(array: &ArrayVariable<M>, model: &M) -> Vec<f64> {
 }
 
 /// An array as its `Float64` element with one `<Dimension>` per structural parameter.
-fn array_variable<M: Model>(array: &ArrayVariable<M>, model: &M) -> ModelVariable {
+fn array_variable<M: Model>(array: &ArrayVariable<M>, model: &M, fmu: &Fmu) -> ModelVariable {
     let wanted = matches!(array.causality, Causality::Parameter | Causality::Input);
     ModelVariable::Float64(VariableAttributes {
         name: array.name,
         value_reference: array.value_reference,
         description: fmi3_wording(array.description),
         causality: causality_name(array.causality),
-        variability: variability_name(array.variability),
+        variability: fmu.variability(array.value_reference, array.variability),
         initial: initial_name(array.causality),
         unit: array.unit,
         start: wanted.then(|| join(array_values(array, model).into_iter().map(xs_double))),
@@ -419,7 +433,7 @@ fn model_variables<M: Model>(fmu: &Fmu) -> Vec<ModelVariable> {
                 .iter()
                 .map(|v| table_variable(v, &model, fmu)),
         )
-        .chain(M::arrays().iter().map(|a| array_variable(a, &model)))
+        .chain(M::arrays().iter().map(|a| array_variable(a, &model, fmu)))
         .chain(clock)
         .collect()
 }
@@ -666,31 +680,21 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
         start: "startTime".to_owned(),
         description: TIME_DESCRIPTION.into(),
     };
-    let rows = M::variables().iter().map(|v| {
-        let clocked = fmu
-            .clocking
-            .as_ref()
-            .is_some_and(|c| c.clocks(v.value_reference));
-        DocumentationRow {
-            name: v.name,
-            value_reference: v.value_reference,
-            causality: causality_of(v),
-            variability: if clocked {
-                "discrete"
-            } else {
-                variability_name(v.variability)
-            },
-            type_name: ElementType::of(v).name(),
-            unit: v.unit.unwrap_or(""),
-            start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
-            description: fmi3_wording(v.description),
-        }
+    let rows = M::variables().iter().map(|v| DocumentationRow {
+        name: v.name,
+        value_reference: v.value_reference,
+        causality: causality_of(v),
+        variability: fmu.variability(v.value_reference, v.variability),
+        type_name: ElementType::of(v).name(),
+        unit: v.unit.unwrap_or(""),
+        start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
+        description: fmi3_wording(v.description),
     });
     let arrays = M::arrays().iter().map(|a| DocumentationRow {
         name: a.name,
         value_reference: a.value_reference,
         causality: causality_name(a.causality),
-        variability: variability_name(a.variability),
+        variability: fmu.variability(a.value_reference, a.variability),
         type_name: "Float64 array",
         unit: a.unit.unwrap_or(""),
         start: "calculated".to_owned(),

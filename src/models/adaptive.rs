@@ -672,6 +672,8 @@ impl Clocked for AdaptiveFmu {
         interval: SAMPLE_INTERVAL,
     };
     const CLOCKED_VARIABLES: &'static [ValueReference] = &[U, E, R, X_REF];
+    /// `W_norm`, `sigma_hat`, `m_hat`, `phi_hat` and `W`: adapted at the ticks only.
+    const DISCRETE_VARIABLES: &'static [ValueReference] = &[9, 10, 11, 12, W];
 
     /// Adapts the estimates over the interval since the held sample (evaluated again on its
     /// inputs: the same bits), then makes the outputs the law at the tick.
