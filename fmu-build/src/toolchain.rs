@@ -15,8 +15,8 @@ use std::process::Command;
 /// The Cargo profile of the Linux x86-64 binary: release code, fat LTO, one codegen unit, no
 /// debug info, no static symbols (the benchmarked build).
 pub const PROFILE: &str = "packaged";
-/// The profile of every other platform's binary: the same code with thin LTO and 16 codegen
-/// units, so the four cross builds stay within CI's time (see the README's platform table).
+/// The profile of every other platform's binary, built in one invocation apart from the Linux
+/// x86-64 one: the same settings (fat LTO was measured against thin: see the README).
 pub const CROSS_PROFILE: &str = "packaged-cross";
 /// The oldest macOS the binaries load on (x86-64; arm64 starts at 11.0 whatever is asked).
 const MACOS_DEPLOYMENT_TARGET: &str = "10.12";
