@@ -813,6 +813,8 @@ mod fmi3 {
         token: String,
         clock: Option<ValueReference>,
         clocked: &'static [ValueReference],
+        /// Changed only at the ticks, not clocked.
+        discrete: &'static [ValueReference],
         exchange: bool,
     }
 
@@ -823,6 +825,7 @@ mod fmi3 {
             token: instantiation_token::<M>(),
             clock: None,
             clocked: &[],
+            discrete: &[],
             exchange: false,
         }
     }
@@ -834,6 +837,7 @@ mod fmi3 {
             token: clocked_instantiation_token::<M>(),
             clock: Some(M::CLOCK.value_reference),
             clocked: M::CLOCKED_VARIABLES,
+            discrete: M::DISCRETE_VARIABLES,
             exchange: false,
         }
     }
@@ -955,7 +959,12 @@ mod fmi3 {
             let id = format!("{}.{}", case.identifier, row.name);
             let v = by_vr[&row.value_reference];
             assert_eq!(v.expect_attr("name"), row.name, "{id}");
-            assert_eq!(v.expect_attr("description"), row.description, "{id}");
+            // The 2.0 row's words, naming the 3.0 function.
+            assert_eq!(
+                v.expect_attr("description"),
+                row.description.replace("fmi2DoStep", "fmi3DoStep"),
+                "{id}"
+            );
             let structural = M::STRUCTURAL_PARAMETERS.contains(&row.value_reference);
             let (ty, start) = match row.access {
                 Access::Real { get, .. } => ("Float64", format!("{:?}", get(&model))),
@@ -971,7 +980,8 @@ mod fmi3 {
             };
             assert_eq!(v.expect_attr("causality"), expected_causality, "{id}");
             let is_clocked = case.clocked.contains(&row.value_reference);
-            let expected_variability = if is_clocked {
+            let expected_variability = if is_clocked || case.discrete.contains(&row.value_reference)
+            {
                 "discrete"
             } else {
                 variability(row.variability)
@@ -1134,6 +1144,10 @@ mod fmi3 {
                 "the state vector's order"
             );
             let mut expected = state.derivative_depends_on.to_vec();
+            // d(t) puts time itself into der(v) (FMI 3.0.2 §2.4.8: then it is listed).
+            if by_vr[&state.derivative].expect_attr("name") == "der(v)" {
+                expected.push(TIME_VALUE_REFERENCE);
+            }
             expected.sort_unstable();
             assert_eq!(references(deps), expected);
             let derivative = by_vr[&state.derivative];
