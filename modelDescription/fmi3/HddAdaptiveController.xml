@@ -47,11 +47,11 @@
     <Float64 name="xd" valueReference="2" description="Desired position xd, used when external_reference = true (eq. 8)" causality="input" variability="continuous" unit="m" start="0.0"/>
     <Float64 name="vd" valueReference="3" description="Desired velocity dxd/dt, used when external_reference = true (eq. 8, 9)" causality="input" variability="continuous" unit="m/s" start="0.0"/>
     <Float64 name="ad" valueReference="4" description="Desired acceleration d2xd/dt2, used when external_reference = true (eq. 10)" causality="input" variability="continuous" unit="m/s2" start="0.0"/>
-    <Float64 name="u" valueReference="5" description="Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="continuous" initial="calculated" unit="N"/>
+    <Float64 name="u" valueReference="5" description="Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi3DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="continuous" initial="calculated" unit="N"/>
     <Float64 name="e" valueReference="6" description="Tracking error e = x - xd (eq. 8) of the sample u was computed from (see u)" causality="output" variability="continuous" initial="calculated" unit="m"/>
     <Float64 name="r" valueReference="7" description="Filtered tracking error r = de/dt + lambda*e (eq. 8) of the sample u was computed from (see u)" causality="output" variability="continuous" initial="calculated" unit="m/s"/>
     <Float64 name="x_ref" valueReference="8" description="Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="continuous" initial="calculated" unit="m"/>
-    <Float64 name="W_norm" valueReference="9" description="Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3) at the current time: after fmi2DoStep(t, h), adapted to t+h" causality="output" variability="continuous" initial="calculated" unit="N"/>
+    <Float64 name="W_norm" valueReference="9" description="Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3) at the current time: after fmi3DoStep(t, h), adapted to t+h" causality="output" variability="continuous" initial="calculated" unit="N"/>
     <Float64 name="sigma_hat" valueReference="10" description="Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated" unit="N.s/m"/>
     <Float64 name="m_hat" valueReference="11" description="Estimate m_hat of the mass (eq. 19, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated" unit="kg"/>
     <Float64 name="phi_hat" valueReference="12" description="Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated" unit="N"/>
@@ -84,19 +84,19 @@
     </Float64>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="5" dependencies="0 1 2 3 4"/>
-    <Output valueReference="6" dependencies="0 2"/>
-    <Output valueReference="7" dependencies="0 1 2 3"/>
-    <Output valueReference="8" dependencies="2"/>
+    <Output valueReference="5" dependencies="0 1 2 3 4 1000"/>
+    <Output valueReference="6" dependencies="0 2 1000"/>
+    <Output valueReference="7" dependencies="0 1 2 3 1000"/>
+    <Output valueReference="8" dependencies="2 1000"/>
     <Output valueReference="9" dependencies=""/>
     <Output valueReference="10" dependencies=""/>
     <Output valueReference="11" dependencies=""/>
     <Output valueReference="12" dependencies=""/>
     <Output valueReference="36" dependencies=""/>
-    <InitialUnknown valueReference="5" dependencies="0 1 2 3 4 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
-    <InitialUnknown valueReference="6" dependencies="0 2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
-    <InitialUnknown valueReference="7" dependencies="0 1 2 3 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
-    <InitialUnknown valueReference="8" dependencies="2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
+    <InitialUnknown valueReference="5" dependencies="0 1 2 3 4 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
+    <InitialUnknown valueReference="6" dependencies="0 2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
+    <InitialUnknown valueReference="7" dependencies="0 1 2 3 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
+    <InitialUnknown valueReference="8" dependencies="2 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 1000"/>
     <InitialUnknown valueReference="9" dependencies="13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
     <InitialUnknown valueReference="10" dependencies="13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>
     <InitialUnknown valueReference="11" dependencies="13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35"/>

@@ -47,14 +47,14 @@
     <Float64 name="xd" valueReference="2" description="Desired position xd, used when external_reference = true (eq. 8)" causality="input" variability="continuous" unit="m" start="0.0"/>
     <Float64 name="vd" valueReference="3" description="Desired velocity dxd/dt, used when external_reference = true (eq. 8, 9)" causality="input" variability="continuous" unit="m/s" start="0.0"/>
     <Float64 name="ad" valueReference="4" description="Desired acceleration d2xd/dt2, used when external_reference = true (eq. 10)" causality="input" variability="continuous" unit="m/s2" start="0.0"/>
-    <Float64 name="u" valueReference="5" description="Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="discrete" clocks="37" initial="calculated" unit="N"/>
+    <Float64 name="u" valueReference="5" description="Control force u = -k*r + sigma_hat*dx/dt + m_hat*d2xr/dt2 - (W_hat'*S + phi_hat)*sgn(r) (eq. 15), after the limit u_max. After fmi3DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="discrete" clocks="37" initial="calculated" unit="N"/>
     <Float64 name="e" valueReference="6" description="Tracking error e = x - xd (eq. 8) of the sample u was computed from (see u)" causality="output" variability="discrete" clocks="37" initial="calculated" unit="m"/>
     <Float64 name="r" valueReference="7" description="Filtered tracking error r = de/dt + lambda*e (eq. 8) of the sample u was computed from (see u)" causality="output" variability="discrete" clocks="37" initial="calculated" unit="m/s"/>
     <Float64 name="x_ref" valueReference="8" description="Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="discrete" clocks="37" initial="calculated" unit="m"/>
-    <Float64 name="W_norm" valueReference="9" description="Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3) at the current time: after fmi2DoStep(t, h), adapted to t+h" causality="output" variability="continuous" initial="calculated" unit="N"/>
-    <Float64 name="sigma_hat" valueReference="10" description="Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated" unit="N.s/m"/>
-    <Float64 name="m_hat" valueReference="11" description="Estimate m_hat of the mass (eq. 19, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated" unit="kg"/>
-    <Float64 name="phi_hat" valueReference="12" description="Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4) at the current time" causality="output" variability="continuous" initial="calculated" unit="N"/>
+    <Float64 name="W_norm" valueReference="9" description="Euclidean norm of the RBF network weights W_hat (eq. 21, paper Fig. 3) at the current time: after fmi3DoStep(t, h), adapted to t+h" causality="output" variability="discrete" initial="calculated" unit="N"/>
+    <Float64 name="sigma_hat" valueReference="10" description="Estimate sigma_hat of the lumped viscous coefficient sigma1 + sigma2 (eq. 18, paper Fig. 4) at the current time" causality="output" variability="discrete" initial="calculated" unit="N.s/m"/>
+    <Float64 name="m_hat" valueReference="11" description="Estimate m_hat of the mass (eq. 19, paper Fig. 4) at the current time" causality="output" variability="discrete" initial="calculated" unit="kg"/>
+    <Float64 name="phi_hat" valueReference="12" description="Estimate phi_hat of the bound on network error plus disturbance (eq. 20, paper Fig. 4) at the current time" causality="output" variability="discrete" initial="calculated" unit="N"/>
     <Float64 name="lambda" valueReference="13" description="Filtered-error weight lambda of r = de/dt + lambda*e (eq. 8); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact" unit="1/s" start="1.0"/>
     <Float64 name="k" valueReference="14" description="Feedback gain k of the -k*r term (eq. 15); must be &gt; 0; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact" unit="N.s/m" start="10.0"/>
     <Float64 name="k_sigma" valueReference="15" description="Adaptation gain k_sigma of sigma_hat (eq. 18, written k_theta in the paper); must be &gt;= 0; if not zero, of a magnitude within [1e-50, 1e50]; 0 with sigma_hat0 = 0 switches the viscous estimate sigma_hat*dx/dt off" causality="parameter" variability="fixed" initial="exact" start="1.0"/>
@@ -78,17 +78,17 @@
     <Float64 name="m_hat0" valueReference="33" description="Initial estimate m_hat(0) (eq. 19); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact" unit="kg" start="0.0"/>
     <Float64 name="phi_hat0" valueReference="34" description="Initial estimate phi_hat(0) (eq. 20); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact" unit="N" start="0.0"/>
     <Float64 name="W0" valueReference="35" description="Initial value of every RBF network weight W_hat_i(0) (eq. 21); if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact" unit="N" start="0.0"/>
-    <Float64 name="W" valueReference="36" description="RBF network weights W_hat (eq. 21) at the current time, row-major over the lattice: W[i][j] is the weight of the node centred at the i-th x centre and the j-th dx/dt centre" causality="output" variability="continuous" initial="calculated" unit="N">
+    <Float64 name="W" valueReference="36" description="RBF network weights W_hat (eq. 21) at the current time, row-major over the lattice: W[i][j] is the weight of the node centred at the i-th x centre and the j-th dx/dt centre" causality="output" variability="discrete" initial="calculated" unit="N">
       <Dimension valueReference="23"/>
       <Dimension valueReference="23"/>
     </Float64>
     <Clock name="sample" valueReference="37" description="The sampling instants t_k = startTime + k*1e-4 s: at each tick the law (15) is evaluated on the inputs set in that Event Mode, u held until the next tick, and the estimates adapted over the interval" causality="input" variability="discrete" intervalVariability="constant" intervalDecimal="0.0001"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="5" dependencies="0 1 2 3 4 37"/>
-    <Output valueReference="6" dependencies="0 2 37"/>
-    <Output valueReference="7" dependencies="0 1 2 3 37"/>
-    <Output valueReference="8" dependencies="2 37"/>
+    <Output valueReference="5" dependencies="0 1 2 3 4 37 1000"/>
+    <Output valueReference="6" dependencies="0 2 37 1000"/>
+    <Output valueReference="7" dependencies="0 1 2 3 37 1000"/>
+    <Output valueReference="8" dependencies="2 37 1000"/>
     <Output valueReference="9" dependencies=""/>
     <Output valueReference="10" dependencies=""/>
     <Output valueReference="11" dependencies=""/>

@@ -43,7 +43,7 @@
     <Float64 name="v" valueReference="1" description="Measured actuator velocity dx/dt" causality="input" variability="continuous" unit="m/s" start="0.0"/>
     <Float64 name="xd" valueReference="2" description="Desired position xd, used when external_reference = true" causality="input" variability="continuous" unit="m" start="0.0"/>
     <Float64 name="vd" valueReference="3" description="Desired velocity dxd/dt, used when external_reference = true" causality="input" variability="continuous" unit="m/s" start="0.0"/>
-    <Float64 name="u" valueReference="4" description="Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max. After fmi2DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="discrete" clocks="14" initial="calculated" unit="N"/>
+    <Float64 name="u" valueReference="4" description="Control force u = -(kp*e + ki*integral(e dt) + kd*de/dt), after the limit u_max. After fmi3DoStep(t, h): the u held over [t, t+h], computed at t from the inputs set before the step; after setting an input: the law at the current time on the inputs" causality="output" variability="discrete" clocks="14" initial="calculated" unit="N"/>
     <Float64 name="e" valueReference="5" description="Tracking error e = x - xd of the sample u was computed from (see u)" causality="output" variability="discrete" clocks="14" initial="calculated" unit="m"/>
     <Float64 name="x_ref" valueReference="6" description="Desired position xd of the sample u was computed from (see u): ref_amplitude*sin(ref_omega*t), or the input xd" causality="output" variability="discrete" clocks="14" initial="calculated" unit="m"/>
     <Float64 name="kp" valueReference="7" description="Proportional gain Kp; if not zero, of a magnitude within [1e-50, 1e50]" causality="parameter" variability="fixed" initial="exact" unit="N/m" start="10.0"/>
@@ -56,8 +56,8 @@
     <Clock name="sample" valueReference="14" description="The sampling instants t_k = startTime + k*1e-4 s: at each tick the law is evaluated on the inputs set in that Event Mode, u held until the next tick, and e integrated over the interval" causality="input" variability="discrete" intervalVariability="constant" intervalDecimal="0.0001"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="4" dependencies="0 1 2 3 14"/>
-    <Output valueReference="5" dependencies="0 2 14"/>
-    <Output valueReference="6" dependencies="2 14"/>
+    <Output valueReference="4" dependencies="0 1 2 3 14 1000"/>
+    <Output valueReference="5" dependencies="0 2 14 1000"/>
+    <Output valueReference="6" dependencies="2 14 1000"/>
   </ModelStructure>
 </fmiModelDescription>

@@ -14,10 +14,31 @@ use crate::fmi::description::{
 use crate::fmi::logging::Category;
 use crate::fmi::model::{
     clocked_instantiation_token, instantiation_token, Access, ArrayVariable, Causality, Clocked,
-    InputClock, Model, ModelExchange, ValueReference, Variable,
+    InputClock, Model, ModelExchange, ValueReference, Variability, Variable,
 };
 use crate::fmi3::TIME_VALUE_REFERENCE;
 use serde::Serialize;
+use std::borrow::Cow;
+
+/// The 2.0 functions the shared variable descriptions name, and their 3.0 counterparts.
+const FMI3_NAMES: [(&str, &str); 3] = [
+    ("fmi2DoStep", "fmi3DoStep"),
+    ("fmi2SetReal", "fmi3SetFloat64"),
+    ("fmi2GetReal", "fmi3GetFloat64"),
+];
+
+/// A description shared with the 2.0 table in 3.0's words, so the 2.0 files keep theirs.
+fn fmi3_wording(text: &'static str) -> Cow<'static, str> {
+    FMI3_NAMES
+        .iter()
+        .fold(Cow::Borrowed(text), |text, (fmi2, fmi3)| {
+            if text.contains(fmi2) {
+                Cow::Owned(text.replace(fmi2, fmi3))
+            } else {
+                text
+            }
+        })
+}
 
 /// The independent variable's name and description.
 const TIME_NAME: &str = "time";
@@ -138,7 +159,7 @@ struct VariableAttributes {
     #[serde(rename = "@valueReference")]
     value_reference: ValueReference,
     #[serde(rename = "@description")]
-    description: &'static str,
+    description: Cow<'static, str>,
     #[serde(rename = "@causality")]
     causality: &'static str,
     #[serde(rename = "@variability")]
@@ -204,6 +225,8 @@ struct Unknown {
 struct Clocking {
     clock: InputClock,
     clocked: &'static [ValueReference],
+    /// [`Clocked::DISCRETE_VARIABLES`].
+    discrete: &'static [ValueReference],
 }
 
 impl Clocking {
@@ -211,11 +234,28 @@ impl Clocking {
         Self {
             clock: M::CLOCK,
             clocked: M::CLOCKED_VARIABLES,
+            discrete: M::DISCRETE_VARIABLES,
         }
     }
 
     fn clocks(&self, vr: ValueReference) -> bool {
         self.clocked.contains(&vr)
+    }
+}
+
+impl Fmu {
+    /// The `variability` of variable `vr`, whose table says `declared`: `discrete` for what
+    /// changes only at a clock's ticks (§2.4.7.4), clocked or not.
+    fn variability(&self, vr: ValueReference, declared: Variability) -> &'static str {
+        let ticked = self
+            .clocking
+            .as_ref()
+            .is_some_and(|c| c.clocks(vr) || c.discrete.contains(&vr));
+        if ticked {
+            "discrete"
+        } else {
+            variability_name(declared)
+        }
     }
 }
 
@@ -305,14 +345,9 @@ fn table_variable<M: Model>(variable: &Variable<M>, model: &M, fmu: &Fmu) -> Mod
     let attributes = VariableAttributes {
         name: variable.name,
         value_reference: vr,
-        description: variable.description,
+        description: fmi3_wording(variable.description),
         causality: causality_of(variable),
-        // Clocked variables change only at their clock's ticks (§2.4.7.4: discrete).
-        variability: if clock.is_some() {
-            "discrete"
-        } else {
-            variability_name(variable.variability)
-        },
+        variability: fmu.variability(vr, variable.variability),
         clocks: clock.map(|c| c.clock.value_reference.to_string()),
         initial: initial_name(variable.causality),
         unit: variable.unit,
@@ -348,14 +383,14 @@ fn array_values<M: Model>(array: &ArrayVariable<M>, model: &M) -> Vec<f64> {
 }
 
 /// An array as its `Float64` element with one `<Dimension>` per structural parameter.
-fn array_variable<M: Model>(array: &ArrayVariable<M>, model: &M) -> ModelVariable {
+fn array_variable<M: Model>(array: &ArrayVariable<M>, model: &M, fmu: &Fmu) -> ModelVariable {
     let wanted = matches!(array.causality, Causality::Parameter | Causality::Input);
     ModelVariable::Float64(VariableAttributes {
         name: array.name,
         value_reference: array.value_reference,
-        description: array.description,
+        description: fmi3_wording(array.description),
         causality: causality_name(array.causality),
-        variability: variability_name(array.variability),
+        variability: fmu.variability(array.value_reference, array.variability),
         initial: initial_name(array.causality),
         unit: array.unit,
         start: wanted.then(|| join(array_values(array, model).into_iter().map(xs_double))),
@@ -374,7 +409,7 @@ fn model_variables<M: Model>(fmu: &Fmu) -> Vec<ModelVariable> {
     let time = ModelVariable::Float64(VariableAttributes {
         name: TIME_NAME,
         value_reference: TIME_VALUE_REFERENCE,
-        description: TIME_DESCRIPTION,
+        description: TIME_DESCRIPTION.into(),
         causality: "independent",
         variability: "continuous",
         unit: Some("s"),
@@ -384,7 +419,7 @@ fn model_variables<M: Model>(fmu: &Fmu) -> Vec<ModelVariable> {
         ModelVariable::Clock(VariableAttributes {
             name: c.clock.name,
             value_reference: c.clock.value_reference,
-            description: c.clock.description,
+            description: c.clock.description.into(),
             causality: "input",
             variability: "discrete",
             interval_variability: Some("constant"),
@@ -398,7 +433,7 @@ fn model_variables<M: Model>(fmu: &Fmu) -> Vec<ModelVariable> {
                 .iter()
                 .map(|v| table_variable(v, &model, fmu)),
         )
-        .chain(M::arrays().iter().map(|a| array_variable(a, &model)))
+        .chain(M::arrays().iter().map(|a| array_variable(a, &model, fmu)))
         .chain(clock)
         .collect()
 }
@@ -417,10 +452,15 @@ fn dependency_list(vrs: impl IntoIterator<Item = ValueReference>) -> String {
 /// `InitialUnknown`: every output that is not clocked and every state derivative, on the inputs
 /// among those and (conservatively) every parameter, all `initial="exact"` and so known during
 /// initialization. `EventIndicator`: each indicator's variable with the states it depends on.
-/// The tables do not say which unknowns depend on time itself (the controllers' internal
-/// reference, the plant's d(t)), so `time` is in no list.
+/// Each of [`Model::TIME_DEPENDENT`] also lists `time`: §2.4.8 counts the independent variable
+/// among the knowns, so an unknown that does not list it must not depend on it.
 fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
     let exchange = fmu.exchange.as_ref();
+    let time_of = |vr: ValueReference| {
+        M::TIME_DEPENDENT
+            .contains(&vr)
+            .then_some(TIME_VALUE_REFERENCE)
+    };
     let output_states = |vr| exchange.map_or(&[][..], |e| e.output_states(vr));
     let clock_of = |vr| {
         fmu.clocking
@@ -455,15 +495,23 @@ fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
                 .iter()
                 .chain(output_states(vr))
                 .copied()
-                .chain(clock_of(vr));
+                .chain(clock_of(vr))
+                .chain(time_of(vr));
             Unknown {
                 value_reference: vr,
                 dependencies: dependency_list(deps),
             }
         })
-        .chain(array_outputs.clone().map(|a| Unknown {
-            value_reference: a.value_reference,
-            dependencies: dependency_list(a.depends_on.iter().copied()),
+        .chain(array_outputs.clone().map(|a| {
+            Unknown {
+                value_reference: a.value_reference,
+                dependencies: dependency_list(
+                    a.depends_on
+                        .iter()
+                        .copied()
+                        .chain(time_of(a.value_reference)),
+                ),
+            }
         }))
         .collect();
 
@@ -472,7 +520,12 @@ fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
         .iter()
         .map(|s| Unknown {
             value_reference: s.derivative,
-            dependencies: dependency_list(s.derivative_depends_on.iter().copied()),
+            dependencies: dependency_list(
+                s.derivative_depends_on
+                    .iter()
+                    .copied()
+                    .chain(time_of(s.derivative)),
+            ),
         })
         .collect();
 
@@ -483,7 +536,8 @@ fn model_structure<M: Model>(fmu: &Fmu) -> ModelStructure {
                 .iter()
                 .filter(|vr| is_input(vr))
                 .copied()
-                .chain(parameters()),
+                .chain(parameters())
+                .chain(time_of(vr)),
         ),
     };
     let mut initial_unknowns: Vec<Unknown> = table_outputs
@@ -624,37 +678,27 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
         type_name: "Float64",
         unit: "s",
         start: "startTime".to_owned(),
-        description: TIME_DESCRIPTION,
+        description: TIME_DESCRIPTION.into(),
     };
-    let rows = M::variables().iter().map(|v| {
-        let clocked = fmu
-            .clocking
-            .as_ref()
-            .is_some_and(|c| c.clocks(v.value_reference));
-        DocumentationRow {
-            name: v.name,
-            value_reference: v.value_reference,
-            causality: causality_of(v),
-            variability: if clocked {
-                "discrete"
-            } else {
-                variability_name(v.variability)
-            },
-            type_name: ElementType::of(v).name(),
-            unit: v.unit.unwrap_or(""),
-            start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
-            description: v.description,
-        }
+    let rows = M::variables().iter().map(|v| DocumentationRow {
+        name: v.name,
+        value_reference: v.value_reference,
+        causality: causality_of(v),
+        variability: fmu.variability(v.value_reference, v.variability),
+        type_name: ElementType::of(v).name(),
+        unit: v.unit.unwrap_or(""),
+        start: start_value(v, &model).unwrap_or_else(|| "calculated".to_owned()),
+        description: fmi3_wording(v.description),
     });
     let arrays = M::arrays().iter().map(|a| DocumentationRow {
         name: a.name,
         value_reference: a.value_reference,
         causality: causality_name(a.causality),
-        variability: variability_name(a.variability),
+        variability: fmu.variability(a.value_reference, a.variability),
         type_name: "Float64 array",
         unit: a.unit.unwrap_or(""),
         start: "calculated".to_owned(),
-        description: a.description,
+        description: fmi3_wording(a.description),
     });
     let clock = fmu.clocking.as_ref().map(|c| DocumentationRow {
         name: c.clock.name,
@@ -664,7 +708,7 @@ fn documentation_rows<M: Model>(fmu: &Fmu) -> Vec<DocumentationRow> {
         type_name: "Clock",
         unit: "",
         start: format!("interval {} s", xs_double(c.clock.interval)),
-        description: c.clock.description,
+        description: c.clock.description.into(),
     });
     std::iter::once(time)
         .chain(rows)
@@ -693,4 +737,139 @@ pub fn clocked_documentation_html<M: Clocked>() -> String {
         documentation_rows::<M>(&fmu),
         &format!("instantiationToken {}", fmu.token),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::adaptive::AdaptiveFmu;
+    use crate::models::pid::PidFmu;
+    use crate::models::plant::PlantFmu;
+    use crate::models::servo_loop::LoopFmu;
+
+    /// Every unknown of `structure` with its dependency list split into value references.
+    fn unknowns(structure: &ModelStructure) -> Vec<(&'static str, ValueReference, Vec<u32>)> {
+        let split = |u: &Unknown| {
+            u.dependencies
+                .split_whitespace()
+                .map(|d| d.parse().unwrap())
+                .collect()
+        };
+        [
+            ("Output", &structure.outputs),
+            (
+                "ContinuousStateDerivative",
+                &structure.continuous_state_derivatives,
+            ),
+            ("InitialUnknown", &structure.initial_unknowns),
+        ]
+        .into_iter()
+        .flat_map(|(kind, list)| {
+            list.iter()
+                .map(move |u| (kind, u.value_reference, split(u)))
+        })
+        .collect()
+    }
+
+    /// `time` is listed exactly for the unknowns whose value moves when only the time does: a
+    /// model started at 0 s and one started at 0.3 s (same parameters, inputs and states)
+    /// read different values of those and the same of every other Real unknown.
+    fn time_listed_where_time_alone_moves_the_value<M: Model>(fmu: &Fmu) {
+        let at = |t| {
+            let mut model = M::new();
+            model.start_at(t);
+            model
+        };
+        let (early, late) = (at(0.0), at(0.3));
+        let mut moved = 0;
+        for (kind, vr, dependencies) in unknowns(&model_structure::<M>(fmu)) {
+            let lists_time = dependencies.contains(&TIME_VALUE_REFERENCE);
+            let Some(variable) = M::variables().iter().find(|v| v.value_reference == vr) else {
+                // The arrays (the weights W): only through the adaptation, a state.
+                assert!(!lists_time, "{}: {kind} {vr} lists time", fmu.identifier);
+                continue;
+            };
+            let Access::Real { get, .. } = variable.access else {
+                panic!("{}: {kind} {} is not Real", fmu.identifier, variable.name);
+            };
+            let moves = get(&early) != get(&late);
+            assert_eq!(
+                lists_time,
+                moves,
+                "{}: {kind} {} ({} at 0 s, {} at 0.3 s) dependencies {dependencies:?}",
+                fmu.identifier,
+                variable.name,
+                get(&early),
+                get(&late)
+            );
+            moved += usize::from(moves);
+        }
+        assert!(moved > 0, "{}: nothing depends on time", fmu.identifier);
+    }
+
+    /// Every 3.0 file of every model: its XML and its documentation page.
+    fn fmi3_files() -> Vec<(&'static str, String)> {
+        vec![
+            (
+                "HddPlant.xml",
+                model_description_xml_with_exchange::<PlantFmu>(),
+            ),
+            (
+                "HddAdaptiveController.xml",
+                model_description_xml::<AdaptiveFmu>(),
+            ),
+            (
+                "HddAdaptiveControllerClocked.xml",
+                clocked_model_description_xml::<AdaptiveFmu>(),
+            ),
+            ("HddPidController.xml", model_description_xml::<PidFmu>()),
+            (
+                "HddPidControllerClocked.xml",
+                clocked_model_description_xml::<PidFmu>(),
+            ),
+            ("HddServoLoop.xml", model_description_xml::<LoopFmu>()),
+            (
+                "HddAdaptiveController.html",
+                documentation_html::<AdaptiveFmu>(),
+            ),
+            (
+                "HddAdaptiveControllerClocked.html",
+                clocked_documentation_html::<AdaptiveFmu>(),
+            ),
+        ]
+    }
+
+    #[test]
+    fn the_3_0_variable_descriptions_name_3_0_functions() {
+        let u = AdaptiveFmu::variables()
+            .iter()
+            .find(|v| v.name == "u")
+            .unwrap();
+        assert!(u.description.contains("After fmi2DoStep(t, h)"));
+        assert!(fmi3_wording(u.description).contains("After fmi3DoStep(t, h)"));
+        for (name, text) in fmi3_files() {
+            let in_xml = name.ends_with(".xml");
+            // The page's rows, not its prose (the model's 2.0 documentation text).
+            let rows = if in_xml {
+                &text[..]
+            } else {
+                &text[text.find("<table").unwrap()..]
+            };
+            assert!(!rows.contains("fmi2"), "{name} names a 2.0 function");
+        }
+        let adaptive = &fmi3_files()[1].1;
+        assert_eq!(adaptive.matches("fmi3DoStep(t, h)").count(), 2);
+    }
+
+    #[test]
+    fn the_unknowns_that_depend_on_time_itself_list_it() {
+        time_listed_where_time_alone_moves_the_value::<PlantFmu>(&plain::<PlantFmu>(Some(
+            Exchange::of::<PlantFmu>(),
+        )));
+        time_listed_where_time_alone_moves_the_value::<AdaptiveFmu>(&plain::<AdaptiveFmu>(None));
+        time_listed_where_time_alone_moves_the_value::<AdaptiveFmu>(&clocked::<AdaptiveFmu>());
+        time_listed_where_time_alone_moves_the_value::<PidFmu>(&plain::<PidFmu>(None));
+        time_listed_where_time_alone_moves_the_value::<PidFmu>(&clocked::<PidFmu>());
+        time_listed_where_time_alone_moves_the_value::<LoopFmu>(&plain::<LoopFmu>(None));
+    }
 }
