@@ -3,7 +3,7 @@
 
 use crate::codegen::HEADER_PATH;
 use crate::error::{io, Error};
-use crate::package::{fmu_dir, unpack, PLATFORM};
+use crate::package::{fmi3_dir, fmu_dir, unpack, PLATFORM};
 use crate::workspace::{output, root, run, target_dir};
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -22,8 +22,10 @@ enum Language {
     Cxx,
 }
 
-/// Compiles and runs both C programs against the packaged FMUs in `target/fmu/`.
-pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), Error> {
+/// Compiles and runs the C programs against the packaged FMUs in `target/fmu/` (the 2.0
+/// ones) and `target/fmu/fmi3/` (`fmi3_master.c`, 10 life cycles each here).
+pub fn run_all(fmi_headers: &Path, native_traces: &[PathBuf; 2]) -> Result<(), Error> {
+    let native_adaptive_trace = native_traces[0].as_path();
     let out = target_dir().join("c-tests");
     fs::create_dir_all(&out).map_err(io(&out))?;
     header_checks(fmi_headers, &out)?;
@@ -61,7 +63,33 @@ pub fn run_all(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), E
         .arg(&dirs[0].1)
         .arg(&dirs[1].1)
         .arg(native_adaptive_trace)
-        .arg(out.join("closed_loop_fmu.csv")))
+        .arg(out.join("closed_loop_fmu.csv")))?;
+    let fmi3_unpacked = unpack_fmi3(&target_dir().join("fmu-unpacked/fmi3"))?;
+    let exe = fmi3_program(&out, &[])?;
+    run(Command::new(&exe)
+        .arg("10")
+        .arg(&fmi3_unpacked)
+        .args(native_traces))
+}
+
+/// Every FMI 3.0 FMU unpacked into `dir/<ID>/`; `dir`.
+fn unpack_fmi3(dir: &Path) -> Result<PathBuf, Error> {
+    for model in crate::models::fmi3() {
+        let id = model.identifier;
+        unpack(&fmi3_dir().join(format!("{id}.fmu")), &dir.join(id))?;
+    }
+    Ok(dir.to_path_buf())
+}
+
+/// `out/fmi3_master` built with `extra` flags: the FMI 3.0 importer with only `include/`.
+fn fmi3_program(out: &Path, extra: &[&str]) -> Result<PathBuf, Error> {
+    let exe = out.join("fmi3_master");
+    run(compiler(Language::C, &[&include_dir()])
+        .args(extra)
+        .arg(source("fmi3_master.c"))
+        .args(["-ldl", "-lm", "-o"])
+        .arg(&exe))?;
+    Ok(exe)
 }
 
 /// `out/closed_loop` built with the host's compiler and `flags`: a C importer with nothing but
@@ -166,12 +194,12 @@ const CYCLES: &str = "1000";
 /// Steps per initialisation in each cycle; few, since the cycles are about allocation.
 const CYCLE_STEPS: &str = "3";
 
-/// `cycles` and `closed_loop` built against `unpacked/<ID>/`, with `extra` compiler flags.
+/// `cycles`, `closed_loop` and `fmi3_master` built with `extra` compiler flags.
 fn memory_programs(
     fmi_headers: &Path,
     out: &Path,
     extra: &[&str],
-) -> Result<(PathBuf, PathBuf), Error> {
+) -> Result<MemoryPrograms, Error> {
     fs::create_dir_all(out).map_err(io(out))?;
     let cycles = out.join("cycles");
     run(compiler(Language::C, &[fmi_headers, &include_dir()])
@@ -185,19 +213,29 @@ fn memory_programs(
         .arg(source("closed_loop.c"))
         .args(["-ldl", "-lm", "-o"])
         .arg(&closed_loop))?;
-    Ok((cycles, closed_loop))
+    Ok(MemoryPrograms {
+        cycles,
+        closed_loop,
+        fmi3: fmi3_program(out, extra)?,
+    })
 }
 
-/// `prefix…` running the cycles over every model in `unpacked`, then the closed loop.
+/// `prefix…` running the cycles over every model in `unpacked`, then the closed loop, then the
+/// FMI 3.0 program over `unpacked/fmi3/` (its loops, refusals and [`CYCLES`] life cycles).
 fn run_memory_programs(
     prefix: &[&str],
     env: &[(&str, &str)],
-    programs: &(PathBuf, PathBuf),
+    programs: &MemoryPrograms,
     unpacked: &Path,
-    native_adaptive_trace: &Path,
+    native_traces: &[PathBuf; 2],
     out: &Path,
 ) -> Result<(), Error> {
-    let (cycles, closed_loop) = programs;
+    let native_adaptive_trace = native_traces[0].as_path();
+    let MemoryPrograms {
+        cycles,
+        closed_loop,
+        fmi3,
+    } = programs;
     let mut command = Command::new(prefix[0]);
     command
         .args(&prefix[1..])
@@ -217,12 +255,28 @@ fn run_memory_programs(
         .arg(native_adaptive_trace)
         .arg(out.join("closed_loop_fmu.csv"))
         .envs(env.iter().copied());
+    run(&mut command)?;
+    let mut command = Command::new(prefix[0]);
+    command
+        .args(&prefix[1..])
+        .arg(fmi3)
+        .arg(CYCLES)
+        .arg(unpacked.join("fmi3"))
+        .args(native_traces)
+        .envs(env.iter().copied());
     run(&mut command)
 }
 
+/// The memory checks' three programs.
+struct MemoryPrograms {
+    cycles: PathBuf,
+    closed_loop: PathBuf,
+    fmi3: PathBuf,
+}
+
 /// The memory stage: the closed loop and 1000 life cycles per model under valgrind memcheck,
-/// failing on any error and on any definitely or indirectly lost byte.
-pub fn valgrind(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), Error> {
+/// the 2.0 and the 3.0 FMUs, failing on any error and on any definitely or indirectly lost byte.
+pub fn valgrind(fmi_headers: &Path, native_traces: &[PathBuf; 2]) -> Result<(), Error> {
     ensure_valgrind()?;
     let out = target_dir().join("c-tests/valgrind");
     let programs = memory_programs(fmi_headers, &out, &["-g"])?;
@@ -230,6 +284,7 @@ pub fn valgrind(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), 
     for (id, _) in models() {
         unpack(&fmu_dir().join(format!("{id}.fmu")), &unpacked.join(id))?;
     }
+    unpack_fmi3(&unpacked.join("fmi3"))?;
     let prefix = [
         "valgrind",
         "--tool=memcheck",
@@ -239,14 +294,7 @@ pub fn valgrind(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), 
         "--errors-for-leak-kinds=definite,indirect",
         "--track-origins=yes",
     ];
-    run_memory_programs(
-        &prefix,
-        &[],
-        &programs,
-        &unpacked,
-        native_adaptive_trace,
-        &out,
-    )
+    run_memory_programs(&prefix, &[], &programs, &unpacked, native_traces, &out)
 }
 
 /// Installs valgrind through apt-get when it is missing (CI machines are fresh).
@@ -274,8 +322,8 @@ pub fn ensure_apt(missing: bool, packages: &[&str]) -> Result<(), Error> {
 pub fn sanitize_command() -> Result<(), Error> {
     crate::package::package_fmus()?;
     let venv = crate::venv::ensure()?;
-    let trace = crate::lab::write_traces(&target_dir().join("native-traces"))?[0].clone();
-    address_sanitizer(&venv.fmi_headers, &trace)?;
+    let traces = crate::lab::write_traces(&target_dir().join("native-traces"))?;
+    address_sanitizer(&venv.fmi_headers, &traces)?;
     thread_sanitizer()
 }
 
@@ -308,7 +356,7 @@ pub fn thread_sanitizer() -> Result<(), Error> {
 }
 
 /// The ASan + LSan run (see [`sanitize_command`]).
-pub fn address_sanitizer(fmi_headers: &Path, native_adaptive_trace: &Path) -> Result<(), Error> {
+pub fn address_sanitizer(fmi_headers: &Path, native_traces: &[PathBuf; 2]) -> Result<(), Error> {
     const TRIPLE: &str = "x86_64-unknown-linux-gnu";
     let asan_target = target_dir().join("asan");
     run(crate::workspace::cargo()
@@ -333,6 +381,13 @@ pub fn address_sanitizer(fmi_headers: &Path, native_adaptive_trace: &Path) -> Re
         let binary = dir.join(format!("binaries/{PLATFORM}/{id}.so"));
         fs::copy(&library, &binary).map_err(io(&binary))?;
     }
+    // The 3.0 FMUs carry the same library under the 3.0 platform folder.
+    let fmi3_unpacked = unpack_fmi3(&unpacked.join("fmi3"))?;
+    for model in crate::models::fmi3() {
+        let id = model.identifier;
+        let binary = fmi3_unpacked.join(format!("{id}/binaries/x86_64-linux/{id}.so"));
+        fs::copy(&library, &binary).map_err(io(&binary))?;
+    }
     let out = target_dir().join("c-tests/asan");
     let programs = memory_programs(fmi_headers, &out, &["-g", "-fsanitize=address"])?;
     run_memory_programs(
@@ -343,7 +398,7 @@ pub fn address_sanitizer(fmi_headers: &Path, native_adaptive_trace: &Path) -> Re
         )],
         &programs,
         &unpacked,
-        native_adaptive_trace,
+        native_traces,
         &out,
     )
 }

@@ -126,12 +126,12 @@ const STAGES: [Stage; 15] = [
     },
     Stage {
         name: "c",
-        what: "tests/c/: the header alone and with the standard's, its types and prototypes against the standard, closed loop through the FMUs",
+        what: "tests/c/: the header alone and with the standard's, its types and prototypes against the standard, closed loop through the FMUs; tests/c/fmi3_master.c: the FMI 3.0 loops (plain, clocked in Event Mode) against the native traces, states, refusals",
         run: |ctx| {
             ctx.package()?;
             let headers = ctx.venv()?.fmi_headers.clone();
-            let adaptive = ctx.native_traces()?[0].clone();
-            ctests::run_all(&headers, &adaptive)
+            let traces = ctx.native_traces()?.clone();
+            ctests::run_all(&headers, &traces)
         },
     },
     Stage {
@@ -152,22 +152,22 @@ const STAGES: [Stage; 15] = [
     },
     Stage {
         name: "valgrind",
-        what: "valgrind memcheck: the C closed loop and 1000 life cycles per model (3 steps each)",
+        what: "valgrind memcheck: the C closed loop and 1000 life cycles per model (3 steps each), FMI 2.0 and 3.0",
         run: |ctx| {
             ctx.package()?;
             let headers = ctx.venv()?.fmi_headers.clone();
-            let adaptive = ctx.native_traces()?[0].clone();
-            ctests::valgrind(&headers, &adaptive)
+            let traces = ctx.native_traces()?.clone();
+            ctests::valgrind(&headers, &traces)
         },
     },
     Stage {
         name: "asan",
-        what: "ASan + LSan: the library with -Zsanitizer=address under the same C programs",
+        what: "ASan + LSan: the library with -Zsanitizer=address under the same C programs (2.0 and 3.0)",
         run: |ctx| {
             ctx.package()?;
             let headers = ctx.venv()?.fmi_headers.clone();
-            let adaptive = ctx.native_traces()?[0].clone();
-            ctests::address_sanitizer(&headers, &adaptive)
+            let traces = ctx.native_traces()?.clone();
+            ctests::address_sanitizer(&headers, &traces)
         },
     },
     Stage {
