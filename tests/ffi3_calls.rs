@@ -26,12 +26,7 @@ const H: f64 = 1e-4;
 fn loop_fmi2<C: Model>(steps: usize) -> Vec<(u64, u64)> {
     let plant = Fmu::product::<PlantFmu>("plant").initialized(0.0, None);
     let controller = Fmu::product::<C>("controller").initialized(0.0, None);
-    let (px, pv, pu) = (
-        vr::<PlantFmu>("x"),
-        vr::<PlantFmu>("v"),
-        vr::<PlantFmu>("u"),
-    );
-    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
+    let [px, pv, pu, cx, cv, cu] = ffi3_common::loop_wiring::<C>();
     let mut trace = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * H;

@@ -3,7 +3,9 @@
 
 #![allow(dead_code)]
 
-use hdd_servo_fmu::fmi::model::{instantiation_token, Model, ValueReference};
+use hdd_servo_fmu::fmi::model::{
+    clocked_instantiation_token, instantiation_token, Clocked, Model, ValueReference,
+};
 use hdd_servo_fmu::fmi3::exports::*;
 use hdd_servo_fmu::fmi3::types::*;
 use std::ffi::{c_char, c_void, CStr, CString};
@@ -83,18 +85,26 @@ pub fn vr<M: Model>(name: &str) -> ValueReference {
         .value_reference
 }
 
+/// The loop's value references: the plant's `x`, `v`, `u`, then the controller `C`'s.
+pub fn loop_wiring<C: Model>() -> [ValueReference; 6] {
+    use hdd_servo_fmu::models::plant::PlantFmu;
+    [
+        vr::<PlantFmu>("x"),
+        vr::<PlantFmu>("v"),
+        vr::<PlantFmu>("u"),
+        vr::<C>("x"),
+        vr::<C>("v"),
+        vr::<C>("u"),
+    ]
+}
+
 /// The standard's controller-first sequence with the plain 3.0 plant and controller `C`, for
 /// `steps` steps of `h`: the controller's `u` and the plant's `x` at each step, as bits.
 pub fn plain_loop<C: Model>(steps: usize, h: f64) -> Vec<(u64, u64)> {
     use hdd_servo_fmu::models::plant::PlantFmu;
     let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
     let controller = Fmu3::plain::<C>().initialized(0.0);
-    let (px, pv, pu) = (
-        vr::<PlantFmu>("x"),
-        vr::<PlantFmu>("v"),
-        vr::<PlantFmu>("u"),
-    );
-    let (cx, cv, cu) = (vr::<C>("x"), vr::<C>("v"), vr::<C>("u"));
+    let [px, pv, pu, cx, cv, cu] = loop_wiring::<C>();
     let mut trace = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * h;
@@ -108,6 +118,68 @@ pub fn plain_loop<C: Model>(steps: usize, h: f64) -> Vec<(u64, u64)> {
         assert_eq!(plant.step(t, h).0, fmi3OK);
         let (_, x) = plant.get_f64(&[px], 1);
         trace.push((u[0].to_bits(), x[0].to_bits()));
+    }
+    trace
+}
+
+/// Instantiated with Event Mode, as a clocked FMU must be.
+pub const EVENT_MODE: Flags = Flags {
+    logging_on: false,
+    event_mode_used: true,
+    early_return_allowed: false,
+};
+
+/// A co-simulation instance of the clocked FMU of `C`.
+pub fn clocked<C: Clocked>(flags: Flags) -> Fmu3 {
+    Fmu3::co_simulation(&clocked_instantiation_token::<C>(), flags)
+        .unwrap_or_else(|log| panic!("instantiated: {:?}", log.entries()))
+}
+
+pub fn set_clock(c: &Fmu3, clock: u32, active: bool) -> fmi3Status {
+    // SAFETY: a live instance and one-element arrays.
+    unsafe { fmi3SetClock(c.instance, [clock].as_ptr(), 1, [u8::from(active)].as_ptr()) }
+}
+
+pub fn enter_event_mode(c: &Fmu3) -> fmi3Status {
+    // SAFETY: a live instance.
+    unsafe { fmi3EnterEventMode(c.instance) }
+}
+
+pub fn enter_step_mode(c: &Fmu3) -> fmi3Status {
+    // SAFETY: a live instance.
+    unsafe { fmi3EnterStepMode(c.instance) }
+}
+
+/// The Event Mode master: the plant (plain 3.0) and the clocked controller `C`, the
+/// controller's `u` at each tick as bits.
+pub fn event_mode_loop<C: Clocked>(steps: usize, h: f64) -> Vec<u64> {
+    use hdd_servo_fmu::models::plant::PlantFmu;
+    let plant = Fmu3::plain::<PlantFmu>().initialized(0.0);
+    let controller = clocked::<C>(EVENT_MODE).initialized(0.0);
+    let clock = C::CLOCK.value_reference;
+    let [px, pv, pu, cx, cv, cu] = loop_wiring::<C>();
+    let mut trace = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t = k as f64 * h;
+        // In Event Mode at the tick (after initialisation, or entered below).
+        let (_, y) = plant.get_f64(&[px, pv], 2);
+        assert_eq!(set_clock(&controller, clock, true), fmi3OK, "tick {k}");
+        assert_eq!(controller.set_f64(&[cx, cv], &y), fmi3OK);
+        let (status, u) = controller.get_f64(&[cu], 1);
+        assert_eq!(status, fmi3OK);
+        let (status, next) = controller.update();
+        assert_eq!(status, fmi3OK);
+        let next = next.expect("the next tick is a time event");
+        assert!((next - (t + h)).abs() < 1e-12, "next tick {next} after {t}");
+        assert_eq!(enter_step_mode(&controller), fmi3OK);
+        // Whatever order the FMUs are stepped in: the plant first here.
+        assert_eq!(plant.set_f64(&[pu], &u), fmi3OK);
+        assert_eq!(plant.step(t, h).0, fmi3OK);
+        assert_eq!(controller.step(t, h), (fmi3OK, false, t + h));
+        // The clocked output holds in Step Mode.
+        assert_eq!(controller.get_f64(&[cu], 1).1[0].to_bits(), u[0].to_bits());
+        assert_eq!(enter_event_mode(&controller), fmi3OK);
+        trace.push(u[0].to_bits());
     }
     trace
 }
