@@ -7,7 +7,12 @@
 //! (none escapes, none is caught at the boundary), no `fmi3Fatal` or unknown status, a call
 //! the shadow forbids returns `fmi3Error` and logs why, an `fmi3Error` leaves the instance in
 //! Terminated (§2.3.1: an error in the super state FMU State Settable), and no `fmi3OK`
-//! `fmi3GetFloat64` answers a non-finite output.
+//! `fmi3GetFloat64` answers a non-finite output. The shadow also judges what must succeed: a
+//! get of known Float64 variables in a state whose table lists `fmi3Get{VariableType}`
+//! answers `fmi3OK` with finite values (in Step Mode after a set too: the project's decision,
+//! for ecos and fmucontainer), and the FMU-state functions, allowed in the whole super state
+//! FMU State Settable (§2.3.1, §2.2.6.7), answer `fmi3OK` on states the FMU gave out, and
+//! `fmi3SetFMUState` returns the instance to the mode its state was taken in.
 
 use crate::fmi_calls::Ref;
 use crate::{decode, Real};
@@ -46,6 +51,8 @@ struct Facts {
     variables: Vec<(u32, u8)>,
     /// The Float64 outputs.
     outputs: Vec<u32>,
+    /// Every scalar Float64 variable.
+    float64: Vec<u32>,
     structural: Vec<u32>,
     /// The clock's value reference, for a clocked FMU.
     clock: Option<u32>,
@@ -68,12 +75,18 @@ fn facts_of<M: Model>(token: String, model_exchange: bool, clock: Option<u32>) -
         .filter(|v| v.causality == Causality::Output && matches!(v.access, Access::Real { .. }))
         .map(|v| v.value_reference)
         .collect();
+    let float64 = M::variables()
+        .iter()
+        .filter(|v| matches!(v.access, Access::Real { .. }))
+        .map(|v| v.value_reference)
+        .collect();
     Facts {
         token,
         model_exchange,
         clocked: clock.is_some(),
         variables,
         outputs,
+        float64,
         structural: M::STRUCTURAL_PARAMETERS.to_vec(),
         clock,
     }
@@ -214,6 +227,46 @@ pub enum Op {
     CompletedIntegratorStep,
     /// A capability no FMU declares.
     Adjoint,
+    /// `fmi3GetFloat64` of known scalar Float64 variables (indices into them), valid arrays.
+    GetKnown {
+        picks: Vec<u8>,
+    },
+    GetFmuState {
+        slot: Slot,
+    },
+    SetFmuState {
+        slot: Slot,
+    },
+    FreeFmuState {
+        slot: Slot,
+    },
+    /// `fmi3SerializedFMUStateSize` then `fmi3SerializeFMUState` of the slot's state into a
+    /// buffer of that size (one byte short when `short`), kept for a later deserialisation.
+    SerializeFmuState {
+        slot: Slot,
+        short: bool,
+    },
+    /// `fmi3DeserializeFMUState` of the last serialised bytes into the slot, cut to `keep`
+    /// bytes when given and one byte xor-ed when `flip` is given.
+    DeserializeFmuState {
+        slot: Slot,
+        keep: Option<u16>,
+        flip: Option<(u16, u8)>,
+    },
+}
+
+/// One of the harness's three FMU-state slots.
+#[derive(Arbitrary, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Slot {
+    A,
+    B,
+    C,
+}
+
+impl Slot {
+    fn index(self) -> usize {
+        self as usize
+    }
 }
 
 /// The fuzzer's input: which entry, the instantiation flags, the calls.
@@ -287,6 +340,18 @@ fn allowed(op: &Op, state: Shadow, me: bool) -> Option<bool> {
         Op::SetTime { .. } => me && matches!(state, Event | ContinuousTime),
         Op::SetStates { .. } | Op::CompletedIntegratorStep => me && state == ContinuousTime,
         Op::GetDerivatives => me && state != Configuration,
+        // §2.3: every state's table lists `fmi3Get{VariableType}` but Configuration Mode's,
+        // whose getters the FMU answers as Instantiated's (as 2.0 allows getters before
+        // initialisation): there the shadow does not judge. Step Mode after a set: answered,
+        // the project's decision.
+        Op::GetKnown { .. } if state == Configuration => return None,
+        Op::GetKnown { .. } => true,
+        // The FMU State Settable super state holds every state (§2.3.1).
+        Op::GetFmuState { .. }
+        | Op::SetFmuState { .. }
+        | Op::FreeFmuState { .. }
+        | Op::SerializeFmuState { .. }
+        | Op::DeserializeFmuState { .. } => true,
         Op::Reset | Op::GetFloat64 { .. } | Op::GetOutputs | Op::GetUInt64 { .. } | Op::Adjoint => {
             return None
         }
@@ -326,10 +391,36 @@ struct Instance {
     /// The last time the FMU reached (a step's end, or the start).
     time: f64,
     states: usize,
+    /// The FMU states the harness holds, with the shadow's state and the time each was taken
+    /// in.
+    slots: [(fmi3FMUState, Shadow, f64); 3],
+    /// The last serialised bytes and the state and time they were taken in.
+    bytes: Option<(Vec<u8>, Shadow, f64)>,
+    /// What the last call must have answered `fmi3OK` to, and the mode it restores.
+    expect: Expectation,
+}
+
+/// What the shadow knows a call must do beyond the state table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Expectation {
+    /// Nothing more.
+    Any,
+    /// `fmi3OK` (the arguments are valid and the state allows the call).
+    Ok,
+    /// `fmi3OK`, and then the instance is in this mode at this time (`fmi3SetFMUState`).
+    OkInto(Shadow, f64),
+    /// `fmi3Error`: an argument is invalid whatever the state.
+    Refused,
 }
 
 impl Drop for Instance {
     fn drop(&mut self) {
+        for (state, _, _) in &mut self.slots {
+            if !state.is_null() {
+                // SAFETY: a live instance and a state it gave out, freed once.
+                unsafe { fmi3FreeFMUState(self.c, state) };
+            }
+        }
         // SAFETY: a live instance, not used after this.
         unsafe { fmi3FreeInstance(self.c) }
     }
@@ -398,6 +489,9 @@ fn instantiate(input: &Input, facts: Facts) -> Option<Instance> {
         state: Shadow::Instantiated,
         time: 0.0,
         states,
+        slots: [(ptr::null_mut(), Shadow::Instantiated, 0.0); 3],
+        bytes: None,
+        expect: Expectation::Any,
     })
 }
 
@@ -589,6 +683,118 @@ impl Instance {
                     assert_eq!(status, fmi3Error, "an undeclared capability answered");
                     status
                 }
+                Op::GetKnown { picks } => {
+                    let known = &self.facts.float64;
+                    let vr: Vec<u32> = picks
+                        .iter()
+                        .map(|&i| known[usize::from(i) % known.len()])
+                        .collect();
+                    let mut v = vec![f64::NAN; vr.len()];
+                    let status = fmi3GetFloat64(c, vr.as_ptr(), vr.len(), v.as_mut_ptr(), v.len());
+                    if status == fmi3OK {
+                        assert!(
+                            v.iter().all(|x| x.is_finite()),
+                            "fmi3OK with non-finite values of {vr:?} in {:?}: {v:?}",
+                            self.state
+                        );
+                    }
+                    self.expect = Expectation::Ok;
+                    status
+                }
+                Op::GetFmuState { slot } => {
+                    let (held, _, _) = &mut self.slots[slot.index()];
+                    let status = fmi3GetFMUState(c, held);
+                    if status == fmi3OK {
+                        assert!(!held.is_null(), "fmi3OK without a state");
+                        self.slots[slot.index()].1 = self.state;
+                        self.slots[slot.index()].2 = self.time;
+                    }
+                    self.expect = Expectation::Ok;
+                    status
+                }
+                Op::SetFmuState { slot } => {
+                    let (held, taken, time) = self.slots[slot.index()];
+                    self.expect = if held.is_null() {
+                        Expectation::Refused
+                    } else {
+                        Expectation::OkInto(taken, time)
+                    };
+                    fmi3SetFMUState(c, held)
+                }
+                Op::FreeFmuState { slot } => {
+                    let (held, _, _) = &mut self.slots[slot.index()];
+                    // §2.2.6.7: freeing NULL is ignored; the slot comes back NULL.
+                    let status = fmi3FreeFMUState(c, held);
+                    assert!(held.is_null(), "fmi3FreeFMUState left the slot set");
+                    self.expect = Expectation::Ok;
+                    status
+                }
+                Op::SerializeFmuState { slot, short } => {
+                    let (held, taken, time) = self.slots[slot.index()];
+                    if held.is_null() {
+                        self.expect = Expectation::Refused;
+                        let mut size = 0;
+                        return fmi3SerializedFMUStateSize(c, held, &mut size);
+                    }
+                    let mut size = 0usize;
+                    let status = fmi3SerializedFMUStateSize(c, held, &mut size);
+                    if status != fmi3OK {
+                        self.expect = Expectation::Ok;
+                        return status;
+                    }
+                    assert!(size > 0, "a serialised state of no bytes");
+                    let mut bytes = vec![0u8; size - usize::from(*short)];
+                    let status = fmi3SerializeFMUState(c, held, bytes.as_mut_ptr(), bytes.len());
+                    if status == fmi3OK {
+                        self.bytes = Some((bytes, taken, time));
+                    }
+                    self.expect = if *short {
+                        Expectation::Refused
+                    } else {
+                        Expectation::Ok
+                    };
+                    status
+                }
+                Op::DeserializeFmuState { slot, keep, flip } => {
+                    let Some((mut bytes, taken, time)) = self.bytes.clone() else {
+                        // Nothing serialised yet: no bytes at all.
+                        let mut fresh = ptr::null_mut();
+                        self.expect = Expectation::Refused;
+                        return fmi3DeserializeFMUState(c, ptr::null(), 0, &mut fresh);
+                    };
+                    let truncated = keep.is_some_and(|k| usize::from(k) < bytes.len());
+                    if let Some(k) = keep {
+                        bytes.truncate(usize::from(*k));
+                    }
+                    if let Some((at, mask)) = flip.filter(|&(_, m)| m != 0) {
+                        if !bytes.is_empty() {
+                            let i = usize::from(at) % bytes.len();
+                            bytes[i] ^= mask;
+                        }
+                    }
+                    let mut fresh = ptr::null_mut();
+                    let status =
+                        fmi3DeserializeFMUState(c, bytes.as_ptr(), bytes.len(), &mut fresh);
+                    if status == fmi3OK {
+                        assert!(!fresh.is_null(), "fmi3OK without a state");
+                        let (held, _, _) = &mut self.slots[slot.index()];
+                        if !held.is_null() {
+                            fmi3FreeFMUState(c, held);
+                        }
+                        self.slots[slot.index()] = (fresh, taken, time);
+                    } else {
+                        assert!(fresh.is_null(), "a refused deserialisation wrote a state");
+                    }
+                    self.expect = if truncated {
+                        Expectation::Refused
+                    } else if flip.is_some_and(|(_, m)| m != 0) {
+                        // A flipped byte may still be a valid state: either answer.
+                        Expectation::Any
+                    } else {
+                        Expectation::Ok
+                    };
+                    status
+                }
             }
         }
     }
@@ -614,6 +820,7 @@ pub fn execute(input: &Input) -> Vec<Shadow> {
     for op in input.ops.iter().take(64) {
         let before = fmu.state;
         let judged = allowed(op, before, me);
+        fmu.expect = Expectation::Any;
         let status = fmu.call(op);
         let logged = fmu.log.take();
         let what = format!("{op:?} in {before:?} on {:?}", input.entry);
@@ -633,13 +840,32 @@ pub fn execute(input: &Input) -> Vec<Shadow> {
                 "{what}: a forbidden call was not refused"
             );
         }
+        let restored = match fmu.expect {
+            Expectation::Refused => {
+                assert_eq!(status, fmi3Error, "{what}: an invalid argument was accepted");
+                None
+            }
+            Expectation::Ok | Expectation::OkInto(..) if judged == Some(true) => {
+                assert_eq!(status, fmi3OK, "{what}: an allowed call failed: {logged:?}");
+                match fmu.expect {
+                    Expectation::OkInto(mode, time) => {
+                        fmu.time = time;
+                        Some(mode)
+                    }
+                    _ => None,
+                }
+            }
+            _ => None,
+        };
         if status >= fmi3Discard {
             assert!(
                 logged.iter().any(|(s, _)| *s == status),
                 "{what}: status {status} without a logged reason: {logged:?}"
             );
         }
-        fmu.state = if status <= fmi3Warning {
+        fmu.state = if let Some(mode) = restored {
+            mode
+        } else if status <= fmi3Warning {
             next(op, before, me, fmu.event_mode_used)
         } else if status == fmi3Error {
             Shadow::Terminated

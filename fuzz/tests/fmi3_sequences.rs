@@ -3,7 +3,7 @@
 //! states set), with the values that break arithmetic and calls the state forbids, so that
 //! the harness's invariants are checked there on every `cargo xtask test`.
 
-use hdd_servo_fmu_fuzz::fmi3_calls::{execute, Arrays, Entry, Input, Op, Shadow};
+use hdd_servo_fmu_fuzz::fmi3_calls::{execute, Arrays, Entry, Input, Op, Shadow, Slot};
 use hdd_servo_fmu_fuzz::fmi_calls::Ref;
 use hdd_servo_fmu_fuzz::Real;
 
@@ -176,4 +176,168 @@ fn structural_parameter_is_set_in_configuration_mode_only() {
     for state in [Shadow::Configuration, Shadow::Initialization, Shadow::Step] {
         assert!(visited.contains(&state), "{visited:?}");
     }
+}
+
+/// A get of known Float64 variables (all of them, and the first few twice).
+fn get_known() -> Op {
+    Op::GetKnown {
+        picks: (0..40).chain(0..3).collect(),
+    }
+}
+
+fn fmu_state_round_trip(slot: Slot) -> Vec<Op> {
+    vec![
+        Op::GetFmuState { slot },
+        Op::GetFmuState { slot },
+        Op::SerializeFmuState { slot, short: false },
+        Op::DeserializeFmuState {
+            slot: Slot::C,
+            keep: None,
+            flip: None,
+        },
+        Op::SetFmuState { slot: Slot::C },
+        get_known(),
+    ]
+}
+
+#[test]
+fn fmu_states_are_taken_and_restored_in_every_mode_and_gets_answer() {
+    for (entry, event_mode_used) in [
+        (Entry::Plant, false),
+        (Entry::Adaptive, false),
+        (Entry::Pid, false),
+        (Entry::Loop, false),
+        (Entry::AdaptiveClocked, true),
+        (Entry::PidClocked, true),
+    ] {
+        let mut ops = vec![get_known(), Op::GetFmuState { slot: Slot::A }];
+        ops.push(Op::EnterInit {
+            tolerance: None,
+            start: Real::Zero,
+            stop: None,
+        });
+        ops.extend(fmu_state_round_trip(Slot::B));
+        ops.push(Op::ExitInit);
+        if event_mode_used {
+            ops.extend([
+                Op::SetClock {
+                    active: true,
+                    raw: None,
+                },
+                get_known(),
+                Op::GetFmuState { slot: Slot::B },
+                Op::Update,
+                Op::EnterStepMode,
+            ]);
+        } else {
+            ops.push(Op::GetFmuState { slot: Slot::B });
+        }
+        ops.extend([step(), get_known()]);
+        // A set then a get without a step between: answered (the project's decision).
+        ops.extend([
+            Op::SetFloat64 {
+                refs: vec![Ref::Known(0)],
+                values: vec![Real::Small(3)],
+                arrays: Arrays::Valid,
+            },
+            get_known(),
+        ]);
+        ops.extend(fmu_state_round_trip(Slot::A));
+        ops.extend([
+            // Back to the state taken after initialisation, and stepping on from there.
+            Op::SetFmuState { slot: Slot::B },
+            get_known(),
+            // Refused: a buffer one byte short, a truncated copy (each leaves Terminated).
+            Op::SerializeFmuState {
+                slot: Slot::B,
+                short: true,
+            },
+            get_known(),
+            Op::SetFmuState { slot: Slot::A },
+            Op::DeserializeFmuState {
+                slot: Slot::A,
+                keep: Some(7),
+                flip: None,
+            },
+            Op::DeserializeFmuState {
+                slot: Slot::A,
+                keep: None,
+                flip: Some((100, 0x5a)),
+            },
+            Op::FreeFmuState { slot: Slot::C },
+            Op::FreeFmuState { slot: Slot::C },
+            // Setting an empty slot (NULL) is refused; a held state restores from Terminated.
+            Op::SetFmuState { slot: Slot::C },
+            Op::SetFmuState { slot: Slot::B },
+            step(),
+            Op::Terminate,
+            get_known(),
+            Op::GetFmuState { slot: Slot::C },
+            Op::SetFmuState { slot: Slot::C },
+            get_known(),
+        ]);
+        let visited = run(entry, event_mode_used, ops);
+        for state in [Shadow::Initialization, Shadow::Step, Shadow::Terminated] {
+            assert!(visited.contains(&state), "{entry:?}: {visited:?}");
+        }
+        // The first restore of the state taken in Instantiated returns there.
+        assert!(
+            visited.windows(2).any(|w| w == [Shadow::Terminated, Shadow::Step]),
+            "{entry:?}: a state set in Terminated did not return to Step Mode: {visited:?}"
+        );
+    }
+}
+
+#[test]
+fn model_exchange_states_restore_continuous_time_mode() {
+    let mut ops = init();
+    ops.extend([
+        Op::Update,
+        Op::EnterContinuousTime,
+        Op::SetTime { t: Real::Small(1) },
+        get_known(),
+        Op::GetFmuState { slot: Slot::A },
+        Op::SerializeFmuState {
+            slot: Slot::A,
+            short: false,
+        },
+        Op::EnterEventMode,
+        Op::DeserializeFmuState {
+            slot: Slot::B,
+            keep: None,
+            flip: None,
+        },
+        Op::SetFmuState { slot: Slot::B },
+        Op::GetDerivatives,
+        Op::CompletedIntegratorStep,
+        Op::Terminate,
+        get_known(),
+        Op::SetFmuState { slot: Slot::A },
+        Op::GetDerivatives,
+    ]);
+    let visited = run(Entry::PlantModelExchange, false, ops);
+    use Shadow::{ContinuousTime as Ct, Event, Initialization, Terminated};
+    assert_eq!(
+        visited,
+        [
+            Initialization,
+            Event,
+            Event,
+            Ct,
+            Ct,
+            Ct,
+            Ct,
+            Ct,
+            Event,
+            Event,
+            // The state taken in Continuous-Time Mode brings the instance back there.
+            Ct,
+            Ct,
+            Ct,
+            Terminated,
+            Terminated,
+            Ct,
+            Ct,
+        ]
+    );
 }
