@@ -7,7 +7,8 @@ logger and the instance factory are `fmi3_support`'s.
 """
 
 import tomllib
-from ctypes import byref, c_bool, c_char_p, c_double, c_float, c_int32, c_size_t, c_uint32, c_uint64
+from ctypes import (byref, c_bool, c_char_p, c_double, c_float, c_int32, c_size_t, c_uint8, c_uint32,
+                    c_uint64)  # fmt: skip
 from pathlib import Path
 
 import pytest
@@ -36,7 +37,8 @@ CONFIGURABLE = ("HddAdaptiveController", "HddAdaptiveControllerClocked")
 GETTERS = {"Float64": ("fmi3GetFloat64", c_double), "Int32": ("fmi3GetInt32", c_int32),
            "UInt64": ("fmi3GetUInt64", c_uint64), "Boolean": ("fmi3GetBoolean", c_bool)}  # fmt: skip
 ARRAYS = {"f64": c_double, "f32": c_float, "i32": c_int32, "u64": c_uint64, "bool": c_bool, "clock": c_bool}
-FIELDS = {"function", "state", "models", "me", "args", "status", "log"}
+FIELDS = {"function", "state", "models", "me", "args", "status", "log", "parameters", "inputs",
+          "continuous_states"}  # fmt: skip
 
 
 def load_rows():
@@ -60,6 +62,10 @@ def load_rows():
             assert me or set(models) <= set(CLOCKED_IDS), f"row {line}: no Event Mode in {models}"
         if row["state"] == "ConfigurationMode":
             assert set(models) <= set(CONFIGURABLE), f"row {line}: no Configuration Mode"
+        if "continuous_states" in row:
+            assert row["state"] == "ContinuousTimeMode", f"row {line}: states are set there"
+        if row["status"] == "Discard":
+            assert row["state"] not in ("Instantiated", "ConfigurationMode"), f"row {line}"
         for model_id in models:
             tag = "ME" if me else "CS"
             params.append(pytest.param(row, model_id, id=f"{line}-{row['function']}-{model_id}-{tag}"))
@@ -152,6 +158,31 @@ class Case:
         flags = [c_bool() for _ in range(3)]
         self.ok("fmi3DoStep", t, self.h, True, *(byref(f) for f in flags), byref(c_double()))
 
+    def set_float64(self, values):
+        """Each `name = value` of the table `values` set with fmi3SetFloat64, which must accept it."""
+        for name, value in values.items():
+            refs = (c_uint32 * 1)(self.fmu.variables[name].valueReference)
+            self.ok("fmi3SetFloat64", refs, 1, (c_double * 1)(value), 1)
+
+    def prepare(self):
+        """The row's inputs, and its continuous states, set in its state before the call: values
+        the FMU accepts but which take the call outside the model's domain."""
+        self.set_float64(self.row.get("inputs", {}))
+        if "continuous_states" in self.row:
+            n = self.fmu.md.numberOfContinuousStates
+            states = (c_double * n)(*([self.row["continuous_states"]] * n))
+            self.ok("fmi3SetContinuousStates", states, n)
+
+    def saved_bytes(self):
+        """The instance's FMU state as fmi3SerializeFMUState writes it."""
+        state, size = fmi3FMUState(), c_size_t()
+        self.ok("fmi3GetFMUState", byref(state))
+        self.ok("fmi3SerializedFMUStateSize", state, byref(size))
+        data = (c_uint8 * size.value)()
+        self.ok("fmi3SerializeFMUState", state, data, size)
+        self.ok("fmi3FreeFMUState", byref(state))
+        return bytes(data)
+
     def enter(self, state):
         """Moves the fresh instance into `state` with calls that must all succeed."""
         if state == "Instantiated":
@@ -160,6 +191,7 @@ class Case:
             self.ok("fmi3EnterConfigurationMode")
             return
         self.ok("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
+        self.set_float64(self.row.get("parameters", {}))
         if state == "InitializationMode":
             return
         self.ok("fmi3ExitInitializationMode")
@@ -224,17 +256,22 @@ def test_bad_input_is_refused_with_its_reason_and_loses_nothing(row, model_id, f
     case = instance_for(fmu, row, me, make_slave3, log3)
     state = row["state"]
     case.enter(state)
+    case.prepare()
     args = [case.arg(a) for a in row["args"]]
     setter = row["function"].startswith("fmi3Set") and case.named is not None
     before = case.value() if setter else None
+    expected = STATUSES[row["status"]]
+    # A discarded call is not an error: the instance stays where it was, all of it.
+    state_before = case.saved_bytes() if expected == fmi3Discard else None
     log3.clear()
 
     code = case.raw(row["function"], *args)
 
-    expected = STATUSES[row["status"]]
     assert_refused(row, code, expected, log3)
     if before is not None:
         assert_kept(case.named.name, before, case.value())
+    if state_before is not None:
+        assert case.saved_bytes() == state_before, "the discarded call changed the instance"
     if expected == fmi3Error:
         case.refuses_as_terminated(log3)
         log3.clear()
