@@ -842,7 +842,10 @@ pub fn execute(input: &Input) -> Vec<Shadow> {
         }
         let restored = match fmu.expect {
             Expectation::Refused => {
-                assert_eq!(status, fmi3Error, "{what}: an invalid argument was accepted");
+                assert_eq!(
+                    status, fmi3Error,
+                    "{what}: an invalid argument was accepted"
+                );
                 None
             }
             Expectation::Ok | Expectation::OkInto(..) if judged == Some(true) => {

@@ -282,7 +282,9 @@ fn fmu_states_are_taken_and_restored_in_every_mode_and_gets_answer() {
         }
         // The first restore of the state taken in Instantiated returns there.
         assert!(
-            visited.windows(2).any(|w| w == [Shadow::Terminated, Shadow::Step]),
+            visited
+                .windows(2)
+                .any(|w| w == [Shadow::Terminated, Shadow::Step]),
             "{entry:?}: a state set in Terminated did not return to Step Mode: {visited:?}"
         );
     }
