@@ -170,18 +170,6 @@ pub fn event_mode_loop<C: Clocked>(steps: usize, h: f64) -> Vec<u64> {
         n => bits(controller.get_f64(&discrete, n).1),
     };
     let first_discrete = read_discrete();
-    // The rows declared discrete (not clocked): they change in Event Mode only.
-    let discrete: Vec<u32> = C::DISCRETE_VARIABLES
-        .iter()
-        .copied()
-        .filter(|d| C::variables().iter().any(|v| v.value_reference == *d))
-        .collect();
-    let bits = |values: Vec<f64>| values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    let read_discrete = || match discrete.len() {
-        0 => Vec::new(),
-        n => bits(controller.get_f64(&discrete, n).1),
-    };
-    let first_discrete = read_discrete();
     let mut trace = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * h;
