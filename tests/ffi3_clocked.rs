@@ -155,3 +155,48 @@ fn event_mode_and_states_of_the_clocked_fmu() {
     assert_eq!(set_clock(&c, clock, true), fmi3OK, "{:?}", c.log.entries());
     assert_eq!(c.update().0, fmi3OK);
 }
+
+/// FMI 3.0.2 §4.2: no get after a set in Step Mode without an `fmi3DoStep` between. The
+/// clocked FMUs refuse it (the instance is then Terminated); Event Mode, a step between, or a
+/// plain FMU (2.0's Set-then-Get) answer.
+#[test]
+fn a_clocked_fmu_refuses_a_get_after_a_set_in_step_mode() {
+    fn x_v_u<C: Clocked>() -> [u32; 3] {
+        let [_, _, _, x, v, u] = ffi3_common::loop_wiring::<C>();
+        [x, v, u]
+    }
+    fn check<C: Clocked>() {
+        let [x, v, u] = x_v_u::<C>();
+        let h = C::CLOCK.interval;
+        let into_step_mode = |c: &Fmu3| {
+            assert_eq!(set_clock(c, C::CLOCK.value_reference, true), fmi3OK);
+            assert_eq!(c.update().0, fmi3OK);
+            assert_eq!(enter_step_mode(c), fmi3OK);
+        };
+        // Set, step, get: answered; set, get: refused.
+        let c = clocked::<C>(EVENT_MODE).initialized(0.0);
+        into_step_mode(&c);
+        assert_eq!(c.set_f64(&[x, v], &[0.01, 0.0]), fmi3OK);
+        assert_eq!(c.step(0.0, h).0, fmi3OK);
+        assert_eq!(c.get_f64(&[u], 1).0, fmi3OK);
+        assert_eq!(c.set_f64(&[x, v], &[0.02, 0.0]), fmi3OK);
+        assert_eq!(c.get_f64(&[u], 1).0, fmi3Error);
+        assert!(
+            c.log.has_error("fmi3GetFloat64", "§4.2"),
+            "{:?}",
+            c.log.entries()
+        );
+        assert_eq!(c.step(h, h).0, fmi3Error, "Terminated after the refusal");
+        // In Event Mode a set and a get go together, as every tick does.
+        let c = clocked::<C>(EVENT_MODE).initialized(0.0);
+        assert_eq!(set_clock(&c, C::CLOCK.value_reference, true), fmi3OK);
+        assert_eq!(c.set_f64(&[x, v], &[0.01, 0.0]), fmi3OK);
+        assert_eq!(c.get_f64(&[u], 1).0, fmi3OK);
+        // A plain FMU answers, as in 2.0.
+        let p = Fmu3::plain::<C>().initialized(0.0);
+        assert_eq!(p.set_f64(&[x, v], &[0.01, 0.0]), fmi3OK);
+        assert_eq!(p.get_f64(&[u], 1).0, fmi3OK);
+    }
+    check::<AdaptiveFmu>();
+    check::<PidFmu>();
+}

@@ -9,8 +9,9 @@
 //! Terminated (§2.3.1: an error in the super state FMU State Settable), and no `fmi3OK`
 //! `fmi3GetFloat64` answers a non-finite output. The shadow also judges what must succeed: a
 //! get of known Float64 variables in a state whose table lists `fmi3Get{VariableType}`
-//! answers `fmi3OK` with finite values (in Step Mode after a set too: the project's decision,
-//! for ecos and fmucontainer), and the FMU-state functions, allowed in the whole super state
+//! answers `fmi3OK` with finite values (in Step Mode after a set too for the plain FMUs: the
+//! project's decision, for ecos and fmucontainer; the clocked FMUs must refuse that get, as
+//! §4.2 lets them), and the FMU-state functions, allowed in the whole super state
 //! FMU State Settable (§2.3.1, §2.2.6.7), answer `fmi3OK` on states the FMU gave out, and
 //! `fmi3SetFMUState` returns the instance to the mode its state was taken in.
 
@@ -342,8 +343,8 @@ fn allowed(op: &Op, state: Shadow, me: bool) -> Option<bool> {
         Op::GetDerivatives => me && state != Configuration,
         // §2.3: every state's table lists `fmi3Get{VariableType}` but Configuration Mode's,
         // whose getters the FMU answers as Instantiated's (as 2.0 allows getters before
-        // initialisation): there the shadow does not judge. Step Mode after a set: answered,
-        // the project's decision.
+        // initialisation): there the shadow does not judge. Step Mode after a set: answered
+        // by the plain FMUs (the project's decision), refused by the clocked ones (`execute`).
         Op::GetKnown { .. } if state == Configuration => return None,
         Op::GetKnown { .. } => true,
         // The FMU State Settable super state holds every state (§2.3.1).
@@ -398,6 +399,9 @@ struct Instance {
     bytes: Option<(Vec<u8>, Shadow, f64)>,
     /// What the last call must have answered `fmi3OK` to, and the mode it restores.
     expect: Expectation,
+    /// A clocked instance was set in Step Mode since its last step: a get is refused
+    /// (FMI 3.0.2 §4.2, which the clocked FMUs enforce).
+    set_in_step: bool,
 }
 
 /// What the shadow knows a call must do beyond the state table.
@@ -492,6 +496,7 @@ fn instantiate(input: &Input, facts: Facts) -> Option<Instance> {
         slots: [(ptr::null_mut(), Shadow::Instantiated, 0.0); 3],
         bytes: None,
         expect: Expectation::Any,
+        set_in_step: false,
     })
 }
 
@@ -506,7 +511,13 @@ impl Instance {
         }
     }
 
-    fn outputs_finite(&self) {
+    /// Whether a get must be refused now (a set in Step Mode of a clocked instance).
+    fn get_refused(&self) -> bool {
+        self.set_in_step && self.state == Shadow::Step
+    }
+
+    /// Reads every output; the status (finite values whenever it is `fmi3OK`).
+    fn outputs_finite(&self) -> fmi3Status {
         let refs = &self.facts.outputs;
         let mut values = vec![f64::NAN; refs.len()];
         // SAFETY: arrays of the lengths given.
@@ -526,6 +537,7 @@ impl Instance {
                 self.state
             );
         }
+        status
     }
 
     /// Runs `op`; the status.
@@ -620,10 +632,7 @@ impl Instance {
                     let (values, n) = arrays.values(&mut v);
                     fmi3GetFloat64(c, arrays.refs(&vr), vr.len(), values, n)
                 }
-                Op::GetOutputs => {
-                    self.outputs_finite();
-                    fmi3OK
-                }
+                Op::GetOutputs => self.outputs_finite(),
                 Op::SetInt32 { r, value } => {
                     let vr = [self.vr(*r)];
                     fmi3SetInt32(c, vr.as_ptr(), 1, value, 1)
@@ -819,7 +828,15 @@ pub fn execute(input: &Input) -> Vec<Shadow> {
     fmu.log.take();
     for op in input.ops.iter().take(64) {
         let before = fmu.state;
-        let judged = allowed(op, before, me);
+        let gets = matches!(
+            op,
+            Op::GetKnown { .. } | Op::GetFloat64 { .. } | Op::GetUInt64 { .. } | Op::GetOutputs
+        );
+        let judged = if gets && fmu.get_refused() {
+            Some(false)
+        } else {
+            allowed(op, before, me)
+        };
         fmu.expect = Expectation::Any;
         let status = fmu.call(op);
         let logged = fmu.log.take();
@@ -866,6 +883,15 @@ pub fn execute(input: &Input) -> Vec<Shadow> {
                 "{what}: status {status} without a logged reason: {logged:?}"
             );
         }
+        let sets = matches!(
+            op,
+            Op::SetFloat64 { .. } | Op::SetInt32 { .. } | Op::SetBoolean { .. } | Op::SetUInt64 { .. }
+        );
+        fmu.set_in_step = match op {
+            _ if sets && status <= fmi3Warning && before == Shadow::Step => fmu.event_mode_used,
+            Op::DoStep { .. } | Op::EnterEventMode | Op::Reset | Op::SetFmuState { .. } => false,
+            _ => fmu.set_in_step,
+        };
         fmu.state = if let Some(mode) = restored {
             mode
         } else if status <= fmi3Warning {
@@ -895,7 +921,9 @@ pub fn execute(input: &Input) -> Vec<Shadow> {
             );
             fmu.log.take();
         }
-        fmu.outputs_finite();
+        if !fmu.get_refused() {
+            fmu.outputs_finite();
+        }
         visited.push(fmu.state);
     }
     visited

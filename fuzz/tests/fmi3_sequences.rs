@@ -114,6 +114,40 @@ fn clocked_co_simulation_ticks_and_refuses_a_step_past_the_tick() {
     }
 }
 
+/// FMI 3.0.2 §4.2: a clocked FMU refuses a get after a set in Step Mode with no step
+/// between (the shadow requires the refusal, and Terminated after it); with a step between, or
+/// in Event Mode, it answers.
+#[test]
+fn a_clocked_fmu_refuses_a_get_after_a_set_in_step_mode() {
+    let set = || Op::SetFloat64 {
+        refs: vec![Ref::Known(0)],
+        values: vec![Real::Small(3)],
+        arrays: Arrays::Valid,
+    };
+    let tick = || {
+        [
+            Op::SetClock {
+                active: true,
+                raw: None,
+            },
+            Op::Update,
+            Op::EnterStepMode,
+        ]
+    };
+    for entry in [Entry::AdaptiveClocked, Entry::PidClocked] {
+        let mut ops = init();
+        ops.push(set());
+        ops.push(get_known());
+        ops.extend(tick());
+        ops.extend([set(), step(), get_known(), set(), get_known(), step()]);
+        let visited = run(entry, true, ops);
+        // Step Mode from `EnterStepMode` to the second set; the get after it terminates.
+        let steps = visited.iter().filter(|s| **s == Shadow::Step).count();
+        assert_eq!(steps, 5, "{entry:?}: {visited:?}");
+        assert_eq!(visited.last(), Some(&Shadow::Terminated), "{entry:?}");
+    }
+}
+
 #[test]
 fn model_exchange_integrates_with_bad_states_and_configuration_is_refused() {
     let mut ops = vec![Op::EnterConfiguration, Op::Reset, Op::GetDerivatives];
@@ -233,15 +267,19 @@ fn fmu_states_are_taken_and_restored_in_every_mode_and_gets_answer() {
             ops.push(Op::GetFmuState { slot: Slot::B });
         }
         ops.extend([step(), get_known()]);
-        // A set then a get without a step between: answered (the project's decision).
-        ops.extend([
-            Op::SetFloat64 {
-                refs: vec![Ref::Known(0)],
-                values: vec![Real::Small(3)],
-                arrays: Arrays::Valid,
-            },
-            get_known(),
-        ]);
+        // A set then a get without a step between: answered by a plain FMU (the project's
+        // decision); a clocked one refuses it (FMI 3.0.2 §4.2:
+        // `a_clocked_fmu_refuses_a_get_after_a_set_in_step_mode`).
+        if !event_mode_used {
+            ops.extend([
+                Op::SetFloat64 {
+                    refs: vec![Ref::Known(0)],
+                    values: vec![Real::Small(3)],
+                    arrays: Arrays::Valid,
+                },
+                get_known(),
+            ]);
+        }
         ops.extend(fmu_state_round_trip(Slot::A));
         ops.extend([
             // Back to the state taken after initialisation, and stepping on from there.

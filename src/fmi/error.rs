@@ -158,6 +158,9 @@ pub enum FmiError {
     NoEventMode {
         identifier: &'static str,
     },
+    /// FMI 3.0, a clocked FMU: a get after a set in Step Mode with no `fmi3DoStep` between
+    /// (FMI 3.0.2 §4.2).
+    GetAfterSet,
     /// FMI 3.0: the clock refuses the call.
     Clock(ClockRefusal),
 }
@@ -383,6 +386,12 @@ impl fmt::Display for FmiError {
                  eventModeUsed must be fmi3False (FMI 3.0.2 §2.3.1)"
             ),
             Self::Clock(why) => why.fmt(f),
+            Self::GetAfterSet => write!(
+                f,
+                "illegal call sequence: a get after a set with no fmi3DoStep between is not \
+                 allowed in Step Mode (FMI 3.0.2 §4.2); a clocked FMU's outputs change at its \
+                 ticks, in Event Mode: step first, or set and read in Event Mode"
+            ),
             Self::Panic { message } => write!(
                 f,
                 "internal error (panic: {message}); this instance is unusable until it is \

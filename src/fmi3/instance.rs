@@ -150,6 +150,8 @@ pub struct Instance3<M: Model, C: Inner<M>> {
     early_return_allowed: bool,
     clock: Option<ClockHooks<M>>,
     ticks: ClockState,
+    /// A clocked instance was set in Step Mode since its last `fmi3DoStep`: a get must wait.
+    set_in_step: bool,
     model: PhantomData<M>,
 }
 
@@ -184,8 +186,36 @@ impl<M: Model, C: Inner<M>> Instance3<M, C> {
             early_return_allowed: options.early_return_allowed,
             clock,
             ticks: ClockState::default(),
+            set_in_step: false,
             model: PhantomData,
         })
+    }
+
+    /// FMI 3.0.2 §4.2 forbids a get after a set in Step Mode with no `fmi3DoStep` between.
+    /// The clocked FMUs enforce it: their law runs in Event Mode, so a get in Step Mode could
+    /// only answer outputs the inputs just set have not reached. The plain FMUs keep 2.0's
+    /// Set-then-Get (the law on the inputs as set), which the engines that run the 3.0 SSP
+    /// (ecos, fmucontainer) rely on.
+    #[inline(always)]
+    fn enforces_get_after_set(&self) -> bool {
+        self.clock.is_some()
+            && self.interface == Interface::CoSimulation
+            && self.inner.state() == State::StepComplete
+    }
+
+    #[inline(always)]
+    fn note_set(&mut self) {
+        if self.enforces_get_after_set() {
+            self.set_in_step = true;
+        }
+    }
+
+    #[inline(always)]
+    fn check_get(&self) -> Result<(), FmiError> {
+        if self.set_in_step && self.enforces_get_after_set() {
+            return Err(FmiError::GetAfterSet);
+        }
+        Ok(())
     }
 
     fn instance(&self) -> &Instance<M> {
@@ -477,6 +507,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
             });
         }
         self.inner.force_state(State::EventMode);
+        self.set_in_step = false;
         Ok(())
     }
 
@@ -509,12 +540,14 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
 
     fn reset(&mut self) -> Result<(), FmiError> {
         self.ticks = ClockState::default();
+        self.set_in_step = false;
         self.inner.reset()
     }
 
     /// A tick at the restored time counts as handled unless the state was taken in Event
     /// Mode (where it may still be set); the clock is inactive.
     fn restored(&mut self) {
+        self.set_in_step = false;
         let Some(clock) = &self.clock else {
             return;
         };
@@ -539,6 +572,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     /// instance's table; `time` and arrays are read one reference at a time.
     #[inline(always)]
     fn get_float64(&mut self, vr: &[ValueReference], values: &mut [f64]) -> Result<(), FmiError> {
+        self.check_get()?;
         if vr.len() == values.len() {
             match self.inner.get_real(vr, values) {
                 Ok(()) => return Ok(()),
@@ -551,6 +585,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
 
     #[inline(always)]
     fn set_float64(&mut self, vr: &[ValueReference], values: &[f64]) -> Result<(), FmiError> {
+        self.note_set();
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -569,6 +604,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn get_int32(&mut self, vr: &[ValueReference], values: &mut [i32]) -> Result<(), FmiError> {
+        self.check_get()?;
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -577,6 +613,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn set_int32(&mut self, vr: &[ValueReference], values: &[i32]) -> Result<(), FmiError> {
+        self.note_set();
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -585,6 +622,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn get_uint64(&mut self, vr: &[ValueReference], values: &mut [u64]) -> Result<(), FmiError> {
+        self.check_get()?;
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -599,6 +637,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
 
     /// Every reference and value is checked before the first is written.
     fn set_uint64(&mut self, vr: &[ValueReference], values: &[u64]) -> Result<(), FmiError> {
+        self.note_set();
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -620,6 +659,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn get_boolean(&mut self, vr: &[ValueReference], values: &mut [u8]) -> Result<(), FmiError> {
+        self.check_get()?;
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -630,6 +670,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
     }
 
     fn set_boolean(&mut self, vr: &[ValueReference], values: &[u8]) -> Result<(), FmiError> {
+        self.note_set();
         if vr.len() != values.len() {
             return Err(nvalues(values.len(), vr.len()));
         }
@@ -715,6 +756,7 @@ impl<M: Model, C: Inner<M>> Component3 for Instance3<M, C> {
 
     #[inline(always)]
     fn do_step(&mut self, t: f64, h: f64) -> Result<bool, FmiError> {
+        self.set_in_step = false;
         if let Some((tick, hold)) = self.pending_tick() {
             return self.hold_step(t, h, tick, hold);
         }
