@@ -103,7 +103,7 @@ def test_engine_runs_the_fmi3_ssp_with_the_fmi2_figures(engine, engines3, native
     e = x - native["xd"]
     print(f"{engine} (FMI 3.0): 10 s in {wall:.2f} s, max|Δx| = {max_dx:.3e} m, "
           f"RMS e {rms(e):.5f} (exact loop {rms(native['e']):.5f} on the grid)")  # fmt: skip
-    assert (f"{max_dx:.0e}", f"{rms(e):.5f}") == README[engine]
+    assert (f"{max_dx:.1e}", f"{rms(e):.5f}") == README[engine]
 
 
 def test_fmi3_ssp_runs_as_the_fmi2_ssp(engines3):
