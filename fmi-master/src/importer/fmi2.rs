@@ -284,26 +284,8 @@ fn logger() -> fmi2CallbackLogger {
     // five fixed arguments and the first variadic one unchanged; it reads that sixth one as a
     // string only when the format is exactly "%s" (which is how every message of ours is
     // logged), and never looks for further arguments.
-    Some(unsafe {
-        std::mem::transmute::<
-            extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                fmi2Status,
-                fmi2String,
-                fmi2String,
-                *const c_char,
-            ),
-            unsafe extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                fmi2Status,
-                fmi2String,
-                fmi2String,
-                ...
-            ),
-        >(shim)
-    })
+    // A function pointer and `Some` of one have the same layout (the null niche).
+    unsafe { std::mem::transmute::<_, fmi2CallbackLogger>(shim) }
 }
 
 /// Elsewhere no logger is passed (the standard's FMUs then stay silent).
